@@ -1,0 +1,31 @@
+# Two commands do everything on a fresh machine:
+#   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
+#   make test   -- runs the test suite (bootstraps .venv on first use)
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint venv clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/jaxshade demo
+
+test: $(STAMP)
+	$(BIN)/ruff check .
+	@# pytest exits 5 when it selects no test: that is not a failure of the suite.
+	$(BIN)/python -m pytest -q; rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) jaxshade-demo .pytest_cache .ruff_cache

@@ -1,0 +1,166 @@
+"""The scene model of `jaxshade.scene/1` (see ``shared/spec/scene-format.md``).
+
+Everything here is plain numpy (float64), immutable and validated on construction by
+:func:`jaxshade.io.load_scene` / :func:`jaxshade.validate.validate_scene`. The JAX side never
+sees these classes directly: it reads the arrays it needs into its own parameter pytrees.
+
+Conventions
+-----------
+* Lengths are in scene units, angles in degrees where the format says ``_deg``.
+* A polygon's outer ring is counter-clockwise seen from its front; its front normal follows the
+  right-hand rule (Newell's method). Holes are stored clockwise seen from the front (normalised
+  on load, whatever their orientation in the file).
+* ``PointLight.position`` is where the light is; ``DirectionalLight.direction`` is the way the
+  light *travels* (from the light toward the scene), not necessarily unit length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from jaxtyping import Float
+
+FORMAT = "jaxshade.scene/1"
+
+
+class SceneError(ValueError):
+    """An invalid scene: the message names the file, the object, the polygon and the rule broken."""
+
+
+@dataclass(frozen=True, eq=False)
+class Bump:
+    """A Blinn bump table attached to a material (scene-format "materials[*].bump").
+
+    ``table[r, c]`` is F at (u, v) = (c / w, r / h) in table units; one period.
+    ``source`` keeps the JSON value of ``table`` (path, inline rows or pattern spec) so that
+    saving a loaded scene writes back what was read.
+    """
+
+    table: Float[np.ndarray, "h w"]
+    repeat: tuple[float, float] = (1.0, 1.0)
+    scale: float = 1.0
+    mode: str = "blinn"  # "blinn" | "scale_invariant"
+    filter: float = 0.0  # smoothing width in table cells (Blinn section 5)
+    source: Any = None
+
+
+@dataclass(frozen=True, eq=False)
+class Material:
+    albedo: Float[np.ndarray, "3"]
+    specular: float = 0.0
+    shininess: float = 1.0
+    bump: Bump | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class LitRegion:
+    """Part of a polygon's lit detail for one light: polygons in the parent polygon's plane."""
+
+    light: int
+    # each entry: (outer ring (n, 3), tuple of hole rings (m, 3))
+    polygons: tuple[tuple[Float[np.ndarray, "n 3"], tuple[Float[np.ndarray, "m 3"], ...]], ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Polygon:
+    vertices: Float[np.ndarray, "n 3"]
+    holes: tuple[Float[np.ndarray, "m 3"], ...] = ()
+    uv: Float[np.ndarray, "n 2"] | None = None
+    holes_uv: tuple[Float[np.ndarray, "m 2"], ...] | None = None
+    normals: Float[np.ndarray, "n 3"] | None = None
+    two_sided: bool = False
+    lit: tuple[LitRegion, ...] | None = None  # present in a shadowed scene only
+
+    @property
+    def rings(self) -> tuple[Float[np.ndarray, "k 3"], ...]:
+        """Outer ring first, then the holes."""
+        return (self.vertices, *self.holes)
+
+
+@dataclass(frozen=True, eq=False)
+class SceneObject:
+    name: str
+    material: str
+    polygons: tuple[Polygon, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class PointLight:
+    position: Float[np.ndarray, "3"]
+    intensity: float
+
+    type = "point"
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionalLight:
+    direction: Float[np.ndarray, "3"]
+    irradiance: float
+
+    type = "directional"
+
+
+Light = PointLight | DirectionalLight
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    eye: Float[np.ndarray, "3"]
+    target: Float[np.ndarray, "3"]
+    up: Float[np.ndarray, "3"]
+    fov_y_deg: float
+    width: int
+    height: int
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    name: str
+    ambient: float
+    background: float
+    materials: dict[str, Material]
+    objects: tuple[SceneObject, ...]
+    lights: tuple[Light, ...]
+    camera: Camera
+    source_path: str | None = field(default=None, compare=False)
+
+    def flat_polygons(self) -> list[tuple[int, int, Polygon, Material]]:
+        """Every polygon in scene order: (object index, polygon index in object, polygon, material).
+
+        The position in this list is the polygon's global index used by topology, rendering and
+        ``jaxshade areas``.
+        """
+        out = []
+        for oi, obj in enumerate(self.objects):
+            mat = self.materials[obj.material]
+            for pi, poly in enumerate(obj.polygons):
+                out.append((oi, pi, poly, mat))
+        return out
+
+    def bounding_box(self) -> tuple[Float[np.ndarray, "3"], Float[np.ndarray, "3"]]:
+        pts = np.concatenate([r for o in self.objects for p in o.polygons for r in p.rings])
+        return pts.min(axis=0), pts.max(axis=0)
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the bounding-box diagonal of all polygons: the scene's length scale."""
+        lo, hi = self.bounding_box()
+        return float(np.linalg.norm(hi - lo))
+
+
+def newell_normal(ring: Float[np.ndarray, "n 3"]) -> Float[np.ndarray, "3"]:
+    """Unnormalised Newell normal of a closed ring (its length is twice the ring's area)."""
+    ring = np.asarray(ring, dtype=np.float64)
+    # subtract a vertex first: keeps precision for rings far from the origin (1e6 offsets)
+    r = ring - ring[0]
+    nxt = np.roll(r, -1, axis=0)
+    return np.cross(r, nxt).sum(axis=0)
+
+
+def polygon_plane(poly: Polygon) -> tuple[Float[np.ndarray, "3"], float]:
+    """Unit front normal n and offset o of the polygon's plane {x : n·x = o}."""
+    n = newell_normal(poly.vertices)
+    n = n / np.linalg.norm(n)
+    return n, float(n @ poly.vertices.mean(axis=0))
