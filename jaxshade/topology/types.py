@@ -43,7 +43,7 @@ clockwise (the same convention as the scene).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from jaxtyping import Float, Int
@@ -87,8 +87,16 @@ class Topology:
     frag_ring_start: Int[np.ndarray, " F+1"]
     ring_start: Int[np.ndarray, " R+1"]
     vertex_planes: Int[np.ndarray, "V 3"]
-    vertex_xyz: Float[np.ndarray, "V 3"]  # the clipper's own (snapped) coordinates, in 3D
+    # The exact vertices: recomputed from the labels at the scene's parameters (the same
+    # numbers recompute_vertices(topo, scene) returns). The clipper's own snapped coordinates
+    # are kept in vertex_snapped; the two agree within a few grid units / sin(angle).
+    vertex_xyz: Float[np.ndarray, "V 3"]
     near: float = 0.0  # the camera near distance used (0 when no camera fragments)
+    # reference point for solving the 3x3 systems (scene bounding-box centre): precision only
+    origin: Float[np.ndarray, "3"] = field(default_factory=lambda: np.zeros(3))
+    # the clipper's snapped coordinates in 3D, and the snap grid of each vertex's receiver
+    vertex_snapped: Float[np.ndarray, "V 3"] | None = None
+    vertex_grid: Float[np.ndarray, " V"] | None = None
 
     @property
     def n_fragments(self) -> int:

@@ -1,0 +1,95 @@
+"""The ``jaxshade`` command line (``shared/spec/cli.md``).
+
+Verbs live in ``jaxshade/commands/<verb>.py`` (see :mod:`jaxshade.commands` for the protocol);
+adding one is adding its module name to :data:`COMMANDS`. Every listed module must import: a
+missing verb is a bug, not something to hide.
+
+Exit status: 0 success; 2 bad input (invalid scene, unreadable file, bad option) with one line
+on stderr naming the file and the problem; 1 internal error, one line plus a hint to rerun with
+``JAXSHADE_DEBUG=1``, which prints the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+
+from . import __version__
+from .commands import InputError
+from .scene import SceneError
+
+# module names under jaxshade.commands, in the order `jaxshade --help` lists them
+COMMANDS: tuple[str, ...] = ("check",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxshade",
+        description="Differentiable object-space polygon shadows (Atherton-Weiler-Greenberg "
+        "1978) and bump mapping (Blinn 1978) in JAX.",
+        epilog="Exit status: 0 success, 2 bad input, 1 internal error "
+        "(set JAXSHADE_DEBUG=1 for tracebacks).",
+    )
+    parser.add_argument("--version", action="version", version=f"jaxshade {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f".commands.{name}", __package__).add_parser(sub)
+    return parser
+
+
+def _debug() -> bool:
+    return os.environ.get("JAXSHADE_DEBUG", "") not in ("", "0")
+
+
+def _say(prefix: str, message: str) -> None:
+    print(f"{prefix}: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (the console script exits with it)."""
+    prog = "jaxshade"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if getattr(args, "func", None) is None:
+            parser.print_usage(sys.stderr)
+            _say(prog, "error: a COMMAND is required (see jaxshade --help)")
+            return 2
+        prog = f"jaxshade {args.command}"
+        return int(args.func(args) or 0)
+    except SystemExit as e:  # argparse: --help / --version exit 0, usage errors exit 2
+        if e.code is None or isinstance(e.code, int):
+            return int(e.code or 0)
+        _say(prog, str(e.code))
+        return 2
+    except (SceneError, InputError) as e:
+        if _debug():
+            traceback.print_exc()
+        _say(prog, f"error: {e}")
+        return 2
+    except OSError as e:  # a file we were asked to read or write
+        if _debug():
+            traceback.print_exc()
+        where = f"{e.filename}: " if e.filename else ""
+        _say(prog, f"error: {where}{e.strerror or e}")
+        return 2
+    except KeyboardInterrupt:
+        _say(prog, "interrupted")
+        return 130
+    except Exception as e:  # noqa: BLE001 -- the last line of defence: report, never crash
+        if _debug():
+            traceback.print_exc()
+        _say(
+            prog,
+            f"internal error: {type(e).__name__}: {e} "
+            "(rerun with JAXSHADE_DEBUG=1 for the traceback)",
+        )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

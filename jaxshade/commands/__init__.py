@@ -1,0 +1,35 @@
+"""Verbs of the ``jaxshade`` command line, one module each.
+
+Each module ``jaxshade/commands/<verb>.py`` exposes
+
+* ``add_parser(subparsers) -> None``: adds its sub-parser (``subparsers.add_parser(...)``) and
+  sets ``func=run`` on it via ``set_defaults``;
+* ``run(args) -> int``: does the work and returns the exit status (0 on success).
+
+Register a new verb by adding its module name to ``jaxshade.cli.COMMANDS``. Bad user input
+(a bad option value, an unreadable file) should raise :class:`InputError` or
+:class:`jaxshade.scene.SceneError`; the CLI turns both into exit status 2 with a one-line
+message. Any other exception is an internal error (exit status 1).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+
+class InputError(ValueError):
+    """Bad input to a verb (not a bug): the message names the file or option and the problem."""
+
+
+def emit_json(obj: dict[str, Any]) -> None:
+    """Print exactly one JSON object on stdout (the ``--json`` contract)."""
+    sys.stdout.write(json.dumps(obj, allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def add_json_flag(parser: Any) -> None:
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object on stdout and nothing else"
+    )

@@ -1,0 +1,51 @@
+"""``jaxshade areas SCENE [--json]``: every polygon's area and lit area per light."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..io import load_scene
+from . import add_json_flag, emit_json
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "areas",
+        help="polygon areas and lit areas per light",
+        description="For every polygon: its area and, per light, its lit area (shadow area = "
+        "area - lit area), in scene units^2, from the exact shadow topology.",
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene JSON file")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def areas_document(scene) -> dict[str, Any]:
+    """``{"polygons": [{"object", "index", "area", "lit": [...]}, ...]}`` (cli.md)."""
+    from ..topology import compute_shadows, lit_areas, polygon_areas
+
+    la = lit_areas(scene, compute_shadows(scene))
+    pa = polygon_areas(scene)
+    rows = []
+    for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
+        rows.append({"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
+                     "lit": [float(x) for x in la[g]]})
+    return {"polygons": rows}
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    doc = areas_document(scene)
+    if args.json:
+        emit_json(doc)
+        return 0
+    k = len(scene.lights)
+    print(f"{args.scene}: {len(doc['polygons'])} polygons, {k} light(s)")
+    head = "  object               index        area" + "".join(
+        f"   lit[{j}]" + " " * 4 for j in range(k))
+    print(head)
+    for r in doc["polygons"]:
+        lit = "".join(f" {x:12.6g}" for x in r["lit"])
+        print(f"  {r['object'][:20]:20s} {r['index']:5d} {r['area']:12.6g}{lit}")
+    return 0

@@ -1,0 +1,57 @@
+"""The small protocol that :func:`jaxshade.fit.fit` needs from a renderer.
+
+``fit`` never imports the renderer: anything with these four members can be fitted, which is
+how the toy models in ``tests/test_fit.py`` exercise the refresh loop, and how
+``jaxshade.render`` plugs in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from typing import Protocol, runtime_checkable
+
+from jaxtyping import Array, Float
+
+from ..params import RenderParams
+
+
+@runtime_checkable
+class RenderModel(Protocol):
+    """A differentiable image of a scene, valid for one fixed topology.
+
+    The discrete structure (which polygons shade which; see ``jaxshade.topology.types``) is
+    frozen inside the model; the continuous parameters come in as a :class:`RenderParams`.
+
+    - ``image(params)``: the rendered image, shape ``(rows, cols, 3)``, float. Must be
+      traceable by ``jax.jit`` / ``jax.linearize`` / ``jax.vjp`` for fixed ``self``. It is
+      only *correct* for parameters at which the topology holds; elsewhere it is the smooth
+      extension of the same formula (vertices still built from the same plane labels).
+    - ``refresh(params)``: re-run the exact clipper (numpy + shapely, outside any trace) at
+      concrete ``params`` and return a model for the topology found there, or ``self``
+      when it is unchanged.
+    - ``signature``: hashable; two models have equal signatures exactly when they have the
+      same topology (so their ``image`` functions are interchangeable).
+    - ``check(params)``: raise (any exception; a ``TopologyError`` for the real renderer) if
+      the JAX geometry does not reproduce the clipper's vertices at concrete ``params``.
+    """
+
+    def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...
+
+    def refresh(self, params: RenderParams) -> RenderModel: ...
+
+    @property
+    def signature(self) -> Hashable: ...
+
+    def check(self, params: RenderParams) -> None: ...
+
+
+def check_render_model(model: object, where: str) -> None:
+    """Raise ``TypeError`` naming ``where`` if ``model`` lacks a member of :class:`RenderModel`."""
+    missing = [
+        name for name in ("image", "refresh", "signature", "check") if not hasattr(model, name)
+    ]
+    if missing:
+        raise TypeError(
+            f"{where}: model must implement the RenderModel protocol (image, refresh, "
+            f"signature, check); {type(model).__name__} lacks {', '.join(missing)}"
+        )

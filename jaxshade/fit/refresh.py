@@ -1,0 +1,282 @@
+"""``fit``: a fixed-topology optimistix solve inside a topology-refresh outer loop.
+
+A :class:`~jaxshade.fit.model.RenderModel`'s image is exact only while its topology holds.
+So: solve with the current topology; re-run the clipper at the estimate (``model.refresh``);
+if the topology changed, restart from the estimate with the new model; stop when a solve
+ends with the topology it started with, then ``model.check`` the answer. A solve that
+fails *and* moved the estimate into another topology is not an error: the old formula was
+being extrapolated, so the loop restarts with the new one. See
+``shared/design/architecture.md`` ("Validity is checked, not assumed").
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+import optimistix as optx
+from jaxtyping import Array, ArrayLike, PyTree
+
+from ..params import RenderParams
+from .model import RenderModel, check_render_model
+from .parameterisations import AbstractParameterisation, Identity, Unknowns
+from .residuals import ResidualData, residual_data
+from .solvers import default_solver, is_least_squares_solver, run_solve
+
+
+class FitError(RuntimeError):
+    """A fit that did not succeed, raised when ``throw=True``; ``.result`` is its FitResult."""
+
+    def __init__(self, message: str, result: FitResult):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What ``fit(..., callback=...)`` is told, after every solver step and every refresh.
+
+    ``event``: ``"step"`` (one solver step done) or ``"refresh"`` (the clipper was re-run;
+    ``topology_changed`` says whether it found a new topology). ``outer``: the outer step,
+    from 0. ``step``: solver steps in this outer step so far; ``iterations``: in the whole
+    fit; ``max_steps``: the per-solve limit. ``loss``: ``0.5 * sum(r**2)`` at ``value``, the
+    current estimate in user space (the selection's structure).
+    """
+
+    event: Literal["step", "refresh"]
+    outer: int
+    step: int
+    iterations: int
+    max_steps: int
+    loss: float
+    value: PyTree[Array]
+    topology_changed: bool = False
+
+
+@dataclass(frozen=True)
+class OuterStep:
+    """One fixed-topology solve: its topology ``signature``, its end ``value`` (user space)
+    and ``loss``, its solver ``steps`` and ``result``, and the loss after each step."""
+
+    signature: Hashable
+    value: PyTree[Array]
+    loss: float
+    steps: int
+    result: optx.RESULTS
+    losses: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The outcome of :func:`fit`.
+
+    - ``params``: the fitted :class:`RenderParams`; ``value``: the fitted selection in user
+      space (a unit vector for :class:`UnitDirection`).
+    - ``loss``: ``0.5 * sum(r**2)`` at ``params`` under the last solve's topology.
+    - ``iterations``: solver steps over all outer steps; ``topology_updates``: restarts.
+    - ``result``: the optimistix ``RESULTS`` of the last solve.
+    - ``topology_stable``: the last refresh found the topology the last solve used (False
+      when ``max_refresh`` ran out, or the estimate became non-finite).
+    - ``history``: one :class:`OuterStep` per solve; ``loss_history`` flattens their losses.
+    - ``seconds``: wall time of the whole fit; ``compile_seconds``: of it, tracing and
+      compiling the solver steps (once per topology).
+    - ``model``: the model for the topology at ``params`` (what ``refresh`` returned last);
+      ``solver``: the solver used (the default one when none was given).
+    """
+
+    params: RenderParams
+    value: PyTree[Array]
+    loss: float
+    iterations: int
+    topology_updates: int
+    result: optx.RESULTS
+    topology_stable: bool
+    history: tuple[OuterStep, ...]
+    seconds: float
+    compile_seconds: float
+    model: RenderModel
+    solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser
+
+    @property
+    def succeeded(self) -> bool:
+        return self.topology_stable and bool(self.result == optx.RESULTS.successful)
+
+    @property
+    def loss_history(self) -> tuple[float, ...]:
+        return tuple(x for h in self.history for x in h.losses)
+
+
+def _positive_int(x: object, name: str, minimum: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
+        raise ValueError(f"fit: {name} must be an int >= {minimum}, got {x!r}")
+    return x
+
+
+def _all_finite(tree: PyTree[Array]) -> bool:
+    return all(bool(jnp.all(jnp.isfinite(x))) for x in jtu.tree_leaves(tree))
+
+
+def _default_parameterisation(select: Callable) -> AbstractParameterisation:
+    return getattr(select, "default_parameterisation", Identity())
+
+
+def fit(
+    model: RenderModel,
+    params0: RenderParams,
+    target: ArrayLike,
+    *,
+    select: Callable[[RenderParams], PyTree[Array]],
+    parameterisation: PyTree[AbstractParameterisation] | None = None,
+    solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser | None = None,
+    max_steps: int = 256,
+    max_refresh: int = 8,
+    throw: bool = True,
+    mask: ArrayLike | None = None,
+    weights: ArrayLike | None = None,
+    callback: Callable[[StepInfo], None] | None = None,
+    options: dict[str, Any] | None = None,
+) -> FitResult:
+    """Fit the parameters chosen by ``select`` so that ``model.image`` matches ``target``.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxshade.fit.model.RenderModel` whose topology is valid at
+      ``params0`` (``fit`` refreshes it as the estimate moves).
+    - ``params0``: the start; everything not selected stays as it is here.
+    - ``target``: shape ``(rows, cols, 3)``, the model's image shape.
+    - ``select``: ``eqx.tree_at``-style function picking the fitted arrays, e.g.
+      :func:`~jaxshade.fit.select_light_position` or ``lambda p: p.lights[0].position``.
+    - ``parameterisation``: how each selected array is written for the solver (see
+      :mod:`jaxshade.fit.parameterisations`); ``None``: the selection's
+      ``default_parameterisation`` if it has one, else ``Identity()``.
+    - ``solver``: an optimistix least-squares solver or minimiser (the API is chosen from
+      its type); ``None``: :func:`~jaxshade.fit.default_solver` for the problem's size.
+    - ``max_steps``: solver steps per outer step. ``max_refresh``: topology restarts allowed.
+    - ``throw``: raise :class:`FitError` if the last solve failed or the topology did not
+      settle; with ``False`` the outcome is in ``result.result`` / ``topology_stable``.
+    - ``mask``, ``weights``: see :func:`~jaxshade.fit.residuals.residual_data`.
+    - ``callback``: called with a :class:`StepInfo` after every step and refresh.
+    - ``options``: passed to the solver (e.g. ``{"jac": "bwd"}`` for Gauss-Newton types).
+
+    ``model.check`` is called on the result whenever the topology settled; whatever it
+    raises propagates, ``throw`` or not (it means the renderer, not the fit, is wrong).
+    """
+    t_start = time.perf_counter()
+    check_render_model(model, "fit")
+    if not isinstance(params0, RenderParams):
+        raise TypeError(f"fit: params0 must be a RenderParams, got {type(params0).__name__}")
+    max_steps = _positive_int(max_steps, "max_steps", 1)
+    max_refresh = _positive_int(max_refresh, "max_refresh", 0)
+    if parameterisation is None:
+        parameterisation = _default_parameterisation(select)
+    unknowns = Unknowns(select, parameterisation, "fit")
+    anchor = unknowns.anchor(params0)
+    image_shape = jax.eval_shape(model.image, params0).shape
+    data = residual_data(
+        target, image_shape=image_shape, mask=mask, weights=weights, where="fit"
+    )
+    if solver is None:
+        solver = default_solver(unknowns.n_unknowns(anchor), data.size)
+    is_least_squares_solver(solver, "fit")
+
+    params, iterations, updates, compile_seconds = params0, 0, 0, 0.0
+    history: list[OuterStep] = []
+    stable = False
+    while True:
+        outer = len(history)
+        step_model = model
+
+        def residual_fn(z, args, _model=step_model):
+            d, base, anc = args
+            return d(_model.image(unknowns.params(z, base, anc)))
+
+        args: tuple[ResidualData, RenderParams, Any] = (data, params, anchor)
+        on_step = None
+        if callback is not None:
+
+            def on_step(n, loss, z, _outer=outer, _args=args):
+                callback(
+                    StepInfo("step", _outer, n, iterations + n, max_steps, loss,
+                             unknowns.to_user(z, _args[2]))
+                )
+
+        z0 = unknowns.to_internal(anchor, anchor)
+        out = run_solve(
+            residual_fn,
+            solver,
+            z0,
+            args,
+            max_steps=max_steps,
+            options=options,
+            on_step=on_step,
+            # Same model object and selection => same computation: reuse its compiled steps.
+            cache_key=(id(step_model), select, parameterisation),
+            keep_alive=step_model,
+        )
+        iterations += out.steps
+        compile_seconds += out.compile_seconds
+        value = unknowns.to_user(out.y, anchor)
+        params = unknowns.params(out.y, params, anchor)
+        loss = out.losses[-1] if out.losses else float("nan")
+        history.append(OuterStep(model.signature, value, loss, out.steps, out.result, out.losses))
+        if not _all_finite(out.y):
+            break  # nowhere to refresh at
+        new_model = model.refresh(params)
+        changed = new_model.signature != model.signature
+        if callback is not None:
+            callback(StepInfo("refresh", outer, out.steps, iterations, max_steps, loss, value,
+                              topology_changed=changed))
+        if not changed:
+            stable = True
+            model = new_model
+            break
+        model = new_model
+        if updates == max_refresh:
+            break
+        updates += 1
+        # Re-anchor: the next solve's chart is centred on the current estimate.
+        anchor = unknowns.anchor(params)
+
+    if stable:
+        model.check(params)
+    last = history[-1]
+    result = FitResult(
+        params=params,
+        value=last.value,
+        loss=last.loss,
+        iterations=iterations,
+        topology_updates=updates,
+        result=last.result,
+        topology_stable=stable,
+        history=tuple(history),
+        seconds=time.perf_counter() - t_start,
+        compile_seconds=compile_seconds,
+        model=model,
+        solver=solver,
+    )
+    if throw and not result.succeeded:
+        if not stable:
+            why = (
+                f"the topology did not settle within max_refresh={max_refresh} restarts"
+                if _all_finite(last.value)
+                else "the estimate became non-finite"
+            )
+        else:
+            why = f"the solver failed: {optx.RESULTS[last.result]}"
+        raise FitError(
+            f"fit: {why} (select={select!r}, {iterations} steps, {updates} topology "
+            f"updates, loss {last.loss:.6g})",
+            result,
+        )
+    return result
+
+
+def value_as_numpy(value: PyTree[Array]) -> PyTree[np.ndarray]:
+    """A fitted value as numpy arrays (for JSON reports and plots)."""
+    return jtu.tree_map(np.asarray, value)

@@ -1,0 +1,233 @@
+"""Running one optimistix solve, one step at a time, for a fixed topology.
+
+The solver is any optimistix least-squares solver (``optx.LevenbergMarquardt``,
+``optx.GaussNewton``, ``optx.Dogleg``, ...: the residual vector is handed over) or minimiser
+(``optx.BFGS``, ``optx.NonlinearCG``, ...: the loss ``0.5 * sum(r**2)`` is). The loop is the
+documented "interactively step through a solve" pattern (``solver.init`` / ``step`` /
+``terminate`` / ``postprocess``), with exactly the termination and result rules of
+``optx.least_squares``; stepping from Python costs one dispatch per step, and buys a
+per-iteration loss history and a progress callback.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import lineax as lx
+import optimistix as optx
+from jaxtyping import Array, PyTree
+
+# Dense Jacobians above this many entries (float64: 8 bytes each) are not formed by default.
+_DENSE_JACOBIAN_ENTRIES = 2**25
+_DENSE_UNKNOWNS = 64
+
+
+def default_solver(
+    n_unknowns: int,
+    n_residuals: int | None = None,
+    *,
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+) -> optx.AbstractLeastSquaresSolver:
+    """A solver for a least-squares fit of ``n_unknowns`` variables to ``n_residuals`` values.
+
+    - Small problems (``n_unknowns <= 64``, and a dense Jacobian of at most 2**25 entries when
+      ``n_residuals`` is given): ``optx.LevenbergMarquardt(rtol, atol)``, which forms the
+      Jacobian (one JVP per unknown) and takes QR-based damped steps.
+    - Large ones (a bump table): ``optx.LevenbergMarquardt`` with a matrix-free linear solver,
+      ``lx.Normal(lx.CG(...))`` on the damped system ``[J; sqrt(λ) I]``: each CG iteration is
+      one JVP and one VJP of the render, and no Jacobian matrix is ever formed.
+    """
+    if isinstance(n_unknowns, bool) or not isinstance(n_unknowns, int) or n_unknowns < 1:
+        raise ValueError(f"default_solver: n_unknowns must be a positive int, got {n_unknowns!r}")
+    dense = n_unknowns <= _DENSE_UNKNOWNS
+    if n_residuals is not None:
+        dense = dense and n_unknowns * n_residuals <= _DENSE_JACOBIAN_ENTRIES
+    if dense:
+        return optx.LevenbergMarquardt(rtol=rtol, atol=atol)
+    return optx.LevenbergMarquardt(rtol=rtol, atol=atol, linear_solver=matrix_free_linear_solver())
+
+
+def matrix_free_linear_solver(
+    rtol: float = 1e-10, atol: float = 1e-14, max_steps: int = 2000
+) -> lx.AbstractLinearSolver:
+    """CG on the normal equations: needs only ``J v`` and ``Jᵀ w`` (JVP and VJP).
+
+    The tolerances are relative to the current residual, which shrinks as the fit converges,
+    so the steps stay accurate enough for a Newton-like final rate.
+    """
+    return lx.Normal(lx.CG(rtol=rtol, atol=atol, max_steps=max_steps))
+
+
+def is_least_squares_solver(solver: object, where: str) -> bool:
+    """True for a least-squares solver, False for a minimiser; ``TypeError`` otherwise."""
+    if isinstance(solver, optx.AbstractLeastSquaresSolver):
+        return True
+    if isinstance(solver, optx.AbstractMinimiser):
+        return False
+    raise TypeError(
+        f"{where}: solver must be an optimistix least-squares solver (e.g. "
+        f"optx.LevenbergMarquardt) or minimiser (e.g. optx.BFGS), got {type(solver).__name__}"
+    )
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """The end of one fixed-topology solve. ``losses[i]`` is the loss after step ``i + 1``."""
+
+    y: PyTree[Array]
+    result: optx.RESULTS
+    steps: int
+    losses: tuple[float, ...]
+    compile_seconds: float
+
+
+def _state_loss(state: Any) -> Array | None:
+    # Gauss-Newton and quasi-Newton states keep the function info of the last accepted
+    # point; reading it avoids a second render per step.
+    f_info = getattr(state, "f_info", None)
+    if f_info is not None and hasattr(f_info, "as_min"):
+        return f_info.as_min()
+    return None
+
+
+class _Compiled:
+    """One solver's step, traced and compiled for one problem.
+
+    The solver state is split as in ``optx``'s own loop: the static part (structure,
+    jaxprs) is captured at trace time and only its array leaves go in and out of the
+    compiled step, so a cached step accepts the state of any later solve of the same
+    problem. ``init`` runs eagerly: it only traces (``eval_shape``) and makes zeros.
+    """
+
+    def __init__(self, fn, residual_fn, solver, y0, args, options):
+        self.fn, self.solver, self.options = fn, solver, options
+        self.f_struct, self.aux_struct = jax.eval_shape(fn, y0, args)
+        state0 = self.init(y0, args)
+        self.static = eqx.partition(state0, eqx.is_array)[1]
+        self.treedef = jtu.tree_structure(eqx.filter(state0, eqx.is_array))
+
+        def step(y, leaves, a):
+            new_y, new_state, _ = solver.step(fn, y, a, options, self.state(leaves), _TAGS)
+            # As optx's own loop does: terminate is judged on the state after the step.
+            terminate, result = self.terminate(y, new_state, a)
+            loss = _state_loss(new_state)
+            if loss is None:
+                loss = 0.5 * jnp.sum(residual_fn(new_y, a) ** 2)
+            new_leaves = jtu.tree_leaves(eqx.filter(new_state, eqx.is_array))
+            return new_y, new_leaves, terminate, result, loss
+
+        t0 = time.perf_counter()
+        self.step = jax.jit(step).lower(y0, self.leaves(state0), args).compile()
+        self.compile_seconds = time.perf_counter() - t0
+
+    def init(self, y0, args):
+        return self.solver.init(
+            self.fn, y0, args, self.options, self.f_struct, self.aux_struct, _TAGS
+        )
+
+    def terminate(self, y, state, args):
+        terminate, result = self.solver.terminate(self.fn, y, args, self.options, state, _TAGS)
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jtu.tree_leaves(y)]))
+        return terminate, optx.RESULTS.where(finite, result, optx.RESULTS.nonfinite)
+
+    @staticmethod
+    def leaves(state):
+        return jtu.tree_leaves(eqx.filter(state, eqx.is_array))
+
+    def state(self, leaves):
+        return eqx.combine(self.static, jtu.tree_unflatten(self.treedef, leaves))
+
+
+_TAGS = frozenset()
+
+# Compiled solves by problem: repeated fits of one model (a noise study) compile once.
+_CACHE: OrderedDict[Hashable, tuple[Any, _Compiled]] = OrderedDict()
+_CACHE_SIZE = 16
+
+
+def _structure_key(tree: Any) -> Hashable:
+    leaves, treedef = jtu.tree_flatten(tree)
+    return treedef, tuple(
+        (jnp.shape(x), jnp.result_type(x), bool(getattr(x, "weak_type", False))) for x in leaves
+    )
+
+
+def run_solve(
+    residual_fn: Callable[[PyTree[Array], Any], Array],
+    solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser,
+    y0: PyTree[Array],
+    args: Any,
+    *,
+    max_steps: int,
+    options: dict[str, Any] | None = None,
+    on_step: Callable[[int, float, PyTree[Array]], None] | None = None,
+    cache_key: Hashable | None = None,
+    keep_alive: Any = None,
+) -> SolveOutcome:
+    """Minimise ``0.5 * sum(residual_fn(y, args)**2)`` from ``y0`` with ``solver``.
+
+    ``residual_fn`` and everything it closes over are baked into the compiled steps (so a
+    model need not be a pytree); ``args`` (arrays only) are passed at run time.
+    ``on_step(step, loss, y)`` is called after every step (``step`` counts from 1).
+    ``cache_key``: when given, it must identify ``residual_fn``'s computation (given the
+    structure of ``y0`` and ``args``); compiled steps are then reused across calls.
+    ``keep_alive`` is held with the cache entry (e.g. the model whose ``id`` is in the key).
+    """
+    least_squares = is_least_squares_solver(solver, "fit")
+    options = {} if options is None else dict(options)
+
+    if least_squares:
+        def fn(y, a):
+            return residual_fn(y, a), None
+    else:
+        def fn(y, a):
+            r = residual_fn(y, a)
+            return 0.5 * jnp.sum(r**2), None
+
+    y0 = jtu.tree_map(jnp.asarray, y0)
+    key = None
+    if cache_key is not None:
+        key = (cache_key, solver, tuple(sorted(options.items())), _structure_key((y0, args)))
+        try:
+            hash(key)
+        except TypeError:
+            key = None
+    compiled = None if key is None else _CACHE.get(key, (None, None))[1]
+    compile_seconds = 0.0
+    if compiled is None:
+        compiled = _Compiled(fn, residual_fn, solver, y0, args, options)
+        compile_seconds = compiled.compile_seconds
+        if key is not None:
+            _CACHE[key] = (keep_alive, compiled)
+            while len(_CACHE) > _CACHE_SIZE:
+                _CACHE.popitem(last=False)
+    elif key is not None:
+        _CACHE.move_to_end(key)
+
+    state0 = compiled.init(y0, args)
+    terminate, result = compiled.terminate(y0, state0, args)
+    leaves = compiled.leaves(state0)
+    y, losses, n = y0, [], 0
+    while not bool(terminate) and bool(result == optx.RESULTS.successful) and n < max_steps:
+        y, leaves, terminate, result, loss = compiled.step(y, leaves, args)
+        n += 1
+        losses.append(float(loss))
+        if on_step is not None:
+            on_step(n, losses[-1], y)
+    if bool(result == optx.RESULTS.successful) and not bool(terminate):
+        result = optx.RESULTS.nonlinear_max_steps_reached
+    y, _, _ = compiled.solver.postprocess(
+        compiled.fn, y, None, args, compiled.options, compiled.state(leaves), _TAGS, result
+    )
+    return SolveOutcome(
+        y=y, result=result, steps=n, losses=tuple(losses), compile_seconds=compile_seconds
+    )

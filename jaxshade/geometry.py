@@ -1,0 +1,215 @@
+"""JAX geometry: fragment vertices from plane labels, and the pinhole projection.
+
+Given a :class:`~jaxshade.topology.types.Topology` (static structure) and the continuous
+parameters (:class:`~jaxshade.params.RenderParams`), every fragment vertex is the intersection
+of its receiver's plane with two labelled planes (``topology/types.py`` lists the plane kinds).
+The 3×3 systems are solved in closed form (Cramer's rule with cross products) on unit normals,
+in coordinates relative to a fixed ``origin`` (the scene centre) so that scenes far from the
+world origin keep their precision. Conventions: ``docs/conventions.md``.
+
+Every division and square root is guarded with the double-``where`` pattern, so padded or
+degenerate rows give finite values *and* finite gradients.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from .params import CameraParams, DirectionalLightParams, LightParams
+from .topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
+
+_TINY = 1e-30
+
+
+def safe_norm(x: Float[Array, "... 3"], axis: int = -1) -> Float[Array, "..."]:
+    """|x| with a zero (not NaN) gradient at x = 0."""
+    sq = jnp.sum(x * x, axis=axis)
+    ok = sq > _TINY
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0)
+
+
+def safe_normalize(x: Float[Array, "... 3"], axis: int = -1) -> Float[Array, "... 3"]:
+    """x / |x|, and 0 (with finite gradients) where x = 0."""
+    n = safe_norm(x, axis=axis)
+    ok = n > 0
+    safe = jnp.expand_dims(jnp.where(ok, n, 1.0), axis)
+    return jnp.where(jnp.expand_dims(ok, axis), x / safe, 0.0)
+
+
+def safe_divide(num, den, fallback=0.0):
+    """num / den where den != 0, else ``fallback``; gradients stay finite."""
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), fallback)
+
+
+# ----------------------------------------------------------------------------------------------
+# Static plane table (numpy, from the topology) -- the part of the topology the geometry needs.
+
+
+@dataclass(frozen=True, eq=False)
+class PlaneTable:
+    """The topology's plane table as arrays ready for JAX, with fixed planes made relative.
+
+    ``fixed_rel[p] = (n, o − n·origin)`` so the solve happens near the origin.
+    """
+
+    kind: Int[np.ndarray, " P"]
+    light: Int[np.ndarray, " P"]
+    fixed_rel: Float[np.ndarray, "P 4"]
+    a_rel: Float[np.ndarray, "P 3"]
+    b_rel: Float[np.ndarray, "P 3"]
+    near: float
+    origin: Float[np.ndarray, "3"]
+
+    @staticmethod
+    def from_topology(topo: Topology, origin: Float[np.ndarray, "3"]) -> PlaneTable:
+        p = topo.planes
+        origin = np.asarray(origin, dtype=np.float64)
+        fixed = np.array(p.fixed, dtype=np.float64, copy=True)
+        is_fixed = p.kind == FIXED
+        fixed[is_fixed, 3] = fixed[is_fixed, 3] - fixed[is_fixed, :3] @ origin
+        return PlaneTable(
+            kind=np.asarray(p.kind, dtype=np.int32),
+            light=np.asarray(p.light, dtype=np.int32),
+            fixed_rel=fixed,
+            a_rel=np.asarray(p.a, dtype=np.float64) - origin,
+            b_rel=np.asarray(p.b, dtype=np.float64) - origin,
+            near=float(topo.near),
+            origin=origin,
+        )
+
+
+def light_sources(
+    lights: tuple[LightParams, ...],
+) -> tuple[Float[Array, "K 3"], Bool[np.ndarray, " K"]]:
+    """Stack the lights: (positions or travel directions (K, 3), is-point flags (K,), static)."""
+    if not lights:
+        return jnp.zeros((1, 3)), np.zeros(1, dtype=bool)
+    src = jnp.stack(
+        [lt.direction if isinstance(lt, DirectionalLightParams) else lt.position for lt in lights]
+    )
+    is_point = np.array([not isinstance(lt, DirectionalLightParams) for lt in lights])
+    return src, is_point
+
+
+def plane_equations(
+    kind: Int[Array, " P"],
+    light: Int[Array, " P"],
+    fixed_rel: Float[Array, "P 4"],
+    a_rel: Float[Array, "P 3"],
+    b_rel: Float[Array, "P 3"],
+    lights: tuple[LightParams, ...],
+    camera: CameraParams,
+    origin: Float[np.ndarray, "3"],
+    near: float,
+) -> tuple[Float[Array, "P 3"], Float[Array, " P"]]:
+    """Unit normals and offsets (relative to ``origin``) of every plane of a :class:`PlaneTable`.
+
+    The array arguments are the table's arrays (passed separately so that they can be traced
+    arguments of a jitted function rather than baked-in constants); ``origin`` and ``near``
+    are the table's static values.
+    """
+    origin = jnp.asarray(origin, dtype=a_rel.dtype)
+    src, is_point_np = light_sources(lights)
+    is_point = jnp.asarray(is_point_np)
+    li = jnp.clip(light, 0, src.shape[0] - 1)
+    s = src[li]  # (P, 3)
+    pt = is_point[li]
+    s_rel = jnp.where(pt[:, None], s - origin, s)
+    # SHADOW: point light: (a − L) × (b − L); directional: (b − a) × d
+    n_point = jnp.cross(a_rel - s_rel, b_rel - s_rel)
+    n_dir = jnp.cross(b_rel - a_rel, s_rel)
+    n_shadow = jnp.where(pt[:, None], n_point, n_dir)
+    eye_rel = camera.eye - origin
+    n_sight = jnp.cross(a_rel - eye_rel, b_rel - eye_rel)
+    fwd = safe_normalize(camera.target - camera.eye)
+    n_near = jnp.broadcast_to(fwd, a_rel.shape)
+
+    k = kind[:, None]
+    n = jnp.where(
+        k == FIXED,
+        fixed_rel[:, :3],
+        jnp.where(k == SHADOW, n_shadow, jnp.where(k == SIGHT, n_sight, n_near)),
+    )
+    unit = safe_normalize(n)
+    o_edge = jnp.sum(unit * a_rel, axis=-1)
+    o_fixed = safe_divide(fixed_rel[:, 3], safe_norm(fixed_rel[:, :3]))
+    o_near = jnp.sum(fwd * eye_rel) + jnp.asarray(near, dtype=a_rel.dtype)
+    o = jnp.where(kind == FIXED, o_fixed, jnp.where(kind == NEAR, o_near, o_edge))
+    return unit, o
+
+
+def solve_vertices(
+    n: Float[Array, "P 3"],
+    o: Float[Array, " P"],
+    vertex_planes: Int[Array, "V 3"],
+    origin: Float[Array, "3"],
+) -> Float[Array, "V 3"]:
+    """Intersection point of each vertex's three planes, in world coordinates.
+
+    x = (o0 (n1 × n2) + o1 (n2 × n0) + o2 (n0 × n1)) / (n0 · (n1 × n2)); rows whose system is
+    singular (padding) give ``origin``.
+    """
+    n0, n1, n2 = (n[vertex_planes[:, i]] for i in range(3))
+    o0, o1, o2 = (o[vertex_planes[:, i]][:, None] for i in range(3))
+    c12, c20, c01 = jnp.cross(n1, n2), jnp.cross(n2, n0), jnp.cross(n0, n1)
+    det = jnp.sum(n0 * c12, axis=-1)[:, None]
+    num = o0 * c12 + o1 * c20 + o2 * c01
+    return safe_divide(num, det) + origin
+
+
+# ----------------------------------------------------------------------------------------------
+# Camera
+
+
+def camera_frame(
+    camera: CameraParams,
+) -> tuple[Float[Array, "3"], Float[Array, "3"], Float[Array, "3"]]:
+    """(forward, right, true up) unit vectors of the pinhole (docs/conventions.md)."""
+    f = safe_normalize(camera.target - camera.eye)
+    r = safe_normalize(jnp.cross(f, camera.up))
+    u = jnp.cross(r, f)
+    return f, r, u
+
+
+def focal_length(camera: CameraParams, height: int) -> Float[Array, ""]:
+    """Focal length in pixels: (height / 2) / tan(fov_y / 2)."""
+    return (height / 2.0) / jnp.tan(jnp.deg2rad(camera.fov_y_deg) / 2.0)
+
+
+def project(
+    points: Float[Array, "N 3"], camera: CameraParams, width: int, height: int
+) -> tuple[Float[Array, "N 2"], Float[Array, " N"]]:
+    """Image coordinates (px, py) in pixels and depth zc of world points.
+
+    Points with zc ≤ 0 (behind the eye; only padding rows here, since camera fragments are
+    clipped to the near plane) are mapped with a guarded division and should be masked.
+    """
+    f, r, u = camera_frame(camera)
+    d = points - camera.eye
+    xc, yc, zc = d @ r, d @ u, d @ f
+    F = focal_length(camera, height)
+    px = width / 2.0 + F * safe_divide(xc, zc)
+    py = height / 2.0 - F * safe_divide(yc, zc)
+    return jnp.stack([px, py], axis=-1), zc
+
+
+def pixel_rays(
+    camera: CameraParams,
+    cols: Float[Array, "..."],
+    rows: Float[Array, "..."],
+    width: int,
+    height: int,
+) -> Float[Array, "... 3"]:
+    """Unnormalised direction of the ray from the eye through image point (cols, rows)."""
+    f, r, u = camera_frame(camera)
+    F = focal_length(camera, height)
+    return (
+        F * f
+        + (cols - width / 2.0)[..., None] * r
+        - (rows - height / 2.0)[..., None] * u
+    )

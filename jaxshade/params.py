@@ -1,0 +1,124 @@
+"""The continuous parameters of a render: a pytree you can differentiate and fit.
+
+Everything the image depends on continuously — and that a research script may want to fit —
+lives here; the discrete structure (which polygons shade which) lives in the topology. Select
+what to differentiate with a function, ``eqx.tree_at``-style::
+
+    p = params_from_scene(scene)
+    p = eqx.tree_at(lambda p: p.lights[0].position, p, jnp.array([1.0, 2.0, 3.0]))
+
+Units: scene units for positions; intensity I of a point light gives irradiance I / d^2;
+``fov_y_deg`` in degrees. Light order is the scene's.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .scene import DirectionalLight, PointLight, Scene
+
+
+class PointLightParams(eqx.Module):
+    position: Float[Array, "3"]
+    intensity: Float[Array, ""]
+
+
+class DirectionalLightParams(eqx.Module):
+    direction: Float[Array, "3"]  # the way the light travels; any non-zero length
+    irradiance: Float[Array, ""]
+
+
+LightParams = PointLightParams | DirectionalLightParams
+
+
+class CameraParams(eqx.Module):
+    eye: Float[Array, "3"]
+    target: Float[Array, "3"]
+    up: Float[Array, "3"]
+    fov_y_deg: Float[Array, ""]
+
+
+class RenderParams(eqx.Module):
+    """All continuous inputs of :func:`jaxshade.render.render`.
+
+    ``bump_tables[m]`` is the table of the m-th bump-mapped material, in the order of
+    ``scene.materials`` restricted to materials with a bump (see ``bump_material_names``).
+    """
+
+    lights: tuple[LightParams, ...]
+    camera: CameraParams
+    ambient: Float[Array, ""]
+    background: Float[Array, ""]
+    bump_tables: tuple[Float[Array, "h w"], ...] = ()
+
+
+def bump_material_names(scene: Scene) -> tuple[str, ...]:
+    """Names of the materials with a bump table, in the order used by ``bump_tables``."""
+    return tuple(name for name, m in scene.materials.items() if m.bump is not None)
+
+
+def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
+    """The scene's own parameter values as a :class:`RenderParams` pytree.
+
+    ``dtype`` defaults to JAX's default float (float64 when x64 is enabled, else float32).
+    """
+    dtype = dtype or jnp.zeros(()).dtype
+
+    def arr(x):
+        return jnp.asarray(np.asarray(x, dtype=np.float64), dtype=dtype)
+
+    lights = []
+    for light in scene.lights:
+        if isinstance(light, PointLight):
+            lights.append(PointLightParams(arr(light.position), arr(light.intensity)))
+        elif isinstance(light, DirectionalLight):
+            lights.append(DirectionalLightParams(arr(light.direction), arr(light.irradiance)))
+        else:  # pragma: no cover - the loader only makes these two
+            raise TypeError(f"params_from_scene: unknown light type {type(light).__name__}")
+    cam = scene.camera
+    camera = CameraParams(arr(cam.eye), arr(cam.target), arr(cam.up), arr(cam.fov_y_deg))
+    tables = tuple(arr(scene.materials[n].bump.table) for n in bump_material_names(scene))
+    return RenderParams(
+        lights=tuple(lights),
+        camera=camera,
+        ambient=arr(scene.ambient),
+        background=arr(scene.background),
+        bump_tables=tables,
+    )
+
+
+def scene_with_params(scene: Scene, params: RenderParams) -> Scene:
+    """A copy of ``scene`` whose lights, camera, ambient and background take ``params``' values.
+
+    Used to re-run the (numpy) clipper at a fitted estimate; bump tables are not copied back
+    (they do not change the topology).
+    """
+    import dataclasses
+
+    def np3(x):
+        return np.asarray(x, dtype=np.float64).reshape(3)
+
+    lights = []
+    for old, new in zip(scene.lights, params.lights, strict=True):
+        if isinstance(new, PointLightParams):
+            lights.append(PointLight(np3(new.position), float(new.intensity)))
+        else:
+            lights.append(DirectionalLight(np3(new.direction), float(new.irradiance)))
+    cam = params.camera
+    camera = dataclasses.replace(
+        scene.camera,
+        eye=np3(cam.eye),
+        target=np3(cam.target),
+        up=np3(cam.up),
+        fov_y_deg=float(cam.fov_y_deg),
+    )
+    return dataclasses.replace(
+        scene,
+        lights=tuple(lights),
+        camera=camera,
+        ambient=float(params.ambient),
+        background=float(params.background),
+    )

@@ -1,0 +1,312 @@
+"""Exact box-filtered coverage of one layer, sparse over boundary cells, differentiable in xy.
+
+``c_fp = area(fragment f ∩ pixel square p)`` (``shared/spec/image-model.md``), computed from
+Green's theorem: the area of f in cell (i, j) is
+
+    orient_f * Σ_{edges e of f} ∫_{y in [j, j+1]} clamp(i + 1 - x_e(y), 0, 1) dy.
+
+Each edge is cut into *pieces*, one per cell (column c, row r) it crosses; a piece with signed
+y-extent dy and mean x̄ adds dy * (c + 1 - x̄) to its own cell and dy to every cell right of it
+in the row. Pieces left of the image (x < 0) only add their dy, from column 0 on; pieces right of
+it or outside the rows add nothing visible. Sorting the pieces by (fragment, row, column) and
+running segmented scans gives, at the last piece of each (fragment, cell) group,
+
+    c = Σ_{pieces in the row with column <= c} dy  -  Σ_{pieces in cell c} dy * (x̄ - c),
+
+the exact coverage; the scans restart at every (fragment, row), so float32 roundoff stays local.
+Pixels where no piece of their covering fragment lies are whole: they come from the integer
+winding at pixel centres (``_winding.centre_ids``).
+
+Work is O(n_slots log n_slots + H W), with n_slots ~ 3 x (edge lengths in cells) + rows of
+the parts left of the image: never edges x pixels. Conventions: ``docs/conventions.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+from ._layout import exact_layout, roundoff_eps, strip, tiny_for
+from ._winding import (
+    centre_ids,
+    check_layer_shapes,
+    edge_endpoints,
+    fragment_orientation,
+    overflow_flag,
+)
+
+
+class LayerCoverage(eqx.Module):
+    """Sparse exact coverage of one layer of disjoint fragments.
+
+    Boundary entries (length S = n_slots): ``cell_frag`` (-1 unused), ``cell_row``,
+    ``cell_col``, ``cell_cov`` = area of fragment ∩ pixel square (pixels², in [0, 1]). Every
+    (fragment, pixel) pair touched by the fragment's boundary has exactly one entry; unused
+    entries have frag -1, row = col = 0, cov = 0. An entry may also exist (with its exact, possibly
+    0 or 1, area) for a cell the boundary only passes near.
+
+    ``interior[row, col]``: the fragment covering the pixel entirely where that fragment has no
+    entry there, else -1. Then for any per-(fragment, pixel) value S,
+
+        Σ_f c_fp S_f(p) = Σ_entries cov * S(frag, row, col) + [interior >= 0] S(interior, p).
+
+    ``needed``: slots the layer required; ``overflow = needed > S`` means coverage was dropped
+    (raised as an error when the call had ``throw=True``).
+    """
+
+    cell_frag: Int[Array, " S"]
+    cell_row: Int[Array, " S"]
+    cell_col: Int[Array, " S"]
+    cell_cov: Float[Array, " S"]
+    interior: Int[Array, "H W"]
+    needed: Int[Array, ""]
+    overflow: Bool[Array, ""]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.interior.shape
+
+    def weighted(
+        self, s_at: Callable[[Int[Array, "..."], Int[Array, "..."], Int[Array, "..."]], Array]
+    ) -> Float[Array, "H W"]:
+        """Σ_f c_fp S_f(p) for S given as a vectorised function ``s_at(frag, row, col)``.
+
+        ``s_at`` receives integer arrays of equal shape (always valid fragment indices; masked
+        entries are passed fragment 0 and their result discarded) and returns S there.
+        """
+        h, w = self.shape
+        ok = self.cell_frag >= 0
+        f = jnp.where(ok, self.cell_frag, 0)
+        s_cells = jnp.where(ok, s_at(f, self.cell_row, self.cell_col), 0)
+        img = jnp.zeros((h, w), self.cell_cov.dtype)
+        img = img.at[self.cell_row, self.cell_col].add(self.cell_cov * s_cells)
+        rows, cols = jnp.meshgrid(jnp.arange(h), jnp.arange(w), indexing="ij")
+        inside = self.interior >= 0
+        s_int = s_at(jnp.where(inside, self.interior, 0), rows, cols)
+        return img + jnp.where(inside, s_int, 0)
+
+    def weighted_dense(self, s: Float[Array, "F H W"]) -> Float[Array, "H W"]:
+        """Σ_f c_fp s[f, p] for a dense per-fragment image ``s`` (tests, small layers)."""
+        return self.weighted(lambda f, r, c: s[f, r, c])
+
+    def image(self) -> Float[Array, "H W"]:
+        """Σ_f c_fp: the layer's total coverage per pixel (1 minus the background weight)."""
+        h, w = self.shape
+        img = jnp.zeros((h, w), self.cell_cov.dtype)
+        img = img.at[self.cell_row, self.cell_col].add(self.cell_cov)
+        return img + (self.interior >= 0).astype(img.dtype)
+
+
+def _seg_add(a, b):
+    """Segmented-sum combiner on (start flag, value) pairs (associative)."""
+    fa, va = a
+    fb, vb = b
+    return fa | fb, jnp.where(fb, vb, va + vb)
+
+
+def exact_coverage(
+    xy: Float[Array, "V 2"],
+    edges: Int[Array, "E 2"],
+    edge_frag: Int[Array, " E"],
+    n_frag: int,
+    height: int,
+    width: int,
+    n_slots: int,
+    *,
+    throw: bool = True,
+) -> LayerCoverage:
+    """Exact sparse coverage of a layer (see :class:`LayerCoverage`); differentiable in ``xy``.
+
+    Args:
+        xy: vertex positions in image coordinates (pixels, y down); carries the gradients.
+        edges: directed edges (vertex index pairs), rings closed; orientation arbitrary per
+            fragment but consistent within it (holes opposite to the outer ring).
+        edge_frag: fragment of each edge, -1 for padding.
+        n_frag, height, width, n_slots: static sizes; ``n_slots`` from
+            ``bucket_size(count_slots(...))``.
+        throw: raise (``eqx.error_if``) when the layer needs more than ``n_slots`` slots;
+            with ``throw=False`` the result's ``overflow`` flag says so instead.
+    """
+    check_layer_shapes(xy, edges, edge_frag, n_frag, height, width, n_slots, "exact_coverage")
+    dtype = xy.dtype
+    valid = edge_frag >= 0
+    x0, y0, x1, y1 = edge_endpoints(xy, edges, edge_frag)
+    orient = fragment_orientation(xy, edges, edge_frag, n_frag)
+    tiny = tiny_for(dtype)
+    sx0, sy0, sx1, sy1 = (jax.lax.stop_gradient(a) for a in (x0, y0, x1, y1))
+    scale = max(height, width) + jnp.max(
+        jnp.where(
+            valid,
+            jnp.maximum(
+                jnp.maximum(jnp.abs(sx0), jnp.abs(sy0)), jnp.maximum(jnp.abs(sx1), jnp.abs(sy1))
+            ),
+            0.0,
+        ),
+        initial=0.0,
+    )
+    eps = roundoff_eps(dtype, height, width, 1.0) * scale
+
+    # ---- slot -> (edge, cell) ------------------------------------------------------------
+    lay = exact_layout(jnp, sx0, sy0, sx1, sy1, valid, height, width, eps, tiny)
+    ends = jnp.cumsum(lay.n_slots)
+    needed = (ends[-1] if ends.shape[0] else jnp.int32(0)).astype(jnp.int32)
+    s = jnp.arange(n_slots, dtype=jnp.int32)
+    e = jnp.searchsorted(ends, s, side="right").astype(jnp.int32)
+    in_use = e < edges.shape[0]
+    e = jnp.minimum(e, max(edges.shape[0] - 1, 0))
+    k = s - (ends[e] - lay.n_slots[e])
+    n_mid = 3 * lay.n_major[e]
+    is_left = k >= n_mid
+    major = lay.major_lo[e] + k // 3
+    minor_off = k % 3
+    a0x, a0y, a1x, a1y = sx0[e], sy0[e], sx1[e], sy1[e]
+    adx, ady = a1x - a0x, a1y - a0y
+    shallow = lay.shallow[e]
+    # The minor-axis range of the middle part within the major cell, dilated by eps.
+    p0 = jnp.where(shallow, a0x, a0y)
+    dp = jnp.where(shallow, adx, ady)
+    q0 = jnp.where(shallow, a0y, a0x)
+    dq = jnp.where(shallow, ady, adx)
+    mj = major.astype(dtype)
+    tl, th = strip(jnp, p0, dp, mj - eps, mj + 1.0 + eps, tiny)
+    tl = jnp.maximum(tl, lay.t_lo[e])
+    th = jnp.minimum(th, lay.t_hi[e])
+    q_lo = jnp.minimum(q0 + tl * dq, q0 + th * dq)
+    minor = jnp.clip(jnp.floor(q_lo - eps), -2, max(height, width) + 2).astype(jnp.int32)
+    minor = minor + minor_off
+    col = jnp.where(is_left, -1, jnp.where(shallow, major, minor))
+    row = jnp.where(is_left, lay.left_row_lo[e] + (k - n_mid), jnp.where(shallow, minor, major))
+    ok = in_use & (row >= 0) & (row < height) & (col >= -1) & (col < width)
+    ok = ok & jnp.where(is_left, True, col >= 0)
+
+    # ---- the piece of edge e in cell (col, row) -------------------------------------------
+    # The parameter t of each strip boundary is computed in global coordinates, by the same
+    # expression in both cells that share the boundary, so the pieces partition the edge
+    # exactly (no gap, no overlap, even for nearly axis-parallel edges). The endpoints are then
+    # evaluated in cell-local coordinates and clipped to the cell, which keeps roundoff small.
+    ex0, ey0, ex1, ey1 = x0[e], y0[e], x1[e], y1[e]
+    dx, dy = ex1 - ex0, ey1 - ey0
+    cx = jnp.maximum(col, 0).astype(dtype)
+    ry = row.astype(dtype)
+    # left slots: the strip x in [below the whole edge, 0); middle slots: [c, c + 1]
+    below = jax.lax.stop_gradient(jnp.minimum(ex0, ex1)) - 1.0
+    x_lo = jnp.where(is_left, below, cx)
+    x_hi = jnp.where(is_left, 0.0, cx + 1.0)
+    txl, txh = strip(jnp, ex0, dx, x_lo, x_hi, tiny)
+    tyl, tyh = strip(jnp, ey0, dy, ry, ry + 1.0, tiny)
+    t0 = jnp.maximum(jnp.maximum(txl, tyl), 0.0)
+    t1 = jnp.minimum(jnp.minimum(txh, tyh), 1.0)
+    nonempty = ok & (t1 > t0)
+    t0 = jnp.where(nonempty, t0, 0.0)
+    t1 = jnp.where(nonempty, t1, 0.0)
+    lx0, ly0 = ex0 - cx, ey0 - ry
+    ya = jnp.clip(ly0 + t0 * dy, 0.0, 1.0)
+    yb = jnp.clip(ly0 + t1 * dy, 0.0, 1.0)
+    xa = jnp.clip(lx0 + t0 * dx, 0.0, 1.0)
+    xb = jnp.clip(lx0 + t1 * dx, 0.0, 1.0)
+    piece_dy = jnp.where(nonempty, yb - ya, 0.0)
+    piece_q = jnp.where(nonempty & ~is_left, piece_dy * 0.5 * (xa + xb), 0.0)
+
+    # ---- sort by (fragment, row, column), segmented scans ----------------------------------
+    frag = jnp.where(ok, edge_frag[e], n_frag)
+    row_k = jnp.where(ok, row, 0)
+    col_k = jnp.where(ok, col, 0)
+    sf, sr, sc, perm = jax.lax.sort((frag, row_k, col_k, s), num_keys=3)
+    pdy, pq = piece_dy[perm], piece_q[perm]
+    first = jnp.arange(n_slots) == 0
+    row_start = first | (sf != jnp.roll(sf, 1)) | (sr != jnp.roll(sr, 1))
+    grp_start = row_start | (sc != jnp.roll(sc, 1))
+    grp_last = jnp.roll(grp_start, -1) | (jnp.arange(n_slots) == n_slots - 1)
+    _, srow = jax.lax.associative_scan(_seg_add, (row_start, pdy))
+    _, sgrp = jax.lax.associative_scan(_seg_add, (grp_start, pq))
+    live = grp_last & (sf < n_frag) & (sc >= 0)
+    sign = orient[jnp.minimum(sf, max(n_frag - 1, 0))].astype(dtype) if n_frag else 1.0
+    cov = jnp.where(live, sign * (srow - sgrp), 0.0)
+    cell_frag = jnp.where(live, sf, -1).astype(jnp.int32)
+    cell_row = jnp.where(live, sr, 0).astype(jnp.int32)
+    cell_col = jnp.where(live, sc, 0).astype(jnp.int32)
+
+    # ---- interior: winding at pixel centres, unless that fragment has an entry there -------
+    ids, needed_c = centre_ids(x0, y0, x1, y1, edge_frag, orient, n_frag, height, width, n_slots)
+    has = jnp.zeros((height, width), bool)
+    hit = live & (ids[cell_row, cell_col] == cell_frag)
+    has = has.at[jnp.where(live, cell_row, height), cell_col].max(hit, mode="drop")
+    interior = jnp.where(has, -1, ids)
+
+    needed = jnp.maximum(needed, needed_c)
+    overflow = overflow_flag(needed, n_slots)
+    if throw:
+        cov = eqx.error_if(
+            cov,
+            overflow,
+            "exact_coverage: the layer needs more slots than n_slots; "
+            "recompute n_slots with bucket_size(count_slots(...))",
+        )
+    return LayerCoverage(cell_frag, cell_row, cell_col, cov, interior, needed, overflow)
+
+
+def coverage_image(
+    xy: Float[Array, "V 2"],
+    edges: Int[Array, "E 2"],
+    edge_frag: Int[Array, " E"],
+    n_frag: int,
+    height: int,
+    width: int,
+    n_slots: int,
+    *,
+    throw: bool = True,
+) -> Float[Array, "H W"]:
+    """Σ_f c_fp per pixel: the exact total coverage of the layer (differentiable in ``xy``)."""
+    return exact_coverage(xy, edges, edge_frag, n_frag, height, width, n_slots, throw=throw).image()
+
+
+def _clamp_antiderivative(u):
+    """G with G' = clamp(u, 0, 1), G(0) = 0."""
+    return jnp.where(u <= 0, 0.0, jnp.where(u >= 1, u - 0.5, 0.5 * u * u))
+
+
+def dense_coverage_debug(
+    xy: Float[Array, "V 2"],
+    edges: Int[Array, "E 2"],
+    edge_frag: Int[Array, " E"],
+    n_frag: int,
+    height: int,
+    width: int,
+) -> Float[Array, "F H W"]:
+    """Dense c_fp for every fragment and pixel, O(E H W): a debugging and testing aid only.
+
+    Independent of the sparse path: each edge is clipped to each row strip in closed form and
+    ∫ clamp(i + 1 - x, 0, 1) dy is taken with the antiderivative of the clamp, per column.
+    """
+    x0, y0, x1, y1 = edge_endpoints(xy, edges, edge_frag)
+    orient = fragment_orientation(xy, edges, edge_frag, n_frag).astype(xy.dtype)
+    j = jnp.arange(height, dtype=xy.dtype)[None, :]  # (1, H)
+    ylo, yhi = jnp.minimum(y0, y1)[:, None], jnp.maximum(y0, y1)[:, None]
+    a = jnp.clip(j, ylo, yhi)
+    b = jnp.clip(j + 1.0, ylo, yhi)  # y-extent [a, b] of the edge in row j, as (E, H)
+    dyt = (y1 - y0)[:, None]
+    flat = dyt == 0
+    dyt_s = jnp.where(flat, 1.0, dyt)
+    xa = x0[:, None] + (a - y0[:, None]) / dyt_s * (x1 - x0)[:, None]
+    xb = x0[:, None] + (b - y0[:, None]) / dyt_s * (x1 - x0)[:, None]
+    sgn = jnp.where(dyt > 0, 1.0, -1.0)
+    length = jnp.where(flat, 0.0, (b - a) * sgn)  # signed dy of the piece
+    i = jnp.arange(width, dtype=xy.dtype)[None, None, :]
+    ua = (i + 1.0) - xa[..., None]
+    ub = (i + 1.0) - xb[..., None]
+    du = ub - ua
+    small = jnp.abs(du) < 1e-9
+    du_s = jnp.where(small, 1.0, du)
+    mean = jnp.where(
+        small,
+        jnp.clip(0.5 * (ua + ub), 0.0, 1.0),
+        (_clamp_antiderivative(ub) - _clamp_antiderivative(ua)) / du_s,
+    )
+    contrib = length[..., None] * mean  # (E, H, W)
+    seg = jnp.where(edge_frag >= 0, edge_frag, n_frag)
+    per = jax.ops.segment_sum(contrib, seg, num_segments=n_frag + 1)[:n_frag]
+    return per * orient[:, None, None]

@@ -1,0 +1,92 @@
+"""Exact box-filtered pixel coverage of a projected polygon, with shapely (reference path).
+
+``c_p = area(P ∩ S_p)`` where P is the fragment's image (a polygon with holes, in image
+coordinates) and S_p = [i, i+1] x [j, j+1] is pixel (i, j)'s square; see
+``shared/spec/image-model.md``. Float64 throughout; GEOS computes each overlay in double
+precision, so a coverage is exact to ~1e-15 per pixel.
+
+Only the pixels of the polygon's bounding box are considered. Among them, squares that the
+polygon contains get coverage 1 without an overlay, squares that it does not touch get 0, and
+only the squares that its boundary crosses go through ``shapely.intersection``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from jaxtyping import Float, Int
+
+
+@dataclass(frozen=True, eq=False)
+class CoverageBlock:
+    """Coverage of one polygon over the pixels it touches.
+
+    ``rows[k]``, ``cols[k]`` is a pixel with non-zero coverage ``values[k]`` (in pixel areas,
+    in (0, 1]); pixels not listed have coverage 0.
+    """
+
+    rows: Int[np.ndarray, " k"]
+    cols: Int[np.ndarray, " k"]
+    values: Float[np.ndarray, " k"]
+
+
+def image_polygon(rings: Sequence[Float[np.ndarray, "n 2"]]) -> shapely.Polygon:
+    """A shapely polygon from image-space rings (outer ring first, then holes).
+
+    Orientation does not matter (area is unsigned here). Raises ``ValueError`` if the rings do not
+    form a valid polygon: a projected fragment is a projective image of a valid planar polygon,
+    so an invalid one means a broken fragment, which must not be silently repaired.
+    """
+    if len(rings) == 0:
+        raise ValueError("image_polygon: a fragment needs at least its outer ring, got no rings")
+    for k, ring in enumerate(rings):
+        ring = np.asarray(ring)
+        if ring.ndim != 2 or ring.shape[1] != 2 or ring.shape[0] < 3:
+            raise ValueError(
+                f"image_polygon: ring {k} must have shape (n >= 3, 2), got {ring.shape}"
+            )
+    poly = shapely.Polygon(rings[0], holes=list(rings[1:]))
+    if not poly.is_valid:
+        raise ValueError(
+            f"image_polygon: the projected fragment is not a valid polygon "
+            f"({shapely.is_valid_reason(poly)})"
+        )
+    return poly
+
+
+def pixel_coverage(poly: shapely.Polygon, width: int, height: int) -> CoverageBlock:
+    """Exact coverage of every pixel of a ``width`` x ``height`` image by ``poly``.
+
+    ``poly`` is in image coordinates (pixel units, y down). Pixels outside the image are not
+    reported (what falls outside the picture is simply not seen).
+    """
+    if poly.is_empty or poly.area == 0.0:
+        return _empty()
+    minx, miny, maxx, maxy = poly.bounds
+    i0, i1 = max(0, int(np.floor(minx))), min(width, int(np.ceil(maxx)))
+    j0, j1 = max(0, int(np.floor(miny))), min(height, int(np.ceil(maxy)))
+    if i0 >= i1 or j0 >= j1:
+        return _empty()
+    jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1), indexing="ij")
+    ii, jj = ii.ravel(), jj.ravel()
+    squares = shapely.box(ii, jj, ii + 1.0, jj + 1.0)
+
+    shapely.prepare(poly)
+    # Three classes of squares: inside (coverage 1), crossed by the boundary, disjoint.
+    inside = shapely.contains_properly(poly, squares)
+    touching = shapely.intersects(poly, squares) & ~inside
+    values = np.zeros(ii.shape[0])
+    values[inside] = 1.0
+    values[touching] = shapely.area(shapely.intersection(squares[touching], poly))
+    shapely.destroy_prepared(poly)
+
+    keep = values > 0.0
+    return CoverageBlock(jj[keep], ii[keep], values[keep])
+
+
+def _empty() -> CoverageBlock:
+    z = np.zeros(0, dtype=np.int64)
+    return CoverageBlock(z, z.copy(), np.zeros(0))

@@ -1,0 +1,217 @@
+"""JAX shading of ``shared/spec/image-model.md``: ambient, Lambert, Phong, smooth, bumped normals.
+
+Shading is evaluated at x_fp, the point where the ray through the centre of pixel p meets the
+plane of the fragment's polygon. Per-polygon constants (plane, albedo, smooth-normal and uv
+frames) live in a :class:`SurfaceTable` built once from the scene (numpy); the functions here
+gather rows of it by polygon index, so one call shades any mix of polygons and pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .geometry import pixel_rays, safe_divide, safe_norm, safe_normalize
+from .params import DirectionalLightParams, RenderParams
+from .scene import Scene, polygon_plane
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceTable:
+    """Per-polygon shading constants (numpy, float64), indexed by global polygon index.
+
+    Smooth normals: for a triangle with vertex normals (n0, n1, n2), the barycentric
+    coordinates of a point x are λ1 = (x − p0)·g1, λ2 = (x − p0)·g2 (g1, g2 in-plane dual
+    vectors) and the interpolated normal is (1 − λ1 − λ2) n0 + λ1 n1 + λ2 n2.
+    uv: u = (x − p0)·gu + u0, v = (x − p0)·gv + v0 (the affine map of the polygon).
+    """
+
+    normal: Float[np.ndarray, "N 3"]  # unit front normal
+    offset: Float[np.ndarray, " N"]  # n·x = offset
+    albedo: Float[np.ndarray, "N 3"]
+    specular: Float[np.ndarray, " N"]
+    shininess: Float[np.ndarray, " N"]
+    two_sided: np.ndarray  # bool (N,)
+    smooth: np.ndarray  # bool (N,)
+    p0: Float[np.ndarray, "N 3"]
+    bary: Float[np.ndarray, "N 2 3"]  # g1, g2
+    vnormals: Float[np.ndarray, "N 3 3"]  # n0, n1, n2 (unit) or zeros
+    has_uv: np.ndarray  # bool (N,)
+    uv_grad: Float[np.ndarray, "N 2 3"]  # gu, gv
+    uv0: Float[np.ndarray, "N 2"]
+    pu: Float[np.ndarray, "N 3"]  # ∂P/∂u
+    pv: Float[np.ndarray, "N 3"]  # ∂P/∂v
+    bump: Int[np.ndarray, " N"]  # index into RenderParams.bump_tables, -1 for none
+
+    @staticmethod
+    def from_scene(scene: Scene) -> SurfaceTable:
+        from .params import bump_material_names
+
+        bump_names = bump_material_names(scene)
+        rows = scene.flat_polygons()
+        n = len(rows)
+        t = {
+            "normal": np.zeros((n, 3)),
+            "offset": np.zeros(n),
+            "albedo": np.zeros((n, 3)),
+            "specular": np.zeros(n),
+            "shininess": np.ones(n),
+            "two_sided": np.zeros(n, bool),
+            "smooth": np.zeros(n, bool),
+            "p0": np.zeros((n, 3)),
+            "bary": np.zeros((n, 2, 3)),
+            "vnormals": np.zeros((n, 3, 3)),
+            "has_uv": np.zeros(n, bool),
+            "uv_grad": np.zeros((n, 2, 3)),
+            "uv0": np.zeros((n, 2)),
+            "pu": np.zeros((n, 3)),
+            "pv": np.zeros((n, 3)),
+            "bump": -np.ones(n, np.int32),
+        }
+        for g, (oi, _pi, poly, mat) in enumerate(rows):
+            nrm, off = polygon_plane(poly)
+            t["normal"][g], t["offset"][g] = nrm, off
+            t["albedo"][g] = mat.albedo
+            t["specular"][g], t["shininess"][g] = mat.specular, mat.shininess
+            t["two_sided"][g] = poly.two_sided
+            p0 = poly.vertices[0]
+            t["p0"][g] = p0
+            if poly.normals is not None and len(poly.vertices) == 3:
+                t["smooth"][g] = True
+                t["bary"][g] = _dual_vectors(poly.vertices[1] - p0, poly.vertices[2] - p0, nrm)
+                vn = np.asarray(poly.normals, dtype=np.float64)
+                t["vnormals"][g] = vn / np.linalg.norm(vn, axis=1, keepdims=True)
+            if poly.uv is not None:
+                t["has_uv"][g] = True
+                gu, gv, uv0, pu, pv = _affine_uv(poly.vertices, poly.uv, nrm)
+                t["uv_grad"][g] = np.stack([gu, gv])
+                t["uv0"][g] = uv0
+                t["pu"][g], t["pv"][g] = pu, pv
+            if mat.bump is not None:
+                t["bump"][g] = bump_names.index(scene.objects[oi].material)
+        return SurfaceTable(**t)
+
+
+def _dual_vectors(e1, e2, n):
+    """In-plane vectors g1, g2 with g_i · e_j = δ_ij (barycentric gradients)."""
+    m = np.stack([e1, e2, n])  # rows
+    inv = np.linalg.inv(m)  # columns are the duals
+    return np.stack([inv[:, 0], inv[:, 1]])
+
+
+def _affine_uv(vertices, uv, n):
+    """The polygon's affine uv map as gradients (gu, gv), uv at vertex 0, and Pu, Pv."""
+    p0 = vertices[0]
+    d = vertices - p0
+    uv = np.asarray(uv, dtype=np.float64)
+    duv = uv - uv[0]
+    # least squares: duv ≈ d @ G^T with G constrained to the plane (add n·g = 0 rows)
+    a = np.concatenate([d, n[None, :]])
+    b = np.concatenate([duv, np.zeros((1, 2))])
+    g, *_ = np.linalg.lstsq(a, b, rcond=None)  # (3, 2)
+    gu, gv = g[:, 0], g[:, 1]
+    # P(u, v): Pu, Pv are the in-plane vectors dual to (gu, gv)
+    inv = np.linalg.inv(np.stack([gu, gv, n]))
+    return gu, gv, uv[0], inv[:, 0], inv[:, 1]
+
+
+def pixel_points(
+    params: RenderParams,
+    surf: dict,
+    poly: Int[Array, "..."],
+    cols: Float[Array, "..."],
+    rows: Float[Array, "..."],
+    width: int,
+    height: int,
+) -> tuple[Float[Array, "... 3"], Float[Array, "... 3"]]:
+    """x_fp = pixel-centre ray ∩ polygon plane, and the unit vector from x toward the eye."""
+    cam = params.camera
+    ray = pixel_rays(cam, cols, rows, width, height)
+    n = surf["normal"][poly]
+    t = safe_divide(surf["offset"][poly] - jnp.sum(n * cam.eye, -1), jnp.sum(n * ray, -1))
+    x = cam.eye + t[..., None] * ray
+    return x, safe_normalize(-ray)
+
+
+def shading_normal(
+    params: RenderParams,
+    surf: dict,
+    poly: Int[Array, "..."],
+    x: Float[Array, "... 3"],
+    bump_fn=None,
+) -> Float[Array, "... 3"]:
+    """The unit normal n' used for shading: flat, smooth-interpolated, or bump-perturbed.
+
+    Oriented toward the eye for two-sided polygons (image-model.md); one-sided polygons keep
+    their front normal (seen from the back they get no light terms at all, by topology).
+    """
+    n = surf["normal"][poly]
+    d = x - surf["p0"][poly]
+    lam = jnp.einsum("...ij,...j->...i", surf["bary"][poly], d)
+    w = jnp.concatenate([1.0 - lam.sum(-1, keepdims=True), lam], axis=-1)
+    n_smooth = safe_normalize(jnp.einsum("...i,...ij->...j", w, surf["vnormals"][poly]))
+    n = jnp.where(surf["smooth"][poly][..., None], n_smooth, n)
+    if bump_fn is not None:
+        n = bump_fn(params, surf, poly, x, n)
+    eye_side = jnp.sum(surf["normal"][poly] * params.camera.eye, -1) - surf["offset"][poly]
+    flip = surf["two_sided"][poly] & (eye_side < 0)
+    return jnp.where(flip[..., None], -n, n)
+
+
+def light_terms(
+    params: RenderParams, k: int, x: Float[Array, "... 3"]
+) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
+    """Unit direction ω toward light k and its irradiance E at points x."""
+    light = params.lights[k]
+    if isinstance(light, DirectionalLightParams):
+        w = safe_normalize(-light.direction)
+        return jnp.broadcast_to(w, x.shape), jnp.broadcast_to(light.irradiance, x.shape[:-1])
+    d = light.position - x
+    dist2 = jnp.sum(d * d, -1)
+    return safe_normalize(d), safe_divide(light.intensity, dist2)
+
+
+def shade_light(
+    params: RenderParams,
+    surf: dict,
+    k: int,
+    poly: Int[Array, "..."],
+    x: Float[Array, "... 3"],
+    view: Float[Array, "... 3"],
+    normal: Float[Array, "... 3"],
+) -> Float[Array, "... 3"]:
+    """ρ·E·max(0, n'·ω) + ks·E·max(0, r·v)^shininess for light k (RGB)."""
+    w, e = light_terms(params, k, x)
+    ndotl = jnp.sum(normal * w, -1)
+    diffuse = surf["albedo"][poly] * (e * jnp.maximum(ndotl, 0.0))[..., None]
+    refl = 2.0 * ndotl[..., None] * normal - w
+    rv = jnp.sum(refl * view, -1)
+    pos = rv > 0
+    shin = surf["shininess"][poly]
+    # double where: rv**shin has an infinite slope at rv = 0 when shininess < 1
+    spec_lobe = jnp.where(pos, jnp.power(jnp.where(pos, rv, 1.0), shin), 0.0)
+    spec = surf["specular"][poly] * e * spec_lobe
+    return diffuse + spec[..., None]
+
+
+def surface_arrays(table: SurfaceTable, dtype) -> dict:
+    """The table as a dict of JAX arrays (floats in ``dtype``)."""
+    out = {}
+    for name, val in table.__dict__.items():
+        val = np.asarray(val)
+        out[name] = jnp.asarray(val, dtype=dtype) if val.dtype.kind == "f" else jnp.asarray(val)
+    return out
+
+
+__all__ = [
+    "SurfaceTable",
+    "light_terms",
+    "pixel_points",
+    "safe_norm",
+    "shade_light",
+    "shading_normal",
+    "surface_arrays",
+]

@@ -1,0 +1,181 @@
+"""Recover plane labels for the clipper's snapped output polygons (architecture.md, "labels").
+
+Edges are labelled, not vertices: an output edge gets every candidate line whose segment both its
+endpoints lie within ``tol`` of. Edges shorter than ``short`` (snap-rounding artefacts near a
+point where several lines meet) are collapsed; consecutive edges sharing a line are merged; a
+vertex is then the pair of lines of the two runs that meet there, the best-conditioned pair
+(largest |sin| of the angle between the lines) when a run matches several lines.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from ._lines import LineSet
+from .types import TopologyError
+
+THIN = 8.0  # drop output pieces (and holes) with area < THIN × grid × perimeter
+
+
+def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
+    """The non-thin polygons of a geometry, exterior counter-clockwise, holes clockwise."""
+    out = []
+    for part in shapely.get_parts(geom):
+        if not isinstance(part, shapely.Polygon) or part.is_empty:
+            continue
+        if part.area < THIN * g * part.length:
+            continue
+        holes = [r for r in part.interiors
+                 if shapely.Polygon(r).area >= THIN * g * r.length]
+        if len(holes) != len(part.interiors):
+            part = shapely.Polygon(part.exterior, holes)
+        out.append(shapely.orient_polygons(part, exterior_cw=False))
+    return out
+
+
+def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: str):
+    """Label every ring of every part.
+
+    Returns a list (per part) of lists (per ring, outer first) of vertices, each
+    ``(spec_p, spec_q, xy, sin)``: the two line specs, the snapped 2D position and |sin| of the
+    angle between the two lines.
+    """
+    if not parts:
+        return []
+    tol, short = 4.0 * g, 8.0 * g
+    abc, seg = lines.arrays()
+    if abc.shape[0] == 0:
+        raise TopologyError(f"{where}: output polygons but no candidate lines")
+    rings = []  # (part index, coords (m, 2))
+    for pi, part in enumerate(parts):
+        for r in (part.exterior, *part.interiors):
+            xy = np.asarray(r.coords)[:-1]
+            rings.append((pi, xy))
+    P = np.concatenate([xy for _, xy in rings])
+    Q = np.concatenate([np.roll(xy, -1, axis=0) for _, xy in rings])
+    tree = shapely.STRtree(shapely.linestrings(seg))
+    eg = shapely.linestrings(np.stack([P, Q], axis=1))
+    ei, li = tree.query(eg, predicate="dwithin", distance=2.0 * tol)
+    ok = _near(P[ei], abc[li], seg[li], tol) & _near(Q[ei], abc[li], seg[li], tol)
+    ei, li = ei[ok], li[ok]
+    match: list[list[int]] = [[] for _ in range(P.shape[0])]
+    for e, ln in zip(ei.tolist(), li.tolist(), strict=True):
+        match[e].append(ln)
+    length = np.hypot(*(Q - P).T)
+
+    out: list[list] = [[] for _ in parts]
+    dropped = [False] * len(parts)
+    e0 = 0
+    for pi, xy in rings:
+        m = xy.shape[0]
+        sets = [frozenset(match[e0 + k]) for k in range(m)]
+        lens = length[e0 : e0 + m]
+        e0 += m
+        ring = _label_ring(xy, sets, lens, short, tol, abc, lines.spec, where)
+        if ring is None:
+            # a ring that collapses under the grid: a whole part when it is the outer ring
+            if not out[pi]:
+                dropped[pi] = True
+            continue
+        if not dropped[pi]:
+            out[pi].append(ring)
+    return [p for p, d in zip(out, dropped, strict=True) if p and not d]
+
+
+def _near(p, abc, seg, tol):
+    dline = np.abs(abc[:, 0] * p[:, 0] + abc[:, 1] * p[:, 1] - abc[:, 2])
+    s0, s1 = seg[:, 0], seg[:, 1]
+    d = s1 - s0
+    dd = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", p - s0, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    dseg = np.hypot(*(p - s0 - t[:, None] * d).T)
+    return (dline <= tol) & (dseg <= 2.0 * tol)
+
+
+def _dist(abc_row, p) -> float:
+    return abs(abc_row[0] * p[0] + abc_row[1] * p[1] - abc_row[2])
+
+
+def _merge_collinear(runs, xy, abc, tol):
+    """Merge neighbouring runs on coincident lines (collinear edges of different polygons,
+    e.g. the shadows of two aligned box tops): the vertex between them is not a corner."""
+    m = xy.shape[0]
+    changed = True
+    while changed and len(runs) >= 2:
+        changed = False
+        for r in range(len(runs)):
+            a, b = runs[r - 1], runs[r]
+            if a is b:
+                break
+            pa, pb = xy[a[2]], xy[(b[3] + 1) % m]
+            if any(_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol
+                   for x in a[1] for y in b[0]):
+                runs[r - 1] = [a[0], b[1], a[2], b[3]]
+                del runs[r]
+                changed = True
+                break
+    return runs
+
+
+def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
+    m = xy.shape[0]
+    keep = [k for k in range(m) if lens[k] >= short]
+    if len(keep) < 3:
+        return None
+    for k in keep:
+        if not sets[k]:
+            raise TopologyError(
+                f"{where}: output edge {xy[k].tolist()} -> {xy[(k + 1) % m].tolist()} "
+                f"(length {lens[k]:.3g}) lies on no candidate line"
+            )
+    L = len(keep)
+    # junction position between long edge keep[j-1] and keep[j]: middle of collapsed chain
+    start = None
+    for j in range(L):
+        if not (sets[keep[j - 1]] & sets[keep[j]]):
+            start = j
+            break
+    if start is None:
+        return None  # all edges on one line: a degenerate sliver
+    order = keep[start:] + keep[:start]
+    # runs of edges sharing a line: [first-edge lines, last-edge lines, first edge, last edge]
+    runs = []
+    cur, first = sets[order[0]], order[0]
+    last = first
+    for k in order[1:]:
+        nxt = cur & sets[k]
+        if nxt:
+            cur, last = nxt, k
+        else:
+            runs.append([cur, cur, first, last])
+            cur, first, last = sets[k], k, k
+    runs.append([cur, cur, first, last])
+    runs = _merge_collinear(runs, xy, abc, tol)
+    if runs is None or len(runs) < 3:
+        return None
+    ring = []
+    for r in range(len(runs)):
+        _, sa, _, la = runs[r - 1]
+        sb, _, fb, _ = runs[r]
+        # snapped junction: from the end of edge la to the start of edge fb (short edges between)
+        p_end = xy[(la + 1) % m]
+        p_start = xy[fb]
+        pos = 0.5 * (p_end + p_start)
+        # best-conditioned pair; among pairs within 2x of the best, the first in creation
+        # order, so that a small parameter change does not flip the choice (stable signature)
+        pairs = [(abs(abc[a, 0] * abc[b, 1] - abc[a, 1] * abc[b, 0]), a, b)
+                 for a in sorted(sa) for b in sorted(sb)]
+        top = max(p[0] for p in pairs)
+        bs, ba, bb = min((p for p in pairs if p[0] >= 0.5 * top), key=lambda p: (p[1], p[2]))
+        best = (ba, bb)
+        if bs < 1e-12:
+            raise TopologyError(
+                f"{where}: vertex near {pos.tolist()} is between parallel lines "
+                f"{specs[best[0]]} and {specs[best[1]]}"
+            )
+        ring.append((best, specs[best[0]], specs[best[1]], pos, bs))
+    # canonical start (the smallest label pair): shapely's choice of first vertex must not
+    # change the topology's signature
+    r0 = min(range(len(ring)), key=lambda r: ring[r][0])
+    return [v[1:] for v in ring[r0:] + ring[:r0]]

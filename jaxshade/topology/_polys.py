@@ -1,0 +1,130 @@
+"""Flat numpy view of a scene's polygons, built once per clipper run.
+
+Every polygon gets its unit front normal ``n``, plane offset ``o`` (n·x = o), centroid ``c``
+(mean of the outer ring, as :func:`jaxshade.scene.polygon_plane`), and an orthonormal frame
+(u, v) with u × v = n, so that counter-clockwise in (u, v) is counter-clockwise seen from the
+front. Local 2D coordinates are taken about ``c``: keeping the origin on the polygon is what
+makes the 1e6-offset scenes exact to the last bits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from jaxtyping import Bool, Float, Int
+
+from ..scene import Scene
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross for (..., 3) arrays without its axis bookkeeping (hot path on tiny arrays)."""
+    a, b = np.asarray(a), np.asarray(b)
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+def frame_of(n: Float[np.ndarray, "3"]) -> tuple[np.ndarray, np.ndarray]:
+    """An orthonormal (u, v) with u × v = n, for a unit normal n."""
+    axis = np.zeros(3)
+    axis[int(np.argmin(np.abs(n)))] = 1.0
+    u = cross(axis, n)
+    u /= np.linalg.norm(u)
+    return u, cross(n, u)
+
+
+@dataclass(frozen=True, eq=False)
+class PolyData:
+    n: Float[np.ndarray, "N 3"]
+    o: Float[np.ndarray, " N"]
+    c: Float[np.ndarray, "N 3"]
+    u: Float[np.ndarray, "N 3"]
+    v: Float[np.ndarray, "N 3"]
+    two_sided: Bool[np.ndarray, " N"]
+    rings: list[list[np.ndarray]]  # per polygon: outer ring first, then holes, each (k, 3)
+    vert: Float[np.ndarray, "M 3"]  # every ring vertex of every polygon
+    vert_poly: Int[np.ndarray, " M"]
+    poly_vstart: Int[np.ndarray, " N+1"]
+    edge_a: Int[np.ndarray, " E"]  # vertex index of each ring edge's start
+    edge_b: Int[np.ndarray, " E"]  # ... and end (the next vertex of the same ring)
+    edge_poly: Int[np.ndarray, " E"]
+    poly_estart: Int[np.ndarray, " N+1"]
+    poly_nrings: Int[np.ndarray, " N"]
+    lo: Float[np.ndarray, "N 3"]
+    hi: Float[np.ndarray, "N 3"]
+    diag: float
+    bbox_center: Float[np.ndarray, "3"]
+    own2d: list  # per polygon: shapely Polygon in its own (u, v) frame about c
+
+    @property
+    def n_polygons(self) -> int:
+        return int(self.n.shape[0])
+
+
+def poly_data(scene: Scene) -> PolyData:
+    flat = scene.flat_polygons()
+    if not flat:
+        raise ValueError("the scene has no polygons")
+    ns, os_, cs, us, vs, two, rings = [], [], [], [], [], [], []
+    verts, vpoly, vstart, ea, eb, epoly, estart = [], [], [0], [], [], [], [0]
+    own2d = []
+    nv = 0
+    for gi, (_, _, poly, _) in enumerate(flat):
+        r0 = poly.vertices - poly.vertices[0]
+        n = cross(r0, np.roll(r0, -1, axis=0)).sum(axis=0)
+        n = n / np.linalg.norm(n)
+        c = poly.vertices.mean(axis=0)
+        u, v = frame_of(n)
+        ns.append(n)
+        os_.append(float(n @ c))
+        cs.append(c)
+        us.append(u)
+        vs.append(v)
+        two.append(bool(poly.two_sided))
+        rr = [np.asarray(r, dtype=np.float64) for r in poly.rings]
+        rings.append(rr)
+        loc = []
+        for r in rr:
+            k = r.shape[0]
+            idx = nv + np.arange(k)
+            ea.append(idx)
+            eb.append(nv + (np.arange(k) + 1) % k)
+            epoly.append(np.full(k, gi))
+            verts.append(r)
+            vpoly.append(np.full(k, gi))
+            nv += k
+            d = r - c
+            loc.append(np.stack([d @ u, d @ v], axis=1))
+        own2d.append(shapely.Polygon(loc[0], loc[1:]))
+        vstart.append(nv)
+        estart.append(nv)
+    vert = np.concatenate(verts)
+    vert_poly = np.concatenate(vpoly)
+    poly_vstart = np.asarray(vstart)
+    lo = np.minimum.reduceat(vert, poly_vstart[:-1], axis=0)
+    hi = np.maximum.reduceat(vert, poly_vstart[:-1], axis=0)
+    glo, ghi = lo.min(axis=0), hi.max(axis=0)
+    return PolyData(
+        n=np.asarray(ns),
+        o=np.asarray(os_),
+        c=np.asarray(cs),
+        u=np.asarray(us),
+        v=np.asarray(vs),
+        two_sided=np.asarray(two),
+        rings=rings,
+        vert=vert,
+        vert_poly=vert_poly,
+        poly_vstart=poly_vstart,
+        edge_a=np.concatenate(ea),
+        edge_b=np.concatenate(eb),
+        edge_poly=np.concatenate(epoly),
+        poly_estart=np.asarray(estart),
+        poly_nrings=np.asarray([len(r) for r in rings]),
+        lo=lo,
+        hi=hi,
+        diag=float(np.linalg.norm(ghi - glo)),
+        bbox_center=0.5 * (glo + ghi),
+        own2d=own2d,
+    )

@@ -1,0 +1,136 @@
+"""The command line: the verb registry, exit codes and messages, and ``jaxshade check``."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from jaxshade import cli
+
+
+def _run(capsys, *argv):
+    rc = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _catalogue_names():
+    here = Path(__file__).resolve().parent / "bad_scenes"
+    return sorted(json.loads((here / "catalogue.json").read_text()))
+
+
+def test_registry_lists_importable_verbs():
+    assert "check" in cli.COMMANDS
+    assert len(set(cli.COMMANDS)) == len(cli.COMMANDS)
+    for name in cli.COMMANDS:
+        mod = importlib.import_module(f"jaxshade.commands.{name}")
+        assert callable(mod.add_parser) and callable(mod.run)
+
+
+def test_help_everywhere(capsys):
+    rc, out, _ = _run(capsys, "--help")
+    assert rc == 0 and "check" in out
+    for verb in cli.build_parser()._subparsers._group_actions[0].choices:
+        rc, out, _ = _run(capsys, verb, "--help")
+        assert rc == 0 and "usage: jaxshade" in out, verb
+
+
+def test_usage_errors_exit_2(capsys):
+    rc, out, err = _run(capsys)
+    assert rc == 2 and out == "" and "COMMAND is required" in err
+    rc, out, err = _run(capsys, "no-such-verb")
+    assert rc == 2 and "invalid choice" in err
+    rc, out, err = _run(capsys, "check")
+    assert rc == 2 and "SCENE" in err
+    rc, out, err = _run(capsys, "check", "x.json", "--bogus")
+    assert rc == 2 and "--bogus" in err
+
+
+def test_check_summary(capsys, data_dir):
+    path = str(data_dir / "cube-on-floor.json")
+    rc, out, err = _run(capsys, "check", path)
+    assert rc == 0 and err == ""
+    assert "valid" in out and "polygons:  7" in out and "vertices:  28" in out
+
+
+def test_check_json(capsys, data_dir):
+    path = str(data_dir / "cube-on-floor.json")
+    rc, out, err = _run(capsys, "check", path, "--json")
+    assert rc == 0 and err == ""
+    assert out.count("\n") == 1
+    s = json.loads(out)
+    # by hand: a 6 x 6 floor quad and a closed unit cube (6 quads) resting on it
+    assert s["file"] == path and s["valid"] is True
+    assert (s["objects"], s["polygons"], s["vertices"], s["lights"]) == (2, 7, 28, 1)
+    assert s["point_lights"] == 1 and s["directional_lights"] == 0
+    assert s["materials"] == 2 and s["holes"] == 0
+    assert s["bounding_box"] == {"min": [-3.0, -3.0, 0.0], "max": [3.0, 3.0, 1.0]}
+
+
+@pytest.mark.parametrize("name", _catalogue_names())
+def test_check_bad_scene_exits_2_with_one_line(name, capsys, bad_scenes_dir):
+    fragment = json.loads((bad_scenes_dir / "catalogue.json").read_text())[name]
+    path = str(bad_scenes_dir / name)
+    for extra in ((), ("--json",)):
+        rc, out, err = _run(capsys, "check", path, *extra)
+        assert rc == 2
+        assert out == ""
+        assert err.count("\n") == 1 and err.endswith("\n"), err
+        assert path in err and fragment in err
+        assert "Traceback" not in err
+
+
+def test_check_missing_file(capsys, tmp_path):
+    path = str(tmp_path / "missing.json")
+    rc, out, err = _run(capsys, "check", path)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert path in err and "cannot read" in err
+
+
+def test_internal_error_exit_1_with_hint(capsys, monkeypatch, data_dir):
+    import jaxshade.commands.check as check
+
+    def boom(*a, **k):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(check, "load_scene", boom)
+    monkeypatch.delenv("JAXSHADE_DEBUG", raising=False)
+    rc, out, err = _run(capsys, "check", str(data_dir / "cube-on-floor.json"))
+    assert rc == 1 and out == ""
+    assert err.count("\n") == 1
+    assert "internal error: RuntimeError: simulated bug" in err and "JAXSHADE_DEBUG=1" in err
+    assert "Traceback" not in err
+    monkeypatch.setenv("JAXSHADE_DEBUG", "1")
+    rc, out, err = _run(capsys, "check", str(data_dir / "cube-on-floor.json"))
+    assert rc == 1 and "Traceback" in err and "simulated bug" in err
+
+
+def _console_script() -> Path:
+    script = Path(sys.executable).parent / "jaxshade"
+    if not script.exists():
+        pytest.skip("the jaxshade console script is not installed next to this python")
+    return script
+
+
+def test_console_script(data_dir, bad_scenes_dir):
+    script = _console_script()
+    env = {k: v for k, v in os.environ.items() if k != "JAXSHADE_DEBUG"}
+    ok = subprocess.run(
+        [str(script), "check", str(data_dir / "holes.json"), "--json"],
+        capture_output=True, text=True, env=env, timeout=120,
+    )  # fmt: skip
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["holes"] == 2
+    bad = subprocess.run(
+        [str(script), "check", str(bad_scenes_dir / "bowtie.json")],
+        capture_output=True, text=True, env=env, timeout=120,
+    )  # fmt: skip
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.count("\n") == 1 and "self-intersecting ring" in bad.stderr
+    assert "Traceback" not in bad.stderr
