@@ -100,9 +100,8 @@ _LIGHTS = [
 
 def n_lights(k: int) -> Scene:
     name = {2: "two-lights", 3: "three-lights", 4: "four-lights"}[k]
-    # each light alone gives roughly 0.8 on the floor; scaled so that together they do not
-    # saturate the image
-    scale = 1.6 / k
+    # each light alone gives roughly 0.8 on the floor; scaled so that together they give ~1
+    scale = 1.2 / k
     lights = [
         PointLight(position=lt.position, intensity=lt.intensity * scale)
         if isinstance(lt, PointLight)
@@ -194,7 +193,7 @@ def bump_plane() -> Scene:
         g.box((0.6, 0.4, 0.25), 0.5, name="block", material="block"),
     ]
     mats = {"bricks": M((0.75, 0.45, 0.35), bump=bump), "block": M((0.6, 0.6, 0.65))}
-    light = PointLight(position=np.array([-2.5, -1.0, 2.0]), intensity=12.0)
+    light = PointLight(position=np.array([-3.0, -1.5, 2.5]), intensity=8.0)
     return g.make_scene("bump-plane", objs, mats, [light], view_from=(0.2, -1.0, 1.0))
 
 
@@ -206,7 +205,7 @@ def bump_sphere() -> Scene:
         "floor": M((0.8, 0.8, 0.8)),
         "golf": M((0.92, 0.92, 0.9), specular=0.3, shininess=25.0, bump=bump),
     }
-    light = PointLight(position=np.array([-2.0, -2.5, 4.0]), intensity=18.0)
+    light = PointLight(position=np.array([-2.0, -2.5, 4.0]), intensity=11.0)
     return g.make_scene("bump-sphere", objs, mats, [light], view_from=(0.2, -1.0, 0.6))
 
 

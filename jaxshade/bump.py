@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 
 import jax
 import jax.numpy as jnp
@@ -294,7 +295,12 @@ def filter_table(table: Float[ArrayLike, "h w"], width: float) -> Float[Array, "
     and differentiable in the table. ``width`` (σ in table cells) is static; 0 is the identity.
     """
     table = _as_table(table, "filter_table")
-    if not isinstance(width, int | float) or not math.isfinite(width) or width < 0:
+    if (
+        isinstance(width, bool)
+        or not isinstance(width, numbers.Real)
+        or not math.isfinite(width)
+        or width < 0
+    ):
         raise ValueError(f"filter_table: width must be a finite number >= 0, got {width!r}")
     if width == 0:
         return table

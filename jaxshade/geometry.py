@@ -25,6 +25,15 @@ from .topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
 _TINY = 1e-30
 
 
+def lift(v: Array, ndim: int) -> Array:
+    """``v`` with leading unit axes up to ``ndim`` dimensions: explicit broadcasting.
+
+    The package never relies on implicit rank promotion, so it runs under
+    ``jax_numpy_rank_promotion="raise"`` (the test suite's setting).
+    """
+    return jnp.reshape(v, (1,) * (ndim - jnp.ndim(v)) + jnp.shape(v))
+
+
 def safe_norm(x: Float[Array, "... 3"], axis: int = -1) -> Float[Array, "..."]:
     """|x| with a zero (not NaN) gradient at x = 0."""
     sq = jnp.sum(x * x, axis=axis)
@@ -119,13 +128,13 @@ def plane_equations(
     li = jnp.clip(light, 0, src.shape[0] - 1)
     s = src[li]  # (P, 3)
     pt = is_point[li]
-    s_rel = jnp.where(pt[:, None], s - origin, s)
+    s_rel = jnp.where(pt[:, None], s - origin[None, :], s)
     # SHADOW: point light: (a − L) × (b − L); directional: (b − a) × d
     n_point = jnp.cross(a_rel - s_rel, b_rel - s_rel)
     n_dir = jnp.cross(b_rel - a_rel, s_rel)
     n_shadow = jnp.where(pt[:, None], n_point, n_dir)
     eye_rel = camera.eye - origin
-    n_sight = jnp.cross(a_rel - eye_rel, b_rel - eye_rel)
+    n_sight = jnp.cross(a_rel - eye_rel[None, :], b_rel - eye_rel[None, :])
     fwd = safe_normalize(camera.target - camera.eye)
     n_near = jnp.broadcast_to(fwd, a_rel.shape)
 
@@ -159,7 +168,7 @@ def solve_vertices(
     c12, c20, c01 = jnp.cross(n1, n2), jnp.cross(n2, n0), jnp.cross(n0, n1)
     det = jnp.sum(n0 * c12, axis=-1)[:, None]
     num = o0 * c12 + o1 * c20 + o2 * c01
-    return safe_divide(num, det) + origin
+    return safe_divide(num, det) + origin[None, :]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -190,7 +199,7 @@ def project(
     clipped to the near plane) are mapped with a guarded division and should be masked.
     """
     f, r, u = camera_frame(camera)
-    d = points - camera.eye
+    d = points - lift(camera.eye, points.ndim)
     xc, yc, zc = d @ r, d @ u, d @ f
     F = focal_length(camera, height)
     px = width / 2.0 + F * safe_divide(xc, zc)
@@ -208,8 +217,9 @@ def pixel_rays(
     """Unnormalised direction of the ray from the eye through image point (cols, rows)."""
     f, r, u = camera_frame(camera)
     F = focal_length(camera, height)
+    nd = jnp.ndim(cols) + 1
     return (
-        F * f
-        + (cols - width / 2.0)[..., None] * r
-        - (rows - height / 2.0)[..., None] * u
+        lift(F * f, nd)
+        + (cols - width / 2.0)[..., None] * lift(r, nd)
+        - (rows - height / 2.0)[..., None] * lift(u, nd)
     )

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from .geometry import pixel_rays, safe_divide, safe_norm, safe_normalize
+from .geometry import lift, pixel_rays, safe_divide, safe_norm, safe_normalize
 from .params import DirectionalLightParams, RenderParams
 from .scene import Scene, polygon_plane
 
@@ -131,8 +131,9 @@ def pixel_points(
     cam = params.camera
     ray = pixel_rays(cam, cols, rows, width, height)
     n = surf["normal"][poly]
-    t = safe_divide(surf["offset"][poly] - jnp.sum(n * cam.eye, -1), jnp.sum(n * ray, -1))
-    x = cam.eye + t[..., None] * ray
+    eye = lift(cam.eye, ray.ndim)
+    t = safe_divide(surf["offset"][poly] - jnp.sum(n * eye, -1), jnp.sum(n * ray, -1))
+    x = eye + t[..., None] * ray
     return x, safe_normalize(-ray)
 
 
@@ -156,7 +157,8 @@ def shading_normal(
     n = jnp.where(surf["smooth"][poly][..., None], n_smooth, n)
     if bump_fn is not None:
         n = bump_fn(params, surf, poly, x, n)
-    eye_side = jnp.sum(surf["normal"][poly] * params.camera.eye, -1) - surf["offset"][poly]
+    eye = lift(params.camera.eye, x.ndim)
+    eye_side = jnp.sum(surf["normal"][poly] * eye, -1) - surf["offset"][poly]
     flip = surf["two_sided"][poly] & (eye_side < 0)
     return jnp.where(flip[..., None], -n, n)
 
@@ -169,7 +171,7 @@ def light_terms(
     if isinstance(light, DirectionalLightParams):
         w = safe_normalize(-light.direction)
         return jnp.broadcast_to(w, x.shape), jnp.broadcast_to(light.irradiance, x.shape[:-1])
-    d = light.position - x
+    d = lift(light.position, x.ndim) - x
     dist2 = jnp.sum(d * d, -1)
     return safe_normalize(d), safe_divide(light.intensity, dist2)
 

@@ -157,6 +157,14 @@ class _Doc:
                 raise self.err(
                     where, f"too many vertices: more than {MAX_VERTICES} in the scene (cap)"
                 )
+        # fast path (one pass in C-speed comprehensions, finiteness in numpy); the loop below
+        # only runs to word the message once something is wrong
+        if (
+            all(type(p) is list and len(p) == dim for p in v)
+            and {type(x) for p in v for x in p} <= {int, float}
+            and (not v or np.isfinite(np.array(v, dtype=np.float64)).all())
+        ):
+            return len(v)
         what = (
             ("vertex" if name == "vertices" else f"{name} vertex") if dim == 3 else f"{name} point"
         )
@@ -538,22 +546,23 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
     _check_geometry(polys, src)
 
 
+def _points_shape(a: Any, src: str, w: str, name: str) -> np.ndarray:
+    """An (n, 3) numeric array; finiteness and magnitude are checked in bulk later."""
+    if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[1] == 3 and a.dtype.kind in "fiu":
+        return a
+    return _check_array(a, (None, 3), src, w, name)
+
+
 def _check_polygon_arrays(p: Polygon, src: str, w: str, n_lights: int) -> int:
-    v = _check_array(p.vertices, (None, 3), src, w, "vertices")
+    v = _points_shape(p.vertices, src, w, "vertices")
     if len(v) < 3:
         raise fail(src, w, f"fewer than 3 vertices ({len(v)})")
     count = len(v)
     for k, h in enumerate(p.holes):
-        h = _check_array(h, (None, 3), src, w, f"hole {k}")
+        h = _points_shape(h, src, w, f"hole {k}")
         if len(h) < 3:
             raise fail(src, w, f"hole {k} has fewer than 3 vertices ({len(h)})")
         count += len(h)
-    for k, r in enumerate(p.rings):
-        big = np.abs(r) > MAX_COORD
-        if big.any():
-            i = int(np.argwhere(big)[0][0])
-            ring = "vertex" if k == 0 else f"hole {k - 1} vertex"
-            raise fail(src, w, f"{ring} {i} has a coordinate beyond ±{MAX_COORD:g}: {_vec(r[i])}")
     if p.uv is not None:
         uv = _check_array(p.uv, (None, 2), src, w, "uv")
         if len(uv) != len(v):
@@ -613,6 +622,22 @@ def _check_geometry(polys: list[tuple[str, int, Polygon]], src: str) -> None:
             ring_poly.append(i)
             ring_k.append(k)
     R = _Ring(rings)
+
+    # finite, and not so large that float64 geometry loses all precision
+    for bad, what in (
+        (~np.isfinite(R.pts), "is {x!r}, not finite"),
+        (np.abs(R.pts) > MAX_COORD, f"is beyond ±{MAX_COORD:g}: {{x:.6g}}"),
+    ):
+        if bad.any():
+            j, c = (int(t) for t in np.argwhere(bad)[0])
+            r = int(R.ring_of[j])
+            ring = "vertex" if ring_k[r] == 0 else f"hole {ring_k[r] - 1} vertex"
+            x = float(R.pts[j, c])
+            raise fail(
+                src,
+                where[ring_poly[r]],
+                f"{ring} {j - int(R.start[r])} component {c} " + what.format(x=x),
+            )
     lo, hi = R.pts.min(axis=0), R.pts.max(axis=0)
     tol = REL_TOL * float(np.linalg.norm(hi - lo))
 

@@ -324,11 +324,8 @@ TABLES = {
 
 
 @pytest.mark.parametrize("dtype", (np.float32, np.float64))
-@pytest.mark.parametrize("scale", (1.0, 1e4))
-@pytest.mark.parametrize("name", sorted(TABLES))
 @pytest.mark.parametrize("mode", MODES)
-def test_finite_values_and_gradients(mode, name, scale, dtype):
-    table = TABLES[name].astype(dtype)
+def test_finite_values_and_gradients(mode, dtype):
     uv = np.array([[0.0, 0.0], [0.5, 0.5], [0.49, 0.1], [1.0, 1.0], [0.25, 0.7]], dtype)
     front = np.array([0.0, 0.0, 2.0], dtype)
     pu = np.array([1.0, 0.0, 0.0], dtype)
@@ -343,20 +340,22 @@ def test_finite_values_and_gradients(mode, name, scale, dtype):
             out = out + jnp.sum(n @ jnp.array([0.2, 0.3, 0.9], dtype))
         return out, n
 
-    (value, n), grads = jax.value_and_grad(loss, argnums=range(6), has_aux=True)(
-        table, uv, front, pu, pv, dtype(scale)
-    )
-    assert n.dtype == dtype
-    assert np.isfinite(float(value))
-    for g in grads:
-        assert np.all(np.isfinite(np.asarray(g)))
-    np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1, rtol=1e-5)
-    # N' = N + D with D ⊥ N never points to the back, however large the bumps
-    assert np.all(np.asarray(n) @ np.array([0, 0, 1.0]) > 0)
-    if name != "step":
-        np.testing.assert_allclose(n, np.broadcast_to([0, 0, 1], n.shape), atol=1e-6)
-    elif scale > 1:  # huge step: the normal at the edge is nearly in the tangent plane
-        assert abs(float(n[2, 2])) < 1e-2
+    value_and_grad = jax.jit(jax.value_and_grad(loss, argnums=range(6), has_aux=True))
+    for name, table in TABLES.items():
+        for scale in (1.0, 1e4):  # 1e4: bumps far steeper than the surface is wide
+            (value, n), grads = value_and_grad(table.astype(dtype), uv, front, pu, pv, dtype(scale))
+            what = f"{name} table, scale {scale}"
+            assert n.dtype == dtype
+            assert np.isfinite(float(value)), what
+            for g in grads:
+                assert np.all(np.isfinite(np.asarray(g))), what
+            np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1, rtol=1e-5, err_msg=what)
+            # N' = N + D with D ⊥ N never points to the back, however large the bumps
+            assert np.all(np.asarray(n) @ np.array([0, 0, 1.0]) > 0), what
+            if name != "step":
+                np.testing.assert_allclose(n, np.broadcast_to([0, 0, 1], n.shape), atol=1e-6)
+            elif scale > 1:  # huge step: at the edge the normal is nearly in the tangent plane
+                assert abs(float(n[2, 2])) < 1e-2, what
 
 
 @pytest.mark.parametrize("dtype", (np.float32, np.float64))
@@ -406,3 +405,17 @@ def test_bad_arguments_raise():
     for width in (-1.0, float("nan"), "2"):
         with pytest.raises(ValueError, match="width"):
             bump.filter_table(table, width)
+
+
+def test_bump_accuracy_experiment_runs_tiny(tmp_path):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parent.parent / "experiments" / "bump_accuracy.py"
+    spec = importlib.util.spec_from_file_location("bump_accuracy", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--quick", "--out", str(tmp_path)])
+    rows = list(open(tmp_path / "bump_accuracy_order.csv"))
+    assert len(rows) == 1 + 3 * 6  # header + 3 surfaces x 6 eps values
+    assert (tmp_path / "bump_accuracy_scale.csv").exists()

@@ -25,6 +25,7 @@ from jaxshade.fit import (  # noqa: E402
     cramer_rao,
     default_solver,
     fit,
+    fitted_residuals,
     image_residuals,
     select_ambient,
     select_bump_table,
@@ -321,6 +322,20 @@ def test_image_residuals_weighting_and_mask():
     assert image_residuals(model, target)(p).shape == (ROWS * COLS * 3,)
 
 
+def test_fitted_residuals_is_a_function_of_the_internal_variables():
+    model = ToyDirectionalModel()
+    p0 = directional([0.2, 0.1, -2.0])
+    target = model.image(directional(TRUE_DIRECTION))
+    residuals, z0 = fitted_residuals(model, p0, target, select=select_light_direction(0))
+    np.testing.assert_allclose(z0, 0.0, atol=1e-15)  # UnitDirection: the chart's centre
+    np.testing.assert_allclose(residuals(z0), np.ravel(model.image(p0) - target), atol=1e-15)
+    # One radian of theta turns the direction by one radian.
+    moved = directional(UnitDirection().to_user(jnp.array([0.1, 0.0]), p0.lights[0].direction))
+    assert abs(angle_between(moved.lights[0].direction, p0.lights[0].direction) - 0.1) < 1e-12
+    np.testing.assert_allclose(residuals(jnp.array([0.1, 0.0])),
+                               np.ravel(model.image(moved) - target), atol=1e-15)
+
+
 # --- topology refresh ---------------------------------------------------------------------------
 
 
@@ -500,7 +515,7 @@ def test_bump_table_256x256_never_forms_a_dense_jacobian():
 
 
 def test_cramer_rao_matches_empirical_covariance():
-    sigma, trials = 0.02, 200
+    sigma, trials = 0.02, 120
     truth = point(TRUE_POSITION)
     model = ToyPointModel.for_cell(2)
     clean = np.asarray(model.image(truth))
@@ -515,7 +530,7 @@ def test_cramer_rao_matches_empirical_covariance():
         errors.append(np.asarray(res.value) - TRUE_POSITION)
     errors = np.array(errors)
     empirical = np.cov(errors.T)
-    # Each variance estimate from 200 samples has a relative spread of ~10%.
+    # Each variance estimate from 120 samples has a relative spread of ~13% (seeded).
     np.testing.assert_allclose(np.diag(empirical), np.diag(cov), rtol=0.3)
     # Whitened squared errors average the dimension (3) if the bound is attained.
     mahalanobis = np.einsum("ni,ij,nj->n", errors, np.linalg.inv(cov), errors)

@@ -119,11 +119,20 @@ def test_oracle_data_scenes_many_points(name):
     assert checked >= 8000
 
 
+def test_oracle_small_generated_site():
+    from jaxshade.generators import site_scene_with_polygons
+
+    s = site_scene_with_polygons(100, seed=2)
+    checked, _ = oracle_check(s, compute_topology(s), 1500, seed=3)
+    assert checked >= 1000
+
+
+@pytest.mark.slow
 def test_oracle_site_shadows():
     s = load_scene(os.path.join(DATA, "site.json"))
     topo = compute_shadows(s)
-    checked, _ = oracle_check(s, topo, 1500, seed=3, camera=False)
-    assert checked >= 1000
+    checked, _ = oracle_check(s, topo, 20000, seed=3, camera=False)
+    assert checked >= 15000
 
 
 @pytest.mark.parametrize("name", SCENES)

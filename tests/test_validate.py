@@ -131,6 +131,19 @@ def test_generated_scene_validation_catches_bad_values():
         validate_scene(dataclasses.replace(s, camera=cam), source="x.json")
 
 
+def test_built_scene_nan_vertex_located():
+    s = gen.site_scene(2)
+    obj = s.objects[2]
+    v = obj.polygons[1].vertices.copy()
+    v[3, 2] = np.nan
+    polys = (obj.polygons[0], dataclasses.replace(obj.polygons[1], vertices=v), *obj.polygons[2:])
+    bad = dataclasses.replace(s, objects=(*s.objects[:2], dataclasses.replace(obj, polygons=polys)))
+    with pytest.raises(
+        SceneError, match="object 'building-1' polygon 1: vertex 3 component 2 is nan, not finite"
+    ):
+        validate_scene(bad)
+
+
 def test_generator_argument_errors():
     with pytest.raises(ValueError, match="size"):
         gen.box((0, 0, 0), -1.0)

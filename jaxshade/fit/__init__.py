@@ -12,6 +12,7 @@ from .parameterisations import Identity as Identity
 from .parameterisations import Positive as Positive
 from .parameterisations import UnitDirection as UnitDirection
 from .parameterisations import Unknowns as Unknowns
+from .parameterisations import default_parameterisation as default_parameterisation
 from .refresh import FitError as FitError
 from .refresh import FitResult as FitResult
 from .refresh import OuterStep as OuterStep
@@ -19,6 +20,7 @@ from .refresh import StepInfo as StepInfo
 from .refresh import fit as fit
 from .refresh import value_as_numpy as value_as_numpy
 from .residuals import ResidualData as ResidualData
+from .residuals import fitted_residuals as fitted_residuals
 from .residuals import image_residuals as image_residuals
 from .residuals import residual_data as residual_data
 from .residuals import sum_of_squares_loss as sum_of_squares_loss

@@ -19,8 +19,7 @@ from jaxtyping import Array, ArrayLike, Float, PyTree
 
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
-from .parameterisations import AbstractParameterisation, Unknowns
-from .refresh import _default_parameterisation
+from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 from .residuals import residual_data
 
 
@@ -57,7 +56,7 @@ def cramer_rao(
     if space not in ("user", "internal"):
         raise ValueError(f"cramer_rao: space must be 'user' or 'internal', got {space!r}")
     if parameterisation is None:
-        parameterisation = _default_parameterisation(select)
+        parameterisation = default_parameterisation(select)
     unknowns = Unknowns(select, parameterisation, "cramer_rao")
     anchor = unknowns.anchor(params)
     image = jax.eval_shape(model.image, params)
@@ -70,7 +69,7 @@ def cramer_rao(
     def residual(zflat):
         return data(model.image(unknowns.params(unravel(zflat), params, anchor)))
 
-    jac = jax.jacfwd(residual)(z0)
+    jac = jax.jit(jax.jacfwd(residual))(z0)  # one compile, not an op-by-op jacfwd
     info = jac.T @ jac
     evals, evecs = jnp.linalg.eigh(info)
     if not bool(evals[0] > evals[-1] * jnp.finfo(info.dtype).eps * info.shape[0]):
@@ -81,5 +80,5 @@ def cramer_rao(
     cov = sigma**2 * (evecs / evals[None, :]) @ evecs.T
     if space == "internal":
         return cov
-    g = jax.jacfwd(lambda zf: ravel_pytree(unknowns.to_user(unravel(zf), anchor))[0])(z0)
+    g = jax.jit(jax.jacfwd(lambda zf: ravel_pytree(unknowns.to_user(unravel(zf), anchor))[0]))(z0)
     return g @ cov @ g.T

@@ -115,6 +115,12 @@ class UnitDirection(AbstractParameterisation):
             raise ValueError(f"{where}: UnitDirection() needs a finite non-zero vector, got {v}")
 
 
+def default_parameterisation(select: Callable) -> AbstractParameterisation:
+    """``select.default_parameterisation`` (the helpers in :mod:`jaxshade.fit.select` have
+    one), else ``Identity()``."""
+    return getattr(select, "default_parameterisation", Identity())
+
+
 def _is_param(x: Any) -> bool:
     return isinstance(x, AbstractParameterisation)
 

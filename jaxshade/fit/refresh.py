@@ -25,7 +25,7 @@ from jaxtyping import Array, ArrayLike, PyTree
 
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
-from .parameterisations import AbstractParameterisation, Identity, Unknowns
+from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 from .residuals import ResidualData, residual_data
 from .solvers import default_solver, is_least_squares_solver, run_solve
 
@@ -122,8 +122,18 @@ def _all_finite(tree: PyTree[Array]) -> bool:
     return all(bool(jnp.all(jnp.isfinite(x))) for x in jtu.tree_leaves(tree))
 
 
-def _default_parameterisation(select: Callable) -> AbstractParameterisation:
-    return getattr(select, "default_parameterisation", Identity())
+_IMAGE_SHAPES: dict[int, tuple[RenderModel, tuple[int, ...]]] = {}
+
+
+def _image_shape(model: RenderModel, params: RenderParams) -> tuple[int, ...]:
+    # Tracing a real render to learn its shape is not free; repeated fits of one model
+    # (a noise study) ask once. The model is kept alive with its entry so ids stay unique.
+    hit = _IMAGE_SHAPES.get(id(model))
+    if hit is None or hit[0] is not model:
+        if len(_IMAGE_SHAPES) >= 16:
+            _IMAGE_SHAPES.pop(next(iter(_IMAGE_SHAPES)))
+        hit = _IMAGE_SHAPES[id(model)] = (model, tuple(jax.eval_shape(model.image, params).shape))
+    return hit[1]
 
 
 def fit(
@@ -174,10 +184,10 @@ def fit(
     max_steps = _positive_int(max_steps, "max_steps", 1)
     max_refresh = _positive_int(max_refresh, "max_refresh", 0)
     if parameterisation is None:
-        parameterisation = _default_parameterisation(select)
+        parameterisation = default_parameterisation(select)
     unknowns = Unknowns(select, parameterisation, "fit")
     anchor = unknowns.anchor(params0)
-    image_shape = jax.eval_shape(model.image, params0).shape
+    image_shape = _image_shape(model, params0)
     data = residual_data(
         target, image_shape=image_shape, mask=mask, weights=weights, where="fit"
     )

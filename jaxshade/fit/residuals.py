@@ -16,10 +16,11 @@ from collections.abc import Callable
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float, Int
+from jaxtyping import Array, ArrayLike, Float, Int, PyTree
 
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
+from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 
 
 class ResidualData(eqx.Module):
@@ -141,6 +142,36 @@ def image_residuals(
         return data(model.image(params))
 
     return residuals
+
+
+def fitted_residuals(
+    model: RenderModel,
+    params0: RenderParams,
+    target: ArrayLike,
+    *,
+    select: Callable[[RenderParams], PyTree[Array]],
+    parameterisation: PyTree[AbstractParameterisation] | None = None,
+    mask: ArrayLike | None = None,
+    weights: ArrayLike | None = None,
+) -> tuple[Callable[[PyTree[Array]], Float[Array, " n"]], PyTree[Array]]:
+    """The residual as a function of the fitted variables, and their start value.
+
+    Returns ``(residuals, z0)``: ``residuals(z)`` is :func:`image_residuals` at ``params0``
+    with the selection set to the user value of the internal variables ``z`` (the chart is
+    anchored at ``params0``); ``z0`` gives back ``params0``. This is the function
+    :func:`jaxshade.fit.fit` hands to optimistix (for one outer step).
+    """
+    check_render_model(model, "fitted_residuals")
+    if parameterisation is None:
+        parameterisation = default_parameterisation(select)
+    unknowns = Unknowns(select, parameterisation, "fitted_residuals")
+    anchor = unknowns.anchor(params0)
+    data = residual_data(target, mask=mask, weights=weights, where="fitted_residuals")
+
+    def residuals(z: PyTree[Array]) -> Float[Array, " n"]:
+        return data(model.image(unknowns.params(z, params0, anchor)))
+
+    return residuals, unknowns.to_internal(anchor, anchor)
 
 
 def sum_of_squares_loss(residual: Float[Array, " n"]) -> Float[Array, ""]:

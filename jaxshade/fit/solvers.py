@@ -7,6 +7,11 @@ documented "interactively step through a solve" pattern (``solver.init`` / ``ste
 ``terminate`` / ``postprocess``), with exactly the termination and result rules of
 ``optx.least_squares``; stepping from Python costs one dispatch per step, and buys a
 per-iteration loss history and a progress callback.
+
+Many unknowns (a bump table): use the default (:func:`default_solver`), Levenberg–Marquardt
+with CG on the normal equations, which needs only JVPs and VJPs of the render; or
+``optx.NonlinearCG``. ``optx.BFGS`` forms no Jacobian either, but keeps a dense n × n
+inverse Hessian (128 MiB for a 64 × 64 table), so it is for tens, not thousands, of unknowns.
 """
 
 from __future__ import annotations
@@ -100,20 +105,24 @@ def _state_loss(state: Any) -> Array | None:
 
 
 class _Compiled:
-    """One solver's step, traced and compiled for one problem.
+    """One solver's init and step, traced and compiled for one problem.
 
     The solver state is split as in ``optx``'s own loop: the static part (structure,
     jaxprs) is captured at trace time and only its array leaves go in and out of the
-    compiled step, so a cached step accepts the state of any later solve of the same
-    problem. ``init`` runs eagerly: it only traces (``eval_shape``) and makes zeros.
+    compiled calls, so a cached step accepts the state of any later solve of the same
+    problem.
     """
 
     def __init__(self, fn, residual_fn, solver, y0, args, options):
         self.fn, self.solver, self.options = fn, solver, options
-        self.f_struct, self.aux_struct = jax.eval_shape(fn, y0, args)
-        state0 = self.init(y0, args)
-        self.static = eqx.partition(state0, eqx.is_array)[1]
-        self.treedef = jtu.tree_structure(eqx.filter(state0, eqx.is_array))
+        f_struct, aux_struct = jax.eval_shape(fn, y0, args)
+
+        def init(y, a):
+            # Compiled too: an eager init would re-trace the render (GN's init linearises).
+            state = solver.init(fn, y, a, options, f_struct, aux_struct, _TAGS)
+            dynamic, self.static = eqx.partition(state, eqx.is_array)
+            leaves, self.treedef = jtu.tree_flatten(dynamic)
+            return (leaves, *self.terminate(y, state, a))
 
         def step(y, leaves, a):
             new_y, new_state, _ = solver.step(fn, y, a, options, self.state(leaves), _TAGS)
@@ -126,22 +135,15 @@ class _Compiled:
             return new_y, new_leaves, terminate, result, loss
 
         t0 = time.perf_counter()
-        self.step = jax.jit(step).lower(y0, self.leaves(state0), args).compile()
+        self.init = jax.jit(init).lower(y0, args).compile()
+        leaves0 = self.init.out_info[0]  # ShapeDtypeStructs of the state leaves
+        self.step = jax.jit(step).lower(y0, leaves0, args).compile()
         self.compile_seconds = time.perf_counter() - t0
-
-    def init(self, y0, args):
-        return self.solver.init(
-            self.fn, y0, args, self.options, self.f_struct, self.aux_struct, _TAGS
-        )
 
     def terminate(self, y, state, args):
         terminate, result = self.solver.terminate(self.fn, y, args, self.options, state, _TAGS)
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jtu.tree_leaves(y)]))
         return terminate, optx.RESULTS.where(finite, result, optx.RESULTS.nonfinite)
-
-    @staticmethod
-    def leaves(state):
-        return jtu.tree_leaves(eqx.filter(state, eqx.is_array))
 
     def state(self, leaves):
         return eqx.combine(self.static, jtu.tree_unflatten(self.treedef, leaves))
@@ -213,9 +215,7 @@ def run_solve(
     elif key is not None:
         _CACHE.move_to_end(key)
 
-    state0 = compiled.init(y0, args)
-    terminate, result = compiled.terminate(y0, state0, args)
-    leaves = compiled.leaves(state0)
+    leaves, terminate, result = compiled.init(y0, args)
     y, losses, n = y0, [], 0
     while not bool(terminate) and bool(result == optx.RESULTS.successful) and n < max_steps:
         y, leaves, terminate, result, loss = compiled.step(y, leaves, args)

@@ -101,11 +101,41 @@ class LayerCoverage(eqx.Module):
         return img + (self.interior >= 0).astype(img.dtype)
 
 
-def _seg_add(a, b):
-    """Segmented-sum combiner on (start flag, value) pairs (associative)."""
-    fa, va = a
-    fb, vb = b
-    return fa | fb, jnp.where(fb, vb, va + vb)
+# where-based max / min / clip: at a tie the gradient goes wholly to one branch (jnp.maximum
+# would split it 0.5 / 0.5, which at a vertex on a grid line is no one-sided derivative at all).
+def _max(a, b):
+    return jnp.where(a >= b, a, b)
+
+
+def _min(a, b):
+    return jnp.where(a <= b, a, b)
+
+
+def _clip01(v):
+    return jnp.where(v < 0.0, 0.0, jnp.where(v > 1.0, 1.0, v))
+
+
+def _segmented_cumsum(v: Float[Array, " S"], start: Bool[Array, " S"]) -> Float[Array, " S"]:
+    """Inclusive prefix sums of ``v`` restarting at every ``start``, with local roundoff.
+
+    A plain global cumsum would carry the running total of all earlier segments (error growing
+    with the slot count in float32). Instead each segment's first value is reduced by the
+    previous segment's own total (a per-segment sum, local), so the global running sum restarts
+    from ~0 at every segment start and stays as small as one segment's partial sums; the
+    roundoff it drifts by is measured at each segment start and removed. Same locality as a
+    segmented ``lax.associative_scan``, at a fraction of its compile time.
+    """
+    n = v.shape[0]
+    seg = jnp.cumsum(start) - 1
+    total = jax.ops.segment_sum(v, seg, num_segments=n)
+    prev_total = jnp.where(start & (seg > 0), total[jnp.maximum(seg - 1, 0)], 0.0)
+    run = jnp.cumsum(v - prev_total)
+    # just before segment k the running sum is total_{k-1} up to roundoff: remove the drift
+    before = jnp.concatenate([jnp.zeros((1,), v.dtype), run[:-1]])
+    drift = jnp.zeros((n,), v.dtype).at[jnp.where(start, seg, n)].set(
+        before - prev_total, mode="drop"
+    )
+    return run - drift[seg]
 
 
 def exact_coverage(
@@ -198,20 +228,20 @@ def exact_coverage(
     x_hi = jnp.where(is_left, 0.0, cx + 1.0)
     txl, txh = strip(jnp, ex0, dx, x_lo, x_hi, tiny)
     tyl, tyh = strip(jnp, ey0, dy, ry, ry + 1.0, tiny)
-    t0 = jnp.maximum(jnp.maximum(txl, tyl), 0.0)
-    t1 = jnp.minimum(jnp.minimum(txh, tyh), 1.0)
+    t0 = _max(_max(txl, tyl), 0.0)
+    t1 = _min(_min(txh, tyh), 1.0)
     nonempty = ok & (t1 > t0)
     t0 = jnp.where(nonempty, t0, 0.0)
     t1 = jnp.where(nonempty, t1, 0.0)
     lx0, ly0 = ex0 - cx, ey0 - ry
-    ya = jnp.clip(ly0 + t0 * dy, 0.0, 1.0)
-    yb = jnp.clip(ly0 + t1 * dy, 0.0, 1.0)
-    xa = jnp.clip(lx0 + t0 * dx, 0.0, 1.0)
-    xb = jnp.clip(lx0 + t1 * dx, 0.0, 1.0)
+    ya = _clip01(ly0 + t0 * dy)
+    yb = _clip01(ly0 + t1 * dy)
+    xa = _clip01(lx0 + t0 * dx)
+    xb = _clip01(lx0 + t1 * dx)
     piece_dy = jnp.where(nonempty, yb - ya, 0.0)
     piece_q = jnp.where(nonempty & ~is_left, piece_dy * 0.5 * (xa + xb), 0.0)
 
-    # ---- sort by (fragment, row, column), segmented scans ----------------------------------
+    # ---- sort by (fragment, row, column), segmented sums ------------------------------------
     frag = jnp.where(ok, edge_frag[e], n_frag)
     row_k = jnp.where(ok, row, 0)
     col_k = jnp.where(ok, col, 0)
@@ -221,8 +251,9 @@ def exact_coverage(
     row_start = first | (sf != jnp.roll(sf, 1)) | (sr != jnp.roll(sr, 1))
     grp_start = row_start | (sc != jnp.roll(sc, 1))
     grp_last = jnp.roll(grp_start, -1) | (jnp.arange(n_slots) == n_slots - 1)
-    _, srow = jax.lax.associative_scan(_seg_add, (row_start, pdy))
-    _, sgrp = jax.lax.associative_scan(_seg_add, (grp_start, pq))
+    srow = _segmented_cumsum(pdy, row_start)
+    sgrp = jax.ops.segment_sum(pq, jnp.cumsum(grp_start) - 1, num_segments=n_slots)
+    sgrp = sgrp[jnp.cumsum(grp_start) - 1]  # group total, read at the group's last slot
     live = grp_last & (sf < n_frag) & (sc >= 0)
     sign = orient[jnp.minimum(sf, max(n_frag - 1, 0))].astype(dtype) if n_frag else 1.0
     cov = jnp.where(live, sign * (srow - sgrp), 0.0)

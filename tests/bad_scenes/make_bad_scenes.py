@@ -149,7 +149,7 @@ CASES = {
     ),
     "huge-coordinate.json": (
         setp(FLOOR + ("vertices", 1, 0), 1e13),
-        F + "vertex 1 has a coordinate beyond",
+        F + "vertex 1 component 0 is beyond ±1e+12: 1e+13",
     ),
     # polygon geometry
     "non-planar.json": (setp(FLOOR + ("vertices", 2, 2), 0.1), F + "not planar: vertex"),

@@ -1,0 +1,263 @@
+"""The JAX renderer against the independent reference path: values, gradients, precision.
+
+Organised like Mitsuba 3's gradient tests: every data scene for values; for gradients a
+*continuous* list (the parameter changes only shading: no edge moves) and a *discontinuous* list
+(the parameter moves shadow or silhouette edges, where point-sampled renderers go wrong), each
+with its own tolerance and finite-difference step.
+
+Tolerances and why:
+* values, float64: max |JAX − reference| ≤ 1e-9 per pixel (issue 5). Both paths are exact;
+  they differ only by roundoff in independent formulations (measured ~1e-13).
+* values, float32: ≤ 1e-4 per pixel (issue 5): float32 roundoff of coordinates in pixel units
+  (~1e-5) times edge lengths, accumulated over one row.
+* gradients: central differences of the *reference* (float64) with a step small enough that
+  the topology is the same at both ends (asserted), so the FD error is O(h²) curvature only;
+  agreement ≤ 1e-5 relative to the largest gradient component (issue 5).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import assert_allclose_with_report, central_fd
+
+from jaxshade.io import load_scene
+from jaxshade.params import scene_with_params
+from jaxshade.reference import render_reference
+from jaxshade.render import Renderer
+from jaxshade.topology import compute_topology
+
+SMALL = 40  # image size for value tests: exactness does not depend on resolution
+
+DATA_SCENES = (
+    "cube-on-floor",
+    "two-lights",
+    "three-lights",
+    "four-lights",
+    "cyclic",
+    "interpenetrating",
+    "holes",
+    "bump-plane",
+    "bump-sphere",
+    "demo",
+    "site",
+)
+
+
+def small(scene, size=SMALL):
+    cam = dataclasses.replace(scene.camera, width=size, height=size)
+    return dataclasses.replace(scene, camera=cam)
+
+
+@pytest.fixture(scope="module")
+def scenes(data_dir):
+    return {name: small(load_scene(data_dir / f"{name}.json")) for name in DATA_SCENES}
+
+
+@pytest.mark.parametrize("name", DATA_SCENES)
+def test_values_match_reference_float64(scenes, name):
+    scene = scenes[name]
+    topo = compute_topology(scene)
+    r = Renderer(scene, topo)
+    img = np.asarray(r(r.params0))
+    ref = render_reference(scene, topo)
+    assert img.shape == (SMALL, SMALL, 3)
+    assert_allclose_with_report(img, ref, rtol=0.0, atol=1e-9, what=f"{name}: JAX vs reference")
+    # not a vacuous comparison: the scene shows lit and shadowed surfaces
+    assert ref.max() > 0.1
+
+
+@pytest.mark.parametrize("name", ("cube-on-floor", "four-lights", "bump-sphere"))
+def test_values_match_reference_float32(scenes, name):
+    scene = scenes[name]
+    topo = compute_topology(scene)
+    ref = render_reference(scene, topo)
+    r = Renderer(scene, topo, dtype=jnp.float32)
+    img = r(r.params0)
+    assert img.dtype == jnp.float32
+    img = np.asarray(img, dtype=np.float64)
+    assert np.all(np.isfinite(img))
+    assert_allclose_with_report(img, ref, rtol=0.0, atol=1e-4, what=f"{name}: float32 vs ref")
+
+
+def _loss_pair(scene, topo, select_jax, select_ref, seed=0):
+    """Sum-of-squares loss against a fixed random target, in JAX and in the reference."""
+    r = Renderer(scene, topo)
+    rng = np.random.default_rng(seed)
+    target = np.asarray(r(r.params0)) + 0.05 * rng.standard_normal(
+        (scene.camera.height, scene.camera.width, 3)
+    )
+
+    def loss_jax(x):
+        return jnp.sum((r(select_jax(r.params0, x)) - target) ** 2)
+
+    def loss_ref(x):
+        return np.sum((render_reference(scene, topo, **select_ref(x)) - target) ** 2)
+
+    return r, loss_jax, loss_ref
+
+
+def _same_topology(scene, topo, make_scene, x, h):
+    for s in (-h, h):
+        for i in range(np.size(x)):
+            e = np.zeros(np.size(x))
+            e[i] = s
+            other = compute_topology(make_scene(np.asarray(x, float) + e))
+            if other.signature() != topo.signature():
+                return False
+    return True
+
+
+def _light_position_case(scene, k):
+    def sel_jax(p, x):
+        return eqx.tree_at(lambda p: p.lights[k].position, p, x)
+
+    def sel_ref(x):
+        return {"lights": {k: x}}
+
+    def make_scene(x):
+        lights = list(scene.lights)
+        lights[k] = dataclasses.replace(lights[k], position=np.asarray(x))
+        return dataclasses.replace(scene, lights=tuple(lights))
+
+    return sel_jax, sel_ref, make_scene, np.asarray(scene.lights[k].position)
+
+
+def _light_direction_case(scene, k):
+    def sel_jax(p, x):
+        return eqx.tree_at(lambda p: p.lights[k].direction, p, x)
+
+    def sel_ref(x):
+        return {"lights": {k: x}}
+
+    def make_scene(x):
+        lights = list(scene.lights)
+        lights[k] = dataclasses.replace(lights[k], direction=np.asarray(x))
+        return dataclasses.replace(scene, lights=tuple(lights))
+
+    return sel_jax, sel_ref, make_scene, np.asarray(scene.lights[k].direction)
+
+
+def _eye_case(scene):
+    def sel_jax(p, x):
+        return eqx.tree_at(lambda p: p.camera.eye, p, x)
+
+    def sel_ref(x):
+        return {"eye": x}
+
+    def make_scene(x):
+        return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=x))
+
+    return sel_jax, sel_ref, make_scene, np.asarray(scene.camera.eye)
+
+
+# (scene, parameter, FD step in scene units). Discontinuous: the parameter moves shadow or
+# silhouette edges across pixels; these are the cases where the coverage term matters.
+DISCONTINUOUS = (
+    ("cube-on-floor", "light0.position", 1e-5),
+    ("two-lights", "light1.direction", 1e-6),
+    ("holes", "light0.position", 1e-5),
+    ("interpenetrating", "light0.position", 1e-5),
+    ("cube-on-floor", "eye", 1e-5),
+)
+
+
+def _case(scene, what):
+    if what == "eye":
+        return _eye_case(scene)
+    light, field = what.split(".")
+    k = int(light[len("light") :])
+    if field == "position":
+        return _light_position_case(scene, k)
+    return _light_direction_case(scene, k)
+
+
+@pytest.mark.parametrize(("name", "what", "h"), DISCONTINUOUS)
+def test_gradient_matches_reference_fd_discontinuous(scenes, name, what, h):
+    scene = small(scenes[name], 32)
+    topo = compute_topology(scene)
+    sel_jax, sel_ref, make_scene, x0 = _case(scene, what)
+    assert _same_topology(scene, topo, make_scene, x0, h), "FD step crosses a topology event"
+    _, loss_jax, loss_ref = _loss_pair(scene, topo, sel_jax, sel_ref)
+    g = np.asarray(jax.grad(loss_jax)(jnp.asarray(x0)))
+    fd = central_fd(loss_ref, x0, h)
+    assert np.all(np.isfinite(g))
+    assert np.abs(g).max() > 0
+    assert_allclose_with_report(
+        g, fd, rtol=0.0, atol=1e-5 * np.abs(fd).max(), what=f"{name} d loss / d {what}"
+    )
+
+
+def test_gradient_continuous_intensity_and_ambient(scenes):
+    """Intensity and ambient enter linearly: no edge moves; FD is exact up to roundoff."""
+    scene = small(scenes["two-lights"], 32)
+    topo = compute_topology(scene)
+    r = Renderer(scene, topo)
+    k = next(i for i, lt in enumerate(scene.lights) if hasattr(lt, "intensity"))
+
+    def img_of(x):
+        p = eqx.tree_at(lambda p: p.lights[k].intensity, r.params0, x[0])
+        p = eqx.tree_at(lambda p: p.ambient, p, x[1])
+        return r(p)
+
+    x0 = np.array([scene.lights[k].intensity, scene.ambient])
+    jac = np.asarray(jax.jacfwd(img_of)(jnp.asarray(x0)))
+
+    def ref_of(x):
+        lights = list(scene.lights)
+        lights[k] = dataclasses.replace(lights[k], intensity=float(x[0]))
+        s = dataclasses.replace(scene, lights=tuple(lights), ambient=float(x[1]))
+        return render_reference(s, topo)
+
+    fd = central_fd(ref_of, x0, 1e-4)
+    assert_allclose_with_report(jac, fd, rtol=0, atol=1e-7, what="d image / d (I, ambient)")
+
+
+def test_jit_compiles_once_per_bucket(scenes):
+    """Moving the light re-uses the compiled function; a new topology in the same bucket too."""
+    from jaxshade import render as render_mod
+
+    scene = scenes["cube-on-floor"]
+    r = Renderer(scene)
+    r(r.params0)
+    before = render_mod._render._cache_size()
+    p = eqx.tree_at(lambda p: p.lights[0].position, r.params0, r.params0.lights[0].position + 0.01)
+    r(p)
+    assert render_mod._render._cache_size() == before
+
+
+def test_vmap_over_light_positions(scenes):
+    scene = scenes["cube-on-floor"]
+    r = Renderer(scene)
+    base = r.params0.lights[0].position
+    batch = jnp.stack([base, base + jnp.array([0.02, 0.0, 0.0]), base + jnp.array([0, 0.02, 0])])
+
+    def one(pos):
+        return r(eqx.tree_at(lambda p: p.lights[0].position, r.params0, pos))
+
+    imgs = jax.vmap(one)(batch)
+    assert imgs.shape == (3, SMALL, SMALL, 3)
+    for i in range(3):
+        assert_allclose_with_report(imgs[i], one(batch[i]), rtol=0, atol=1e-12, what=f"vmap {i}")
+    assert float(jnp.abs(imgs[1] - imgs[0]).max()) > 0
+
+
+def test_refresh_and_check(scenes):
+    scene = scenes["cube-on-floor"]
+    r = Renderer(scene)
+    r.check(r.params0)
+    assert r.refresh(r.params0) is r
+    # a large light move changes the topology: refresh gives a renderer that checks out there
+    shift = jnp.array([1.5, 0.5, 0.0])
+    p = eqx.tree_at(lambda p: p.lights[0].position, r.params0, r.params0.lights[0].position + shift)
+    moved = scene_with_params(scene, p)
+    r2 = r.refresh(p)
+    r2.check(p)
+    assert_allclose_with_report(
+        r2(p), render_reference(moved, r2.topology), rtol=0, atol=1e-9, what="after refresh"
+    )
