@@ -220,6 +220,18 @@ def test_exact_matches_shapely_float64(name, seed):
     assert not np.any(frac & ~has[: len(polys)])
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("dtype,tol", [(np.float64, 1e-12), (np.float32, 1e-5)])
+def test_fuzz_split_layers(dtype, tol):
+    """Many random concave polygons with holes, cut into fragments sharing an edge."""
+    worst = 0.0
+    for seed in range(100, 160):
+        xy, edges, edge_frag, polys = case("split_shared_edge", seed, dtype)
+        cov = run_exact(xy.astype(dtype), edges, edge_frag)
+        worst = max(worst, float(np.abs(entries_dense(cov)[: len(polys)] - truth(polys)).max()))
+    assert worst <= tol
+
+
 def test_square_split_into_triangles_covers_exactly_one():
     xy, edges, edge_frag, polys = case("square_in_triangles", 0)
     img = np.asarray(run_exact(xy, edges, edge_frag).image())

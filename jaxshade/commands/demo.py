@@ -1,0 +1,161 @@
+"""``jaxshade demo [--out DIR]``: the main job on the embedded demo scene, end to end.
+
+1. exact object-space shadows from every light (computed once), the shadow-area table and the
+   shadowed scene (the paper's "same 3D polygon format as the input");
+2. the camera view rendered by the differentiable JAX path, checked against the independent
+   reference path, plus the hidden-line SVG;
+3. a hidden light recovered from a rendered target with optimistix (truth vs recovered).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import add_json_flag, emit_json
+
+HIDDEN_OFFSET = (0.55, -0.45, 0.35)  # scene units: where the hidden light is, from the scene's
+FIT_SIZE = 128  # pixels: the recovery runs at 128² (the picture is 256²)
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "demo",
+        help="run the whole pipeline on the embedded demo scene (no files needed)",
+        description="Renders the bundled demo scene (shadows from several lights, a "
+        "bump-mapped surface), recovers a hidden light position from a rendered target, and "
+        "writes the images and a short report to DIR.",
+    )
+    p.add_argument("--out", default="jaxshade-demo", metavar="DIR",
+                   help="output folder (default ./jaxshade-demo)")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import equinox as eqx
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    from ..atomic import atomic_write_text
+    from ..fit import fit, select_light_position
+    from ..generators import demo_scene
+    from ..imagefile import write_image
+    from ..io import save_scene
+    from ..reference import render_reference
+    from ..render import Renderer
+    from ..svg import hidden_line_svg
+    from ..topology import compute_shadows, compute_topology, shadowed_scene
+    from .areas import areas_document
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scene = demo_scene()
+    report: dict[str, Any] = {"scene": scene.name, "out": str(out)}
+
+    _say("[1/3] exact shadows in object space ...")
+    t0 = time.perf_counter()
+    shadows = compute_shadows(scene)
+    report["shadow_seconds"] = time.perf_counter() - t0
+    save_scene(shadowed_scene(scene, shadows), out / "demo-shadowed.json")
+    areas = areas_document(scene)
+    atomic_write_text(out / "areas.json", json.dumps(areas, indent=1) + "\n")
+    lines = ["object,index,area," + ",".join(f"lit_{k}" for k in range(len(scene.lights)))]
+    for r in areas["polygons"]:
+        lines.append(f"{r['object']},{r['index']},{r['area']:.9g},"
+                     + ",".join(f"{a:.9g}" for a in r["lit"]))
+    atomic_write_text(out / "areas.csv", "\n".join(lines) + "\n")
+
+    _say("[2/3] rendering (JAX, checked against the reference path) ...")
+    topo = compute_topology(scene)
+    r = Renderer(scene, topo)
+    t0 = time.perf_counter()
+    img = np.asarray(r(r.params0))
+    report["render_first_call_seconds"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    img = np.asarray(jax.block_until_ready(r(r.params0)))
+    report["render_seconds"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref = render_reference(scene, topo)
+    report["reference_seconds"] = time.perf_counter() - t0
+    report["max_abs_jax_minus_reference"] = float(np.abs(img - ref).max())
+    write_image(out / "demo.png", img)
+    atomic_write_text(out / "demo.svg", hidden_line_svg(scene, topo))
+
+    _say("[3/3] recovering a hidden light from a rendered target ...")
+    cam = dataclasses.replace(scene.camera, width=FIT_SIZE, height=FIT_SIZE)
+    small = dataclasses.replace(scene, camera=cam)
+    start = np.asarray(scene.lights[0].position, dtype=np.float64)
+    truth = start + np.asarray(HIDDEN_OFFSET)
+    hidden = dataclasses.replace(
+        small,
+        lights=(dataclasses.replace(small.lights[0], position=truth), *small.lights[1:]),
+    )
+    rt = Renderer(hidden)
+    target = np.asarray(rt(rt.params0))
+    write_image(out / "target.png", target)
+    model = Renderer(small)
+    t0 = time.perf_counter()
+    res = fit(model, model.params0, target, select=select_light_position(0))
+    report["fit_seconds"] = time.perf_counter() - t0
+    got = np.asarray(res.params.lights[0].position)
+    write_image(out / "recovered.png", np.asarray(res.model.image(res.params)))
+    err = float(np.linalg.norm(got - truth))
+    report["recovery"] = {
+        "light": 0,
+        "truth": truth.tolist(),
+        "start": start.tolist(),
+        "recovered": got.tolist(),
+        "error": err,
+        "error_over_diagonal": err / scene.diagonal,
+        "iterations": int(res.iterations),
+        "topology_updates": int(res.topology_updates),
+        "loss": float(res.loss),
+    }
+    del eqx, jnp  # imported for their side effects on the fit's pytrees only
+
+    lit_total = np.sum([r["lit"] for r in areas["polygons"]], axis=0)
+    md = [
+        "# jaxshade demo",
+        "",
+        f"Scene `{scene.name}`: {len(scene.flat_polygons())} polygons, "
+        f"{len(scene.lights)} lights, {cam.width}x{cam.height} fit / "
+        f"{scene.camera.width}x{scene.camera.height} picture.",
+        "",
+        f"- shadows (all lights, object space): {report['shadow_seconds']:.3f} s; lit area "
+        "per light: " + ", ".join(f"{a:.4f}" for a in lit_total) + " (areas.csv)",
+        f"- JAX render: {report['render_seconds'] * 1e3:.1f} ms after a first call of "
+        f"{report['render_first_call_seconds']:.1f} s (compilation); reference path "
+        f"{report['reference_seconds']:.2f} s; max |JAX - reference| = "
+        f"{report['max_abs_jax_minus_reference']:.2e}",
+        f"- hidden light: truth {np.round(truth, 6).tolist()}, start "
+        f"{np.round(start, 6).tolist()}, recovered {np.round(got, 9).tolist()}",
+        f"  error {err:.2e} ({err / scene.diagonal:.1e} of the scene diagonal), "
+        f"{res.iterations} iterations, {res.topology_updates} topology updates, "
+        f"{report['fit_seconds']:.1f} s",
+        "",
+        "Files: demo.png (16-bit linear), demo.svg (hidden-line drawing), demo-shadowed.json "
+        "(the shadowed scene), areas.csv / areas.json, target.png, recovered.png.",
+    ]
+    atomic_write_text(out / "report.md", "\n".join(md) + "\n")
+    atomic_write_text(out / "report.json", json.dumps(report, indent=1) + "\n")
+    if args.json:
+        emit_json(report)
+    else:
+        print("\n".join(md[2:]))
+        print(f"\nwrote {out}/ (demo.png, demo.svg, report.md, ...)")
+    return 0

@@ -1,0 +1,127 @@
+"""``jaxshade render SCENE [-o OUT] [--path jax|reference] [--coverage exact|ssK] [--svg OUT.svg]
+[--light-position K=x,y,z]``: the camera view of ``shared/spec/image-model.md``."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import InputError, add_json_flag, emit_json
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "render",
+        help="render the scene's camera view (PNG or .npy), optionally the hidden-line SVG",
+        description="Render the scene's camera view as defined in image-model.md: exact "
+        "box-filtered coverage of the shadowed fragments times the shading at pixel centres. "
+        "OUT ending in .npy holds the float image (rows, cols, 3), unclipped; otherwise a "
+        "16-bit linear PNG clipped to [0, 1].",
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene JSON file")
+    p.add_argument("-o", "--out", metavar="OUT", help="output image (.png or .npy); "
+                   "default: SCENE's name with .png, in the current folder")
+    p.add_argument("--path", choices=("jax", "reference"), default="jax",
+                   help="jax: the differentiable renderer (default); reference: the independent "
+                   "numpy + shapely renderer")
+    p.add_argument("--coverage", default="exact", metavar="exact|ssK",
+                   help="pixel coverage: exact (default) or ssK, K x K point samples per pixel "
+                   "(jax path only)")
+    p.add_argument("--svg", metavar="OUT.svg", help="also write the hidden-line vector drawing")
+    p.add_argument("--light-position", action="append", default=[], metavar="K=x,y,z",
+                   help="move point light K to (x, y, z) before rendering (repeatable)")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def parse_vector(text: str, what: str) -> np.ndarray:
+    """'x,y,z' -> (3,) float array, or InputError naming ``what``."""
+    try:
+        v = np.array([float(t) for t in text.split(",")], dtype=np.float64)
+    except ValueError:
+        raise InputError(f"{what}: expected three numbers x,y,z, got {text!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{what}: expected three finite numbers x,y,z, got {text!r}")
+    return v
+
+
+def apply_light_positions(scene, overrides: list[str]):
+    """The scene with ``K=x,y,z`` overrides applied to its point lights."""
+    import dataclasses
+
+    from ..scene import PointLight
+
+    lights = list(scene.lights)
+    for item in overrides:
+        key, sep, vec = item.partition("=")
+        if not sep:
+            raise InputError(f"--light-position: expected K=x,y,z, got {item!r}")
+        try:
+            k = int(key)
+        except ValueError:
+            raise InputError(f"--light-position: light index must be an integer, got {key!r}")
+        if not 0 <= k < len(lights):
+            raise InputError(
+                f"--light-position: light {k} does not exist (the scene has {len(lights)})"
+            )
+        if not isinstance(lights[k], PointLight):
+            raise InputError(f"--light-position: light {k} is {lights[k].type}, not a point light")
+        lights[k] = dataclasses.replace(lights[k], position=parse_vector(vec, "--light-position"))
+    return dataclasses.replace(scene, lights=tuple(lights))
+
+
+def render_image(scene, path: str, coverage: str):
+    """(image (H, W, 3) float64, topology, seconds) on the chosen path."""
+    from ..topology import compute_topology
+
+    t0 = time.perf_counter()
+    topo = compute_topology(scene)
+    if path == "reference":
+        if coverage != "exact":
+            raise InputError("--coverage: the reference path computes exact coverage only")
+        from ..reference import render_reference
+
+        img = render_reference(scene, topo)
+    else:
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        from ..raster import parse_coverage
+        from ..render import Renderer
+
+        try:
+            cov = parse_coverage(coverage)
+        except ValueError as e:
+            raise InputError(f"--coverage: {e}") from None
+        r = Renderer(scene, topo, coverage=cov)
+        img = np.asarray(r(r.params0), dtype=np.float64)
+    return img, topo, time.perf_counter() - t0
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..imagefile import write_image
+    from ..io import load_scene
+
+    scene = apply_light_positions(load_scene(args.scene), args.light_position)
+    out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".png")
+    img, topo, seconds = render_image(scene, args.path, args.coverage)
+    write_image(out, img)
+    doc = {"image": str(out), "path": args.path, "coverage": args.coverage,
+           "shape": list(img.shape), "seconds": round(seconds, 4)}
+    if args.svg:
+        from ..atomic import atomic_write_text
+        from ..svg import hidden_line_svg
+
+        atomic_write_text(args.svg, hidden_line_svg(scene, topo))
+        doc["svg"] = str(args.svg)
+    if args.json:
+        emit_json(doc)
+    else:
+        extra = f" and {args.svg}" if args.svg else ""
+        print(f"wrote {out}{extra} ({img.shape[1]}x{img.shape[0]}, {args.path} path, "
+              f"{args.coverage} coverage, {seconds:.2f} s)")
+    return 0

@@ -1,0 +1,59 @@
+"""Image files: 16-bit linear PNG (clipped to [0, 1]) or ``.npy`` (float, unclipped).
+
+``shared/spec/image-model.md``: values are linear (no gamma); PNG files hold them clipped to
+[0, 1] as 16-bit RGB, and a PNG target is read back the same way. Writes are atomic.
+
+PNG goes through ``pypng``: Pillow (behind scikit-image and imageio) has no 16-bit RGB mode and
+silently reads such files as 8-bit, which would cost a fit two decimal digits.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import png  # pypng
+from jaxtyping import Float
+
+from .atomic import atomic_write_bytes
+
+
+def encode_png16(image: Float[np.ndarray, "H W 3"]) -> bytes:
+    """16-bit RGB PNG bytes of a linear image in [0, 1] (values outside are clipped)."""
+    img = np.asarray(image, dtype=np.float64)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"encode_png16: image must have shape (H, W, 3), got {img.shape}")
+    h, w, _ = img.shape
+    data = np.round(np.clip(np.nan_to_num(img, nan=0.0), 0.0, 1.0) * 65535.0).astype(np.uint16)
+    buf = io.BytesIO()
+    png.Writer(width=w, height=h, greyscale=False, bitdepth=16).write(buf, data.reshape(h, w * 3))
+    return buf.getvalue()
+
+
+def read_png(path: str | Path) -> tuple[np.ndarray, int, bool]:
+    """(array (H, W, C) of floats in [0, 1], channels C, has_alpha) of an 8- or 16-bit PNG.
+
+    Raises ValueError for a file that is not a readable PNG.
+    """
+    try:
+        w, h, rows, info = png.Reader(filename=str(path)).asDirect()
+        data = np.vstack([np.asarray(r, dtype=np.float64) for r in rows])
+    except (png.Error, EOFError) as e:
+        raise ValueError(f"{path}: not a readable PNG ({e})") from None
+    planes = int(info["planes"])
+    scale = float(2 ** int(info["bitdepth"]) - 1)
+    return data.reshape(h, w, planes) / scale, planes, bool(info["alpha"])
+
+
+def write_image(path: str | Path, image: Float[np.ndarray, "H W 3"]) -> Path:
+    """Write ``image`` to ``path``: ``.npy`` keeps the float values, anything else is a PNG."""
+    path = Path(path)
+    img = np.asarray(image, dtype=np.float64)
+    if path.suffix.lower() == ".npy":
+        buf = io.BytesIO()
+        np.save(buf, img)
+        atomic_write_bytes(path, buf.getvalue())
+    else:
+        atomic_write_bytes(path, encode_png16(img))
+    return path
