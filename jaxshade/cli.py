@@ -23,7 +23,7 @@ from .commands import InputError
 from .scene import SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
-COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo")
+COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -31,6 +31,17 @@ def encode_png16(image: Float[np.ndarray, "H W 3"]) -> bytes:
     return buf.getvalue()
 
 
+def write_preview(path: str | Path, image: Float[np.ndarray, "H W 3"], gamma: float = 2.2) -> Path:
+    """An 8-bit PNG for looking at (values^(1/gamma)); not for reading back as data."""
+    img = np.clip(np.nan_to_num(np.asarray(image, dtype=np.float64)), 0.0, 1.0) ** (1.0 / gamma)
+    h, w, _ = img.shape
+    data = np.round(img * 255.0).astype(np.uint8).reshape(h, w * 3)
+    buf = io.BytesIO()
+    png.Writer(width=w, height=h, greyscale=False, bitdepth=8).write(buf, data)
+    atomic_write_bytes(path, buf.getvalue())
+    return Path(path)
+
+
 def read_png(path: str | Path) -> tuple[np.ndarray, int, bool]:
     """(array (H, W, C) of floats in [0, 1], channels C, has_alpha) of an 8- or 16-bit PNG.
 

@@ -79,7 +79,13 @@ class SurfaceTable:
             t["two_sided"][g] = poly.two_sided
             p0 = poly.vertices[0]
             t["p0"][g] = p0
-            if poly.normals is not None and len(poly.vertices) == 3:
+            if poly.normals is not None and len(poly.vertices) != 3:
+                raise ValueError(
+                    f"object {scene.objects[oi].name!r} polygon {_pi}: smooth normals are "
+                    f"supported on triangles only by the JAX renderer, got a polygon with "
+                    f"{len(poly.vertices)} vertices (split it into triangles)"
+                )
+            if poly.normals is not None:
                 t["smooth"][g] = True
                 t["bary"][g] = _dual_vectors(poly.vertices[1] - p0, poly.vertices[2] - p0, nrm)
                 vn = np.asarray(poly.normals, dtype=np.float64)

@@ -17,7 +17,6 @@ Every problem raises :class:`jaxshade.commands.InputError` naming the file.
 from __future__ import annotations
 
 import os
-import warnings
 
 import numpy as np
 from jaxtyping import Float
@@ -31,29 +30,27 @@ __all__ = ["read_target"]
 
 
 def _read_png(path: str) -> np.ndarray:
-    import imageio.v3 as iio  # lazy: imageio / scikit-image cost ~0.3 s to import
+    # pypng, not Pillow: Pillow (behind imageio / scikit-image) reads 16-bit RGB as 8-bit.
+    import png
 
     try:
-        with warnings.catch_warnings():  # imageio warns while probing plugins
-            warnings.simplefilter("ignore")
-            img = np.asarray(iio.imread(path))
+        width, height, rows, info = png.Reader(filename=path).asDirect()
+        data = np.vstack([np.asarray(row, dtype=np.uint32) for row in rows])
     except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
         first = (str(e).strip().splitlines() or [""])[0][:120]
         raise InputError(f"{path}: unreadable PNG: {type(e).__name__}: {first}") from None
-    if img.ndim == 3 and img.shape[2] in (2, 4):
+    planes = int(info["planes"])
+    if info.get("alpha", False):
         raise InputError(
-            f"{path}: PNG has an alpha channel ({img.shape[2]} channels); targets must be "
+            f"{path}: PNG has an alpha channel ({planes} channels); targets must be "
             "grayscale or RGB without alpha"
         )
-    if img.ndim == 2:
-        img = np.repeat(img[..., None], 3, axis=2)
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise InputError(f"{path}: PNG has unsupported shape {img.shape}")
-    if img.dtype == np.bool_:
-        return img.astype(np.float64)
-    if img.dtype not in (np.uint8, np.uint16):
-        raise InputError(f"{path}: PNG has unsupported sample type {img.dtype}")
-    return img.astype(np.float64) / float(np.iinfo(img.dtype).max)
+    if planes not in (1, 3) or data.shape != (height, width * planes):
+        raise InputError(f"{path}: PNG has unsupported layout ({planes} channels)")
+    img = data.reshape(height, width, planes).astype(np.float64)
+    if planes == 1:
+        img = np.repeat(img, 3, axis=2)
+    return img / float(2 ** int(info["bitdepth"]) - 1)
 
 
 def _read_npy(path: str) -> np.ndarray:

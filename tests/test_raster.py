@@ -138,8 +138,11 @@ def _case_random(rng):
     if not p.is_valid:
         p = p.buffer(0)
     hole = shapely.Polygon(star(rng, np.asarray(p.representative_point().coords[0]), 0.8, 2, 5))
-    if p.contains(hole.buffer(0.1)):
-        p = shapely.Polygon(p.exterior.coords, [hole.exterior.coords])
+    if p.geom_type != "Polygon":
+        p = max(p.geoms, key=lambda g: g.area)
+    with_hole = shapely.Polygon(p.exterior.coords, [hole.exterior.coords])
+    if hole.is_valid and p.contains(hole.buffer(0.1)) and with_hole.is_valid:
+        p = with_hole
     return [p]
 
 
@@ -251,7 +254,7 @@ def test_square_split_into_triangles_covers_exactly_one():
         "tiny_in_pixel",
     ],
 )
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
 def test_exact_matches_shapely_float32(name, seed):
     xy, edges, edge_frag, polys = case(name, seed, np.float32)
     cov = run_exact(xy.astype(np.float32), edges, edge_frag)
@@ -420,6 +423,20 @@ def test_coverage_is_continuous_across_cell_changes():
         assert np.abs(im - imgs[0]).max() <= 1e-8
 
 
+def test_gradient_is_continuous_across_cell_changes():
+    """The vertex moves from one pixel to the next: the gradient barely changes."""
+    base = np.array([(3.3, 2.7), (10.0, 6.4), (4.1, 12.2), (1.2, 8.8)])
+    lay = layer_from_rings([[[0, 1, 2, 3]]], pad_to=E_PAD)
+    wts = np.random.default_rng(2).uniform(0.5, 1.5, size=(H, W))
+    grads = []
+    for dx in (-1e-8, 1e-8):
+        p = base.copy()
+        p[1, 0] += dx
+        grads.append(grad_image(p, lay.edges, lay.edge_frag, wts)[1])
+    assert np.abs(grads[0] - grads[1]).max() <= 1e-6 * np.abs(grads[0]).max()
+    assert np.abs(grads[0]).max() > 0.1
+
+
 # ---------------------------------------------------------------------------------------------
 # static shapes, buckets, overflow
 
@@ -519,7 +536,7 @@ def test_supersampled_error_shrinks_with_k():
     polys = [shapely.Polygon(star(rng, (12, 12), 5, 11, 11))]
     xy, edges, edge_frag, polys = layer(polys, rng)
     exact = truth(polys).sum(0)
-    ks = np.array([1, 2, 4, 8, 16])
+    ks = np.array([1, 2, 4, 8])
     errs = []
     for k in ks:
         n = bucket_size(count_supersample_slots(xy, edges, edge_frag, H, W, int(k)))

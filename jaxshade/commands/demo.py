@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ..atomic import atomic_write_text
     from ..fit import fit, select_light_position
     from ..generators import demo_scene
-    from ..imagefile import write_image
+    from ..imagefile import write_image, write_preview
     from ..io import save_scene
     from ..reference import render_reference
     from ..render import Renderer
@@ -94,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     report["reference_seconds"] = time.perf_counter() - t0
     report["max_abs_jax_minus_reference"] = float(np.abs(img - ref).max())
     write_image(out / "demo.png", img)
+    write_preview(out / "demo-preview.png", img)
     atomic_write_text(out / "demo.svg", hidden_line_svg(scene, topo))
 
     _say("[3/3] recovering a hidden light from a rendered target ...")
@@ -148,8 +149,9 @@ def run(args: argparse.Namespace) -> int:
         f"{res.iterations} iterations, {res.topology_updates} topology updates, "
         f"{report['fit_seconds']:.1f} s",
         "",
-        "Files: demo.png (16-bit linear), demo.svg (hidden-line drawing), demo-shadowed.json "
-        "(the shadowed scene), areas.csv / areas.json, target.png, recovered.png.",
+        "Files: demo.png (16-bit linear), demo-preview.png (8-bit, gamma 2.2), demo.svg "
+        "(hidden-line drawing), demo-shadowed.json (the shadowed scene), areas.csv / "
+        "areas.json, target.png, recovered.png.",
     ]
     atomic_write_text(out / "report.md", "\n".join(md) + "\n")
     atomic_write_text(out / "report.json", json.dumps(report, indent=1) + "\n")

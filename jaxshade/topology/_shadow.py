@@ -25,6 +25,8 @@ import shapely
 from ._lines import LineSet, line_in_box
 from ._polys import PolyData, cross
 
+# a source whose rays meet a receiver's plane at |cos| <= GRAZING everywhere lights nothing
+GRAZING = 1e-7
 SLAB_DELTA = 1e-9  # keep occluder parts below (1 - δ) of a point source's height over R
 # fast path: projected vertices within R's bbox grown by BIG × its diagonal. Float error of a
 # projected line there is ~ eps × BIG × size, far below the grid (2^-32 × size).
@@ -49,13 +51,21 @@ class Source:
 
 
 def side_of(pd: PolyData, i: int, src: Source) -> int:
-    """+1 / −1: the side of receiver i's plane the source is on; 0 when it is in the plane."""
+    """+1 / −1: the side of receiver i's plane the source is on; 0 when it grazes the plane.
+
+    Grazing means that the cosine between the source's rays and the plane is at most
+    :data:`GRAZING` at every point of the receiver: for a point source, its height over the plane
+    is at most GRAZING × its distance to the receiver's farthest vertex. Such a receiver is
+    treated as not lit (not seen): its Lambert factor is below GRAZING anyway, while every shadow
+    vertex on it would be ill-conditioned by ~1/cos (float64 cannot place it on the grid).
+    """
     n = pd.n[i]
     if src.point:
         h = float(n @ (src.p - pd.c[i]))
-        return 0 if abs(h) <= 1e-12 * pd.diag else (1 if h > 0 else -1)
+        far = float(np.sqrt(np.max(np.sum((pd.rings[i][0] - src.p) ** 2, axis=1))))
+        return 0 if abs(h) <= GRAZING * far else (1 if h > 0 else -1)
     s = -float(n @ src.p)
-    return 0 if abs(s) <= 1e-12 else (1 if s > 0 else -1)
+    return 0 if abs(s) <= GRAZING else (1 if s > 0 else -1)
 
 
 def grown_box(bounds, k: float) -> tuple[float, float, float, float]:
