@@ -28,8 +28,14 @@ from jaxtyping import Array, Float
 
 from . import raster
 from .bump import bump_normal, filter_table
-from .geometry import PlaneTable, plane_equations, project, solve_vertices
-from .params import RenderParams, bump_material_names, params_from_scene, scene_with_params
+from .geometry import PlaneTable, light_sources, plane_equations, project, solve_vertices
+from .params import (
+    PointLightParams,
+    RenderParams,
+    bump_material_names,
+    params_from_scene,
+    scene_with_params,
+)
 from .raster import AbstractCoverage, ExactCoverage, SupersampledCoverage
 from .scene import Scene
 from .shading import SurfaceTable, pixel_points, shade_light, shading_normal, surface_arrays
@@ -61,7 +67,7 @@ class _Spec:
     width: int
     n_planes: int
     n_vertices: int
-    layers: tuple[tuple[int, int, int], ...]  # (edges, fragments, slots) per layer
+    layers: tuple[tuple[int, int, int], ...]  # (edges, fragments, slots): visible, lights
     coverage: AbstractCoverage
     bumps: tuple[_BumpSpec, ...]
     near: float
@@ -162,17 +168,31 @@ class Renderer:
 
         layers = _layer_fragments(topo, len(scene.lights))
         self._layer_frags = layers
-        layer_sizes = []
         xy = self._xy_numpy()
-        for li, frags in enumerate(layers):
+        built = []
+        for frags in layers:
             edges, owner = _layer_edges(topo, frags)
-            n_e, n_f = bucket(len(edges)), bucket(len(frags))
             need = raster.count_slots(xy, edges, owner, cam.height, cam.width)
-            n_s = bucket(int(np.ceil(need * self.slot_margin)))
-            arrays[f"edges{li}"] = _pad(edges, n_e, 0)
-            arrays[f"owner{li}"] = _pad(owner, n_e, -1)
-            arrays[f"fpoly{li}"] = _pad(topo.frag_polygon[frags].astype(np.int32), n_f, 0)
-            layer_sizes.append((n_e, n_f, n_s))
+            built.append((edges, owner, topo.frag_polygon[frags].astype(np.int32), need))
+        # layer 0 (visible) on its own; the light layers share one padded size so that one
+        # traced body serves every light (compile time independent of the number of lights)
+        sizes = []
+        for group in (built[:1], built[1:]):
+            if not group:
+                sizes.append((0, 0, 0))
+                continue
+            n_e = bucket(max(len(g[0]) for g in group))
+            n_f = bucket(max(len(g[2]) for g in group))
+            n_s = bucket(int(np.ceil(max(g[3] for g in group) * self.slot_margin)))
+            sizes.append((n_e, n_f, n_s))
+        groups = (("vis", built[:1], sizes[0]), ("lit", built[1:], sizes[1]))
+        for name, group, (n_e, n_f, _) in groups:
+            if not group:
+                continue
+            arrays[f"edges_{name}"] = np.stack([_pad(g[0], n_e, 0) for g in group])
+            arrays[f"owner_{name}"] = np.stack([_pad(g[1], n_e, -1) for g in group])
+            arrays[f"fpoly_{name}"] = np.stack([_pad(g[2], n_f, 0) for g in group])
+        layer_sizes = sizes
         bumps = []
         for name in bump_material_names(scene):
             b = scene.materials[name].bump
@@ -215,6 +235,15 @@ class Renderer:
         return _render(self._spec, self._arrays, self._surf_arrays, params)
 
     image = __call__
+
+    def split(self):
+        """(static key, dynamic arrays, apply) with ``apply(arrays, params) == self(params)``.
+
+        For callers that jit over renderers (the fits): renderers whose keys are equal share
+        one compiled computation, with their topology passed in as arrays — a topology change
+        inside the same size bucket costs no recompilation.
+        """
+        return self._spec, (self._arrays, self._surf_arrays), functools.partial(_apply, self._spec)
 
     def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
         """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
@@ -264,6 +293,11 @@ class Renderer:
             )
 
 
+def _apply(spec: _Spec, dynamic, params: RenderParams):
+    arrays, surf = dynamic
+    return _render(spec, arrays, surf, params)
+
+
 def _vertices(arrays, params: RenderParams, origin: np.ndarray, near: float):
     """World positions of all (padded) vertices at ``params``."""
     n, o = plane_equations(
@@ -291,27 +325,40 @@ def _render(spec: _Spec, arrays, surf, params: RenderParams):
     )
     bump_fn = _make_bump_fn(spec.bumps, tables) if spec.bumps else None
 
-    def value_fn(layer: int):
-        def values(poly, cols, rows):
-            x, view = pixel_points(params, surf, poly, cols, rows, w, h)
-            if layer == 0:
-                return surf["albedo"][poly] * params.ambient
-            normal = shading_normal(params, surf, poly, x, bump_fn)
-            return shade_light(params, surf, layer - 1, poly, x, view, normal)
+    def ambient_values(poly, cols, rows):
+        return surf["albedo"][poly] * params.ambient
 
-        return values
-
-    image = jnp.zeros((h, w, 3), dtype=xy.dtype)
-    covered = jnp.zeros((h, w), dtype=xy.dtype)
-    for li, (n_e, n_f, n_s) in enumerate(spec.layers):
-        fpoly = arrays[f"fpoly{li}"]
-        val, cov = _layer_image(
-            spec.coverage, xy, arrays[f"edges{li}"], arrays[f"owner{li}"], fpoly, n_f, n_s, h, w,
-            value_fn(li),
+    (ve, vf, vs), (le, lf, ls) = spec.layers
+    image, covered = _layer_image(
+        spec.coverage, xy, arrays["edges_vis"][0], arrays["owner_vis"][0],
+        arrays["fpoly_vis"][0], vf, vs, h, w, ambient_values,
+    )  # fmt: skip
+    if params.lights:
+        src, is_point = light_sources(params.lights)
+        strength = jnp.stack(
+            [lt.intensity if isinstance(lt, PointLightParams) else lt.irradiance
+             for lt in params.lights]
         )  # fmt: skip
-        image = image + val
-        if li == 0:
-            covered = cov
+        lights = (src, jnp.asarray(is_point), strength)
+
+        def one_light(inputs):
+            k, edges, owner, fpoly = inputs
+
+            def values(poly, cols, rows):
+                x, view = pixel_points(params, surf, poly, cols, rows, w, h)
+                normal = shading_normal(params, surf, poly, x, bump_fn)
+                light = (lights[0][k], lights[1][k], lights[2][k])
+                return shade_light(params, surf, light, poly, x, view, normal)
+
+            val, _ = _layer_image(spec.coverage, xy, edges, owner, fpoly, lf, ls, h, w, values)
+            return val
+
+        per_light = jax.lax.map(
+            one_light,
+            (jnp.arange(src.shape[0]), arrays["edges_lit"], arrays["owner_lit"],
+             arrays["fpoly_lit"]),
+        )  # fmt: skip
+        image = image + per_light.sum(axis=0)
     return image + (1.0 - covered)[..., None] * params.background
 
 

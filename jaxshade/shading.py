@@ -15,7 +15,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .geometry import lift, pixel_rays, safe_divide, safe_norm, safe_normalize
-from .params import DirectionalLightParams, RenderParams
+from .params import RenderParams
 from .scene import Scene, polygon_plane
 
 
@@ -170,29 +170,35 @@ def shading_normal(
 
 
 def light_terms(
-    params: RenderParams, k: int, x: Float[Array, "... 3"]
+    light: tuple[Float[Array, "3"], Array, Float[Array, ""]], x: Float[Array, "... 3"]
 ) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
-    """Unit direction ω toward light k and its irradiance E at points x."""
-    light = params.lights[k]
-    if isinstance(light, DirectionalLightParams):
-        w = safe_normalize(-light.direction)
-        return jnp.broadcast_to(w, x.shape), jnp.broadcast_to(light.irradiance, x.shape[:-1])
-    d = lift(light.position, x.ndim) - x
+    """Unit direction ω toward a light and its irradiance E at points x.
+
+    ``light = (source, is_point, strength)``: a point light's position and intensity I
+    (E = I / d²), or a directional light's travel direction and irradiance (E constant). Both
+    branches are computed and one is selected, so one traced body serves every light.
+    """
+    src, is_point, strength = light
+    d = lift(src, x.ndim) - x
     dist2 = jnp.sum(d * d, -1)
-    return safe_normalize(d), safe_divide(light.intensity, dist2)
+    w_point, e_point = safe_normalize(d), safe_divide(strength, dist2)
+    w_dir = jnp.broadcast_to(lift(safe_normalize(-src), x.ndim), x.shape)
+    w = jnp.where(is_point, w_point, w_dir)
+    e = jnp.where(is_point, e_point, strength)
+    return w, e
 
 
 def shade_light(
     params: RenderParams,
     surf: dict,
-    k: int,
+    light: tuple[Float[Array, "3"], Array, Float[Array, ""]],
     poly: Int[Array, "..."],
     x: Float[Array, "... 3"],
     view: Float[Array, "... 3"],
     normal: Float[Array, "... 3"],
 ) -> Float[Array, "... 3"]:
-    """ρ·E·max(0, n'·ω) + ks·E·max(0, r·v)^shininess for light k (RGB)."""
-    w, e = light_terms(params, k, x)
+    """ρ·E·max(0, n'·ω) + ks·E·max(0, r·v)^shininess for one light (RGB; see light_terms)."""
+    w, e = light_terms(light, x)
     ndotl = jnp.sum(normal * w, -1)
     diffuse = surf["albedo"][poly] * (e * jnp.maximum(ndotl, 0.0))[..., None]
     refl = 2.0 * ndotl[..., None] * normal - w

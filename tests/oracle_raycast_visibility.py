@@ -170,6 +170,9 @@ def blocked(fls: list[Flat], x, recv: int, *, point=None, direction=None, tol=0.
     for j, fl in enumerate(fls):
         if j == recv:
             continue
+        # a polygon the source grazes is no occluder for it (the clipper's documented rule)
+        if source_side(fl, point=point, direction=direction) == 0:
+            continue
         if point is not None:
             dvec = np.asarray(point) - x  # y = x + t dvec, t in (0, 1)
             tmax = 1.0
@@ -199,6 +202,25 @@ def blocked(fls: list[Flat], x, recv: int, *, point=None, direction=None, tol=0.
         if point is not None:
             amb[idx] |= (np.abs(t[idx] - 1.0) * np.linalg.norm(dvec[idx], axis=1)) <= tol
     return blk, amb
+
+
+# the clipper's documented grazing rule (docs/topology.md): a source whose rays meet a
+# receiver's plane at |cos| <= GRAZING at every point of it lights (sees) nothing
+GRAZING = 1e-7
+
+
+def source_side(fl: Flat, *, point=None, direction=None) -> int:
+    """+1 / -1: the side of the polygon's plane a source is on; 0 when it grazes the plane."""
+    if point is not None:
+        p = np.asarray(point, dtype=np.float64)
+        h = float((p - fl.p0) @ fl.n)
+        far = max(float(np.linalg.norm(p - fl.to3d(r))) for r in fl.rings[0])
+        lim = GRAZING * far
+    else:
+        d = np.asarray(direction, dtype=np.float64)
+        h = -float(d @ fl.n) / float(np.linalg.norm(d))
+        lim = GRAZING
+    return 0 if abs(h) <= lim else (1 if h > 0 else -1)
 
 
 def in_rings(fl: Flat, rings_list, x, tol):

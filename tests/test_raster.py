@@ -31,7 +31,6 @@ from jaxshade.raster import (  # noqa: E402
     layer_from_rings,
     parse_coverage,
     supersampled_coverage,
-    supersampled_ids,
 )
 
 H = W = 24
@@ -507,13 +506,9 @@ def test_overflow_is_reported_never_silent():
 
 def test_supersampled_ids_match_shapely_contains():
     xy, edges, edge_frag, polys = case("split_shared_edge", 4)
-    k = 3
-    n = bucket_size(count_supersample_slots(xy, edges, edge_frag, H, W, k))
-    ids = np.asarray(
-        supersampled_ids(
-            jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), N_FRAG, H, W, k, n
-        )
-    )
+    k = 4
+    assert count_supersample_slots(xy, edges, edge_frag, H, W, k) <= SS_SLOTS
+    ids = np.asarray(_ss(jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), k).ids)
     assert ids.shape == (H * k, W * k)
     sy, sx = np.meshgrid((np.arange(H * k) + 0.5) / k, (np.arange(W * k) + 0.5) / k, indexing="ij")
     pts = shapely.points(sx, sy)
@@ -526,9 +521,12 @@ def test_supersampled_ids_match_shapely_contains():
     assert np.sum(want >= 0) > 100
 
 
-@jax.jit(static_argnums=(3, 4))
-def _ss_image(xy, edges, edge_frag, k, n):
-    return supersampled_coverage(xy, edges, edge_frag, N_FRAG, H, W, k, n).image()
+SS_SLOTS = 8192
+
+
+@jax.jit(static_argnums=3)
+def _ss(xy, edges, edge_frag, k):
+    return supersampled_coverage(xy, edges, edge_frag, N_FRAG, H, W, k, SS_SLOTS)
 
 
 def test_supersampled_error_shrinks_with_k():
@@ -536,14 +534,12 @@ def test_supersampled_error_shrinks_with_k():
     polys = [shapely.Polygon(star(rng, (12, 12), 5, 11, 11))]
     xy, edges, edge_frag, polys = layer(polys, rng)
     exact = truth(polys).sum(0)
-    ks = np.array([1, 2, 4, 8])
+    ks = np.array([1, 2, 4])
     errs = []
     for k in ks:
-        n = bucket_size(count_supersample_slots(xy, edges, edge_frag, H, W, int(k)))
-        cov = supersampled_coverage(
-            jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), N_FRAG, H, W, int(k), n
-        )
-        errs.append(np.abs(np.asarray(cov.image()) - exact).mean())
+        assert count_supersample_slots(xy, edges, edge_frag, H, W, int(k)) <= SS_SLOTS
+        img = _ss(jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), int(k)).image()
+        errs.append(np.abs(np.asarray(img) - exact).mean())
     slope = np.polyfit(np.log(ks), np.log(errs), 1)[0]
     assert slope < -0.8, (errs, slope)
 

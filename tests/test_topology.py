@@ -17,6 +17,7 @@ from oracle_raycast_visibility import (
     make_scene,
     quad,
     sample_on,
+    source_side,
 )
 
 from jaxshade.io import load_scene
@@ -64,13 +65,12 @@ def oracle_check(scene, topo, n_points: int, seed: int = 0, camera: bool = True)
             ins, near = in_rings(fl, rings, x, tol)
             if isinstance(lt, DirectionalLight):
                 blk, amb = blocked(fls, x, i, direction=lt.direction, tol=tol)
-                side = -(lt.direction @ fl.n) / np.linalg.norm(lt.direction)
-                side = np.full(x.shape[0], side)
+                side = source_side(fl, direction=lt.direction)
             else:
                 blk, amb = blocked(fls, x, i, point=lt.position, tol=tol)
-                side = (lt.position - x) @ fl.n
+                side = source_side(fl, point=lt.position)
             two = scene.flat_polygons()[i][2].two_sided
-            facing = np.abs(side) > 1e-12 if two else side > 1e-12
+            facing = side != 0 if two else side > 0
             expect = facing & ~blk
             keep = ~(near | amb)
             bad = np.nonzero(keep & (ins != expect))[0]
@@ -92,7 +92,7 @@ def oracle_check(scene, topo, n_points: int, seed: int = 0, camera: bool = True)
             ins, near = in_rings(fl, rings, x, tol)
             blk, amb = blocked(fls, x, i, point=cam.eye, tol=tol, near=(f, p0))
             z = (x - p0) @ f
-            expect = ~blk & (z >= 0) & (np.abs((cam.eye - x) @ fl.n) > 1e-12)
+            expect = ~blk & (z >= 0) & (source_side(fl, point=cam.eye) != 0)
             keep = ~(near | amb | (np.abs(z) <= tol))
             bad = np.nonzero(keep & (ins != expect))[0]
             assert bad.size == 0, (

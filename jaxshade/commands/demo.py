@@ -126,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
         "iterations": int(res.iterations),
         "topology_updates": int(res.topology_updates),
         "loss": float(res.loss),
+        "seconds": report["fit_seconds"],
+        "compile_seconds": float(res.compile_seconds),
     }
     del eqx, jnp  # imported for their side effects on the fit's pytrees only
 
@@ -147,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         f"{np.round(start, 6).tolist()}, recovered {np.round(got, 9).tolist()}",
         f"  error {err:.2e} ({err / scene.diagonal:.1e} of the scene diagonal), "
         f"{res.iterations} iterations, {res.topology_updates} topology updates, "
-        f"{report['fit_seconds']:.1f} s",
+        f"{report['fit_seconds']:.1f} s of which {res.compile_seconds:.1f} s compilation",
         "",
         "Files: demo.png (16-bit linear), demo-preview.png (8-bit, gamma 2.2), demo.svg "
         "(hidden-line drawing), demo-shadowed.json (the shadowed scene), areas.csv / "

@@ -33,6 +33,12 @@ class RenderModel(Protocol):
       same topology (so their ``image`` functions are interchangeable).
     - ``check(params)``: raise (any exception; a ``TopologyError`` for the real renderer) if
       the JAX geometry does not reproduce the clipper's vertices at concrete ``params``.
+
+    Optional: ``split() -> (static_key, arrays, apply)`` with ``apply(arrays, params) ==
+    image(params)``, ``static_key`` hashable and ``arrays`` a pytree of arrays. When present,
+    :func:`~jaxshade.fit.fit` passes ``arrays`` as a traced argument and keys its compiled
+    steps by ``static_key``, so models of equal keys (a new topology of the same padded
+    sizes) share one compilation. :class:`jaxshade.render.Renderer` implements it.
     """
 
     def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...

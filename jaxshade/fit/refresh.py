@@ -26,7 +26,7 @@ from jaxtyping import Array, ArrayLike, PyTree
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
-from .residuals import ResidualData, residual_data
+from .residuals import residual_data
 from .solvers import default_solver, is_least_squares_solver, run_solve
 
 
@@ -201,12 +201,27 @@ def fit(
     while True:
         outer = len(history)
         step_model = model
+        split = getattr(model, "split", None)
+        if split is not None:
+            # The model can hand over its arrays: compiled steps are keyed by its static part
+            # only, so a new topology of the same sizes reuses them (see Renderer.split).
+            static_key, dynamic, apply = split()
 
-        def residual_fn(z, args, _model=step_model):
-            d, base, anc = args
-            return d(_model.image(unknowns.params(z, base, anc)))
+            def residual_fn(z, args, _apply=apply):
+                d, base, anc, dyn = args
+                return d(_apply(dyn, unknowns.params(z, base, anc)))
 
-        args: tuple[ResidualData, RenderParams, Any] = (data, params, anchor)
+            args: tuple = (data, params, anchor, dynamic)
+            cache_key = (static_key, select, parameterisation)
+        else:
+
+            def residual_fn(z, args, _model=step_model):
+                d, base, anc = args
+                return d(_model.image(unknowns.params(z, base, anc)))
+
+            args = (data, params, anchor)
+            # Same model object and selection => same computation: reuse its compiled steps.
+            cache_key = (id(step_model), select, parameterisation)
         on_step = None
         if callback is not None:
 
@@ -225,8 +240,7 @@ def fit(
             max_steps=max_steps,
             options=options,
             on_step=on_step,
-            # Same model object and selection => same computation: reuse its compiled steps.
-            cache_key=(id(step_model), select, parameterisation),
+            cache_key=cache_key,
             keep_alive=step_model,
         )
         iterations += out.steps

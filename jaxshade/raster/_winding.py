@@ -78,7 +78,9 @@ def centre_ids(
     col = jnp.clip(jnp.ceil(xc - 0.5), 0, cols).astype(jnp.int32)
     f = edge_frag[e]
     big = n_frag + 1
-    sign = jnp.where(dy > 0, 1, -1) * orient[jnp.maximum(f, 0)]
+    # one extra +1 entry so that padding (and n_frag = 0) index something
+    orient_ext = jnp.concatenate([orient, jnp.ones((1,), orient.dtype)])
+    sign = jnp.where(dy > 0, 1, -1) * orient_ext[jnp.where(f >= 0, f, n_frag)]
     val = jnp.where(crosses, sign * (f + 1 + big), 0).astype(jnp.int32)
     row = jnp.where(crosses, m, rows)  # out of range: dropped
     acc = jnp.zeros((rows, cols + 1), jnp.int32).at[row, col].add(val, mode="drop")

@@ -255,7 +255,8 @@ def exact_coverage(
     sgrp = jax.ops.segment_sum(pq, jnp.cumsum(grp_start) - 1, num_segments=n_slots)
     sgrp = sgrp[jnp.cumsum(grp_start) - 1]  # group total, read at the group's last slot
     live = grp_last & (sf < n_frag) & (sc >= 0)
-    sign = orient[jnp.minimum(sf, max(n_frag - 1, 0))].astype(dtype) if n_frag else 1.0
+    orient_ext = jnp.concatenate([orient, jnp.ones((1,), orient.dtype)])  # index n_frag: pad
+    sign = orient_ext[jnp.minimum(sf, n_frag)].astype(dtype)
     cov = jnp.where(live, sign * (srow - sgrp), 0.0)
     cell_frag = jnp.where(live, sf, -1).astype(jnp.int32)
     cell_row = jnp.where(live, sr, 0).astype(jnp.int32)

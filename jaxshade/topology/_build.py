@@ -9,7 +9,7 @@ from ..scene import DirectionalLight, Scene
 from ._labels import label_parts, polygon_parts
 from ._lines import LineSet, line_in_box
 from ._polys import PolyData, cross, poly_data
-from ._shadow import Source, grown_box, halfplane_poly, shadows_on, side_of
+from ._shadow import Source, grown_box, halfplane_poly, shadows_on, sides
 from .recompute import plane_equations, solve_vertices
 from .types import (
     FIXED,
@@ -151,13 +151,33 @@ def _edge_lines(pd: PolyData, i: int) -> LineSet:
     return ls
 
 
+def on_grid(geoms, g: float):
+    """Geometries with every coordinate rounded to the grid g, repaired where that pinched them.
+
+    GEOS's snap-rounding overlay rounds its inputs to the grid anyway, but computes its noding
+    from the raw coordinates first; subnormal or off-grid slivers there gave "divide by zero"
+    warnings and, once, a wrong union (an edge skipping two corners). Inputs already on the grid
+    keep the overlay well-formed. Rounding can pinch a sub-grid sliver into an invalid ring, so
+    invalid results are repaired (``make_valid``); that only happens at sub-grid scale.
+    """
+    arr = shapely.transform(np.asarray(geoms, dtype=object), lambda xy: np.round(xy / g) * g)
+    bad = ~shapely.is_valid(arr)
+    if np.any(bad):
+        arr[bad] = shapely.make_valid(arr[bad])
+    return arr
+
+
 def _union(polys, g):
     if not polys:
         return None
-    bad = ~shapely.is_valid(np.asarray(polys, dtype=object))
-    if np.any(bad):  # a precise-path projection can come back with a pinch; repair it
-        polys = [shapely.make_valid(p) if b else p for p, b in zip(polys, bad, strict=True)]
-    return shapely.union_all(polys, grid_size=g)
+    return shapely.union_all(on_grid(polys, g), grid_size=g)
+
+
+def _lit(R, polys, g):
+    """R − ∪ polys on the grid g (R and polys in the receiver's frame)."""
+    R = on_grid([R], g)[0]
+    U = _union(polys, g)
+    return shapely.set_precision(R, g) if U is None else shapely.difference(R, U, grid_size=g)
 
 
 def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
@@ -179,7 +199,9 @@ def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
     N = pd.n_polygons
     tol_h = 1e-9 * pd.diag
     srcs = _sources(scene)
-    cands = [candidates(pd, s) for s in srcs]
+    # a polygon that a source grazes casts nothing for it (see sides())
+    side = [sides(pd, s) for s in srcs]
+    cands = [[c[side[k][c] != 0] for c in candidates(pd, s)] for k, s in enumerate(srcs)]
     planes = _Planes(pd)
     receiver_plane = np.array([planes.intern(("plane", i)) for i in range(N)], dtype=np.int64)
 
@@ -192,7 +214,8 @@ def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
         f /= np.linalg.norm(f)
         near = NEAR_FRACTION * pd.diag
         eye_src = Source(True, eye, SIGHT, -1, near_f=f, near_p0=eye + near * f)
-        eye_cands = candidates(pd, eye_src)
+        eye_side = sides(pd, eye_src)
+        eye_cands = [c[eye_side[c] != 0] for c in candidates(pd, eye_src)]
 
     frags: list[tuple] = []  # (polygon, kind, light, labelled part)
     for i in range(N):
@@ -202,13 +225,11 @@ def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
         rlines = _edge_lines(pd, i)
         lit_geom: dict[int, tuple] = {}
         for k, src in enumerate(srcs):
-            sgn = side_of(pd, i, src)
+            sgn = int(side[k][i])
             if sgn == 0 or (sgn < 0 and not pd.two_sided[i]):
                 continue
             polys, lines = shadows_on(pd, i, sgn, src, cands[k][i], tol_h)
-            U = _union(polys, g)
-            geom = shapely.set_precision(R, g) if U is None else shapely.difference(
-                R, U, grid_size=g)
+            geom = _lit(R, polys, g)
             parts = polygon_parts(geom, g)
             allx = LineSet()
             allx.extend(rlines)
@@ -219,7 +240,7 @@ def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
                 lit_geom[k] = (sgn, shapely.MultiPolygon(parts), lines)
         if eye_src is None:
             continue
-        sgn = side_of(pd, i, eye_src)
+        sgn = int(eye_side[i])
         if sgn == 0:
             continue
         c = pd.c[i]
@@ -241,9 +262,7 @@ def compute_topology(scene: Scene, *, camera: bool = True) -> Topology:
                                                 grown_box(R.bounds, 0.1))], [spec],
                            pd.u[i], pd.v[i])
         polys, slines = shadows_on(pd, i, sgn, eye_src, eye_cands[i], tol_h)
-        U = _union(polys, g)
-        vis = shapely.set_precision(Rn, g) if U is None else shapely.difference(
-            Rn, U, grid_size=g)
+        vis = _lit(Rn, polys, g)
         vparts = polygon_parts(vis, g)
         vl = LineSet()
         for ls in (rlines, nlines, slines):

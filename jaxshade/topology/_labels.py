@@ -15,6 +15,8 @@ import shapely
 from ._lines import LineSet
 from .types import TopologyError
 
+# lines closer to parallel than this cannot make a corner (see _merge_collinear)
+PARALLEL = 1e-9
 THIN = 8.0  # drop output pieces (and holes) with area < THIN × grid × perimeter
 
 
@@ -97,9 +99,18 @@ def _dist(abc_row, p) -> float:
     return abs(abc_row[0] * p[0] + abc_row[1] * p[1] - abc_row[2])
 
 
-def _merge_collinear(runs, xy, abc, tol):
+def _sin(abc, x, y) -> float:
+    return abs(abc[x, 0] * abc[y, 1] - abc[x, 1] * abc[y, 0])
+
+
+def _merge_collinear(runs, xy, abc, tol, short):
     """Merge neighbouring runs on coincident lines (collinear edges of different polygons,
-    e.g. the shadows of two aligned box tops): the vertex between them is not a corner."""
+    e.g. the shadows of two aligned box tops): the vertex between them is not a corner.
+
+    Also merge runs on *parallel* lines less than ``short`` apart at their junction (a receiver
+    edge and a shadow edge a few grid units from it): snap rounding turned the sub-grid step
+    between them into one slanted edge, and the junction would be between parallel lines.
+    """
     m = xy.shape[0]
     changed = True
     while changed and len(runs) >= 2:
@@ -109,7 +120,10 @@ def _merge_collinear(runs, xy, abc, tol):
             if a is b:
                 break
             pa, pb = xy[a[2]], xy[(b[3] + 1) % m]
-            if any(_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol
+            pj = xy[b[2]]
+            if any((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
+                   or (_sin(abc, x, y) < PARALLEL
+                       and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
                    for x in a[1] for y in b[0]):
                 runs[r - 1] = [a[0], b[1], a[2], b[3]]
                 del runs[r]
@@ -151,7 +165,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
             runs.append([cur, cur, first, last])
             cur, first, last = sets[k], k, k
     runs.append([cur, cur, first, last])
-    runs = _merge_collinear(runs, xy, abc, tol)
+    runs = _merge_collinear(runs, xy, abc, tol, short)
     if runs is None or len(runs) < 3:
         return None
     ring = []

@@ -50,22 +50,24 @@ class Source:
     near_p0: np.ndarray | None = None
 
 
-def side_of(pd: PolyData, i: int, src: Source) -> int:
-    """+1 / −1: the side of receiver i's plane the source is on; 0 when it grazes the plane.
+def sides(pd: PolyData, src: Source) -> np.ndarray:
+    """Per polygon, +1 / −1: the side of its plane the source is on; 0 when it grazes the plane.
 
-    Grazing means that the cosine between the source's rays and the plane is at most
-    :data:`GRAZING` at every point of the receiver: for a point source, its height over the plane
-    is at most GRAZING × its distance to the receiver's farthest vertex. Such a receiver is
-    treated as not lit (not seen): its Lambert factor is below GRAZING anyway, while every shadow
-    vertex on it would be ill-conditioned by ~1/cos (float64 cannot place it on the grid).
+    Grazing means that the source's rays meet the plane at |cos| ≤ :data:`GRAZING` at every point
+    of the polygon: for a point source, its height over the plane is at most GRAZING × its
+    distance to the polygon's farthest vertex. A grazed polygon is, for that source, neither lit
+    (seen) nor an occluder: its Lambert factor (its projected area) is below GRAZING anyway, while
+    every shadow vertex on it, or cast by it, would be ill-conditioned by ~1/cos (float64 could
+    not place it on the snap grid). Returns an int array of shape (N,).
     """
-    n = pd.n[i]
     if src.point:
-        h = float(n @ (src.p - pd.c[i]))
-        far = float(np.sqrt(np.max(np.sum((pd.rings[i][0] - src.p) ** 2, axis=1))))
-        return 0 if abs(h) <= GRAZING * far else (1 if h > 0 else -1)
-    s = -float(n @ src.p)
-    return 0 if abs(s) <= GRAZING else (1 if s > 0 else -1)
+        h = np.einsum("ij,ij->i", pd.n, src.p - pd.c)
+        d2 = np.sum((pd.vert - src.p) ** 2, axis=1)
+        lim = GRAZING * np.sqrt(np.maximum.reduceat(d2, pd.poly_vstart[:-1]))
+    else:
+        h = -(pd.n @ src.p)  # src.p is the unit travel direction
+        lim = GRAZING
+    return np.where(np.abs(h) <= lim, 0, np.where(h > 0, 1, -1))
 
 
 def grown_box(bounds, k: float) -> tuple[float, float, float, float]:

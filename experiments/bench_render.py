@@ -1,0 +1,411 @@
+"""How fast is the JAX renderer, forward and with its gradient, against the reference path?
+
+Question: after compilation, what do one forward render and one ``jax.value_and_grad`` of a
+sum-of-squares loss with respect to light 0 cost at 128², 256² and 512², for the demo scene
+(19 polygons, a bump-mapped floor, a point and a directional light) and the site scene
+(``data/site.json``, 721 polygons, one directional light); how much faster is that than the
+numpy + shapely reference path (``render_reference``) on the same scene in the same run
+(target ≥ 100x); and what does float32 save against float64? Targets on this CPU after
+compilation: 256² demo forward ≤ 50 ms, value_and_grad ≤ 150 ms (issue 5 item 5).
+
+Command:  .venv/bin/python experiments/bench_render.py [--quick] [--sizes 128 256 512]
+          [--scenes demo site] [--repeat 7] [--ref-repeat 3] [--ref-max-size 512]
+          [--profile] [--out experiments/out]
+
+Measures, per (scene, size, dtype): setup (clipper + renderer build, numpy), compile time of
+the forward pass and of value_and_grad (first call minus a steady call), steady time (median of
+``--repeat`` calls, each ended by ``jax.block_until_ready``), the reference render (median of
+``--ref-repeat``) and the reference gradient (central differences of the reference: 6 renders,
+timed once), and max |JAX − reference| as a sanity check. "Light 0's position" is the position
+of a point light, the travel direction of a directional light (the site's only light).
+``--profile`` times the stages of the 256² demo render separately (geometry, raster per layer,
+raster + shading per layer), forward and value_and_grad, by jitting each piece on its own.
+
+Writes ``<out>/bench_render.csv`` (and ``bench_render_profile.csv``) and prints markdown tables.
+
+Last result: see ``experiments/README_render.md`` (2026-xx, 2 shared cores; numbers there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import datetime
+import os
+import platform
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "data"
+
+
+# ---- environment ---------------------------------------------------------------------------
+def machine_header() -> list[str]:
+    """Lines naming the machine (cores, CPU model), the library versions and the date."""
+    import jaxlib
+    import shapely
+
+    model = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    ncpu = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average unknown"
+    return [
+        f"date: {datetime.datetime.now().isoformat(timespec='seconds')}",
+        f"machine: nproc {ncpu}, {model}, {load}, backend {jax.default_backend()}",
+        f"versions: jax {jax.__version__}, jaxlib {jaxlib.__version__}, numpy {np.__version__}, "
+        f"shapely {shapely.__version__}, GEOS {shapely.geos_version_string}",
+    ]
+
+
+# ---- scenes and parameters -----------------------------------------------------------------
+def load_bench_scene(name: str):
+    """``demo`` (the embedded demo, with its bump), or a data scene by file stem (``site``)."""
+    from jaxshade.generators import demo_scene
+    from jaxshade.io import load_scene
+
+    if name == "demo":
+        return demo_scene()
+    path = DATA / f"{name}.json"
+    if not path.exists():
+        raise ValueError(f"bench scene {name!r}: expected 'demo' or a file {path}")
+    return load_scene(path)
+
+
+def resized(scene, size: int):
+    """The scene with a size x size camera (same view)."""
+    cam = dataclasses.replace(scene.camera, width=int(size), height=int(size))
+    return dataclasses.replace(scene, camera=cam)
+
+
+def _light0_leaf(p):
+    """Light 0's position (point light) or travel direction (directional light)."""
+    light = p.lights[0]
+    return light.position if hasattr(light, "position") else light.direction
+
+
+def light0(params):
+    """The (3,) array the benchmarks differentiate: see :func:`_light0_leaf`."""
+    return _light0_leaf(params)
+
+
+def with_light0(params, value):
+    """``params`` with light 0's position / direction replaced by ``value``."""
+    return eqx.tree_at(_light0_leaf, params, value)
+
+
+def reference_light0_override(scene, value):
+    """The ``lights=`` override of ``render_reference`` that moves light 0 to ``value``."""
+    return {0: np.asarray(value, dtype=np.float64)}
+
+
+# ---- timing ---------------------------------------------------------------------------------
+def timed(fn, *args, repeat: int) -> tuple[float, float]:
+    """(compile seconds, steady seconds): first call minus a steady call, and the median of
+    ``repeat`` further calls, each ended by ``jax.block_until_ready``."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    ts = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        ts.append(time.perf_counter() - t0)
+    med = float(np.median(ts))
+    return max(first - med, 0.0), med
+
+
+def timed_numpy(fn, *args, repeat: int) -> tuple[float, object]:
+    """(median seconds over ``repeat`` calls, last result) of a plain (numpy) function."""
+    ts, out = [], None
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), out
+
+
+def sum_squares_loss(renderer):
+    """``v -> Σ_p |I(p)|²`` with light 0 at ``v`` (v: (3,) array), for value_and_grad."""
+    p0 = renderer.params0
+
+    def loss(v):
+        return jnp.sum(renderer(with_light0(p0, v)) ** 2)
+
+    return loss
+
+
+def reference_fd_gradient(scene, topo, v, h: float) -> np.ndarray:
+    """Central differences of Σ_p |I_ref(p)|² in light 0 (6 reference renders), step h."""
+    from jaxshade.reference import render_reference
+
+    g = np.zeros(3)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        lp = np.sum(render_reference(scene, topo, lights=reference_light0_override(scene, v + e))
+                    ** 2)
+        lm = np.sum(render_reference(scene, topo, lights=reference_light0_override(scene, v - e))
+                    ** 2)
+        g[i] = (lp - lm) / (2 * h)
+    return g
+
+
+# ---- the benchmark --------------------------------------------------------------------------
+def bench_case(scene, name: str, size: int, dtype, repeat: int, ref_repeat: int,
+               with_reference: bool) -> dict:
+    """One row: the timings of ``scene`` at ``size``² in ``dtype`` (see the module docstring)."""
+    from jaxshade.reference import render_reference
+    from jaxshade.render import Renderer
+    from jaxshade.topology import compute_topology
+
+    scene = resized(scene, size)
+    t0 = time.perf_counter()
+    topo = compute_topology(scene)
+    t_topo = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = Renderer(scene, topo, dtype=dtype)
+    t_build = time.perf_counter() - t0
+    p = r.params0
+    fwd_c, fwd = timed(r, p, repeat=repeat)
+    vg = jax.jit(jax.value_and_grad(sum_squares_loss(r)))
+    v0 = light0(p)
+    vg_c, vgt = timed(vg, v0, repeat=repeat)
+    row = {
+        "scene": name,
+        "size": size,
+        "polygons": len(scene.flat_polygons()),
+        "dtype": jnp.dtype(dtype).name,
+        "topology_s": t_topo,
+        "build_s": t_build,
+        "fwd_compile_s": fwd_c,
+        "fwd_ms": 1e3 * fwd,
+        "vg_compile_s": vg_c,
+        "vg_ms": 1e3 * vgt,
+        "ref_ms": float("nan"),
+        "ref_grad_ms": float("nan"),
+        "fwd_speedup": float("nan"),
+        "grad_speedup": float("nan"),
+        "max_abs_vs_ref": float("nan"),
+        "grad_rel_vs_ref_fd": float("nan"),
+    }
+    if with_reference:
+        t_ref, ref = timed_numpy(render_reference, scene, topo, repeat=ref_repeat)
+        img = np.asarray(r(p), dtype=np.float64)
+        vnp = np.asarray(v0, dtype=np.float64)
+        t0 = time.perf_counter()
+        # step: 1e-4 of the light vector's scale keeps the topology fixed for these scenes
+        g_ref = reference_fd_gradient(scene, topo, vnp, 1e-4 * max(1.0, np.linalg.norm(vnp)))
+        t_ref_g = time.perf_counter() - t0
+        _, g_jax = vg(v0)
+        g_jax = np.asarray(g_jax, dtype=np.float64)
+        row.update(
+            ref_ms=1e3 * t_ref,
+            ref_grad_ms=1e3 * t_ref_g,
+            fwd_speedup=t_ref / fwd,
+            grad_speedup=t_ref_g / vgt,
+            max_abs_vs_ref=float(np.max(np.abs(img - ref))),
+            grad_rel_vs_ref_fd=float(np.linalg.norm(g_jax - g_ref) / np.linalg.norm(g_ref)),
+        )
+    return row
+
+
+COLUMNS = (
+    ("scene", "scene", "{}"),
+    ("size", "size", "{}²"),
+    ("dtype", "dtype", "{}"),
+    ("topology_s", "clipper s", "{:.2f}"),
+    ("fwd_compile_s", "fwd compile s", "{:.1f}"),
+    ("fwd_ms", "fwd ms", "{:.1f}"),
+    ("vg_compile_s", "v&g compile s", "{:.1f}"),
+    ("vg_ms", "v&g ms", "{:.1f}"),
+    ("ref_ms", "ref ms", "{:.0f}"),
+    ("ref_grad_ms", "ref FD grad ms", "{:.0f}"),
+    ("fwd_speedup", "fwd speed-up", "{:.1f}x"),
+    ("grad_speedup", "grad speed-up", "{:.1f}x"),
+    ("max_abs_vs_ref", "max abs vs ref", "{:.1e}"),
+    ("grad_rel_vs_ref_fd", "grad rel vs ref FD", "{:.1e}"),
+)
+
+
+def markdown_table(rows: list[dict], columns=COLUMNS) -> str:
+    """A markdown table of ``rows`` with ``columns`` = (key, header, format); NaN prints '—'."""
+    lines = [
+        "| " + " | ".join(h for _, h, _ in columns) + " |",
+        "|" + "|".join("---" for _ in columns) + "|",
+    ]
+    for row in rows:
+        cells = []
+        for key, _, fmt in columns:
+            v = row.get(key, "")
+            if isinstance(v, float) and not np.isfinite(v):
+                cells.append("—")
+            else:
+                cells.append(fmt.format(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_csv(rows: list[dict], path: Path, header: list[str]) -> None:
+    """``rows`` as CSV at ``path``, preceded by ``# header`` comment lines."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        for line in header:
+            f.write(f"# {line}\n")
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+# ---- stage profile ----------------------------------------------------------------------------
+def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
+    """Forward and value_and_grad time of each stage of one render, each jitted on its own.
+
+    Stages: ``geometry`` (plane equations, vertex solves, projection: light 0 -> image xy),
+    ``raster L`` (exact coverage of layer L: xy -> sparse coverage), ``layer L`` (raster +
+    shading + scatter of layer L: xy -> layer image), and ``total`` (the renderer itself).
+    The gradient of each stage is of Σ(output · fixed random cotangent) w.r.t. its input.
+    Uses the renderer's private pieces (``jaxshade.render._vertices``, ``_layer_image``) and
+    rebuilds the shading closure of ``_render``: keep in step with ``jaxshade/render.py``.
+    """
+    from jaxshade import raster
+    from jaxshade.geometry import project
+    from jaxshade.render import Renderer, _layer_image, _make_bump_fn, _vertices
+    from jaxshade.shading import pixel_points, shade_light, shading_normal
+    from jaxshade.topology import compute_topology
+
+    scene = resized(scene, size)
+    r = Renderer(scene, compute_topology(scene), dtype=dtype)
+    spec, arrays, surf, p0 = r._spec, r._arrays, r._surf_arrays, r.params0
+    h, w = spec.height, spec.width
+    origin = np.asarray(spec.origin)
+    rng = np.random.default_rng(0)
+    rows: list[dict] = []
+
+    def stage(name, f, x):
+        out = jax.eval_shape(f, x)
+        cot = jax.tree.map(
+            lambda s: jnp.asarray(rng.standard_normal(s.shape), s.dtype)
+            if jnp.issubdtype(s.dtype, jnp.floating) else None, out)
+
+        def scalar(x):
+            y = f(x)
+            return sum(jnp.sum(a * c) for a, c in zip(jax.tree.leaves(y), jax.tree.leaves(cot),
+                                                        strict=True))
+
+        fc, ft = timed(jax.jit(f), x, repeat=repeat)
+        gc, gt = timed(jax.jit(jax.value_and_grad(scalar)), x, repeat=repeat)
+        rows.append({"stage": name, "fwd_compile_s": fc, "fwd_ms": 1e3 * ft,
+                     "vg_compile_s": gc, "vg_ms": 1e3 * gt})
+
+    def geometry(v):
+        p = with_light0(p0, v)
+        xyz = _vertices(arrays, p, origin, spec.near)
+        return project(xyz, p.camera, w, h)[0]
+
+    v0 = light0(p0)
+    stage("geometry", geometry, v0)
+    xy = jax.jit(geometry)(v0)
+    tables = tuple(p0.bump_tables)
+    bump_fn = _make_bump_fn(spec.bumps, tables) if spec.bumps else None
+    for li, (n_e, n_f, n_s) in enumerate(spec.layers):
+        edges, owner, fpoly = arrays[f"edges{li}"], arrays[f"owner{li}"], arrays[f"fpoly{li}"]
+
+        def cov(xy, edges=edges, owner=owner, n_f=n_f, n_s=n_s):
+            return raster.exact_coverage(xy, edges, owner, n_f, h, w, n_s).cell_cov
+
+        def values_fn(li):
+            def values(poly, cols, rows_):
+                x, view = pixel_points(p0, surf, poly, cols, rows_, w, h)
+                if li == 0:
+                    return surf["albedo"][poly] * p0.ambient
+                normal = shading_normal(p0, surf, poly, x, bump_fn)
+                return shade_light(p0, surf, li - 1, poly, x, view, normal)
+            return values
+
+        def layer(xy, edges=edges, owner=owner, fpoly=fpoly, n_f=n_f, n_s=n_s, li=li):
+            return _layer_image(spec.coverage, xy, edges, owner, fpoly, n_f, n_s, h, w,
+                                values_fn(li))[0]
+
+        stage(f"raster {li} ({n_e} edges, {n_s} slots)", cov, xy)
+        stage(f"layer {li} (raster+shade)", layer, xy)
+
+    def total(v):
+        return r(with_light0(p0, v))
+
+    stage("total (renderer)", total, v0)
+    return rows
+
+
+PROFILE_COLUMNS = (
+    ("stage", "stage", "{}"),
+    ("fwd_compile_s", "fwd compile s", "{:.1f}"),
+    ("fwd_ms", "fwd ms", "{:.1f}"),
+    ("vg_compile_s", "v&g compile s", "{:.1f}"),
+    ("vg_ms", "v&g ms", "{:.1f}"),
+)
+
+
+def main(argv=None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[128, 256, 512])
+    p.add_argument("--scenes", nargs="+", default=["demo", "site"])
+    p.add_argument("--dtypes", nargs="+", default=["float64", "float32"],
+                   choices=["float64", "float32"])
+    p.add_argument("--repeat", type=int, default=7, help="steady-state calls (median)")
+    p.add_argument("--ref-repeat", type=int, default=3, help="reference renders (median)")
+    p.add_argument("--ref-max-size", type=int, default=512,
+                   help="skip the reference above this size (reported as —)")
+    p.add_argument("--profile", action="store_true", help="stage profile of the 256² demo")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: demo at 32², float64, 2 repeats")
+    p.add_argument("--out", type=Path, default=ROOT / "experiments" / "out")
+    a = p.parse_args(argv)
+    if a.quick:
+        a.sizes, a.scenes, a.dtypes, a.repeat, a.ref_repeat = [32], ["demo"], ["float64"], 2, 1
+    jax.config.update("jax_enable_x64", True)  # float32 cases pass dtype= explicitly
+
+    header = machine_header()
+    print("\n".join(header))
+    rows = []
+    for name in a.scenes:
+        base = load_bench_scene(name)
+        for size in a.sizes:
+            for dt in a.dtypes:
+                # the reference is float64 whatever the JAX dtype: measure it once per size
+                with_ref = size <= a.ref_max_size and dt == a.dtypes[0]
+                row = bench_case(base, name, size, jnp.dtype(dt), a.repeat, a.ref_repeat,
+                                 with_ref)
+                rows.append(row)
+                print(markdown_table([row]).splitlines()[-1], flush=True)
+    table = markdown_table(rows)
+    print("\n" + table)
+    write_csv(rows, a.out / "bench_render.csv", header)
+    if a.profile:
+        size = a.sizes[0] if len(a.sizes) == 1 else 256
+        prof = profile_stages(load_bench_scene("demo"), size, jnp.float64, a.repeat)
+        print(f"\nstage profile, demo {size}², float64 (each stage jitted on its own):\n")
+        print(markdown_table(prof, PROFILE_COLUMNS))
+        write_csv(prof, a.out / "bench_render_profile.csv", header)
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,267 @@
+"""How well, and from how far, can a light be recovered from one image?
+
+Question: for the bundled scenes, a light moved by ~25 % of the scene diagonal (a direction
+rotated by 0.25 rad) is fitted back from its rendered image with ``jaxshade.fit.fit`` (the
+engine of ``jaxshade fit-light``). (1) Noise-free: is the recovered value exact
+(≤ 1e-6 × diagonal, ≤ 1e-6 rad)? (2) Gaussian noise σ = 0.01: is the RMS error over noise
+draws at the Cramér–Rao bound (ratio ≤ 1.5)? (3) Basin: from random starts (a ball of radius
+0.3 × diagonal around the truth, kept above the scene; directions within 0.5 rad), how often
+does the fit converge to the truth? (4) Topology: how many clipper restarts do fits cross
+(the largest count is reported)? Iterations and wall time, with compile time separately.
+
+Command::
+
+    .venv/bin/python experiments/recover_light.py            # full run (see budget below)
+    .venv/bin/python experiments/recover_light.py --quick    # smoke test: 1 scene, tiny
+
+Writes ``experiments/out/recover_light.csv`` and ``recover_light.png``.
+
+Compiled solver steps are shared between fits of one topology (a model pool keyed by the
+topology signature); every new topology costs one compile (10-60 s on the shared 2-core CPU),
+so the basin study is what limits the run: the full run uses ``--starts 100`` per case only if
+the time budget (``--budget-min``, default 15) allows; it stops adding starts when the budget
+is spent and the CSV says how many were run.
+
+Last result: see ``experiments/README_fit.md`` (date, versions, machine, numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxshade.fit import (  # noqa: E402
+    cramer_rao,
+    fit,
+    select_light_direction,
+    select_light_position,
+)
+from jaxshade.io import load_scene  # noqa: E402
+from jaxshade.render import Renderer  # noqa: E402
+from jaxshade.scene import DirectionalLight  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = (
+    ("cube-on-floor", 0),
+    ("two-lights", 0),
+    ("two-lights", 1),
+    ("holes", 0),
+    ("interpenetrating", 0),
+    ("demo", 0),
+)
+
+
+class Pooled:
+    """A RenderModel wrapper whose ``refresh`` returns one shared model per topology, so the
+    fit's compiled steps (cached by model identity) are reused across starts and noise draws."""
+
+    def __init__(self, renderer: Renderer, pool: dict):
+        self.r, self.pool = renderer, pool
+        pool[renderer.signature] = self
+
+    def image(self, params):
+        return self.r.image(params)
+
+    @property
+    def signature(self):
+        return self.r.signature
+
+    def check(self, params):
+        self.r.check(params)
+
+    def refresh(self, params):
+        new = self.r.refresh(params)
+        if new is self.r:
+            return self
+        return self.pool.get(new.signature) or Pooled(new, self.pool)
+
+    @classmethod
+    def at(cls, scene, pool: dict) -> Pooled:
+        r = Renderer(scene, dtype=jnp.float64)
+        return pool.get(r.signature) or cls(r, pool)
+
+
+def set_light(scene, k, value):
+    light = scene.lights[k]
+    v = np.asarray(value, dtype=np.float64)
+    if isinstance(light, DirectionalLight):
+        light = dataclasses.replace(light, direction=v)
+    else:
+        light = dataclasses.replace(light, position=v)
+    return dataclasses.replace(
+        scene, lights=tuple(light if i == k else lt for i, lt in enumerate(scene.lights))
+    )
+
+
+def rotate(d, axis, angle):
+    d = d / np.linalg.norm(d)
+    axis = axis - (axis @ d) * d
+    axis = axis / np.linalg.norm(axis)
+    return d * np.cos(angle) + np.cross(axis, d) * np.sin(angle)
+
+
+def error(value, truth, directional, diag):
+    """Position error / diagonal, or angle in radians."""
+    v = np.asarray(value, dtype=np.float64)
+    if directional:
+        t = truth / np.linalg.norm(truth)
+        return float(np.arccos(np.clip(v @ t / np.linalg.norm(v), -1.0, 1.0)))
+    return float(np.linalg.norm(v - truth) / diag)
+
+
+def run_case(name, k, size, starts, draws, rng, deadline):
+    scene = load_scene(ROOT / "data" / f"{name}.json")
+    scene = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
+    )
+    diag = scene.diagonal
+    light = scene.lights[k]
+    directional = isinstance(light, DirectionalLight)
+    select = select_light_direction(k) if directional else select_light_position(k)
+    lo, hi = scene.bounding_box()
+    if directional:
+        truth = rotate(light.direction, rng.normal(size=3), 0.25)
+    else:
+        # 25 % of the diagonal, in a random direction that keeps the light above the scene
+        while True:
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            truth = light.position + 0.25 * diag * u
+            if truth[2] > hi[2] + 0.05 * diag:
+                break
+    t_scene = set_light(scene, k, truth)
+    rt = Renderer(t_scene, dtype=jnp.float64)
+    target = np.asarray(rt(rt.params0))
+    pool: dict = {}
+    row = {"scene": name, "light": k, "kind": "directional" if directional else "point",
+           "size": size, "moved": 0.25 if directional else 0.25 * diag}
+
+    # (1) noise-free, from the scene's own value
+    m0 = Pooled.at(scene, pool)
+    res = fit(m0, m0.r.params0, target, select=select, throw=False)
+    row.update(
+        noise_free_error=error(res.value, truth, directional, diag),
+        converged=res.succeeded,
+        iterations=res.iterations,
+        topology_updates=res.topology_updates,
+        seconds=round(res.seconds, 3),
+        compile_seconds=round(res.compile_seconds, 3),
+    )
+    # (2) noise: start at the truth's topology model (the noise-free fit's final model)
+    sigma = 0.01
+    mt = Pooled.at(t_scene, pool)
+    p_truth = mt.r.params0
+    errs, t_noise = [], time.perf_counter()
+    for _ in range(draws):
+        noisy = target + sigma * rng.normal(size=target.shape)
+        r = fit(mt, p_truth, noisy, select=select, throw=False)
+        v = np.asarray(r.value)
+        if directional:
+            errs.append(error(v, truth, True, diag))
+        else:
+            errs.append(float(np.linalg.norm(v - truth)))
+    if directional:
+        cov = np.asarray(cramer_rao(mt, p_truth, select, sigma, space="internal"))
+    else:
+        cov = np.asarray(cramer_rao(mt, p_truth, select, sigma))
+    crb = float(np.sqrt(np.trace(cov)))
+    rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else float("nan")
+    row.update(noise_draws=draws, rms_error=rms, crb_rms=crb, ratio=rms / crb,
+               noise_seconds=round(time.perf_counter() - t_noise, 2))
+
+    # (3) basin of convergence from random starts; (4) the largest topology-update count
+    ok = n = max_updates = 0
+    max_updates = res.topology_updates
+    for _ in range(starts):
+        if time.perf_counter() > deadline:
+            break
+        if directional:
+            s = rotate(truth, rng.normal(size=3), rng.uniform(0.0, 0.5))
+        else:
+            while True:
+                u = rng.normal(size=3)
+                s = truth + 0.3 * diag * rng.uniform() ** (1 / 3) * u / np.linalg.norm(u)
+                if s[2] > hi[2] + 0.05 * diag:
+                    break
+        try:
+            ms = Pooled.at(set_light(scene, k, s), pool)
+            r = fit(ms, ms.r.params0, target, select=select, throw=False)
+        except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
+            print(f"  start {n}: {type(e).__name__}: {e}")
+            n += 1
+            continue
+        n += 1
+        ok += int(r.succeeded and error(r.value, truth, directional, diag) <= 1e-6)
+        max_updates = max(max_updates, r.topology_updates)
+    row.update(basin_starts=n, basin_success=ok / n if n else float("nan"),
+               max_topology_updates=max_updates, topologies_compiled=len(pool))
+    return row
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"{r['scene']}/{r['light']}" for r in rows]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    ax[0].bar(labels, [r["ratio"] for r in rows])
+    ax[0].axhline(1.0, color="k", lw=0.8)
+    ax[0].axhline(1.5, color="r", lw=0.8, ls="--")
+    ax[0].set_ylabel("RMS error / Cramér–Rao (σ = 0.01)")
+    ax[1].bar(labels, [r["basin_success"] for r in rows])
+    ax[1].set_ylabel("basin success rate")
+    for a in ax:
+        a.tick_params(axis="x", rotation=45)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smoke test: one scene, tiny")
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--starts", type=int, default=100)
+    ap.add_argument("--draws", type=int, default=20)
+    ap.add_argument("--budget-min", type=float, default=15.0)
+    ap.add_argument("--cases", default=None, help="comma list scene:k (default: all)")
+    ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
+    a = ap.parse_args()
+    cases = CASES
+    if a.cases:
+        cases = tuple((c.split(":")[0], int(c.split(":")[1])) for c in a.cases.split(","))
+    if a.quick:
+        cases, a.size, a.starts, a.draws = cases[:1], 32, 2, 3
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(2024)
+    t0 = time.perf_counter()
+    rows = []
+    for i, (name, k) in enumerate(cases):
+        # the basin study of each case gets an equal share of what is left of the budget
+        left = a.budget_min * 60 - (time.perf_counter() - t0)
+        deadline = time.perf_counter() + max(left, 0) / (len(cases) - i) * 0.6
+        row = run_case(name, k, a.size, a.starts, a.draws, rng, deadline)
+        rows.append(row)
+        print(row, flush=True)
+    with open(out / "recover_light.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    plot(rows, out / "recover_light.png")
+    print(f"wrote {out / 'recover_light.csv'} in {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

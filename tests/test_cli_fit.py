@@ -1,0 +1,259 @@
+"""Tests for ``jaxshade fit-light`` and ``jaxshade fit-bump`` (run in-process via ``main``).
+
+Targets are rendered here at *known* parameters (a moved light, a chosen bump table) on a small
+camera; the CLI must recover those parameters. Each fit compiles its solver once (~10-20 s on a
+loaded 2-core machine, up to a minute when it is shared), so the default run holds one fit
+(point light) and the input checks; the directional-light, PNG-target and bump fits are
+``slow`` (run them with ``pytest -m slow tests/test_cli_fit.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from jaxshade.cli import main
+from jaxshade.commands.fit_bump import null_modes
+from jaxshade.imagefile import write_image
+from jaxshade.io import load_scene, save_scene
+from jaxshade.render import Renderer
+from jaxshade.scene import Bump, PointLight
+
+jax.config.update("jax_enable_x64", True)
+
+SIZE = 32
+
+
+def small(scene, size=SIZE):
+    return dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
+    )
+
+
+def with_light(scene, k, light):
+    return dataclasses.replace(
+        scene, lights=tuple(light if i == k else lt for i, lt in enumerate(scene.lights))
+    )
+
+
+def render(scene) -> np.ndarray:
+    r = Renderer(scene)
+    return np.asarray(r(r.params0), dtype=np.float64)
+
+
+def run_cli(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.fixture(scope="module")
+def cube(tmp_path_factory, data_dir):
+    """cube-on-floor at SIZE², its file, and a .npy target with the light moved by ~12 %."""
+    d = tmp_path_factory.mktemp("cube")
+    scene = small(load_scene(data_dir / "cube-on-floor.json"))
+    save_scene(scene, d / "scene.json")
+    light = scene.lights[0]
+    truth = light.position + np.array([0.45, -0.35, 0.3])
+    target = render(with_light(scene, 0, dataclasses.replace(light, position=truth)))
+    np.save(d / "target.npy", target)
+    write_image(d / "target.png", target)
+    return scene, d, truth, target
+
+
+def test_fit_light_point_recovers_position(cube, capsys):
+    scene, d, truth, _ = cube
+    rc, out, err = run_cli(
+        capsys, "fit-light", str(d / "scene.json"), str(d / "target.npy"), "--json",
+        "--noise-sigma", "0.01",
+    )  # fmt: skip
+    assert rc == 0, err
+    lines = out.strip().splitlines()
+    assert len(lines) == 1
+    res = json.loads(lines[0])
+    for key in ("light", "position", "loss", "iterations", "topology_updates", "seconds"):
+        assert key in res
+    assert res["light"] == 0 and res["converged"] is True
+    err_pos = np.max(np.abs(np.asarray(res["position"]) - truth))
+    assert err_pos <= 1e-6 * scene.diagonal, err_pos
+    assert res["loss"] < 1e-12
+    # a Cramér-Rao std for each coordinate: positive, and small at σ = 0.01 (well below
+    # the 0.3-0.45 displacement the fit had to recover)
+    std = np.asarray(res["crb_std"])
+    assert std.shape == (3,) and np.all(std > 0) and np.all(std < 0.1)
+
+
+@pytest.mark.slow
+def test_fit_light_directional_recovers_direction(tmp_path, data_dir, capsys):
+    scene = small(load_scene(data_dir / "two-lights.json"))
+    save_scene(scene, tmp_path / "scene.json")
+    light = scene.lights[1]
+    d0 = light.direction / np.linalg.norm(light.direction)
+    # rotate the direction by ~0.2 rad about a horizontal axis
+    axis = np.array([1.0, -1.0, 0.0]) / np.sqrt(2.0)
+    a = 0.2
+    truth = d0 * np.cos(a) + np.cross(axis, d0) * np.sin(a) + axis * (axis @ d0) * (1 - np.cos(a))
+    target = render(with_light(scene, 1, dataclasses.replace(light, direction=truth * 1.7)))
+    np.save(tmp_path / "target.npy", target)
+    rc, out, err = run_cli(
+        capsys, "fit-light", str(tmp_path / "scene.json"), str(tmp_path / "target.npy"),
+        "--light", "1", "--json",
+    )  # fmt: skip
+    assert rc == 0, err
+    res = json.loads(out)
+    got = np.asarray(res["direction"])
+    assert abs(np.linalg.norm(got) - 1.0) < 1e-12
+    angle = np.arccos(np.clip(got @ truth, -1.0, 1.0))
+    assert angle <= 1e-6, angle
+    assert "position" not in res
+
+
+@pytest.mark.slow
+def test_fit_light_png_target(cube, capsys):
+    # 16-bit quantisation (step 1/65535) limits the accuracy; the recovered position must
+    # still be close, and far better than the start (0.6 away)
+    scene, d, truth, _ = cube
+    rc, out, err = run_cli(capsys, "fit-light", str(d / "scene.json"), str(d / "target.png"),
+                           "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    assert np.max(np.abs(np.asarray(res["position"]) - truth)) <= 1e-3 * scene.diagonal
+
+
+def _one_line_error(capsys, *argv, match):
+    rc, out, err = run_cli(capsys, *argv)
+    assert rc == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert match in lines[0], lines[0]
+    return lines[0]
+
+
+def test_fit_light_bad_inputs(cube, tmp_path, capsys):
+    scene, d, _, target = cube
+    sc = str(d / "scene.json")
+    rgba = tmp_path / "alpha.png"
+    import png
+
+    with open(rgba, "wb") as f:
+        png.Writer(SIZE, SIZE, greyscale=False, alpha=True, bitdepth=8).write(
+            f, np.zeros((SIZE, SIZE * 4), np.uint8).tolist()
+        )
+    _one_line_error(capsys, "fit-light", sc, str(rgba), match="alpha")
+    np.save(tmp_path / "wrong.npy", target[:, :-2])
+    line = _one_line_error(capsys, "fit-light", sc, str(tmp_path / "wrong.npy"), match="wrong.npy")
+    assert f"{SIZE - 2}x{SIZE}" in line and f"{SIZE}x{SIZE}" in line
+    (tmp_path / "junk.npy").write_bytes(b"garbage")
+    _one_line_error(capsys, "fit-light", sc, str(tmp_path / "junk.npy"), match="junk.npy")
+    _one_line_error(capsys, "fit-light", sc, str(tmp_path / "nope.npy"), match="nope.npy")
+    tgt = str(d / "target.npy")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--light", "1", match="--light 1")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--light", "-1", match="--light -1")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--init", "1,2", match="--init")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--init", "1,x,2", match="--init")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--init", "1,nan,2", match="--init")
+    _one_line_error(capsys, "fit-light", sc, tgt, "--noise-sigma", "-1", match="--noise-sigma")
+    _one_line_error(capsys, "fit-light", str(tmp_path / "missing.json"), tgt,
+                    match="missing.json")
+
+
+# ------------------------------------------------------------------------------ fit-bump
+BUMP_SIZE = 24
+TABLE = 8
+
+
+def smooth_table(rng, shape) -> np.ndarray:
+    """A random smooth periodic table (a few low Fourier modes), null modes removed."""
+    h, w = shape
+    r, c = np.mgrid[0:h, 0:w]
+    t = np.zeros(shape)
+    for ky in range(0, 3):
+        for kx in range(0, 3):
+            a, b = rng.normal(size=2)
+            t += a * np.cos(2 * np.pi * (kx * c / w + ky * r / h)) + b * np.sin(
+                2 * np.pi * (kx * c / w + ky * r / h)
+            )
+    m = null_modes(shape).reshape(-1, h * w)
+    t = t.reshape(-1) - m.T @ (m @ t.reshape(-1))
+    return t.reshape(shape) / np.ptp(t)
+
+
+@pytest.fixture(scope="module")
+def bump_scene(tmp_path_factory, data_dir):
+    """bump-plane with three point lights and a coarse 8×8 table (zeros in the file)."""
+    d = tmp_path_factory.mktemp("bump")
+    scene = small(load_scene(data_dir / "bump-plane.json"), BUMP_SIZE)
+    truth = smooth_table(np.random.default_rng(3), (TABLE, TABLE))
+    mats = dict(scene.materials)
+    b = mats["bricks"].bump
+    # repeat 1: about 2-3 pixels per table cell at this size; inline table so the file stands
+    # alone; zeros in the file: the fit must not see the true table
+    mats["bricks"] = dataclasses.replace(
+        mats["bricks"],
+        bump=Bump(np.zeros((TABLE, TABLE)), repeat=(1.0, 1.0), scale=0.1, mode=b.mode,
+                  source=np.zeros((TABLE, TABLE)).tolist()),
+    )  # fmt: skip
+    lights = (
+        PointLight(np.array([-3.0, -1.5, 2.5]), 8.0),
+        PointLight(np.array([3.0, -1.0, 3.0]), 8.0),
+        PointLight(np.array([0.0, 3.0, 3.0]), 8.0),
+    )
+    scene = dataclasses.replace(scene, materials=mats, lights=lights)
+    save_scene(scene, d / "scene.json")
+    return scene, d, truth
+
+
+@pytest.fixture(scope="module")
+def bump3(bump_scene):
+    """The bump scene, the true table, and one target per light rendered with it."""
+    scene, d, truth = bump_scene
+    mats, lights = scene.materials, scene.lights
+    true_mats = dict(mats)
+    true_mats["bricks"] = dataclasses.replace(
+        mats["bricks"], bump=dataclasses.replace(mats["bricks"].bump, table=truth)
+    )
+    paths = []
+    for k, light in enumerate(lights):
+        one = dataclasses.replace(scene, materials=true_mats, lights=(light,))
+        np.save(d / f"t{k}.npy", render(one))
+        paths.append(str(d / f"t{k}.npy"))
+    return scene, d, truth, paths
+
+
+@pytest.mark.slow
+def test_fit_bump_three_lights_recovers_table(bump3, capsys):
+    scene, d, truth, paths = bump3
+    out_path = d / "table.npy"
+    rc, out, err = run_cli(
+        capsys, "fit-bump", str(d / "scene.json"), *paths, "--material", "bricks",
+        "-o", str(out_path), "--json",
+    )  # fmt: skip
+    assert rc == 0, err
+    res = json.loads(out)
+    assert res["material"] == "bricks" and res["table_shape"] == [TABLE, TABLE]
+    for key in ("loss", "iterations", "seconds"):
+        assert key in res
+    table = np.load(out_path)
+    assert table.shape == (TABLE, TABLE)
+    # the truth has no null-space component, so the table must match it outright
+    rms = np.sqrt(np.mean((table - truth) ** 2))
+    assert rms <= 1e-3 * np.ptp(truth), rms
+    assert abs(table.mean()) < 1e-12
+
+
+def test_fit_bump_bad_inputs(bump_scene, capsys):
+    # the options are checked before any target is read: the paths need not exist
+    scene, d, _ = bump_scene
+    sc = str(d / "scene.json")
+    paths = [str(d / f"none{k}.npy") for k in range(3)]
+    _one_line_error(capsys, "fit-bump", sc, *paths, "--material", "block", match="block")
+    _one_line_error(capsys, "fit-bump", sc, *paths[:2], "--material", "bricks",
+                    match="2 targets")
+    _one_line_error(capsys, "fit-bump", sc, *paths, "--material", "bricks",
+                    "--smoothness", "-1", match="--smoothness")
+    _one_line_error(capsys, "fit-bump", sc, *paths, "--material", "bricks", match="none0.npy")
