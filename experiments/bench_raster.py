@@ -76,8 +76,10 @@ def main(argv=None):
 
     dtype = jnp.float64 if a.x64 else jnp.float32
     print(f"jax {jax.__version__}, backend {jax.default_backend()}, dtype {jnp.dtype(dtype).name}")
-    hdr = (f"{'size':>5} {'mode':>6} {'slots':>8} {'compile_f':>9} {'fwd_ms':>8} "
-           f"{'compile_g':>9} {'grad_ms':>8} {'mean_err':>9} {'max_err':>8}")
+    hdr = (
+        f"{'size':>5} {'mode':>6} {'slots':>8} {'compile_f':>9} {'fwd_ms':>8} "
+        f"{'compile_g':>9} {'grad_ms':>8} {'mean_err':>9} {'max_err':>8}"
+    )
     print(hdr)
     for size in a.sizes:
         xy_np, lay = make_layer(size, a.edges)
@@ -101,8 +103,11 @@ def main(argv=None):
             if exact_img is None:
                 exact_img = img
             err = np.abs(img - exact_img)
-            print(f"{size:>5} {name:>6} {n:>8} {cf:>9.2f} {tf * 1e3:>8.1f} {cg:>9.2f} "
-                  f"{tg * 1e3:>8.1f} {err.mean():>9.2e} {err.max():>8.2e}", flush=True)
+            print(
+                f"{size:>5} {name:>6} {n:>8} {cf:>9.2f} {tf * 1e3:>8.1f} {cg:>9.2f} "
+                f"{tg * 1e3:>8.1f} {err.mean():>9.2e} {err.max():>8.2e}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

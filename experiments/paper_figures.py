@@ -21,7 +21,8 @@ Question
 Command
     .venv/bin/python experiments/paper_figures.py [--quick] [--repeat 3] [--out DIR]
 
-    Writes to DIR (default experiments/out/): fig6_two-lights.{png,svg},
+    ``--vector-only`` skips the halftone renders (and their compile time): SVGs, timing and
+    areas only. Writes to DIR (default experiments/out/): fig6_two-lights.{png,svg},
     fig7_three-lights.{png,svg}, fig7_four-lights.{png,svg}, fig8_site_view{1,2}.{png,svg},
     paper_figures_sheet.png (Figures 6–7), paper_figures_site.png (Figure 8),
     paper_figures_timing.{md,csv}, site_lit_areas.csv (per polygon),
@@ -99,9 +100,12 @@ def resized(scene: Scene, size: int | None) -> Scene:
     )
 
 
-def render(scene: Scene, topo: Topology) -> tuple[np.ndarray, float, float]:
+def render(scene: Scene, topo: Topology, halftone: bool = True):
     """(image (H, W, 3) linear, seconds for build + compile + first render, seconds for a
-    second render) of ``scene`` with the precomputed ``topo``."""
+    second render) of ``scene`` with the precomputed ``topo``; (None, nan, nan) without
+    ``halftone`` (vector display only)."""
+    if not halftone:
+        return None, float("nan"), float("nan")
     t = time.perf_counter()
     r = Renderer(scene, topo)
     img = r(r.params0).block_until_ready()
@@ -111,14 +115,15 @@ def render(scene: Scene, topo: Topology) -> tuple[np.ndarray, float, float]:
     return np.asarray(img), first, time.perf_counter() - t
 
 
-def write_views(out: pathlib.Path, stem: str, scene: Scene, topo: Topology, img: np.ndarray):
-    """8-bit preview PNG and hidden-line SVG of one view.
+def write_views(out: pathlib.Path, stem: str, scene: Scene, topo: Topology, img):
+    """8-bit preview PNG (when ``img`` is not None) and hidden-line SVG of one view.
 
     Returns (segments for the contact sheet, error message or ""). When ``hidden_line_svg``
     raises :class:`TopologyError` no SVG is written (a stale one is removed), the error is
     returned, and the sheet gets :func:`fragment_outlines` instead, labelled as such.
     """
-    write_preview(out / f"{stem}.png", img)
+    if img is not None:
+        write_preview(out / f"{stem}.png", img)
     svg = out / f"{stem}.svg"
     try:
         svg.write_text(hidden_line_svg(scene, topo), encoding="utf-8")
@@ -172,20 +177,24 @@ def line_title(err: str) -> str:
     return "hidden_line_svg failed; fragment outlines shown"
 
 
-def show_image(ax, img: np.ndarray, title: str) -> None:
-    ax.imshow(np.clip(img, 0, 1) ** (1 / 2.2), interpolation="nearest")
+def show_image(ax, img, title: str) -> None:
     ax.set_title(title, fontsize=8)
     ax.set_xticks([])
     ax.set_yticks([])
+    if img is None:
+        ax.text(0.5, 0.5, "halftone skipped\n(--vector-only)", ha="center", va="center",
+                fontsize=8, transform=ax.transAxes)
+        return
+    ax.imshow(np.clip(img, 0, 1) ** (1 / 2.2), interpolation="nearest")
 
 
 # ---------------------------------------------------------------------------- Figures 6–7
-def figures_lights(out: pathlib.Path, size: int | None, repeat: int) -> list[dict]:
+def figures_lights(out: pathlib.Path, size: int | None, repeat: int, halftone: bool = True):
     rows, panels = [], []
     for fig, name in LIGHT_SCENES:
         scene = resized(load_scene(ROOT / "data" / f"{name}.json"), size)
         topo, t_topo = timed(lambda s=scene: compute_topology(s), repeat)
-        img, t_first, t_render = render(scene, topo)
+        img, t_first, t_render = render(scene, topo, halftone)
         stem = f"{fig}_{name}"
         segs, err = write_views(out, stem, scene, topo, img)
         rows.append({
@@ -217,9 +226,23 @@ def second_camera(scene: Scene):
     )  # fmt: skip
 
 
-def figure_site(scene: Scene, out: pathlib.Path, repeat: int) -> tuple[list[dict], dict]:
+def figure_site(scene: Scene, out: pathlib.Path, repeat: int, halftone: bool = True):
     """Two views from one shadow computation; returns timing rows and the area analysis."""
-    shadows, t_shadows = timed(lambda: compute_shadows(scene), repeat)
+    views = [dataclasses.replace(scene, camera=c) for c in (scene.camera, second_camera(scene))]
+    # the camera part alone: hidden-surface removal with no lights (no shadow work)
+    jobs = {"shadows": lambda: compute_shadows(scene)}
+    for v, view in enumerate(views, start=1):
+        jobs[("full", v)] = lambda s=view: compute_topology(s)
+        jobs[("hsr", v)] = lambda s=dataclasses.replace(view, lights=()): compute_topology(s)
+    # interleaved rounds, so that every median sees the same load on the shared CPU
+    results, times = {}, {k: [] for k in jobs}
+    for _ in range(repeat):
+        for k, job in jobs.items():
+            t = time.perf_counter()
+            results[k] = job()
+            times[k].append(time.perf_counter() - t)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    shadows, t_shadows = results["shadows"], med["shadows"]
     lit0 = lit_areas(scene, shadows)
     rows = [{"figure": "fig8_site shadows (once)", "polygons": len(scene.flat_polygons()),
              "lights": len(scene.lights), "fragments": shadows.n_fragments,
@@ -227,14 +250,11 @@ def figure_site(scene: Scene, out: pathlib.Path, repeat: int) -> tuple[list[dict
              "first_render_s": float("nan"), "render_s": float("nan"),
              "pixels": "-", "svg": "-", "lit_area_diff": 0.0}]  # fmt: skip
     panels = []
-    for v, cam in enumerate((scene.camera, second_camera(scene)), start=1):
-        view = dataclasses.replace(scene, camera=cam)
-        topo, t_full = timed(lambda s=view: compute_topology(s), repeat)
-        # the camera part alone: hidden-surface removal with no lights (no shadow work)
-        dark = dataclasses.replace(view, lights=())
-        _, t_hsr = timed(lambda s=dark: compute_topology(s), repeat)
+    for v, view in enumerate(views, start=1):
+        cam = view.camera
+        topo, t_full, t_hsr = results[("full", v)], med[("full", v)], med[("hsr", v)]
         diff = float(np.max(np.abs(lit_areas(view, topo) - lit0), initial=0.0))
-        img, t_first, t_render = render(view, topo)
+        img, t_first, t_render = render(view, topo, halftone)
         stem = f"fig8_site_view{v}"
         segs, err = write_views(out, stem, view, topo, img)
         rows.append({
@@ -351,6 +371,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny run for the smoke test")
     ap.add_argument("--repeat", type=int, default=None, help="timing repeats (median)")
+    ap.add_argument("--vector-only", action="store_true",
+                    help="hidden-line drawings only (the paper's vector display), no renders")
     ap.add_argument("--out", type=pathlib.Path, default=OUT)
     args = ap.parse_args(argv)
     repeat = args.repeat or (1 if args.quick else 3)
@@ -365,8 +387,9 @@ def main(argv=None) -> None:
         site = load_scene(ROOT / "data" / "site.json")
     site = resized(site, size)
 
-    rows = figures_lights(out, size, repeat)
-    site_rows, analysis = figure_site(site, out, repeat)
+    halftone = not args.vector_only
+    rows = figures_lights(out, size, repeat, halftone)
+    site_rows, analysis = figure_site(site, out, repeat, halftone)
     objs = site_areas(site, analysis["lit"], out)
     all_rows = rows + site_rows
     write_csv(out / "paper_figures_timing.csv", all_rows)

@@ -4,7 +4,9 @@ Question: for the bundled scenes, a light moved by ~25 % of the scene diagonal (
 rotated by 0.25 rad) is fitted back from its rendered image with ``jaxshade.fit.fit`` (the
 engine of ``jaxshade fit-light``). (1) Noise-free: is the recovered value exact
 (≤ 1e-6 × diagonal, ≤ 1e-6 rad)? (2) Gaussian noise σ = 0.01: is the RMS error over noise
-draws at the Cramér–Rao bound (ratio ≤ 1.5)? (3) Basin: from random starts (a ball of radius
+draws at the Cramér–Rao bound (ratio ≤ 1.5; noisy fits start at the truth, so this measures
+the estimator's spread, not its basin; CRB = sqrt(trace Σ), Σ = σ² (JᵀJ)⁻¹ at the truth, in
+scene units or, for a direction, radians)? (3) Basin: from random starts (a ball of radius
 0.3 × diagonal around the truth, kept above the scene; directions within 0.5 rad), how often
 does the fit converge to the truth? (4) Topology: how many clipper restarts do fits cross
 (the largest count is reported)? Iterations and wall time, with compile time separately.
@@ -47,6 +49,7 @@ from jaxshade.fit import (  # noqa: E402
     select_light_position,
 )
 from jaxshade.io import load_scene  # noqa: E402
+from jaxshade.params import params_from_scene  # noqa: E402
 from jaxshade.render import Renderer  # noqa: E402
 from jaxshade.scene import DirectionalLight  # noqa: E402
 
@@ -86,9 +89,11 @@ class Pooled:
         return self.pool.get(new.signature) or Pooled(new, self.pool)
 
     @classmethod
-    def at(cls, scene, pool: dict) -> Pooled:
+    def at(cls, scene, pool: dict):
+        """The pooled model for ``scene``'s topology, and ``scene``'s own params (the pooled
+        renderer may have been built at other params of the same topology)."""
         r = Renderer(scene, dtype=jnp.float64)
-        return pool.get(r.signature) or cls(r, pool)
+        return pool.get(r.signature) or cls(r, pool), params_from_scene(scene, jnp.float64)
 
 
 def set_light(scene, k, value):
@@ -119,7 +124,7 @@ def error(value, truth, directional, diag):
     return float(np.linalg.norm(v - truth) / diag)
 
 
-def run_case(name, k, size, starts, draws, rng, deadline):
+def run_case(name, k, size, starts, draws, rng, basin_seconds):
     scene = load_scene(ROOT / "data" / f"{name}.json")
     scene = dataclasses.replace(
         scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
@@ -147,8 +152,8 @@ def run_case(name, k, size, starts, draws, rng, deadline):
            "size": size, "moved": 0.25 if directional else 0.25 * diag}
 
     # (1) noise-free, from the scene's own value
-    m0 = Pooled.at(scene, pool)
-    res = fit(m0, m0.r.params0, target, select=select, throw=False)
+    m0, p0 = Pooled.at(scene, pool)
+    res = fit(m0, p0, target, select=select, throw=False)
     row.update(
         noise_free_error=error(res.value, truth, directional, diag),
         converged=res.succeeded,
@@ -159,8 +164,7 @@ def run_case(name, k, size, starts, draws, rng, deadline):
     )
     # (2) noise: start at the truth's topology model (the noise-free fit's final model)
     sigma = 0.01
-    mt = Pooled.at(t_scene, pool)
-    p_truth = mt.r.params0
+    mt, p_truth = Pooled.at(t_scene, pool)
     errs, t_noise = [], time.perf_counter()
     for _ in range(draws):
         noisy = target + sigma * rng.normal(size=target.shape)
@@ -170,18 +174,20 @@ def run_case(name, k, size, starts, draws, rng, deadline):
             errs.append(error(v, truth, True, diag))
         else:
             errs.append(float(np.linalg.norm(v - truth)))
-    if directional:
-        cov = np.asarray(cramer_rao(mt, p_truth, select, sigma, space="internal"))
-    else:
-        cov = np.asarray(cramer_rao(mt, p_truth, select, sigma))
-    crb = float(np.sqrt(np.trace(cov)))
+    crb = float("nan")
+    if draws:
+        space = "internal" if directional else "user"
+        cov = np.asarray(cramer_rao(mt, p_truth, select, sigma, space=space))
+        crb = float(np.sqrt(np.trace(cov)))
     rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else float("nan")
     row.update(noise_draws=draws, rms_error=rms, crb_rms=crb, ratio=rms / crb,
                noise_seconds=round(time.perf_counter() - t_noise, 2))
 
     # (3) basin of convergence from random starts; (4) the largest topology-update count
-    ok = n = max_updates = 0
+    ok = n = 0
     max_updates = res.topology_updates
+    deadline = time.perf_counter() + basin_seconds
+    t_basin = time.perf_counter()
     for _ in range(starts):
         if time.perf_counter() > deadline:
             break
@@ -194,8 +200,8 @@ def run_case(name, k, size, starts, draws, rng, deadline):
                 if s[2] > hi[2] + 0.05 * diag:
                     break
         try:
-            ms = Pooled.at(set_light(scene, k, s), pool)
-            r = fit(ms, ms.r.params0, target, select=select, throw=False)
+            ms, ps = Pooled.at(set_light(scene, k, s), pool)
+            r = fit(ms, ps, target, select=select, throw=False)
         except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
             print(f"  start {n}: {type(e).__name__}: {e}")
             n += 1
@@ -204,7 +210,8 @@ def run_case(name, k, size, starts, draws, rng, deadline):
         ok += int(r.succeeded and error(r.value, truth, directional, diag) <= 1e-6)
         max_updates = max(max_updates, r.topology_updates)
     row.update(basin_starts=n, basin_success=ok / n if n else float("nan"),
-               max_topology_updates=max_updates, topologies_compiled=len(pool))
+               max_topology_updates=max_updates, topologies_compiled=len(pool),
+               basin_seconds=round(time.perf_counter() - t_basin, 1))
     return row
 
 
@@ -235,6 +242,8 @@ def main():
     ap.add_argument("--starts", type=int, default=100)
     ap.add_argument("--draws", type=int, default=20)
     ap.add_argument("--budget-min", type=float, default=15.0)
+    ap.add_argument("--basin-seconds", type=float, default=None,
+                    help="time cap of each case's basin study (default: from the budget)")
     ap.add_argument("--cases", default=None, help="comma list scene:k (default: all)")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
     a = ap.parse_args()
@@ -249,10 +258,12 @@ def main():
     t0 = time.perf_counter()
     rows = []
     for i, (name, k) in enumerate(cases):
-        # the basin study of each case gets an equal share of what is left of the budget
+        # the basin study of each case gets half of its equal share of what is left
         left = a.budget_min * 60 - (time.perf_counter() - t0)
-        deadline = time.perf_counter() + max(left, 0) / (len(cases) - i) * 0.6
-        row = run_case(name, k, a.size, a.starts, a.draws, rng, deadline)
+        basin_seconds = max(left, 0) / (len(cases) - i) * 0.5
+        if a.basin_seconds is not None:
+            basin_seconds = a.basin_seconds
+        row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds)
         rows.append(row)
         print(row, flush=True)
     with open(out / "recover_light.csv", "w", newline="") as f:

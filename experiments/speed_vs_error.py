@@ -162,8 +162,9 @@ def reference_fd_fit_gradient(scene, topo, v, target, h: float) -> np.ndarray:
     return g
 
 
-def study_scene(name: str, size: int, modes: list[str], offset: float, repeat: int) -> list[dict]:
-    """Rows (one per mode, plus exact float32) for one scene: errors and times."""
+def prepare_scene(name: str, size: int, offset: float, repeat: int) -> dict:
+    """The yardsticks of one scene: the exact float64 renderer (its forward timed first), its
+    image, the fitting target and the reference-FD gradient of the loss."""
     from jaxshade.params import scene_with_params
     from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
@@ -172,46 +173,50 @@ def study_scene(name: str, size: int, modes: list[str], offset: float, repeat: i
     topo = compute_topology(scene)
     exact = Renderer(scene, topo, dtype=jnp.float64)
     p0 = exact.params0
+    # time the exact forward first: every later renderer of the same size bucket shares its
+    # compiled function, so this is the only honest place to see its compile time
+    exact_fwd = timed(exact, p0, repeat=repeat)
     v0 = np.asarray(light0(p0), np.float64)
     # target from known parameters: light 0 moved by `offset` x its scale along a fixed axis
     v_true = v0 + offset * max(1.0, float(np.linalg.norm(v0))) * np.array([1.0, 0.5, 0.0])
     p_true = with_light0(p0, jnp.asarray(v_true))
     target = np.asarray(Renderer(scene, compute_topology(scene_with_params(scene, p_true)))(p_true))
-    img_ex = np.asarray(exact(p0))
-    g_fd = reference_fd_fit_gradient(scene, topo, v0, target, 1e-4 * max(1.0, np.linalg.norm(v0)))
+    h = 1e-4 * max(1.0, float(np.linalg.norm(v0)))
+    return {"name": name, "size": size, "scene": scene, "topo": topo, "exact": exact,
+            "exact_fwd": exact_fwd, "img_ex": np.asarray(exact(p0)), "target": target,
+            "g_fd": reference_fd_fit_gradient(scene, topo, v0, target, h), "g_ex": None}
 
-    cases = []
-    for m in modes:
-        cases.append((m, "float64"))
-    if "exact" in modes:
-        cases.append(("exact", "float32"))
-    rows, g_ex = [], None
-    for mode, dt in cases:
-        dtype = jnp.dtype(dt)
-        if mode == "exact":
-            r = exact if dt == "float64" else Renderer(scene, topo, dtype=dtype)
-        else:
-            k = int(mode[2:])
-            r = supersampled_renderer(scene, topo, k, dtype)
-        p = r.params0
-        fwd_c, fwd = timed(r, p, repeat=repeat)
-        vg = jax.jit(jax.value_and_grad(fit_loss(r, target)))
-        vg_c, vgt = timed(vg, light0(p), repeat=repeat)
-        img = np.asarray(r(p), np.float64)
-        _, g = vg(light0(p))
-        g = np.asarray(g, np.float64)
-        if mode == "exact" and dt == "float64":
-            g_ex = g
-        row = {"scene": name, "size": size, "mode": mode, "dtype": dt,
-               "fwd_compile_s": fwd_c, "fwd_ms": 1e3 * fwd, "vg_compile_s": vg_c,
-               "vg_ms": 1e3 * vgt}
-        row.update(image_errors(img, img_ex))
-        row.update(gradient_errors(g, g_ex if g_ex is not None else g_fd))
-        row["grad_rel_vs_ref_fd"] = gradient_errors(g, g_fd)["grad_rel_err"]
-        row["grad"] = " ".join(f"{x:.5g}" for x in g)
-        rows.append(row)
-        print(markdown_table([row], COLUMNS).splitlines()[-1], flush=True)
-    return rows
+
+def measure(ctx: dict, mode: str, dt: str, repeat: int) -> dict:
+    """One row: ``mode`` (``exact`` or ``ssK``) in dtype ``dt`` on the prepared scene ``ctx``.
+
+    The exact float64 row of a scene must come first: it sets the scene's exact gradient.
+    """
+    from jaxshade.render import Renderer
+
+    dtype = jnp.dtype(dt)
+    scene, topo, exact = ctx["scene"], ctx["topo"], ctx["exact"]
+    if mode == "exact":
+        r = exact if dt == "float64" else Renderer(scene, topo, dtype=dtype)
+    else:
+        r = supersampled_renderer(scene, topo, int(mode[2:]), dtype)
+    p = r.params0
+    fwd_c, fwd = ctx["exact_fwd"] if r is exact else timed(r, p, repeat=repeat)
+    vg = jax.jit(jax.value_and_grad(fit_loss(r, ctx["target"])))
+    vg_c, vgt = timed(vg, light0(p), repeat=repeat)
+    img = np.asarray(r(p), np.float64)
+    g = np.asarray(vg(light0(p))[1], np.float64)
+    if r is exact:
+        ctx["g_ex"] = g
+    if ctx["g_ex"] is None:
+        raise ValueError(f"measure: run ('exact', 'float64') on {ctx['name']!r} before {mode!r}")
+    row = {"scene": ctx["name"], "size": ctx["size"], "mode": mode, "dtype": dt,
+           "fwd_compile_s": fwd_c, "fwd_ms": 1e3 * fwd, "vg_compile_s": vg_c, "vg_ms": 1e3 * vgt}
+    row.update(image_errors(img, ctx["img_ex"]))
+    row.update(gradient_errors(g, ctx["g_ex"]))
+    row["grad_rel_vs_ref_fd"] = gradient_errors(g, ctx["g_fd"])["grad_rel_err"]
+    row["grad"] = " ".join(f"{x:.5g}" for x in g)
+    return row
 
 
 COLUMNS = (
@@ -264,7 +269,7 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_ylabel(yl)
         ax.grid(True, which="both", alpha=0.3)
     axes[1].legend(fontsize=6, ncol=2, loc="best")
-    fig.suptitle("coverage modes at %d² (dashed: exact float64, error 0)" % rows[0]["size"])
+    fig.suptitle(f"coverage modes at {rows[0]['size']}² (dashed: exact float64, error 0)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -279,29 +284,38 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--offset", type=float, default=0.05,
                    help="target light offset, as a fraction of |light 0| (at least 1 unit)")
     p.add_argument("--repeat", type=int, default=7)
+    p.add_argument("--no-float32", action="store_true", help="leave out exact float32")
     p.add_argument("--quick", action="store_true",
-                   help="smoke run: demo at 24², exact and ss2, 2 repeats")
+                   help="smoke run: demo at 24², exact and ss2, float64 only, 2 repeats")
     p.add_argument("--out", type=Path, default=ROOT / "experiments" / "out")
     a = p.parse_args(argv)
     if a.quick:
         a.size, a.scenes, a.modes, a.repeat = 24, ["demo"], ["exact", "ss2"], 2
+        a.no_float32 = True
     if a.modes[0] != "exact":
         raise ValueError(f"--modes must start with 'exact' (the yardstick), got {a.modes}")
     jax.config.update("jax_enable_x64", True)
 
     header = machine_header()
     print("\n".join(header))
+    ctxs = [prepare_scene(name, a.size, a.offset, a.repeat) for name in a.scenes]
+    # cheap cases first, the largest K last, so an interrupted run keeps most of its rows
+    cases = [("exact", "float64")] + ([] if a.no_float32 else [("exact", "float32")])
+    cases += [(m, "float64") for m in a.modes[1:]]
     rows = []
-    for name in a.scenes:
-        rows += study_scene(name, a.size, a.modes, a.offset, a.repeat)
+    for mode, dt in cases:
+        for ctx in ctxs:
+            rows.append(measure(ctx, mode, dt, a.repeat))
+            print(markdown_table(rows[-1:], COLUMNS).splitlines()[-1], flush=True)
+            note = []
+            if SHIM_USED:
+                note = ["note: jaxshade/render.py calls raster.supersampled_ids without n_slots; "
+                        "ssK ran through the _SsRasterShim of this script"]
+            write_csv(rows, a.out / "speed_vs_error.csv", header + note)
+            plot(rows, a.out / "speed_vs_error.png")
     if SHIM_USED:
-        note = ("note: jaxshade/render.py calls raster.supersampled_ids without n_slots; "
-                "ssK ran through the _SsRasterShim of this script")
-        print(note)
-        header = [*header, note]
+        print(note[0])
     print("\n" + markdown_table(rows, COLUMNS))
-    write_csv(rows, a.out / "speed_vs_error.csv", header)
-    plot(rows, a.out / "speed_vs_error.png")
     return rows
 
 

@@ -113,14 +113,14 @@ def plane_equations(
     b_rel: Float[Array, "P 3"],
     lights: tuple[LightParams, ...],
     camera: CameraParams,
-    origin: Float[np.ndarray, "3"],
-    near: float,
+    origin: Float[Array, "3"],
+    near: Float[Array, ""],
 ) -> tuple[Float[Array, "P 3"], Float[Array, " P"]]:
     """Unit normals and offsets (relative to ``origin``) of every plane of a :class:`PlaneTable`.
 
     The array arguments are the table's arrays (passed separately so that they can be traced
-    arguments of a jitted function rather than baked-in constants); ``origin`` and ``near``
-    are the table's static values.
+    arguments of a jitted function rather than baked-in constants), and so are ``origin``
+    (3,) and ``near`` (scalar).
     """
     origin = jnp.asarray(origin, dtype=a_rel.dtype)
     src, is_point_np = light_sources(lights)

@@ -70,8 +70,6 @@ class _Spec:
     layers: tuple[tuple[int, int, int], ...]  # (edges, fragments, slots): visible, lights
     coverage: AbstractCoverage
     bumps: tuple[_BumpSpec, ...]
-    near: float
-    origin: tuple[float, float, float]
 
 
 def _layer_fragments(topo: Topology, n_lights: int) -> list[np.ndarray]:
@@ -158,6 +156,9 @@ class Renderer:
             "fixed": _pad(table.fixed_rel, n_planes, 0.0),
             "a": _pad(table.a_rel, n_planes, 0.0),
             "b": _pad(table.b_rel, n_planes, 0.0),
+            # traced, not static: scenes of equal padded sizes share one compilation
+            "origin": np.asarray(table.origin, dtype=np.float64),
+            "near": np.asarray(table.near, dtype=np.float64),
         }
         # padding vertices: three copies of plane 0 would be singular; any valid vertex works
         vp = topo.vertex_planes.astype(np.int32)
@@ -172,7 +173,12 @@ class Renderer:
         built = []
         for frags in layers:
             edges, owner = _layer_edges(topo, frags)
-            need = raster.count_slots(xy, edges, owner, cam.height, cam.width)
+            if isinstance(self.coverage, SupersampledCoverage):
+                need = raster.count_supersample_slots(
+                    xy, edges, owner, cam.height, cam.width, self.coverage.k
+                )
+            else:
+                need = raster.count_slots(xy, edges, owner, cam.height, cam.width)
             built.append((edges, owner, topo.frag_polygon[frags].astype(np.int32), need))
         # layer 0 (visible) on its own; the light layers share one padded size so that one
         # traced body serves every light (compile time independent of the number of lights)
@@ -213,8 +219,6 @@ class Renderer:
             layers=tuple(layer_sizes),
             coverage=self.coverage,
             bumps=tuple(bumps),
-            near=float(topo.near),
-            origin=tuple(float(v) for v in origin),
         )
         self._arrays = {
             k: (jnp.asarray(v, self.dtype) if v.dtype.kind == "f" else jnp.asarray(v))
@@ -248,7 +252,7 @@ class Renderer:
     def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
         """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
         n_v = self.topology.vertex_planes.shape[0]
-        xyz = _vertices(self._arrays, params, self._table.origin, self._table.near)
+        xyz = _vertices(self._arrays, params)
         return xyz[:n_v]
 
     # -- topology management (numpy, outside jit) --------------------------------------------
@@ -298,7 +302,7 @@ def _apply(spec: _Spec, dynamic, params: RenderParams):
     return _render(spec, arrays, surf, params)
 
 
-def _vertices(arrays, params: RenderParams, origin: np.ndarray, near: float):
+def _vertices(arrays, params: RenderParams):
     """World positions of all (padded) vertices at ``params``."""
     n, o = plane_equations(
         arrays["kind"],
@@ -308,16 +312,16 @@ def _vertices(arrays, params: RenderParams, origin: np.ndarray, near: float):
         arrays["b"],
         params.lights,
         params.camera,
-        origin,
-        near,
+        arrays["origin"],
+        arrays["near"],
     )
-    return solve_vertices(n, o, arrays["vertex_planes"], jnp.asarray(origin, dtype=n.dtype))
+    return solve_vertices(n, o, arrays["vertex_planes"], arrays["origin"])
 
 
 @functools.partial(jax.jit, static_argnums=0)
 def _render(spec: _Spec, arrays, surf, params: RenderParams):
     h, w = spec.height, spec.width
-    xyz = _vertices(arrays, params, np.asarray(spec.origin), spec.near)
+    xyz = _vertices(arrays, params)
     xy, _ = project(xyz, params.camera, w, h)
     tables = tuple(
         filter_table(t, b.filter) if b.filter > 0 else t
@@ -369,7 +373,7 @@ def _layer_image(coverage, xy, edges, owner, fpoly, n_frag, n_slots, h, w, value
     rows_c, cols_c = jnp.broadcast_arrays(rows_c, cols_c)
     if isinstance(coverage, SupersampledCoverage):
         k = coverage.k
-        ids = raster.supersampled_ids(xy, edges, owner, n_frag, h, w, k)  # (h k, w k)
+        ids = raster.supersampled_ids(xy, edges, owner, n_frag, h, w, k, n_slots)  # (hk, wk)
         ids = ids.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
         img = jnp.zeros((h, w, 3), xy.dtype)
         cnt = jnp.zeros((h, w), xy.dtype)

@@ -31,6 +31,7 @@ from jaxshade.raster import (  # noqa: E402
     layer_from_rings,
     parse_coverage,
     supersampled_coverage,
+    supersampled_ids,
 )
 
 H = W = 24
@@ -263,6 +264,7 @@ def test_exact_matches_shapely_float32(name, seed):
     assert np.abs(np.asarray(cov.image(), np.float64) - t.sum(0)).max() <= 1e-5
 
 
+@pytest.mark.slow
 def test_float32_64x64():
     rng = np.random.default_rng(7)
     p = shapely.Polygon(star(rng, (32, 32), 10, 30, 14)).buffer(0)
@@ -351,8 +353,12 @@ def _grad_image(xy, edges, edge_frag, wts):
 def grad_image(xy, edges, edge_frag, wts):
     """(Σ_p w_p c_p, its gradient in xy), sharing one compilation per dtype."""
     n = len(xy)
-    val, g = _grad_image(jnp.asarray(pad_vertices(xy)), jnp.asarray(edges),
-                         jnp.asarray(edge_frag), jnp.asarray(wts, dtype=xy.dtype))
+    val, g = _grad_image(
+        jnp.asarray(pad_vertices(xy)),
+        jnp.asarray(edges),
+        jnp.asarray(edge_frag),
+        jnp.asarray(wts, dtype=xy.dtype),
+    )
     return float(val), np.asarray(g)[:n]
 
 
@@ -542,6 +548,15 @@ def test_supersampled_error_shrinks_with_k():
         errs.append(np.abs(np.asarray(img) - exact).mean())
     slope = np.polyfit(np.log(ks), np.log(errs), 1)[0]
     assert slope < -0.8, (errs, slope)
+
+
+def test_supersampled_default_slots_are_the_worst_case():
+    """Without a counted n_slots the ssK mode still drops nothing (static worst case)."""
+    xy, edges, edge_frag, _ = case("split_shared_edge", 4)
+    args = (jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag))
+    want = np.asarray(_ss(*args, 4).ids)
+    got = jax.jit(supersampled_ids, static_argnums=(3, 4, 5, 6))(*args, N_FRAG, H, W, 4)
+    np.testing.assert_array_equal(np.asarray(got), want)
 
 
 def test_supersampled_gradient_is_zero():

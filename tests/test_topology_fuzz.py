@@ -1,9 +1,15 @@
-"""Hypothesis-generated scenes: boxes and tilted quads over a floor, random lights."""
+"""Hypothesis-generated scenes: boxes and tilted quads over a floor, random lights.
+
+The default run tries 15 scenes. A campaign: ``JAXSHADE_FUZZ_EXAMPLES=2000 .venv/bin/pytest
+tests/test_topology_fuzz.py -q`` (it takes minutes; the count is read at import time).
+Each scene that a campaign found broken is kept below as a named regression test.
+"""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from oracle_raycast_visibility import box, make_scene, quad
@@ -13,11 +19,13 @@ from jaxshade.topology import compute_topology, lit_areas, polygon_areas
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 size = st.floats(0.1, 1.5, allow_nan=False)
+EXAMPLES = int(os.environ.get("JAXSHADE_FUZZ_EXAMPLES", "15"))
+FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))
 
 
 @st.composite
 def scenes(draw):
-    groups = [[quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))]]
+    groups = [[FLOOR]]
     for _ in range(draw(st.integers(1, 3))):
         x, y, z = draw(coord), draw(coord), draw(st.floats(0.0, 1.0))
         groups.append(box((x, y, z), (x + draw(size), y + draw(size), z + draw(size))))
@@ -34,13 +42,7 @@ def scenes(draw):
     return make_scene(groups, lights)
 
 
-@pytest.mark.xfail(strict=False, reason="open: oracle disagreements on some random scenes with "
-                   "overlapping boxes / tilted quads (polygon 19 lit or seen per the oracle, not "
-                   "per the fragments); under investigation, see the topology report")
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow],
-          phases=[Phase.explicit, Phase.reuse, Phase.generate])
-@given(scenes())
-def test_random_scenes(scene):
+def _check_scene(scene, n_points=60):
     import shapely
 
     topo = compute_topology(scene)
@@ -52,4 +54,75 @@ def test_random_scenes(scene):
         keep = [c for c in range(3) if c != int(np.argmax(np.abs(n)))]
         g = shapely.Polygon(rings[0][:, keep], [h[:, keep] for h in rings[1:]])
         assert g.is_valid or g.buffer(0).area == shapely.Polygon(rings[0][:, keep]).area
-    oracle_check(scene, topo, 60)
+    oracle_check(scene, topo, n_points)
+    return topo
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
+@given(scenes())
+def test_random_scenes(scene):
+    _check_scene(scene)
+
+
+# ---------------------------------------------------------------- minimal scenes found by fuzzing
+
+
+def test_regression_eye_grazes_a_wall():
+    # the eye (x = 0) is 1e-9 off the plane of the box's -x wall: projecting from it amplified
+    # round-off by ~1e10 (an output edge 4e-7 off every candidate line). Now: grazed, not seen.
+    s = make_scene([[FLOOR], box((1e-9, 0, 0), (1 + 1e-9, 1, 1))], [("dir", (0, 0, -1.0), 1.0)])
+    topo = _check_scene(s, 300)
+    assert not np.any(topo.frag_polygon[topo.select(1)] == 5)  # the -x wall (VISIBLE = 1)
+
+
+def test_regression_sun_just_above_grazing():
+    # sun 1.2e-7 rad off the -x wall's plane (above GRAZING): the floor's cut on the wall's
+    # plane must project onto itself exactly, not 2 grid units off
+    s = make_scene(
+        [[FLOOR], box((0.51057479072578082, -1.6324110486378327, 8.9581295764300661e-39),
+                      (0.65579936500631086, -0.84992190355528596, 0.5105747907257808))],
+        [("dir", (1.1920929e-07, 1.05530511e-01, -1.0), 1.0)],
+    )
+    _check_scene(s, 300)
+
+
+def test_regression_needle_frustum_region():
+    # the same sun on a box floating over the floor: the frustum through the wall's box is a
+    # needle in the floor's plane, on which GEOS's overlay asserted ("unable to determine
+    # overlay result geometry dimension")
+    s = make_scene(
+        [[FLOOR], box((-1.1850153620861945, 0.8102551703607097, 0.43864874993200187),
+                      (-0.08501536208619442, 1.681781453701791, 1.8793191486215246))],
+        [("dir", (1.1920929e-07, 0.1, -1.0), 1.0)],
+    )
+    _check_scene(s, 300)
+
+
+def test_regression_subnormal_edge_on_wall():
+    # a wall at x = -1.1e-308 contains the eye (x = 0): its "shadow" was a zero-area sliver with
+    # subnormal coordinates, and GEOS's snap-rounded union of it dropped two corners of a
+    # neighbour's shadow (and warned "divide by zero")
+    t = -1.1125369292536007e-308
+    s = make_scene(
+        [[FLOOR], box((t, t, 0.091488038520583195), (1.177908718951127, 1.2946649967758574,
+                                                     0.74763567532439301)),
+         box((-0.00457897606385638, -0.00457897606385638, 0.7661725184256378),
+             (0.32279449454954035, 1.3663673999199444, 1.1939534892795396))],
+        [("dir", (0.605237, 0.1, -1.0), 1.0)],
+    )
+    _check_scene(s, 300)
+
+
+def test_regression_shadow_edge_a_grid_step_from_a_receiver_edge():
+    # the shadow of a quad's edge at y = 1e-9 falls parallel to, and 4 grid units from, the
+    # box top's edge at y = 1.4e-238: the sub-grid step between them made a "vertex between
+    # parallel lines"; the two runs are now merged
+    s = make_scene(
+        [[FLOOR], box((1e-9, 1.3938758138075126e-238, 1.1125369292536007e-308),
+                      (0.59397568015091395, 0.89108070226956537, 0.1)),
+         [quad((0.6278733025941734, 1e-9, 0.49592532064477179), (1.0, 0.0, 0.0),
+               (0.0, 0.83002823586608343, -0.22586322580773704))]],
+        [("dir", (-3.98735600e-01, 8.16789169e-19, -1.0), 1.0)],
+    )
+    _check_scene(s, 300)

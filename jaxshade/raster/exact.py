@@ -132,8 +132,8 @@ def _segmented_cumsum(v: Float[Array, " S"], start: Bool[Array, " S"]) -> Float[
     run = jnp.cumsum(v - prev_total)
     # just before segment k the running sum is total_{k-1} up to roundoff: remove the drift
     before = jnp.concatenate([jnp.zeros((1,), v.dtype), run[:-1]])
-    drift = jnp.zeros((n,), v.dtype).at[jnp.where(start, seg, n)].set(
-        before - prev_total, mode="drop"
+    drift = (
+        jnp.zeros((n,), v.dtype).at[jnp.where(start, seg, n)].set(before - prev_total, mode="drop")
     )
     return run - drift[seg]
 

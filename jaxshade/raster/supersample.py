@@ -70,16 +70,28 @@ def supersampled_coverage(
     height: int,
     width: int,
     k: int,
-    n_slots: int,
+    n_slots: int | None = None,
     *,
     throw: bool = True,
 ) -> SampledCoverage:
-    """K x K point-sampled coverage of a layer; ``n_slots`` from
-    ``bucket_size(count_supersample_slots(..., k))``. Arguments as in ``exact_coverage``."""
+    """K x K point-sampled coverage of a layer. Arguments as in ``exact_coverage``;
+    ``n_slots`` from ``bucket_size(count_supersample_slots(..., k))``, or ``None`` for the
+    static worst case E x height x k (always enough, but proportionally more work)."""
     check_layer_shapes(
-        xy, edges, edge_frag, n_frag, height, width, n_slots, "supersampled_coverage"
+        xy,
+        edges,
+        edge_frag,
+        n_frag,
+        height,
+        width,
+        1 if n_slots is None else n_slots,
+        "supersampled_coverage",
     )
     k = check_k(k, "supersampled_coverage")
+    if n_slots is None:
+        # no data-dependent count available under tracing: the static worst case, every edge
+        # crossing every sample row (correct, but pass a counted n_slots to save the work)
+        n_slots = int(edges.shape[0]) * height * k
     orient = fragment_orientation(xy, edges, edge_frag, n_frag)
     x0, y0, x1, y1 = (a * k for a in edge_endpoints(xy, edges, edge_frag))
     ids, needed = centre_ids(
@@ -104,7 +116,7 @@ def supersampled_ids(
     height: int,
     width: int,
     k: int,
-    n_slots: int,
+    n_slots: int | None = None,
     *,
     throw: bool = True,
 ) -> Int[Array, "HK WK"]:
@@ -122,7 +134,7 @@ def supersampled_coverage_image(
     height: int,
     width: int,
     k: int,
-    n_slots: int,
+    n_slots: int | None = None,
     *,
     throw: bool = True,
 ) -> Float[Array, "H W"]:

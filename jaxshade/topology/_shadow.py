@@ -107,20 +107,54 @@ def _plane_line_points(pd: PolyData, j: int, w: np.ndarray, p0: np.ndarray, size
     return base, base + d
 
 
+def _clip_ring(ring: np.ndarray, a: float, b: float, r: float) -> np.ndarray:
+    """Sutherland–Hodgman: the part of a convex ring (k, 2) where a x + b y ≤ r, (m, 2)."""
+    f = ring @ np.array([a, b]) - r
+    out = []
+    k = ring.shape[0]
+    for i in range(k):
+        j = (i + 1) % k
+        if f[i] <= 0:
+            out.append(ring[i])
+        if (f[i] < 0 < f[j]) or (f[j] < 0 < f[i]):
+            t = f[i] / (f[i] - f[j])
+            out.append(ring[i] + t * (ring[j] - ring[i]))
+    return np.asarray(out).reshape(-1, 2)
+
+
+def _is_convex(xy: np.ndarray) -> bool:
+    d = np.roll(xy, -1, axis=0) - xy
+    z = d[:, 0] * np.roll(d[:, 1], -1) - d[:, 1] * np.roll(d[:, 0], -1)
+    return bool(np.all(z >= 0) or np.all(z <= 0))
+
+
 def _clip_own_plane(pd: PolyData, j: int, halfspaces) -> shapely.Geometry | None:
-    """Polygon j ∩ {x : w·(x − p0) ≤ 0 for every (w, p0)}, in j's own 2D frame."""
+    """Polygon j ∩ {x : w·(x − p0) ≤ 0 for every (w, p0)}, in j's own 2D frame.
+
+    The half-planes are intersected in numpy (Sutherland–Hodgman on a convex ring): GEOS's
+    overlay could not decide the dimension of the needle-thin regions that a grazing source's
+    frustum makes, and asserted. A convex polygon without holes is clipped the same way; only
+    concave polygons and polygons with holes meet the convex region in GEOS.
+    """
     u, v, c = pd.u[j], pd.v[j], pd.c[j]
-    region = shapely.box(*grown_box(pd.own2d[j].bounds, 0.1))
+    own = pd.own2d[j]
+    outer = np.asarray(own.exterior.coords)[:-1]
+    convex = len(own.interiors) == 0 and _is_convex(outer)
+    region = outer if convex else np.asarray(
+        shapely.box(*grown_box(own.bounds, 0.1)).exterior.coords)[:-1]
     for w, p0 in halfspaces:
         a, b, r = w @ u, w @ v, w @ (p0 - c)
         if a * a + b * b <= 1e-24 * (w @ w):
             if r < 0:  # the whole plane is outside
                 return None
             continue
-        region = shapely.intersection(region, halfplane_poly(a, b, r, region.bounds))
-        if region.is_empty:
+        region = _clip_ring(region, a, b, r)
+        if region.shape[0] < 3:
             return None
-    out = shapely.intersection(pd.own2d[j], region)
+    poly = shapely.Polygon(region)
+    if not poly.is_valid or poly.area <= 0.0:
+        return None  # collapsed to (nearly) nothing
+    out = poly if convex else shapely.intersection(own, poly)
     return None if out.is_empty else out
 
 
@@ -163,7 +197,7 @@ def shadows_on(pd: PolyData, i: int, sgn: int, src: Source, cand: np.ndarray, to
     offs = np.concatenate([[0], np.cumsum(counts)])
     vidx = np.repeat(starts - offs[:-1], counts) + np.arange(offs[-1])
     P = pd.vert[vidx] - c
-    h = P @ n
+    h = _height(P, n)
     hmax = np.maximum.reduceat(h, offs[:-1])
     hmin = np.minimum.reduceat(h, offs[:-1])
     front = hmax > tol_h
@@ -327,13 +361,25 @@ def _add_shadow_line(lines: LineSet, src: Source, q1, q2, c, u, v, box) -> None:
         lines.add(w, rhs, [line_in_box((a, b, r), box)], [spec], u, v)
 
 
+def _height(X: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Heights X·n over the receiver's plane, with round-off-level ones set to exactly 0.
+
+    A point where an occluder crosses the receiver's plane (a cut vertex) must project onto
+    itself; its computed height is round-off, which a grazing source (projection amplified by
+    ~1/cos) would turn into a visible offset from the exact trace line.
+    """
+    h = X @ n
+    noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", X, X))
+    return np.where(np.abs(h) <= noise, 0.0, h)
+
+
 def _project_geom(pd: PolyData, j: int, geom, src: Source, c, u, v, n):
     """Map a geometry in j's own frame to 3D, project it from the source onto i's frame."""
     cj, uj, vj = pd.c[j], pd.u[j], pd.v[j]
 
     def proj(xy2):
         X = cj - c + xy2[:, :1] * uj + xy2[:, 1:2] * vj
-        h = X @ n
+        h = _height(X, n)
         if src.point:
             Lp = src.p - c
             hL = Lp @ n
