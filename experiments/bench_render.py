@@ -19,7 +19,7 @@ the forward pass and of value_and_grad (first call minus a steady call), steady 
 timed once), and max |JAX − reference| as a sanity check. "Light 0's position" is the position
 of a point light, the travel direction of a directional light (the site's only light).
 ``--profile`` times the stages of the 256² demo render separately (geometry, raster per layer,
-raster + shading per layer), forward and value_and_grad, by jitting each piece on its own.
+the rest: shading and compositing), forward and value_and_grad, by jitting each piece on its own.
 
 Writes ``<out>/bench_render.csv`` (and ``bench_render_profile.csv``) and prints markdown tables.
 
@@ -278,79 +278,69 @@ def write_csv(rows: list[dict], path: Path, header: list[str]) -> None:
 def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     """Forward and value_and_grad time of each stage of one render, each jitted on its own.
 
-    Stages: ``geometry`` (plane equations, vertex solves, projection: light 0 -> image xy),
-    ``raster L`` (exact coverage of layer L: xy -> sparse coverage), ``layer L`` (raster +
-    shading + scatter of layer L: xy -> layer image), and ``total`` (the renderer itself).
-    The gradient of each stage is of Σ(output · fixed random cotangent) w.r.t. its input.
-    Uses the renderer's private pieces (``jaxshade.render._vertices``, ``_layer_image``) and
-    rebuilds the shading closure of ``_render``: keep in step with ``jaxshade/render.py``.
+    Stages, built from public pieces only: ``geometry`` (plane equations, vertex solves and
+    projection, light 0 -> image xy: ``Renderer.vertices`` + ``geometry.project``), ``raster``
+    of each layer (``raster.exact_coverage`` of the VISIBLE fragments, then of each light's
+    VISLIT fragments: xy -> sparse coverage), and ``total`` (the renderer). ``shading + rest``
+    is total minus the others: shading at pixel centres, scatter of boundary cells, compositing.
+    Each stage's gradient is of Σ(output · fixed random cotangent) w.r.t. its input.
     """
     from jaxshade import raster
     from jaxshade.geometry import project
-    from jaxshade.render import Renderer, _layer_image, _make_bump_fn, _vertices
-    from jaxshade.shading import pixel_points, shade_light, shading_normal
+    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
+    from jaxshade.topology.types import VISIBLE, VISLIT
 
     scene = resized(scene, size)
-    r = Renderer(scene, compute_topology(scene), dtype=dtype)
-    spec, arrays, surf, p0 = r._spec, r._arrays, r._surf_arrays, r.params0
-    h, w = spec.height, spec.width
-    origin = np.asarray(spec.origin)
+    topo = compute_topology(scene)
+    r = Renderer(scene, topo, dtype=dtype)
+    p0 = r.params0
+    h, w = scene.camera.height, scene.camera.width
     rng = np.random.default_rng(0)
     rows: list[dict] = []
 
     def stage(name, f, x):
         out = jax.eval_shape(f, x)
-        cot = jax.tree.map(
-            lambda s: jnp.asarray(rng.standard_normal(s.shape), s.dtype)
-            if jnp.issubdtype(s.dtype, jnp.floating) else None, out)
+        cot = jax.tree.map(lambda s: jnp.asarray(rng.standard_normal(s.shape), s.dtype), out)
 
         def scalar(x):
-            y = f(x)
-            return sum(jnp.sum(a * c) for a, c in zip(jax.tree.leaves(y), jax.tree.leaves(cot),
+            return sum(jnp.sum(a * c) for a, c in zip(jax.tree.leaves(f(x)), jax.tree.leaves(cot),
                                                         strict=True))
 
         fc, ft = timed(jax.jit(f), x, repeat=repeat)
         gc, gt = timed(jax.jit(jax.value_and_grad(scalar)), x, repeat=repeat)
         rows.append({"stage": name, "fwd_compile_s": fc, "fwd_ms": 1e3 * ft,
                      "vg_compile_s": gc, "vg_ms": 1e3 * gt})
+        return rows[-1]
 
     def geometry(v):
         p = with_light0(p0, v)
-        xyz = _vertices(arrays, p, origin, spec.near)
-        return project(xyz, p.camera, w, h)[0]
+        return project(r.vertices(p), p.camera, w, h)[0]
 
     v0 = light0(p0)
-    stage("geometry", geometry, v0)
+    parts = [stage("geometry", geometry, v0)]
     xy = jax.jit(geometry)(v0)
-    tables = tuple(p0.bump_tables)
-    bump_fn = _make_bump_fn(spec.bumps, tables) if spec.bumps else None
-    for li, (n_e, n_f, n_s) in enumerate(spec.layers):
-        edges, owner, fpoly = arrays[f"edges{li}"], arrays[f"owner{li}"], arrays[f"fpoly{li}"]
+    xy_np = np.asarray(xy, np.float64)
+    layers = [("visible", topo.select(VISIBLE))]
+    layers += [(f"light {k} vislit", topo.select(VISLIT, k)) for k in range(len(scene.lights))]
+    for label, frags in layers:
+        lay = raster.layer_from_rings([topo.rings_of(int(f)) for f in frags])
+        n_s = raster.ExactCoverage().count_slots(xy_np, lay.edges, lay.edge_frag, h, w)
+        edges, owner = jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag)
 
-        def cov(xy, edges=edges, owner=owner, n_f=n_f, n_s=n_s):
+        def cov(xy, edges=edges, owner=owner, n_f=lay.n_frag, n_s=n_s):
             return raster.exact_coverage(xy, edges, owner, n_f, h, w, n_s).cell_cov
 
-        def values_fn(li):
-            def values(poly, cols, rows_):
-                x, view = pixel_points(p0, surf, poly, cols, rows_, w, h)
-                if li == 0:
-                    return surf["albedo"][poly] * p0.ambient
-                normal = shading_normal(p0, surf, poly, x, bump_fn)
-                return shade_light(p0, surf, li - 1, poly, x, view, normal)
-            return values
+        n_e = int(np.sum(lay.edge_frag >= 0))
+        parts.append(stage(f"raster {label} ({len(frags)} frags, {n_e} edges, {n_s} slots)",
+                           cov, xy))
 
-        def layer(xy, edges=edges, owner=owner, fpoly=fpoly, n_f=n_f, n_s=n_s, li=li):
-            return _layer_image(spec.coverage, xy, edges, owner, fpoly, n_f, n_s, h, w,
-                                values_fn(li))[0]
-
-        stage(f"raster {li} ({n_e} edges, {n_s} slots)", cov, xy)
-        stage(f"layer {li} (raster+shade)", layer, xy)
-
-    def total(v):
-        return r(with_light0(p0, v))
-
-    stage("total (renderer)", total, v0)
+    tot = stage("total (renderer)", lambda v: r(with_light0(p0, v)), v0)
+    rest = {"stage": "shading + rest (total − above)", "fwd_compile_s": float("nan"),
+            "vg_compile_s": float("nan")}
+    for key in ("fwd_ms", "vg_ms"):
+        rest[key] = tot[key] - sum(q[key] for q in parts)
+    rows.insert(len(rows) - 1, rest)
     return rows
 
 

@@ -4,7 +4,7 @@ Question: wall time of ``compute_shadows`` on a generated site (``site_scene_wit
 under one sun at ~100, 1,000 and 10,000 polygons, and the fitted growth exponent
 (time ∝ n^p). Target: ≤ 10 s at 10,000 polygons on the 2-core dev machine, p < 2.
 
-Run:  .venv/bin/python experiments/bench_shadows.py [--sizes 100 1000 10000] [--repeat 1]
+Run:  .venv/bin/python experiments/bench_shadows.py [--sizes 100 1000 10000] [--repeat 3]
 Prints a markdown table (copy it into experiments/README.md) with the GEOS version.
 """
 
@@ -25,7 +25,7 @@ from jaxshade.topology import compute_shadows
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000])
-    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     rows = []
     for n in args.sizes:
@@ -33,16 +33,17 @@ def main() -> None:
         suns = [lt for lt in scene.lights if isinstance(lt, DirectionalLight)]
         if len(scene.lights) != 1 or not suns:
             raise SystemExit(f"expected a site under one sun, got {scene.lights}")
-        best = np.inf
+        times = []
         for _ in range(args.repeat):
             t = time.perf_counter()
             topo = compute_shadows(scene)
-            best = min(best, time.perf_counter() - t)
-        rows.append((len(scene.flat_polygons()), best, topo.n_fragments,
+            times.append(time.perf_counter() - t)
+        # the median: the dev machine's 2 cores are shared, so single timings are noisy
+        rows.append((len(scene.flat_polygons()), float(np.median(times)), topo.n_fragments,
                      topo.vertex_planes.shape[0]))
     print(f"GEOS {shapely.geos_version_string}, shapely {shapely.__version__}, "
           f"numpy {np.__version__}, {platform.processor() or platform.machine()}")
-    print("| polygons | seconds | fragments | vertices |")
+    print("| polygons | seconds (median) | fragments | vertices |")
     print("| ---: | ---: | ---: | ---: |")
     for n, t, f, v in rows:
         print(f"| {n} | {t:.2f} | {f} | {v} |")

@@ -28,7 +28,6 @@ Last result: see ``experiments/README_render.md`` (2026-xx, 2 shared cores; numb
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 
@@ -72,66 +71,6 @@ def gradient_errors(g, g_ref) -> dict:
     cos = float(np.dot(g, g_ref) / (n * n_ref)) if n > 0 else 0.0
     return {"grad_rel_err": float(np.linalg.norm(g - g_ref)) / n_ref, "grad_cos": cos,
             "grad_mag_ratio": n / n_ref}
-
-
-# ---- the supersampled renderer ----------------------------------------------------------------
-class _SsRasterShim:
-    """Stands in for ``jaxshade.render.raster`` while ``render._layer_image`` calls
-    ``raster.supersampled_ids`` without its (since required) ``n_slots`` argument.
-
-    It supplies ``n_slots`` (counted here with ``count_supersample_slots``) and forwards
-    everything else. Only installed when the renderer's ss path raises that TypeError; remove
-    once ``jaxshade/render.py`` passes ``n_slots`` itself.
-    """
-
-    def __init__(self, module):
-        self._module = module
-        self.n_slots = 1
-
-    def __getattr__(self, name):
-        return getattr(self._module, name)
-
-    def supersampled_ids(self, *args, **kw):
-        if len(args) == 7 and "n_slots" not in kw:
-            args = (*args, self.n_slots)
-        return self._module.supersampled_ids(*args, **kw)
-
-
-SHIM_USED = []  # set when the shim had to be installed: reported in the output
-
-
-def supersampled_renderer(scene, topo, k: int, dtype):
-    """``Renderer(scene, topo, coverage=SupersampledCoverage(k))``, with the shim if needed."""
-    from jaxshade import raster
-    from jaxshade.raster import SupersampledCoverage
-    from jaxshade.render import Renderer, bucket
-
-    # the module itself: ``jaxshade.render`` the attribute is the render() function
-    render_mod = importlib.import_module("jaxshade.render")
-
-    r = Renderer(scene, topo, coverage=SupersampledCoverage(k), dtype=dtype)
-    if not isinstance(render_mod.raster, _SsRasterShim):
-        try:
-            jax.eval_shape(r, r.params0)
-            return r
-        except TypeError as e:
-            if "n_slots" not in str(e):
-                raise
-            render_mod.raster = _SsRasterShim(raster)
-            SHIM_USED.append(str(e))
-    # one static count for every layer of this renderer: the largest, with the renderer's margin
-    xy = r._xy_numpy()
-    cam = scene.camera
-    need = max(
-        raster.count_supersample_slots(
-            xy, np.asarray(r._arrays[f"edges{li}"]), np.asarray(r._arrays[f"owner{li}"]),
-            cam.height, cam.width, k,
-        )
-        for li in range(len(r._spec.layers))
-    )
-    render_mod.raster.n_slots = bucket(int(np.ceil(need * r.slot_margin)))
-    render_mod._render.clear_cache()  # the count is baked into the trace, not the jit key
-    return r
 
 
 # ---- the study ------------------------------------------------------------------------------
@@ -192,6 +131,7 @@ def measure(ctx: dict, mode: str, dt: str, repeat: int) -> dict:
 
     The exact float64 row of a scene must come first: it sets the scene's exact gradient.
     """
+    from jaxshade.raster import SupersampledCoverage
     from jaxshade.render import Renderer
 
     dtype = jnp.dtype(dt)
@@ -199,7 +139,7 @@ def measure(ctx: dict, mode: str, dt: str, repeat: int) -> dict:
     if mode == "exact":
         r = exact if dt == "float64" else Renderer(scene, topo, dtype=dtype)
     else:
-        r = supersampled_renderer(scene, topo, int(mode[2:]), dtype)
+        r = Renderer(scene, topo, coverage=SupersampledCoverage(int(mode[2:])), dtype=dtype)
     p = r.params0
     fwd_c, fwd = ctx["exact_fwd"] if r is exact else timed(r, p, repeat=repeat)
     vg = jax.jit(jax.value_and_grad(fit_loss(r, ctx["target"])))
@@ -268,7 +208,8 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
         ax.grid(True, which="both", alpha=0.3)
-    axes[1].legend(fontsize=6, ncol=2, loc="best")
+    if axes[1].get_legend_handles_labels()[0]:  # the first rows are all exact float64
+        axes[1].legend(fontsize=6, ncol=2, loc="best")
     fig.suptitle(f"coverage modes at {rows[0]['size']}² (dashed: exact float64, error 0)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -307,14 +248,8 @@ def main(argv=None) -> list[dict]:
         for ctx in ctxs:
             rows.append(measure(ctx, mode, dt, a.repeat))
             print(markdown_table(rows[-1:], COLUMNS).splitlines()[-1], flush=True)
-            note = []
-            if SHIM_USED:
-                note = ["note: jaxshade/render.py calls raster.supersampled_ids without n_slots; "
-                        "ssK ran through the _SsRasterShim of this script"]
-            write_csv(rows, a.out / "speed_vs_error.csv", header + note)
+            write_csv(rows, a.out / "speed_vs_error.csv", header)
             plot(rows, a.out / "speed_vs_error.png")
-    if SHIM_USED:
-        print(note[0])
     print("\n" + markdown_table(rows, COLUMNS))
     return rows
 

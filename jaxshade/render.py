@@ -318,8 +318,12 @@ def _vertices(arrays, params: RenderParams):
     return solve_vertices(n, o, arrays["vertex_planes"], arrays["origin"])
 
 
+TRACE_COUNT = [0]  # how many times _render was traced (compiled): observed by the tests
+
+
 @functools.partial(jax.jit, static_argnums=0)
 def _render(spec: _Spec, arrays, surf, params: RenderParams):
+    TRACE_COUNT[0] += 1  # a Python side effect: runs at trace time only
     h, w = spec.height, spec.width
     xyz = _vertices(arrays, params)
     xy, _ = project(xyz, params.camera, w, h)

@@ -4,7 +4,9 @@ Shares no code with ``jaxshade.topology``: planes, frames, point-in-polygon and 
 written here from scratch. A point x on a receiver is *lit* by a point light at L when the open
 segment x -> L meets no other polygon, by a directional light travelling along d when the ray
 x - t d (t > 0) meets none; *seen* by the eye E when the segment x -> E meets none (and x is at
-least the near distance in front of the eye). A crossing within ``tol`` of a polygon's boundary
+least the near distance in front of the eye). One rule is taken from the clipper's documentation
+rather than geometry: a source grazing a polygon's plane (|cos| <= 1e-7) neither lights it nor is
+blocked by it (:func:`source_side`). A crossing within ``tol`` of a polygon's boundary
 makes the answer ambiguous (returned as such, so tests skip the point).
 
 Also here: tiny scene builders for tests (quads, boxes), built on ``jaxshade.scene`` classes.
@@ -163,6 +165,7 @@ def blocked(fls: list[Flat], x, recv: int, *, point=None, direction=None, tol=0.
 
     point: segment x -> point; direction: ray x - t·direction. ``near = (f, p0)``: crossings
     with f·(y − p0) < 0 (in front of the near plane) are ignored, as the camera drops them.
+    Polygons that the source grazes (:func:`source_side` is 0) block nothing.
     """
     m = x.shape[0]
     blk = np.zeros(m, bool)

@@ -18,6 +18,7 @@ Tolerances and why:
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 import equinox as eqx
 import jax
@@ -219,16 +220,39 @@ def test_gradient_continuous_intensity_and_ambient(scenes):
 
 
 def test_jit_compiles_once_per_bucket(scenes):
-    """Moving the light re-uses the compiled function; a new topology in the same bucket too."""
-    from jaxshade import render as render_mod
+    """Moving the light re-uses the compiled function; so does a new topology of equal sizes."""
+    render_mod = importlib.import_module("jaxshade.render")  # jaxshade.render is the function
 
     scene = scenes["cube-on-floor"]
     r = Renderer(scene)
     r(r.params0)
-    before = render_mod._render._cache_size()
+    before = render_mod.TRACE_COUNT[0]
     p = eqx.tree_at(lambda p: p.lights[0].position, r.params0, r.params0.lights[0].position + 0.01)
     r(p)
-    assert render_mod._render._cache_size() == before
+    assert render_mod.TRACE_COUNT[0] == before
+    # the same scene with the box shifted a little: a new Topology object, same padded sizes
+    moved = dataclasses.replace(
+        scene,
+        objects=tuple(
+            dataclasses.replace(
+                o,
+                polygons=tuple(
+                    dataclasses.replace(q, vertices=q.vertices + np.array([0.05, 0.0, 0.0]))
+                    for q in o.polygons
+                ),
+            )
+            if o.name != scene.objects[0].name
+            else o
+            for o in scene.objects
+        ),
+    )
+    r2 = Renderer(moved)
+    assert r2.topology is not r.topology
+    if r2._spec == r._spec:
+        r2(r2.params0)
+        assert render_mod.TRACE_COUNT[0] == before
+    else:  # pragma: no cover - the shift is chosen small enough to keep the buckets
+        pytest.fail(f"buckets differ: {r._spec} vs {r2._spec}")
 
 
 def test_vmap_over_light_positions(scenes):
