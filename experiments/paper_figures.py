@@ -29,13 +29,17 @@ Command
     site_lit_areas_by_object.csv. ``--quick`` renders at 48², uses a 4-building generated site
     and repeats once (the smoke test).
 
-Last result (2026-12-14; jax 0.10.2, numpy 2.4, shapely 2.2 / GEOS 3.14, float64; CPU, 2 cores
-shared with other jobs; medians of 3)
-    See experiments/README_figures.md for the tables. site.json (721 polygons, one sun):
-    compute_shadows 1.00 s once; per view compute_topology 2.58 / 2.64 s, of which camera
-    hidden-surface removal alone 1.09 / 1.10 s; so a view re-does ≈ 1.0 s of shadow work that
-    a reusable-shadows entry point would save. Lit areas of the views' LIT fragments equal the
-    shadow computation's to 0 (bit-identical). Ground: 6400 units², 13 % in cast shadow.
+Last result (2026-12-14; jax 0.10.2, numpy 2.4.6, shapely 2.2.0 / GEOS 3.14.1, float64; CPU
+x86_64, 2 cores shared with other jobs, load average ≈ 14, so absolute times are inflated;
+``--repeat 5``, interleaved medians). Tables: experiments/README_figures.md.
+    site.json (721 polygons, one sun): compute_shadows 4.44 s once; per view compute_topology
+    9.80 / 10.69 s, of which camera hidden-surface removal alone 5.25 / 6.79 s; so each view
+    re-does ≈ the whole shadow computation, which a reusable-shadows entry point would save.
+    Lit areas of each view's LIT fragments equal the one shadow computation's exactly (diff 0).
+    Ground 6400 units², 61.8 % in cast shadow; all 37 objects 65.2 % in shadow. SVG:
+    two-lights ok; three-lights, four-lights and both site views fail in hidden_line_svg
+    (TopologyError "share no plane", two distinct planes labelling one line), so their sheet
+    panels show unclassified fragment outlines instead.
 """
 
 from __future__ import annotations

@@ -112,17 +112,6 @@ def _broadcast_frame(n, pu, pv, fu, fv, dtype=None):
 
 
 # ---------------------------------------------------------------------------- interpolation weights
-def _bilinear_weights(f: Float[Array, " ..."]) -> Float[Array, "... 4"]:
-    """Weights on the 4 samples at offsets (-1, 0, 1, 2) from floor(x); f = x − floor(x)."""
-    z = jnp.zeros_like(f)
-    return jnp.stack([z, 1 - f, f, z], axis=-1)
-
-
-def _central_weights(f: Float[Array, " ..."]) -> Float[Array, "... 4"]:
-    """(bilinear(x + 1) − bilinear(x − 1)) / 2: Blinn's difference one table cell apart."""
-    return 0.5 * jnp.stack([-(1 - f), -f, 1 - f, f], axis=-1)
-
-
 def _catmull_rom_weights(f: Float[Array, " ..."]) -> Float[Array, "... 4"]:
     f2, f3 = f * f, f * f * f
     return 0.5 * jnp.stack(
@@ -136,6 +125,30 @@ def _catmull_rom_dweights(f: Float[Array, " ..."]) -> Float[Array, "... 4"]:
     return 0.5 * jnp.stack(
         [-3 * f2 + 4 * f - 1, 9 * f2 - 10 * f, -9 * f2 + 8 * f + 1, 3 * f2 - 2 * f], axis=-1
     )
+
+
+def _bilinear_lookup(table, x0, y0, fx, fy, su, sv):
+    """Blinn's scheme with the 12 entries it uses gathered one by one (no 4×4 patch, no einsum:
+    several times faster, same values). Entries are taken relative to the cell's corner so
+    that a constant table gives Fu = Fv = 0 exactly. ``su``, ``sv``: ru·w and rv·h."""
+    h, w = table.shape
+    c = [jnp.mod(x0 + o, w).astype(jnp.int32) for o in (-1, 0, 1, 2)]
+    r = [jnp.mod(y0 + o, h).astype(jnp.int32) for o in (-1, 0, 1, 2)]
+    flat = table.reshape(-1)
+    corner = flat[r[1] * w + c[1]]
+
+    def t(i, j):  # F at row offset i − 1, column offset j − 1 from the corner, minus the corner
+        return flat[r[i] * w + c[j]] - corner
+
+    def lerp(a, b, s):
+        return a + (b - a) * s
+
+    f12, f21, f22 = t(1, 2), t(2, 1), t(2, 2)
+    f11 = jnp.zeros_like(f12)
+    f = corner + lerp(lerp(f11, f12, fx), lerp(f21, f22, fx), fy)
+    du = lerp(lerp(f12 - t(1, 0), t(1, 3) - f11, fx), lerp(f22 - t(2, 0), t(2, 3) - f21, fx), fy)
+    dv = lerp(lerp(f21 - t(0, 1), f22 - t(0, 2), fx), lerp(t(3, 1) - f11, t(3, 2) - f12, fx), fy)
+    return f, 0.5 * du * su, 0.5 * dv * sv
 
 
 # ---------------------------------------------------------------------------- public API
@@ -181,6 +194,9 @@ def lookup(
     y = rv * uv[..., 1] * h
     x0, y0 = jnp.floor(x), jnp.floor(y)
     fx, fy = x - x0, y - y0
+    if interpolant == "bilinear":
+        return _bilinear_lookup(table, x0, y0, x - x0, y - y0, ru * w, rv * h)
+    fx, fy = x - x0, y - y0
     # the 4x4 neighbourhood, rows y0-1..y0+2 and columns x0-1..x0+2, wrapped
     # (wrapping in floating point is exact for integers below 2**24 / 2**53; then cast)
     offs = jnp.arange(-1, 3, dtype=table.dtype).reshape((1,) * x0.ndim + (4,))
@@ -195,16 +211,10 @@ def lookup(
     def combine(wy, wx):
         return jnp.einsum("...a,...ab,...b->...", wy, patch, wx)
 
-    if interpolant == "bilinear":
-        by, bx = _bilinear_weights(fy), _bilinear_weights(fx)
-        f = corner + combine(by, bx)
-        fu = combine(by, _central_weights(fx)) * (ru * w)
-        fv = combine(_central_weights(fy), bx) * (rv * h)
-    else:
-        cy, cx = _catmull_rom_weights(fy), _catmull_rom_weights(fx)
-        f = corner + combine(cy, cx)
-        fu = combine(cy, _catmull_rom_dweights(fx)) * (ru * w)
-        fv = combine(_catmull_rom_dweights(fy), cx) * (rv * h)
+    cy, cx = _catmull_rom_weights(fy), _catmull_rom_weights(fx)
+    f = corner + combine(cy, cx)
+    fu = combine(cy, _catmull_rom_dweights(fx)) * (ru * w)
+    fv = combine(_catmull_rom_dweights(fy), cx) * (rv * h)
     return f, fu, fv
 
 

@@ -3,8 +3,8 @@
 Targets are rendered here at *known* parameters (a moved light, a chosen bump table) on a small
 camera; the CLI must recover those parameters. Each fit compiles its solver once (~10-20 s on a
 loaded 2-core machine, up to a minute when it is shared), so the default run holds one fit
-(point light) and the input checks; the directional-light, PNG-target and bump fits are
-``slow`` (run them with ``pytest -m slow tests/test_cli_fit.py``).
+(point light) and the input checks; the Cramér-Rao, directional-light, PNG-target and bump
+fits are ``slow`` (run them with ``pytest -m slow tests/test_cli_fit.py``).
 """
 
 from __future__ import annotations
@@ -68,9 +68,8 @@ def cube(tmp_path_factory, data_dir):
 def test_fit_light_point_recovers_position(cube, capsys):
     scene, d, truth, _ = cube
     rc, out, err = run_cli(
-        capsys, "fit-light", str(d / "scene.json"), str(d / "target.npy"), "--json",
-        "--noise-sigma", "0.01",
-    )  # fmt: skip
+        capsys, "fit-light", str(d / "scene.json"), str(d / "target.npy"), "--json"
+    )
     assert rc == 0, err
     lines = out.strip().splitlines()
     assert len(lines) == 1
@@ -81,10 +80,34 @@ def test_fit_light_point_recovers_position(cube, capsys):
     err_pos = np.max(np.abs(np.asarray(res["position"]) - truth))
     assert err_pos <= 1e-6 * scene.diagonal, err_pos
     assert res["loss"] < 1e-12
-    # a Cramér-Rao std for each coordinate: positive, and small at σ = 0.01 (well below
-    # the 0.3-0.45 displacement the fit had to recover)
+    assert "crb_std" not in res  # only with --noise-sigma
+
+
+@pytest.mark.slow
+def test_fit_light_noise_sigma_reports_cramer_rao(cube, capsys):
+    scene, d, truth, target = cube
+    rc, out, err = run_cli(
+        capsys, "fit-light", str(d / "scene.json"), str(d / "target.npy"), "--json",
+        "--noise-sigma", "0.01",
+    )  # fmt: skip
+    assert rc == 0, err
+    res = json.loads(out)
     std = np.asarray(res["crb_std"])
-    assert std.shape == (3,) and np.all(std > 0) and np.all(std < 0.1)
+    assert std.shape == (3,) and np.all(std > 0)
+    # the bound is σ times a fixed matrix: independently, a central finite-difference
+    # Jacobian of the render w.r.t. the position gives the same bound (5 % for FD error)
+    light = scene.lights[0]
+    h = 1e-4 * scene.diagonal
+    cols = []
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        plus = render(with_light(scene, 0, dataclasses.replace(light, position=truth + e)))
+        minus = render(with_light(scene, 0, dataclasses.replace(light, position=truth - e)))
+        cols.append(((plus - minus) / (2 * h)).ravel())
+    jac = np.stack(cols, axis=1)
+    fd_std = 0.01 * np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)))
+    np.testing.assert_allclose(std, fd_std, rtol=0.05)
 
 
 @pytest.mark.slow
