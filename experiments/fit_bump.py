@@ -29,7 +29,13 @@ table (256 unknowns, matrix-free LM) at 64², and 8 × 8 (dense LM) at 48² for 
 noise table. Writes ``experiments/out/fit_bump.csv`` (one row per measurement) and
 ``fit_bump.png``.
 
-Last result: see ``experiments/README_fit.md``.
+Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6; shared 2-core x86_64 at
+load 9-15; run as ``--table 16 --size 48 --small-size 48``, 927 s): exact null space of J is 4
+for three lights (smallest/largest singular value 0.24) and, at the flat start table, 16 for
+one directional light (the first-order "derivative along the light" null space; lifted to
+0.5 % at the true table); three-light noise-free recovery of a 16 x 16 table: RMS error 2.1e-14
+of the range in 12 iterations; σ = 0.03 error 11 % → 6.9 % with W = 0.011. Tables in
+``experiments/README_fit.md``.
 """
 
 from __future__ import annotations

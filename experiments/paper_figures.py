@@ -237,6 +237,8 @@ def figure_site(scene: Scene, out: pathlib.Path, repeat: int, halftone: bool = T
     jobs = {"shadows": lambda: compute_shadows(scene)}
     for v, view in enumerate(views, start=1):
         jobs[("full", v)] = lambda s=view: compute_topology(s)
+        # the view from the one shadow computation (this round's "shadows" result)
+        jobs[("view", v)] = lambda s=view: compute_topology(s, shadows=results["shadows"])
         jobs[("hsr", v)] = lambda s=dataclasses.replace(view, lights=()): compute_topology(s)
     # interleaved rounds, so that every median sees the same load on the shared CPU
     results, times = {}, {k: [] for k in jobs}

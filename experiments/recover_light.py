@@ -24,7 +24,12 @@ so the basin study is what limits the run: the full run uses ``--starts 100`` pe
 the time budget (``--budget-min``, default 15) allows; it stops adding starts when the budget
 is spent and the CSV says how many were run.
 
-Last result: see ``experiments/README_fit.md`` (date, versions, machine, numbers).
+Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6, shapely 2.2.0; shared
+2-core x86_64 at load 9-15, one compile 130-230 s; only 2 of the 6 cases fitted the budget):
+128², noise-free error 6.1e-16 × diagonal (cube-on-floor, point, 9 iterations, 0 topology
+updates, 149 s of which 128 s compiling) and 0.0 rad (two-lights light 1, directional, 20
+iterations, 1 update, 293 s / 232 s); σ = 0.01 RMS / CRB over 20 draws 0.74 and 1.02; basin
+(cube-on-floor) 100 / 100 random starts converged. Tables in ``experiments/README_fit.md``.
 """
 
 from __future__ import annotations
@@ -215,6 +220,26 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
     return row
 
 
+def crossing_case(size, truth=(1.0, -0.8, 3.5)):
+    """cube-on-floor: the light passes over the cube from one side to the other, crossing the
+    planes x = ±0.5 and y = ±0.5 of its side faces (each flips which faces are lit)."""
+    scene = load_scene(ROOT / "data" / "cube-on-floor.json")
+    scene = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
+    )
+    truth = np.asarray(truth, dtype=np.float64)
+    rt = Renderer(set_light(scene, 0, truth), dtype=jnp.float64)
+    target = np.asarray(rt(rt.params0))
+    r0 = Renderer(scene, dtype=jnp.float64)
+    res = fit(r0, r0.params0, target, select=select_light_position(0), throw=False)
+    return {"scene": "cube-on-floor (crossing)", "light": 0, "kind": "point", "size": size,
+            "moved": float(np.linalg.norm(truth - scene.lights[0].position)),
+            "noise_free_error": error(res.value, truth, False, scene.diagonal),
+            "converged": res.succeeded, "iterations": res.iterations,
+            "topology_updates": res.topology_updates, "seconds": round(res.seconds, 2),
+            "compile_seconds": round(res.compile_seconds, 2)}
+
+
 def plot(rows, path):
     import matplotlib
 
@@ -246,7 +271,19 @@ def main():
                     help="time cap of each case's basin study (default: from the budget)")
     ap.add_argument("--cases", default=None, help="comma list scene:k (default: all)")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
+    ap.add_argument("--crossing", action="store_true",
+                    help="only the case whose solution lies across several topology changes")
     a = ap.parse_args()
+    if a.crossing:
+        row = crossing_case(64 if a.quick else a.size)
+        print(row, flush=True)
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "recover_light_crossing.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            w.writeheader()
+            w.writerow(row)
+        return
     cases = CASES
     if a.cases:
         cases = tuple((c.split(":")[0], int(c.split(":")[1])) for c in a.cases.split(","))

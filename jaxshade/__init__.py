@@ -37,6 +37,7 @@ from .topology import (
     TopologyError as TopologyError,
     compute_shadows as compute_shadows,
     compute_topology as compute_topology,
+    compute_view as compute_view,
     lit_areas as lit_areas,
     polygon_areas as polygon_areas,
     recompute_vertices as recompute_vertices,

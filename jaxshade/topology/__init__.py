@@ -5,6 +5,7 @@ See ``docs/topology.md``. The contract (planes, fragments) is in :mod:`.types`.
 
 from ._build import compute_shadows as compute_shadows
 from ._build import compute_topology as compute_topology
+from ._build import compute_view as compute_view
 from .measure import fragment_polygons as fragment_polygons
 from .measure import lit_areas as lit_areas
 from .measure import polygon_areas as polygon_areas

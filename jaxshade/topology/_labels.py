@@ -33,7 +33,10 @@ def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
         if len(holes) != len(part.interiors):
             part = shapely.Polygon(part.exterior, holes)
         out.append(shapely.orient_polygons(part, exterior_cw=False))
-    return out
+    # a canonical order (by centroid), not GEOS's: the fragment order is part of the signature,
+    # and the same region computed from other inputs (reused shadows) must give the same one
+    cen = shapely.get_coordinates(shapely.centroid(out)) if out else np.zeros((0, 2))
+    return [out[k] for k in np.lexsort((cen[:, 1], cen[:, 0]))]
 
 
 def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: str):
@@ -110,6 +113,11 @@ def _merge_collinear(runs, xy, abc, tol, short):
     Also merge runs on *parallel* lines less than ``short`` apart at their junction (a receiver
     edge and a shadow edge a few grid units from it): snap rounding turned the sub-grid step
     between them into one slanted edge, and the junction would be between parallel lines.
+
+    The merged run gets one line set at both ends (:func:`_run_lines`), so that its two end
+    vertices share a plane: two different planes can cut the receiver along one line (a box
+    edge's shadow plane and the sight plane of the box's bottom edge; sight planes of collinear
+    sub-edges of a subdivided face), and an edge must lie on a plane of both its vertices.
     """
     m = xy.shape[0]
     changed = True
@@ -125,11 +133,22 @@ def _merge_collinear(runs, xy, abc, tol, short):
                    or (_sin(abc, x, y) < PARALLEL
                        and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
                    for x in a[1] for y in b[0]):
-                runs[r - 1] = [a[0], b[1], a[2], b[3]]
+                one = _run_lines(a[0] | a[1] | b[0] | b[1], xy[a[2]], xy[(b[3] + 1) % m],
+                                 abc, tol)
+                runs[r - 1] = [one, one, a[2], b[3]]
                 del runs[r]
                 changed = True
                 break
     return runs
+
+
+def _run_lines(cands, p0, p1, abc, tol) -> frozenset:
+    """The lines of a merged run from p0 to p1: those within ``tol`` of both ends, else the
+    single line nearest to both (parallel runs ``short`` apart; the vertex check allows it)."""
+    both = frozenset(x for x in cands if _dist(abc[x], p0) <= tol and _dist(abc[x], p1) <= tol)
+    if both:
+        return both
+    return frozenset([min(sorted(cands), key=lambda x: max(_dist(abc[x], p0), _dist(abc[x], p1)))])
 
 
 def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
