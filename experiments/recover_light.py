@@ -220,9 +220,10 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
     return row
 
 
-def crossing_case(size, truth=(1.0, -0.8, 3.5)):
+def crossing_case(size, truth=(1.5, -1.0, 1.6)):
     """cube-on-floor: the light passes over the cube from one side to the other, crossing the
-    planes x = ±0.5 and y = ±0.5 of its side faces (each flips which faces are lit)."""
+    planes x = ±0.5 and y = ±0.5 of its side faces and dropping from z = 3.5 to 1.6 (from
+    (-1.5, 1, 3.5) to (1.5, -1, 1.6): the fit crosses 2 topology changes)."""
     scene = load_scene(ROOT / "data" / "cube-on-floor.json")
     scene = dataclasses.replace(
         scene, camera=dataclasses.replace(scene.camera, width=size, height=size)

@@ -238,3 +238,21 @@ def in_rings(fl: Flat, rings_list, x, tol):
         ins |= i
         near |= d <= tol
     return ins, near
+
+
+def covered_by_lower_coplanar(fls: list[Flat], i: int, x, tol):
+    """The camera's tie-break for coincident polygons: where polygons share a plane and
+    overlap, the one with the lower index is seen. (covered, near) for points x (m, 3) on
+    polygon i: covered by a lower-index polygon in the same plane (either facing), and within
+    ``tol`` of such a polygon's boundary."""
+    fi = fls[i]
+    cov = np.zeros(x.shape[0], bool)
+    near = np.zeros(x.shape[0], bool)
+    for j in range(i):
+        fj = fls[j]
+        if abs(abs(fi.n @ fj.n) - 1.0) > 1e-12 or abs((fj.p0 - fi.p0) @ fi.n) > tol:
+            continue
+        ins, dist = fj.inside(fj.to2d(x))
+        cov |= ins
+        near |= dist <= tol
+    return cov, near

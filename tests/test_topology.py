@@ -12,6 +12,7 @@ import shapely
 from oracle_raycast_visibility import (
     blocked,
     box,
+    covered_by_lower_coplanar,
     flats,
     in_rings,
     make_scene,
@@ -92,8 +93,9 @@ def oracle_check(scene, topo, n_points: int, seed: int = 0, camera: bool = True)
             ins, near = in_rings(fl, rings, x, tol)
             blk, amb = blocked(fls, x, i, point=cam.eye, tol=tol, near=(f, p0))
             z = (x - p0) @ f
-            expect = ~blk & (z >= 0) & (source_side(fl, point=cam.eye) != 0)
-            keep = ~(near | amb | (np.abs(z) <= tol))
+            cov, cnear = covered_by_lower_coplanar(fls, i, x, tol)
+            expect = ~blk & ~cov & (z >= 0) & (source_side(fl, point=cam.eye) != 0)
+            keep = ~(near | amb | cnear | (np.abs(z) <= tol))
             bad = np.nonzero(keep & (ins != expect))[0]
             assert bad.size == 0, (
                 f"polygon {i} camera: {bad.size} disagreements, e.g. x={x[bad[0]].tolist()} "
