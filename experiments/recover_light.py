@@ -15,6 +15,7 @@ Command::
 
     .venv/bin/python experiments/recover_light.py            # full run (see budget below)
     .venv/bin/python experiments/recover_light.py --quick    # smoke test: 1 scene, tiny
+    .venv/bin/python experiments/recover_light.py --crossing --size 64   # case (4)
 
 Writes ``experiments/out/recover_light.csv`` and ``recover_light.png``.
 
@@ -29,7 +30,8 @@ Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6, shapely 2.2.
 128², noise-free error 6.1e-16 × diagonal (cube-on-floor, point, 9 iterations, 0 topology
 updates, 149 s of which 128 s compiling) and 0.0 rad (two-lights light 1, directional, 20
 iterations, 1 update, 293 s / 232 s); σ = 0.01 RMS / CRB over 20 draws 0.74 and 1.02; basin
-(cube-on-floor) 100 / 100 random starts converged. Tables in ``experiments/README_fit.md``.
+(cube-on-floor) 100 / 100 random starts converged; ``--crossing``: 2 topology updates, exact.
+Tables in ``experiments/README_fit.md``.
 """
 
 from __future__ import annotations

@@ -280,3 +280,23 @@ def test_fit_bump_bad_inputs(bump_scene, capsys):
     _one_line_error(capsys, "fit-bump", sc, *paths, "--material", "bricks",
                     "--smoothness", "-1", match="--smoothness")
     _one_line_error(capsys, "fit-bump", sc, *paths, "--material", "bricks", match="none0.npy")
+
+
+def test_progress_only_on_a_terminal():
+    import io
+
+    from jaxshade.commands.fit_light import Progress
+    from jaxshade.fit import StepInfo
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    info = StepInfo("step", outer=0, step=3, iterations=3, max_steps=10, loss=0.5, value=None)
+    pipe, tty = io.StringIO(), Tty()
+    for stream in (pipe, tty):
+        p = Progress("fit-light 0", stream)
+        p(info)
+        p.close()
+    assert pipe.getvalue() == ""
+    assert "fit-light 0" in tty.getvalue() and "step 3" in tty.getvalue()
