@@ -10,7 +10,7 @@ compilation: 256² demo forward ≤ 50 ms, value_and_grad ≤ 150 ms (issue 5 it
 
 Command:  .venv/bin/python experiments/bench_render.py [--quick] [--sizes 128 256 512]
           [--scenes demo site] [--repeat 7] [--ref-repeat 3] [--ref-max-size 512]
-          [--profile] [--out experiments/out]
+          [--profile | --profile-only] [--out experiments/out]
 
 Measures, per (scene, size, dtype): setup (clipper + renderer build, numpy), compile time of
 the forward pass and of value_and_grad (first call minus a steady call), steady time (median of
@@ -23,7 +23,10 @@ the rest: shading and compositing), forward and value_and_grad, by jitting each 
 
 Writes ``<out>/bench_render.csv`` (and ``bench_render_profile.csv``) and prints markdown tables.
 
-Last result: see ``experiments/README_render.md`` (2026-xx, 2 shared cores; numbers there).
+Last result: ``experiments/README_render.md`` (2026-12-14, jax 0.10.2, 2 shared Xeon cores):
+256² demo forward 42 ms, value_and_grad 70 ms (float64, quiet machine); 4–9x faster than the
+reference forward, 15–36x for the gradient against its finite differences (target 100x missed);
+shading is ~90 % of the frame, exact rasterization ~8 %.
 """
 
 from __future__ import annotations
@@ -341,6 +344,13 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     for key in ("fwd_ms", "vg_ms"):
         rest[key] = tot[key] - sum(q[key] for q in parts)
     rows.insert(len(rows) - 1, rest)
+    if any(m.bump is not None for m in scene.materials.values()):
+        # the same scene with its bump tables removed: what the bump lookups cost
+        flat = dataclasses.replace(scene, materials={
+            k: dataclasses.replace(m, bump=None) for k, m in scene.materials.items()})
+        rf = Renderer(flat, topo, dtype=dtype)
+        stage("total, same scene without bump maps", lambda v: rf(with_light0(rf.params0, v)),
+              light0(rf.params0))
     return rows
 
 
@@ -364,6 +374,7 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--ref-max-size", type=int, default=512,
                    help="skip the reference above this size (reported as —)")
     p.add_argument("--profile", action="store_true", help="stage profile of the 256² demo")
+    p.add_argument("--profile-only", action="store_true", help="only the stage profile")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: demo at 32², float64, 2 repeats")
     p.add_argument("--out", type=Path, default=ROOT / "experiments" / "out")
@@ -375,7 +386,7 @@ def main(argv=None) -> list[dict]:
     header = machine_header()
     print("\n".join(header))
     rows = []
-    for name in a.scenes:
+    for name in [] if a.profile_only else a.scenes:
         base = load_bench_scene(name)
         for size in a.sizes:
             for dt in a.dtypes:
@@ -385,10 +396,10 @@ def main(argv=None) -> list[dict]:
                                  with_ref)
                 rows.append(row)
                 print(markdown_table([row]).splitlines()[-1], flush=True)
-    table = markdown_table(rows)
-    print("\n" + table)
-    write_csv(rows, a.out / "bench_render.csv", header)
-    if a.profile:
+    if rows:
+        print("\n" + markdown_table(rows))
+        write_csv(rows, a.out / "bench_render.csv", header)
+    if a.profile or a.profile_only:
         size = a.sizes[0] if len(a.sizes) == 1 else 256
         prof = profile_stages(load_bench_scene("demo"), size, jnp.float64, a.repeat)
         print(f"\nstage profile, demo {size}², float64 (each stage jitted on its own):\n")

@@ -22,7 +22,10 @@ Command:  .venv/bin/python experiments/speed_vs_error.py [--quick] [--size 128]
 Writes ``<out>/speed_vs_error.csv`` and ``<out>/speed_vs_error.png`` (error against time,
 log-log, one marker per mode) and prints a markdown table.
 
-Last result: see ``experiments/README_render.md`` (2026-xx, 2 shared cores; numbers there).
+Last result: ``experiments/README_render.md`` (2026-12-14, jax 0.10.2, 2 shared Xeon cores):
+exact (13 ms at 128² on the demo) beats every ssK but ss1 in time; ssK image error falls
+~x0.3 per doubling of K, but its gradient error stays at 0.3–0.56 for every K (too short by the
+shadow edges' share); float32 exact is ~1e-5 off.
 """
 
 from __future__ import annotations
