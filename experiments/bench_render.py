@@ -24,9 +24,9 @@ the rest: shading and compositing), forward and value_and_grad, by jitting each 
 Writes ``<out>/bench_render.csv`` (and ``bench_render_profile.csv``) and prints markdown tables.
 
 Last result: ``experiments/README_render.md`` (2026-12-14, jax 0.10.2, 2 shared Xeon cores):
-256² demo forward 42 ms, value_and_grad 70 ms (float64, quiet machine); 4–9x faster than the
-reference forward, 15–36x for the gradient against its finite differences (target 100x missed);
-shading is ~90 % of the frame, exact rasterization ~8 %.
+256² demo forward 42 ms, value_and_grad 70 ms (float64, quiet machine); 6–18x faster than the
+reference forward, 23–62x for the gradient against its finite differences (target 100x missed);
+shading and compositing are ~85 % of the frame, exact rasterization ~13 %.
 """
 
 from __future__ import annotations

@@ -379,14 +379,17 @@ def _layer_image(coverage, xy, edges, owner, fpoly, n_frag, n_slots, h, w, value
         k = coverage.k
         ids = raster.supersampled_ids(xy, edges, owner, n_frag, h, w, k, n_slots)  # (hk, wk)
         ids = ids.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
-        img = jnp.zeros((h, w, 3), xy.dtype)
-        cnt = jnp.zeros((h, w), xy.dtype)
-        for s in range(k * k):
-            idx = ids[..., s]
+
+        def one_sample(s, carry):  # a loop, not unrolled: compile time independent of K
+            img, cnt = carry
+            idx = jax.lax.dynamic_index_in_dim(ids, s, axis=2, keepdims=False)
             hit = idx >= 0
             poly = fpoly[jnp.maximum(idx, 0)]
             img = img + jnp.where(hit[..., None], values(poly, cols_c, rows_c), 0.0)
-            cnt = cnt + hit
+            return img, cnt + hit
+
+        zero = (jnp.zeros((h, w, 3), xy.dtype), jnp.zeros((h, w), xy.dtype))
+        img, cnt = jax.lax.fori_loop(0, k * k, one_sample, zero)
         return img / (k * k), cnt / (k * k)
     lc = raster.exact_coverage(xy, edges, owner, n_frag, h, w, n_slots)
     # interior pixels: one fragment covers the whole pixel
