@@ -253,6 +253,7 @@ def figure_site(scene: Scene, out: pathlib.Path, repeat: int, halftone: bool = T
     rows = [{"figure": "fig8_site shadows (once)", "polygons": len(scene.flat_polygons()),
              "lights": len(scene.lights), "fragments": shadows.n_fragments,
              "topology_s": t_shadows, "camera_hsr_s": float("nan"),
+             "view_s": float("nan"),
              "first_render_s": float("nan"), "render_s": float("nan"),
              "pixels": "-", "svg": "-", "lit_area_diff": 0.0}]  # fmt: skip
     panels = []
@@ -266,6 +267,7 @@ def figure_site(scene: Scene, out: pathlib.Path, repeat: int, halftone: bool = T
         rows.append({
             "figure": stem, "polygons": len(scene.flat_polygons()), "lights": len(scene.lights),
             "fragments": topo.n_fragments, "topology_s": t_full, "camera_hsr_s": t_hsr,
+            "view_s": med[("view", v)],
             "first_render_s": t_first, "render_s": t_render,
             "pixels": f"{cam.width}x{cam.height}", "svg": err or "ok", "lit_area_diff": diff,
         })  # fmt: skip
@@ -332,15 +334,17 @@ def fmt(x, nd=3) -> str:
 
 def timing_markdown(rows: list[dict]) -> str:
     lines = [
-        "| figure | polygons | lights | fragments | topology s | camera HSR alone s | "
-        "build+compile+render s | render s | pixels | lit-area diff vs shadows | SVG |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- |",
+        "| figure | polygons | lights | fragments | topology s | view from the shadows s | "
+        "camera HSR alone s | build+compile+render s | render s | pixels | "
+        "lit-area diff vs shadows | SVG |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | --- |",
     ]
     for r in rows:
         diff = f"{r['lit_area_diff']:.3g}" if "lit_area_diff" in r else "–"
         lines.append(
             f"| {r['figure']} | {r['polygons']} | {r['lights']} | {r['fragments']} | "
-            f"{fmt(r['topology_s'])} | {fmt(r.get('camera_hsr_s', float('nan')))} | "
+            f"{fmt(r['topology_s'])} | {fmt(r.get('view_s', float('nan')))} | "
+            f"{fmt(r.get('camera_hsr_s', float('nan')))} | "
             f"{fmt(r['first_render_s'], 2)} | {fmt(r['render_s'])} | {r['pixels']} | "
             f"{diff} | {'ok' if r['svg'] in ('ok', '-') else 'failed (see below)'} |"
         )
@@ -414,9 +418,8 @@ def main(argv=None) -> None:
     t_sh = site_rows[0]["topology_s"]
     for r in site_rows[1:]:
         print(
-            f"{r['figure']}: compute_topology {r['topology_s']:.3f} s = camera HSR "
-            f"{r['camera_hsr_s']:.3f} s + shadows (≈ {t_sh:.3f} s, recomputed) + "
-            f"VISLIT/assembly {r['topology_s'] - r['camera_hsr_s'] - t_sh:.3f} s; "
+            f"{r['figure']}: from scratch {r['topology_s']:.3f} s; from the one shadow "
+            f"computation {r['view_s']:.3f} s (camera HSR alone {r['camera_hsr_s']:.3f} s); "
             f"lit-area diff vs the one shadow computation {r['lit_area_diff']:.3g}"
         )
     print(f"shadow computation once: {t_sh:.3f} s ({site_rows[0]['fragments']} LIT fragments)")

@@ -385,7 +385,8 @@ def demo_document(*, bump: bool = True) -> dict:
     """The JSON document of :func:`demo_scene` (needs no bump-pattern code to build)."""
     from .io import scene_to_dict
 
-    doc = scene_to_dict(_demo(material((0.75, 0.7, 0.65))))
+    # a specular brick floor: the highlight shows the bumps (Blinn: highlights interact with them)
+    doc = scene_to_dict(_demo(material((0.75, 0.7, 0.65), specular=0.25, shininess=20.0)))
     if bump:
         # added to the document, not the Scene: the table itself is only made when loading
         doc["materials"]["bricks"]["bump"] = {

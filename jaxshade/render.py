@@ -70,6 +70,7 @@ class _Spec:
     layers: tuple[tuple[int, int, int], ...]  # (edges, fragments, slots): visible, lights
     coverage: AbstractCoverage
     bumps: tuple[_BumpSpec, ...]
+    shading_samples: int
 
 
 def _layer_fragments(topo: Topology, n_lights: int) -> list[np.ndarray]:
@@ -112,6 +113,10 @@ class Renderer:
         params: the parameters the topology is computed at; defaults to the scene's.
         coverage: ``ExactCoverage()`` (default) or ``SupersampledCoverage(k)``.
         interpolant: bump-table interpolant, ``"bilinear"`` (Blinn's) or ``"bicubic"``.
+        shading_samples: m ≥ 1; with m > 1 the light terms are the mean of the shading at
+            m × m stratified points of each pixel instead of its centre — a named
+            approximation against aliasing of bump maps finer than a pixel (Blinn §5); the
+            default 1 is the image model exactly.
         dtype: float dtype of the computation (default: JAX's default float).
     """
 
@@ -123,6 +128,7 @@ class Renderer:
         params: RenderParams | None = None,
         coverage: AbstractCoverage | None = None,
         interpolant: str = "bilinear",
+        shading_samples: int = 1,
         dtype=None,
         slot_margin: float = SLOT_MARGIN,
     ):
@@ -136,6 +142,11 @@ class Renderer:
         self.topology = topology
         self.coverage = coverage if coverage is not None else ExactCoverage()
         self.interpolant = interpolant
+        if not isinstance(shading_samples, int) or shading_samples < 1:
+            raise ValueError(
+                f"Renderer(shading_samples=...) must be an integer >= 1, got {shading_samples!r}"
+            )
+        self.shading_samples = shading_samples
         self.slot_margin = slot_margin
         self._surf = SurfaceTable.from_scene(scene)
         self._build()
@@ -219,6 +230,7 @@ class Renderer:
             layers=tuple(layer_sizes),
             coverage=self.coverage,
             bumps=tuple(bumps),
+            shading_samples=self.shading_samples,
         )
         self._arrays = {
             k: (jnp.asarray(v, self.dtype) if v.dtype.kind == "f" else jnp.asarray(v))
@@ -352,11 +364,27 @@ def _render(spec: _Spec, arrays, surf, params: RenderParams):
         def one_light(inputs):
             k, edges, owner, fpoly = inputs
 
-            def values(poly, cols, rows):
+            light = (lights[0][k], lights[1][k], lights[2][k])
+
+            def at(poly, cols, rows):
                 x, view = pixel_points(params, surf, poly, cols, rows, w, h)
                 normal = shading_normal(params, surf, poly, x, bump_fn)
-                light = (lights[0][k], lights[1][k], lights[2][k])
                 return shade_light(params, surf, light, poly, x, view, normal)
+
+            def values(poly, cols, rows):
+                m = spec.shading_samples
+                if m == 1:  # the image model: shading at the pixel centre
+                    return at(poly, cols, rows)
+
+                # shading supersampling (an approximation against bump aliasing): the mean
+                # of the shading at m x m stratified points of the pixel
+                def one(s, acc):
+                    dx = ((s % m) + 0.5) / m - 0.5
+                    dy = ((s // m) + 0.5) / m - 0.5
+                    return acc + at(poly, cols + dx, rows + dy)
+
+                zero = jnp.zeros((*jnp.shape(cols), 3), xy.dtype)
+                return jax.lax.fori_loop(0, m * m, one, zero) / (m * m)
 
             val, _ = _layer_image(spec.coverage, xy, edges, owner, fpoly, lf, ls, h, w, values)
             return val

@@ -285,3 +285,19 @@ def test_refresh_and_check(scenes):
     assert_allclose_with_report(
         r2(p), render_reference(moved, r2.topology), rtol=0, atol=1e-9, what="after refresh"
     )
+
+
+def test_shading_supersampling_is_a_bounded_approximation(scenes):
+    """shading_samples=m averages the shading over m×m points of each pixel: 1 is the image
+    model itself; on a smooth (unbumped) scene m=3 differs from it only by the shading's
+    variation inside a pixel; on a bump map finer than a pixel it smooths the aliasing."""
+    scene = scenes["cube-on-floor"]
+    topo = compute_topology(scene)
+    exact = np.asarray(Renderer(scene, topo)(Renderer(scene, topo).params0))
+    one = Renderer(scene, topo, shading_samples=1)
+    assert_allclose_with_report(one(one.params0), exact, rtol=0, atol=0, what="m=1 is exact")
+    three = Renderer(scene, topo, shading_samples=3)
+    diff = np.abs(np.asarray(three(three.params0)) - exact)
+    assert 0 < diff.max() < 0.02  # shading varies slowly across one pixel of a flat floor
+    with pytest.raises(ValueError, match="shading_samples"):
+        Renderer(scene, topo, shading_samples=0)
