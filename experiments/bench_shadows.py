@@ -7,18 +7,16 @@ under one sun at ~100, 1,000 and 10,000 polygons, and the fitted growth exponent
 Run:  .venv/bin/python experiments/bench_shadows.py [--sizes 100 1000 10000] [--repeat 3]
 Prints a markdown table (copy it into experiments/README.md) with the GEOS version.
 
-Last result (2026-12-14, GEOS 3.14.1, shapely 2.2.0, numpy 2.4.6, 2-core x86_64 dev machine shared
-with other jobs; median of 3 wall times):
+Last result (2026-12-14 18:49, GEOS 3.14.1, shapely 2.2.0, numpy 2.4.6, 2-core x86_64 dev
+machine, quiet (load 0.04); median of 3 wall times):
 
 | polygons | seconds (median) | fragments | vertices |
 | ---: | ---: | ---: | ---: |
-| 101 | 0.33 | 62 | 362 |
-| 1001 | 2.13 | 474 | 2149 |
-| 10001 | 20.32 | 4087 | 16702 |
+| 101 | 0.10 | 62 | 362 |
+| 1001 | 0.85 | 474 | 2149 |
+| 10001 | 8.09 | 4087 | 16702 |
 
-p = 0.90. Wall time is dominated by load from other jobs: in the same minutes, CPU time
-(``time.process_time``) at 10,001 polygons was 7.3 s against 9.7 s before the 2026-12-14 changes
-(wall 11.4 s against 19.3 s, two runs each).
+p = 0.97. Under load from other jobs the same sizes took 0.33 / 2.13 / 20.3 s.
 """
 
 from __future__ import annotations
