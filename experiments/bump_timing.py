@@ -40,14 +40,11 @@ Command
     Writes DIR/bump_timing.{csv,md} and DIR/bump_timing.png (default DIR experiments/out/).
     ``--quick``: 24² pixels, 2 repeats (the smoke test).
 
-Last result (2026-12-14; jax 0.10.2, numpy 2.4.6, float64; CPU x86_64, 2 cores shared with
-other jobs at load ≈ 14; medians of 15 interleaved rounds): see experiments/README_figures.md.
-    bump / Phong = 2.0× (256²) and 5.0× (512²) forward, 4.7× / 3.1× gradient (Blinn ≈ 4×;
-    target ≤ 1.5× not met); bump / RGB texture ≈ 0.3–0.6× (Blinn ≈ 2×: our RGB texture does
-    three full 4×4-patch lookups); bump / gray texture 1.1–1.8×: the table lookup is the cost.
-    With lookup_elementwise: bump / Phong 1.7× / 2.8× forward, 2.1× / 1.7× gradient (in
-    isolation, at 256², that lookup is 9× faster forward and 5.5× faster gradient).
-    Full Renderer with / without the bump table: 3.0× / 2.7× forward, 2.2× / 2.5× gradient.
+Last result (2026-12-14 18:52; jax 0.10.2, numpy 2.4.6, float64; CPU x86_64, 2 cores, quiet;
+medians of 9 interleaved rounds; table in experiments/README.md):
+    bump / Phong = 1.43× (256²) and 2.95× (512²) forward, 1.37× / 1.89× gradient (Blinn ≈ 4×;
+    the ≤ 1.5× target is met at 256², missed at 512²); bump / RGB texture 1.2–2.6× (Blinn ≈
+    2×). Full Renderer with / without the bump table: 1.7–2.2×.
 """
 
 from __future__ import annotations
