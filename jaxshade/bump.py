@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .geometry import safe_norm, safe_normalize
 from .scene import newell_normal
 
 MODES = ("blinn", "scale_invariant")
@@ -52,17 +53,6 @@ def _safe_sqrt(s: Float[Array, " ..."]) -> Float[Array, " ..."]:
     """sqrt(s) for s ≥ 0 with a zero (not NaN/inf) gradient at s = 0."""
     pos = s > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1)), 0)
-
-
-def _safe_norm(v: Float[Array, "... 3"]) -> Float[Array, " ..."]:
-    return _safe_sqrt(jnp.sum(v * v, axis=-1))
-
-
-def _safe_normalize(v: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
-    """v / |v|, and the zero vector (with zero gradient) where v = 0."""
-    nv = _safe_norm(v)
-    pos = nv > 0
-    return v * jnp.where(pos, 1 / jnp.where(pos, nv, 1), 0)[..., None]
 
 
 # ---------------------------------------------------------------------------- argument checks
@@ -246,7 +236,7 @@ def perturbed_normal(
     """
     _check_choice(mode, MODES, "mode", "perturbed_normal")
     n, pu, pv, fu, fv = _broadcast_frame(n, pu, pv, fu, fv)
-    nn = _safe_norm(n)
+    nn = safe_norm(n)
     pos = nn > 0
     inv_nn = jnp.where(pos, 1 / jnp.where(pos, nn, 1), 0)
     sigma = jnp.where(jnp.sum(n * jnp.cross(pu, pv), axis=-1) < 0, -1, 1)
@@ -254,10 +244,10 @@ def perturbed_normal(
     d = (fu[..., None] * jnp.cross(n, pv) - fv[..., None] * jnp.cross(n, pu)) * factor
     if mode == "scale_invariant":
         a = _safe_sqrt(fu * fu + fv * fv)
-        nd = _safe_norm(d)
+        nd = safe_norm(d)
         dpos = nd > 0
         d = d * jnp.where(dpos, a * nn / jnp.where(dpos, nd, 1), 0)[..., None]
-    return _safe_normalize(n + d)
+    return safe_normalize(n + d)
 
 
 @functools.partial(jax.jit, static_argnames=("mode", "interpolant"))
@@ -291,7 +281,7 @@ def bump_normal(
     _check_choice(mode, MODES, "mode", "bump_normal")
     _, fu, fv = lookup(table, uv, repeat=repeat, interpolant=interpolant)
     n, pu, pv, fu, fv = _broadcast_frame(n, pu, pv, fu, fv, dtype=fu.dtype)
-    big_n = _safe_normalize(n) * _safe_norm(jnp.cross(pu, pv))[..., None]
+    big_n = safe_normalize(n) * safe_norm(jnp.cross(pu, pv))[..., None]
     return perturbed_normal(big_n, pu, pv, scale * fu, scale * fv, mode=mode)
 
 
