@@ -1,6 +1,6 @@
 """Hypothesis-generated scenes: boxes and tilted quads over a floor, random lights.
 
-The default run tries 15 scenes. A campaign: ``JAXSHADE_FUZZ_EXAMPLES=2000 .venv/bin/pytest
+The default run tries 100 scenes (a few seconds). A campaign: ``JAXSHADE_FUZZ_EXAMPLES=2000 .venv/bin/pytest
 tests/test_topology_fuzz.py -q`` (it takes minutes; the count is read at import time).
 Each scene that a campaign found broken is kept below as a named regression test.
 """
@@ -19,7 +19,7 @@ from jaxshade.topology import compute_topology, lit_areas, polygon_areas
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 size = st.floats(0.1, 1.5, allow_nan=False)
-EXAMPLES = int(os.environ.get("JAXSHADE_FUZZ_EXAMPLES", "15"))
+EXAMPLES = int(os.environ.get("JAXSHADE_FUZZ_EXAMPLES", "100"))
 FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))
 
 
