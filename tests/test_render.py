@@ -114,34 +114,21 @@ def _same_topology(scene, topo, make_scene, x, h):
     return True
 
 
-def _light_position_case(scene, k):
+def _light_case(scene, k, field):
+    """Light k's ``field`` ("position" of a point light, "direction" of a directional one)."""
+
     def sel_jax(p, x):
-        return eqx.tree_at(lambda p: p.lights[k].position, p, x)
+        return eqx.tree_at(lambda p: getattr(p.lights[k], field), p, x)
 
     def sel_ref(x):
         return {"lights": {k: x}}
 
     def make_scene(x):
         lights = list(scene.lights)
-        lights[k] = dataclasses.replace(lights[k], position=np.asarray(x))
+        lights[k] = dataclasses.replace(lights[k], **{field: np.asarray(x)})
         return dataclasses.replace(scene, lights=tuple(lights))
 
-    return sel_jax, sel_ref, make_scene, np.asarray(scene.lights[k].position)
-
-
-def _light_direction_case(scene, k):
-    def sel_jax(p, x):
-        return eqx.tree_at(lambda p: p.lights[k].direction, p, x)
-
-    def sel_ref(x):
-        return {"lights": {k: x}}
-
-    def make_scene(x):
-        lights = list(scene.lights)
-        lights[k] = dataclasses.replace(lights[k], direction=np.asarray(x))
-        return dataclasses.replace(scene, lights=tuple(lights))
-
-    return sel_jax, sel_ref, make_scene, np.asarray(scene.lights[k].direction)
+    return sel_jax, sel_ref, make_scene, np.asarray(getattr(scene.lights[k], field))
 
 
 def _eye_case(scene):
@@ -173,9 +160,7 @@ def _case(scene, what):
         return _eye_case(scene)
     light, field = what.split(".")
     k = int(light[len("light") :])
-    if field == "position":
-        return _light_position_case(scene, k)
-    return _light_direction_case(scene, k)
+    return _light_case(scene, k, field)
 
 
 @pytest.mark.parametrize(("name", "what", "h"), DISCONTINUOUS)
