@@ -1,7 +1,8 @@
 """Hypothesis-generated scenes: boxes and tilted quads over a floor, random lights.
 
-The default run tries 100 scenes (a few seconds). A campaign: ``JAXSHADE_FUZZ_EXAMPLES=2000 .venv/bin/pytest
-tests/test_topology_fuzz.py -q`` (it takes minutes; the count is read at import time).
+The default run tries 100 scenes (a few seconds). A campaign:
+``JAXSHADE_FUZZ_EXAMPLES=2000 .venv/bin/pytest tests/test_topology_fuzz.py -q`` (it takes
+minutes; the count is read at import time).
 Each scene that a campaign found broken is kept below as a named regression test.
 """
 
