@@ -15,12 +15,24 @@ message. Any other exception is an internal error (exit status 1).
 from __future__ import annotations
 
 import json
+import math
 import sys
 from typing import Any
 
 
 class InputError(ValueError):
     """Bad input to a verb (not a bug): the message names the file or option and the problem."""
+
+
+def parse_vector(text: str, option: str) -> tuple[float, float, float]:
+    """``"x,y,z"`` → three finite floats; ``InputError`` naming ``option`` otherwise."""
+    try:
+        values = tuple(float(t) for t in text.split(","))
+    except ValueError:
+        raise InputError(f"{option} {text!r}: expected three numbers x,y,z") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise InputError(f"{option} {text!r}: expected three finite numbers x,y,z")
+    return values  # type: ignore[return-value]
 
 
 def emit_json(obj: dict[str, Any]) -> None:

@@ -24,7 +24,7 @@ from typing import Any
 from ..io import load_scene
 from ..scene import DirectionalLight, Scene
 from ..targets import read_target
-from . import InputError, add_json_flag, emit_json
+from . import InputError, add_json_flag, emit_json, parse_vector
 
 
 def add_parser(subparsers: Any) -> None:
@@ -50,18 +50,6 @@ def add_parser(subparsers: Any) -> None:
     )
     add_json_flag(p)
     p.set_defaults(func=run)
-
-
-def parse_vector(text: str, option: str) -> tuple[float, float, float]:
-    """``"x,y,z"`` → three finite floats; ``InputError`` naming ``option`` otherwise."""
-    parts = text.split(",")
-    try:
-        values = tuple(float(s) for s in parts)
-    except ValueError:
-        raise InputError(f"{option} {text!r}: expected three numbers x,y,z") from None
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise InputError(f"{option} {text!r}: expected three finite numbers x,y,z")
-    return values  # type: ignore[return-value]
 
 
 class Progress:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import InputError, add_json_flag, emit_json
+from . import InputError, add_json_flag, emit_json, parse_vector
 
 
 def add_parser(subparsers: Any) -> None:
@@ -38,17 +38,6 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def parse_vector(text: str, what: str) -> np.ndarray:
-    """'x,y,z' -> (3,) float array, or InputError naming ``what``."""
-    try:
-        v = np.array([float(t) for t in text.split(",")], dtype=np.float64)
-    except ValueError:
-        raise InputError(f"{what}: expected three numbers x,y,z, got {text!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise InputError(f"{what}: expected three finite numbers x,y,z, got {text!r}")
-    return v
-
-
 def apply_light_positions(scene, overrides: list[str]):
     """The scene with ``K=x,y,z`` overrides applied to its point lights."""
     import dataclasses
@@ -70,7 +59,8 @@ def apply_light_positions(scene, overrides: list[str]):
             )
         if not isinstance(lights[k], PointLight):
             raise InputError(f"--light-position: light {k} is {lights[k].type}, not a point light")
-        lights[k] = dataclasses.replace(lights[k], position=parse_vector(vec, "--light-position"))
+        position = np.asarray(parse_vector(vec, "--light-position"))
+        lights[k] = dataclasses.replace(lights[k], position=position)
     return dataclasses.replace(scene, lights=tuple(lights))
 
 
