@@ -158,7 +158,6 @@ class Renderer:
         lo, hi = scene.bounding_box()
         origin = 0.5 * (lo + hi)
         table = PlaneTable.from_topology(topo, origin)
-        self._table = table
         n_planes = bucket(len(topo.planes))
         n_vertices = bucket(topo.vertex_planes.shape[0])
         arrays: dict[str, Any] = {
@@ -179,7 +178,6 @@ class Renderer:
         ).astype(np.int32)
 
         layers = _layer_fragments(topo, len(scene.lights))
-        self._layer_frags = layers
         xy = self._xy_numpy()
         built = []
         for frags in layers:
@@ -209,7 +207,6 @@ class Renderer:
             arrays[f"edges_{name}"] = np.stack([_pad(g[0], n_e, 0) for g in group])
             arrays[f"owner_{name}"] = np.stack([_pad(g[1], n_e, -1) for g in group])
             arrays[f"fpoly_{name}"] = np.stack([_pad(g[2], n_f, 0) for g in group])
-        layer_sizes = sizes
         bumps = []
         for name in bump_material_names(scene):
             b = scene.materials[name].bump
@@ -227,7 +224,7 @@ class Renderer:
             width=cam.width,
             n_planes=n_planes,
             n_vertices=n_vertices,
-            layers=tuple(layer_sizes),
+            layers=tuple(sizes),
             coverage=self.coverage,
             bumps=tuple(bumps),
             shading_samples=self.shading_samples,
