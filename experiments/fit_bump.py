@@ -20,22 +20,24 @@ scaled to range 1.
 
 Command::
 
-    .venv/bin/python experiments/fit_bump.py            # full: 16x16 table at 64² (see below)
+    .venv/bin/python experiments/fit_bump.py            # 16x16 table at 64², SVD and noise at 48²
     .venv/bin/python experiments/fit_bump.py --quick    # smoke test
+    .venv/bin/python experiments/fit_bump.py --recover-only --table 64 --size 256   # 4,096 unknowns
 
-Size: the 64 × 64 table from 256² targets asked for is out of reach on the shared 2-core CPU
-(each matrix-free solve step is thousands of render JVP/VJPs); the full run uses a 16 × 16
-table (256 unknowns, matrix-free LM) at 64², and 8 × 8 (dense LM) at 48² for the SVD and the
-noise table. Writes ``experiments/out/fit_bump.csv`` (one row per measurement) and
-``fit_bump.png``.
+The 64 × 64 table (4,096 unknowns) from 256² targets uses the default solver for that size:
+Levenberg–Marquardt whose normal equations are solved matrix-free by lineax CG (no Jacobian
+is formed: each CG step is one JVP and one VJP of the three renders). Writes
+``experiments/out/fit_bump.csv`` (one row per measurement) and ``fit_bump.png``;
+``--recover-only`` writes ``fit_bump_recover_<table>.csv``.
 
-Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6; shared 2-core x86_64 at
-load 9-15; run as ``--table 16 --size 48 --small-size 48``, 927 s): exact null space of J is 4
-for three lights (smallest/largest singular value 0.24) and, at the flat start table, 16 for
-one directional light (the first-order "derivative along the light" null space; lifted to
-0.5 % at the true table); three-light noise-free recovery of a 16 x 16 table: RMS error 2.1e-14
-of the range in 12 iterations; σ = 0.03 error 11 % → 6.9 % with W = 0.011. Tables in
-``experiments/README_fit.md``.
+Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, lineax 0.1.1, numpy 2.4.6; shared
+2-core x86_64): ``--recover-only --table 64 --size 256`` (load 5-10): RMS error 8.1e-14 of the
+range after 11 LM iterations, 679 s (28 s compiling). ``--table 16 --size 48 --small-size 48``
+(load 9-15, 927 s): exact null space of J is 4 for three lights (smallest/largest singular value
+0.24) and, at the flat start table, 16 for one directional light (the first-order "derivative
+along the light" null space; lifted to 0.5 % at the true table); three-light noise-free
+recovery of a 16 x 16 table: RMS error 2.1e-14 of the range in 12 iterations; σ = 0.03 error
+11 % → 6.9 % with W = 0.011. Tables in ``experiments/README.md``.
 """
 
 from __future__ import annotations
@@ -157,6 +159,20 @@ def fit_table(scene, targets, smoothness, max_steps, model_cache=None):
     return np.asarray(res.value), res
 
 
+def recover_three(three, n, size):
+    """Study (2): an n x n table from three per-light noise-free targets at size²."""
+    shape = (n, n)
+    truth = true_table(shape)
+    scene3 = make_scene(three, shape, size)
+    tab, res = fit_table(scene3, render_targets(scene3, truth), 0.0, 64)
+    row = dict(study="recover", case="3 directional", table=n, size=size,
+               rel_rms=rel_rms(tab, truth, shape), iterations=res.iterations,
+               seconds=round(res.seconds, 2), compile_seconds=round(res.compile_seconds, 2),
+               converged=res.succeeded, solver=type(res.solver).__name__)
+    print(row, flush=True)
+    return row
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -164,6 +180,8 @@ def main():
     ap.add_argument("--size", type=int, default=64, help="recovery image size")
     ap.add_argument("--small-size", type=int, default=48, help="image size for SVD / noise")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
+    ap.add_argument("--recover-only", action="store_true",
+                    help="only study (2), three lights: writes fit_bump_recover_<table>.csv")
     a = ap.parse_args()
     if a.quick:
         a.table, a.size, a.small_size = 8, 24, 24
@@ -172,6 +190,14 @@ def main():
     rows = []
     t0 = time.perf_counter()
     three = [directional(0), directional(120), directional(240)]
+    if a.recover_only:
+        row = recover_three(three, a.table, a.size)
+        with open(out / f"fit_bump_recover_{a.table}.csv", "w", newline="") as f:
+            wr = csv.DictWriter(f, fieldnames=list(row))
+            wr.writeheader()
+            wr.writerow(row)
+        print(f"wrote {out}/fit_bump_recover_{a.table}.csv in {time.perf_counter() - t0:.0f} s")
+        return
     small = (8, 8)
     truth8 = true_table(small)
 
@@ -193,15 +219,7 @@ def main():
             print(rows[-1], flush=True)
 
     # (2) recovery: three per-light targets vs one light, noise-free
-    shape = (a.table, a.table)
-    truth = true_table(shape)
-    scene3 = make_scene(three, shape, a.size)
-    tab, res = fit_table(scene3, render_targets(scene3, truth), 0.0, 64)
-    rows.append(dict(study="recover", case="3 directional", table=a.table, size=a.size,
-                     rel_rms=rel_rms(tab, truth, shape), iterations=res.iterations,
-                     seconds=round(res.seconds, 2), compile_seconds=round(res.compile_seconds, 2),
-                     converged=res.succeeded))
-    print(rows[-1], flush=True)
+    rows.append(recover_three(three, a.table, a.size))
     scene1 = make_scene(three[:1], small, a.small_size)
     tab1, res1 = fit_table(scene1, render_targets(scene1, truth8), 0.0, 64)
     # split the one-light error into the well-observed span of J and the rest

@@ -19,11 +19,11 @@ Command::
 
 Writes ``experiments/out/recover_light.csv`` and ``recover_light.png``.
 
-Compiled solver steps are shared between fits of one topology (a model pool keyed by the
-topology signature); every new topology costs one compile (10-60 s on the shared 2-core CPU),
-so the basin study is what limits the run: the full run uses ``--starts 100`` per case only if
-the time budget (``--budget-min``, default 15) allows; it stops adding starts when the budget
-is spent and the CSV says how many were run.
+Compiled solver steps are shared between all fits whose renderers fall in one size bucket
+(``Renderer.split``: the topology travels as arrays); only a start that needs larger buckets
+costs a compile (10-60 s on the shared 2-core CPU). A 100-start basin takes 4-8 minutes per
+case at 128²; ``--budget-min`` (default 15) caps it (the CSV says how many starts were run)
+unless ``--basin-seconds`` is given.
 
 Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6, shapely 2.2.0; shared
 2-core x86_64 at load 9-15, one compile 130-230 s; only 2 of the 6 cases fitted the budget):
@@ -71,36 +71,13 @@ CASES = (
 )
 
 
-class Pooled:
-    """A RenderModel wrapper whose ``refresh`` returns one shared model per topology, so the
-    fit's compiled steps (cached by model identity) are reused across starts and noise draws."""
+def model_at(scene):
+    """A renderer of ``scene``'s topology and ``scene``'s own params.
 
-    def __init__(self, renderer: Renderer, pool: dict):
-        self.r, self.pool = renderer, pool
-        pool[renderer.signature] = self
-
-    def image(self, params):
-        return self.r.image(params)
-
-    @property
-    def signature(self):
-        return self.r.signature
-
-    def check(self, params):
-        self.r.check(params)
-
-    def refresh(self, params):
-        new = self.r.refresh(params)
-        if new is self.r:
-            return self
-        return self.pool.get(new.signature) or Pooled(new, self.pool)
-
-    @classmethod
-    def at(cls, scene, pool: dict):
-        """The pooled model for ``scene``'s topology, and ``scene``'s own params (the pooled
-        renderer may have been built at other params of the same topology)."""
-        r = Renderer(scene, dtype=jnp.float64)
-        return pool.get(r.signature) or cls(r, pool), params_from_scene(scene, jnp.float64)
+    ``Renderer.split`` hands the fit its topology as arrays, so fits whose renderers fall in
+    the same size bucket share one compiled solver step: a new start topology costs no
+    compile unless it needs larger buckets."""
+    return Renderer(scene, dtype=jnp.float64), params_from_scene(scene, jnp.float64)
 
 
 def set_light(scene, k, value):
@@ -154,12 +131,11 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
     t_scene = set_light(scene, k, truth)
     rt = Renderer(t_scene, dtype=jnp.float64)
     target = np.asarray(rt(rt.params0))
-    pool: dict = {}
     row = {"scene": name, "light": k, "kind": "directional" if directional else "point",
            "size": size, "moved": 0.25 if directional else 0.25 * diag}
 
     # (1) noise-free, from the scene's own value
-    m0, p0 = Pooled.at(scene, pool)
+    m0, p0 = model_at(scene)
     res = fit(m0, p0, target, select=select, throw=False)
     row.update(
         noise_free_error=error(res.value, truth, directional, diag),
@@ -171,7 +147,7 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
     )
     # (2) noise: start at the truth's topology model (the noise-free fit's final model)
     sigma = 0.01
-    mt, p_truth = Pooled.at(t_scene, pool)
+    mt, p_truth = model_at(t_scene)
     errs, t_noise = [], time.perf_counter()
     for _ in range(draws):
         noisy = target + sigma * rng.normal(size=target.shape)
@@ -191,7 +167,8 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
                noise_seconds=round(time.perf_counter() - t_noise, 2))
 
     # (3) basin of convergence from random starts; (4) the largest topology-update count
-    ok = n = 0
+    ok = n = compiles = 0
+    basin_compile = 0.0
     max_updates = res.topology_updates
     deadline = time.perf_counter() + basin_seconds
     t_basin = time.perf_counter()
@@ -207,17 +184,20 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
                 if s[2] > hi[2] + 0.05 * diag:
                     break
         try:
-            ms, ps = Pooled.at(set_light(scene, k, s), pool)
+            ms, ps = model_at(set_light(scene, k, s))
             r = fit(ms, ps, target, select=select, throw=False)
         except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
             print(f"  start {n}: {type(e).__name__}: {e}")
             n += 1
             continue
         n += 1
+        compiles += int(r.compile_seconds > 0)
+        basin_compile += r.compile_seconds
         ok += int(r.succeeded and error(r.value, truth, directional, diag) <= 1e-6)
         max_updates = max(max_updates, r.topology_updates)
     row.update(basin_starts=n, basin_success=ok / n if n else float("nan"),
-               max_topology_updates=max_updates, topologies_compiled=len(pool),
+               max_topology_updates=max_updates, basin_compiles=compiles,
+               basin_compile_seconds=round(basin_compile, 1),
                basin_seconds=round(time.perf_counter() - t_basin, 1))
     return row
 
@@ -274,6 +254,8 @@ def main():
                     help="time cap of each case's basin study (default: from the budget)")
     ap.add_argument("--cases", default=None, help="comma list scene:k (default: all)")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
+    ap.add_argument("--stem", default="recover_light",
+                    help="output file stem: <out>/<stem>.csv and .png")
     ap.add_argument("--crossing", action="store_true",
                     help="only the case whose solution lies across several topology changes")
     a = ap.parse_args()
@@ -306,12 +288,12 @@ def main():
         row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds)
         rows.append(row)
         print(row, flush=True)
-    with open(out / "recover_light.csv", "w", newline="") as f:
+    with open(out / f"{a.stem}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    plot(rows, out / "recover_light.png")
-    print(f"wrote {out / 'recover_light.csv'} in {time.perf_counter() - t0:.0f} s")
+    plot(rows, out / f"{a.stem}.png")
+    print(f"wrote {out / a.stem}.csv in {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":
