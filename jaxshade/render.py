@@ -92,6 +92,22 @@ def _layer_edges(topo: Topology, frags: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.concatenate(edges).astype(np.int32), np.concatenate(owner).astype(np.int32)
 
 
+_SIZE_KEYS = ("polygons", "planes", "vertices", "edges", "fragments", "slots")
+
+
+def _check_min_sizes(min_sizes) -> dict[str, int]:
+    if min_sizes is None:
+        return {}
+    if not isinstance(min_sizes, dict):
+        raise TypeError(f"Renderer(min_sizes=...) must be a dict, got {type(min_sizes).__name__}")
+    for k, v in min_sizes.items():
+        if k not in _SIZE_KEYS:
+            raise ValueError(f"Renderer(min_sizes=...): unknown key {k!r} (one of {_SIZE_KEYS})")
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"Renderer(min_sizes=...): {k} must be an int >= 0, got {v!r}")
+    return dict(min_sizes)
+
+
 def _pad(a: np.ndarray, n: int, fill) -> np.ndarray:
     out = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
     out[: a.shape[0]] = a
@@ -118,6 +134,12 @@ class Renderer:
             approximation against aliasing of bump maps finer than a pixel (Blinn §5); the
             default 1 is the image model exactly.
         dtype: float dtype of the computation (default: JAX's default float).
+        slot_margin: head room of the rasterizer's slot buckets (edges lengthen in a fit).
+        min_sizes: minimum padded sizes, a dict with any of the keys ``polygons``, ``planes``,
+            ``vertices``, ``edges``, ``fragments``, ``slots`` (each rounded up to a power of
+            two). Renderers of *different* small scenes with equal padded sizes, image size,
+            light types and bump set share one compilation: a catalogue of test scenes
+            compiles once instead of once per scene.
     """
 
     def __init__(
@@ -131,6 +153,7 @@ class Renderer:
         shading_samples: int = 1,
         dtype=None,
         slot_margin: float = SLOT_MARGIN,
+        min_sizes: dict[str, int] | None = None,
     ):
         from .topology import compute_topology
 
@@ -148,6 +171,7 @@ class Renderer:
             )
         self.shading_samples = shading_samples
         self.slot_margin = slot_margin
+        self.min_sizes = _check_min_sizes(min_sizes)
         self._surf = SurfaceTable.from_scene(scene)
         self._build()
 
@@ -158,8 +182,9 @@ class Renderer:
         lo, hi = scene.bounding_box()
         origin = 0.5 * (lo + hi)
         table = PlaneTable.from_topology(topo, origin)
-        n_planes = bucket(len(topo.planes))
-        n_vertices = bucket(topo.vertex_planes.shape[0])
+        least = self.min_sizes
+        n_planes = bucket(len(topo.planes), max(8, least.get("planes", 0)))
+        n_vertices = bucket(topo.vertex_planes.shape[0], max(8, least.get("vertices", 0)))
         arrays: dict[str, Any] = {
             "kind": _pad(table.kind, n_planes, 0),
             "light": _pad(table.light, n_planes, -1),
@@ -196,9 +221,10 @@ class Renderer:
             if not group:
                 sizes.append((0, 0, 0))
                 continue
-            n_e = bucket(max(len(g[0]) for g in group))
-            n_f = bucket(max(len(g[2]) for g in group))
-            n_s = bucket(int(np.ceil(max(g[3] for g in group) * self.slot_margin)))
+            n_e = bucket(max(len(g[0]) for g in group), max(8, least.get("edges", 0)))
+            n_f = bucket(max(len(g[2]) for g in group), max(8, least.get("fragments", 0)))
+            n_s = bucket(int(np.ceil(max(g[3] for g in group) * self.slot_margin)),
+                         max(8, least.get("slots", 0)))
             sizes.append((n_e, n_f, n_s))
         groups = (("vis", built[:1], sizes[0]), ("lit", built[1:], sizes[1]))
         for name, group, (n_e, n_f, _) in groups:
@@ -233,7 +259,12 @@ class Renderer:
             k: (jnp.asarray(v, self.dtype) if v.dtype.kind == "f" else jnp.asarray(v))
             for k, v in arrays.items()
         }
-        self._surf_arrays = surface_arrays(self._surf, self.dtype)
+        n_poly = len(self._surf.normal)
+        self._surf_arrays = surface_arrays(
+            self._surf.padded(bucket(n_poly, max(1, least.get("polygons", 0)))
+                              if "polygons" in least else n_poly),
+            self.dtype,
+        )
 
     def _xy_numpy(self) -> np.ndarray:
         """Image positions of the clipper's own vertices (for counting rasterizer slots)."""

@@ -46,6 +46,17 @@ class SurfaceTable:
     pv: Float[np.ndarray, "N 3"]  # ∂P/∂v
     bump: Int[np.ndarray, " N"]  # index into RenderParams.bump_tables, -1 for none
 
+    def padded(self, n: int) -> SurfaceTable:
+        """The table with rows appended (copies of row 0, never indexed by a fragment) up to
+        ``n`` rows, so renderers of scenes with different polygon counts share a shape."""
+        rows = len(self.normal)
+        if n <= rows:
+            return self
+        return SurfaceTable(**{
+            k: np.concatenate([v, np.repeat(v[:1], n - rows, axis=0)])
+            for k, v in self.__dict__.items()
+        })
+
     @staticmethod
     def from_scene(scene: Scene) -> SurfaceTable:
         from .params import bump_material_names

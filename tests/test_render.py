@@ -240,6 +240,27 @@ def test_jit_compiles_once_per_bucket(scenes):
         pytest.fail(f"buckets differ: {r._spec} vs {r2._spec}")
 
 
+def test_min_sizes_let_different_scenes_share_one_compilation(scenes):
+    """Two different scenes (different polygon counts and topologies) padded to common
+    ``min_sizes`` trace ``_render`` once between them, and both still equal the reference."""
+    render_mod = importlib.import_module("jaxshade.render")
+    holes, cube = small(scenes["holes"], 16), small(scenes["cube-on-floor"], 16)
+    assert len(holes.flat_polygons()) != len(cube.flat_polygons())
+    sizes = dict(polygons=32, planes=128, vertices=256, edges=256, fragments=64, slots=1024)
+    before = render_mod.TRACE_COUNT[0]
+    for scene in (holes, cube):
+        r = Renderer(scene, min_sizes=sizes)
+        assert_allclose_with_report(
+            np.asarray(r(r.params0)), render_reference(scene, r.topology),
+            rtol=0, atol=1e-9, what=f"{scene.name} padded to min_sizes vs reference",
+        )
+    assert render_mod.TRACE_COUNT[0] - before <= 1
+    with pytest.raises(ValueError, match="unknown key 'poly'"):
+        Renderer(cube, min_sizes={"poly": 8})
+    with pytest.raises(ValueError, match="slots must be an int >= 0"):
+        Renderer(cube, min_sizes={"slots": -1})
+
+
 def test_vmap_over_light_positions(scenes):
     scene = scenes["cube-on-floor"]
     r = Renderer(scene)
