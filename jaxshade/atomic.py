@@ -35,16 +35,22 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(
-        dir=folder, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}"
-    )
+    try:
+        fd, tmp_name = tempfile.mkstemp(
+            dir=folder, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}"
+        )
+    except OSError as e:  # name what the user asked for, not the temporary file
+        raise OSError(e.errno, e.strerror, str(path)) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
         # mkstemp makes 0600 files; give the output the usual permissions
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as e:
+            raise OSError(e.errno, e.strerror, str(path)) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()

@@ -245,34 +245,67 @@ def read_table(
     return table
 
 
-def _read_png(rel: str, source: str, where: str, base_dir: str | None) -> np.ndarray:
-    from skimage import io as skio  # lazy: importing scikit-image costs ~0.3 s
+MAX_TABLE_PIXELS = 1 << 24  # a bump table of more entries is refused from the file header
 
+
+def _read_png(rel: str, source: str, where: str, base_dir: str | None) -> np.ndarray:
     path = rel if os.path.isabs(rel) else os.path.join(base_dir or os.getcwd(), rel)
     if not os.path.isfile(path):
         raise fail(source, where, f"table image {rel!r} not found (looked at {path})")
-    try:
-        with warnings.catch_warnings():  # imageio warns while probing plugins for a bad file
-            warnings.simplefilter("ignore", DeprecationWarning)
-            img = skio.imread(path)
-    except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
-        raise fail(
-            source,
-            where,
-            f"table image {rel!r} is unreadable: {type(e).__name__}: {_first_line(e)}",
-        ) from None
-    img = np.asarray(img)
-    if img.ndim == 3 and img.shape[2] in (2, 4):
-        img = img[..., :-1]  # drop alpha
+
+    def unreadable(e: BaseException) -> Exception:
+        return fail(source, where,
+                    f"table image {rel!r} is unreadable: {type(e).__name__}: {_first_line(e)}")
+
+    with open(path, "rb") as f:
+        is_png = f.read(8) == b"\x89PNG\r\n\x1a\n"
+    if is_png:
+        # pypng, not Pillow: Pillow reads 16-bit RGB(A) PNGs as 8-bit (a silently wrong table)
+        import png
+
+        try:
+            reader = png.Reader(filename=path)
+            reader.preamble()  # header only: refuse before decoding what cannot be used
+        except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
+            raise unreadable(e) from None
+        if reader.alpha:
+            raise fail(source, where, f"table image {rel!r} has an alpha channel "
+                       f"({reader.planes} channels); bump tables must be grayscale")
+        if reader.width * reader.height > MAX_TABLE_PIXELS:
+            raise fail(source, where, f"table image {rel!r} is {reader.width}x{reader.height} "
+                       f"pixels (more than {MAX_TABLE_PIXELS})")
+        try:
+            width, height, rows, info = reader.asDirect()
+            data = np.vstack([np.asarray(row, dtype=np.float64) for row in rows])
+        except Exception as e:  # noqa: BLE001
+            raise unreadable(e) from None
+        planes = int(info["planes"])
+        if info.get("alpha", False):
+            raise fail(source, where, f"table image {rel!r} has an alpha channel "
+                       f"({planes} channels); bump tables must be grayscale")
+        img = data.reshape(height, width, planes) / float(2 ** int(info["bitdepth"]) - 1)
+    else:
+        from skimage import io as skio  # lazy: importing scikit-image costs ~0.3 s
+
+        try:
+            with warnings.catch_warnings():  # imageio warns while probing plugins for a bad file
+                warnings.simplefilter("ignore", DeprecationWarning)
+                raw = np.asarray(skio.imread(path))
+        except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
+            raise unreadable(e) from None
+        if raw.ndim == 3 and raw.shape[2] in (2, 4):
+            raise fail(source, where, f"table image {rel!r} has an alpha channel "
+                       f"({raw.shape[2]} channels); bump tables must be grayscale")
+        scale = float(np.iinfo(raw.dtype).max) if raw.dtype.kind == "u" else 1.0
+        img = raw.astype(np.float64) / scale
+        if img.ndim == 2:
+            img = img[:, :, None]
     if img.ndim == 3 and img.shape[2] == 3 and (img == img[..., :1]).all():
-        img = img[..., 0]  # RGB with equal channels is grayscale
-    if img.ndim != 2:
-        raise fail(source, where, f"table image {rel!r} is not grayscale (shape {img.shape})")
-    if img.dtype.kind == "u":
-        return img.astype(np.float64) / float(np.iinfo(img.dtype).max)
-    if img.dtype == bool:
-        return img.astype(np.float64)
-    return img.astype(np.float64)
+        img = img[..., :1]  # RGB with equal channels is grayscale
+    if img.ndim != 3 or img.shape[2] != 1:
+        raise fail(source, where, f"table image {rel!r} is not grayscale "
+                   f"({img.shape[2] if img.ndim == 3 else img.ndim} channels)")
+    return img[..., 0]
 
 
 def _first_line(e: BaseException) -> str:

@@ -316,12 +316,16 @@ class Renderer:
         new._build()
         return new
 
-    def check(self, params: RenderParams, rtol: float = 1e-9) -> None:
+    def check(self, params: RenderParams, rtol: float | None = None) -> None:
         """Raise ValueError unless the JAX geometry reproduces the clipper at ``params``.
 
         The clipper is re-run at ``params``; its topology must equal this renderer's, and the
-        JAX vertices must match the clipper's to ``rtol`` × scene diagonal.
+        JAX vertices must match the clipper's to ``rtol`` × scene diagonal. Default ``rtol``:
+        1e-9 in float64; in float32, 1e3 × its machine epsilon (1.2e-4) — a vertex solved
+        from three planes carries a few ulps times the solve's condition number.
         """
+        if rtol is None:
+            rtol = max(1e-9, 1e3 * float(jnp.finfo(self.dtype).eps))
         from .topology import compute_topology
 
         topo = compute_topology(scene_with_params(self.scene, params))

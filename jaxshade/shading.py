@@ -151,7 +151,9 @@ def pixel_points(
     eye = lift(cam.eye, ray.ndim)
     t = safe_divide(surf["offset"][poly] - jnp.sum(n * eye, -1), jnp.sum(n * ray, -1))
     x = eye + t[..., None] * ray
-    return x, safe_normalize(-ray)
+    # v = (eye − x)/|eye − x| = −sign(t)·ray: on a plane seen almost edge-on, a partly covered
+    # pixel's centre ray can meet the plane behind the eye (t < 0), where v is +ray
+    return x, safe_normalize(jnp.where((t < 0)[..., None], ray, -ray))
 
 
 def shading_normal(
@@ -208,8 +210,19 @@ def shade_light(
     view: Float[Array, "... 3"],
     normal: Float[Array, "... 3"],
 ) -> Float[Array, "... 3"]:
-    """ρ·E·max(0, n'·ω) + ks·E·max(0, r·v)^shininess for one light (RGB; see light_terms)."""
+    """ρ·E·max(0, n'·ω) + ks·E·max(0, r·v)^shininess for one light (RGB; see light_terms).
+
+    Zero where the light is on the other side of the polygon's true plane from the eye
+    (image-model.md: a two-sided polygon lit from behind shows no light term there; the
+    Lambert factor is already 0 by n', but the specular lobe is not gated by n'·ω).
+    """
     w, e = light_terms(light, x)
+    n_geo = surf["normal"][poly]
+    # the eye's side from the eye itself (x_fp may lie behind the eye on a plane seen almost
+    # edge-on, where v would flip); x lies on the plane, so n·ω gives the light's side
+    eye_side = jnp.sum(n_geo * lift(params.camera.eye, x.ndim), -1) - surf["offset"][poly]
+    seen_side = eye_side * jnp.sum(n_geo * w, -1) > 0
+    e = jnp.where(seen_side, e, 0.0)
     ndotl = jnp.sum(normal * w, -1)
     diffuse = surf["albedo"][poly] * (e * jnp.maximum(ndotl, 0.0))[..., None]
     refl = 2.0 * ndotl[..., None] * normal - w

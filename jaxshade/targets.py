@@ -29,18 +29,50 @@ _NPY_MAGIC = b"\x93NUMPY"
 __all__ = ["read_target"]
 
 
-def _read_png(path: str) -> np.ndarray:
+MAX_PIXELS = 1 << 26  # 67 Mpixel: refused from the file's header, before any decoding
+
+
+def _check_header_size(path: str, width: int, height: int, size) -> None:
+    """Refuse a wrong or absurd size from the header alone: a small compressed file can
+    claim an image of many GB, which must not be decoded only to be rejected."""
+    if size is not None:
+        want_w, want_h = int(size[0]), int(size[1])
+        if (height, width) != (want_h, want_w):
+            raise InputError(
+                f"{path}: target is {width}x{height} pixels (width x height) but "
+                f"the scene's camera is {want_w}x{want_h}"
+            )
+    elif width * height > MAX_PIXELS:
+        raise InputError(f"{path}: target claims {width}x{height} pixels (more than "
+                         f"{MAX_PIXELS} pixels)")
+
+
+def _read_png(path: str, size) -> np.ndarray:
     # pypng, not Pillow: Pillow (behind imageio / scikit-image) reads 16-bit RGB as 8-bit.
     import png
 
+    def unreadable(e: Exception) -> InputError:
+        first = (str(e).strip().splitlines() or [""])[0][:120]
+        return InputError(f"{path}: unreadable PNG: {type(e).__name__}: {first}")
+
     try:
-        width, height, rows, info = png.Reader(filename=path).asDirect()
+        reader = png.Reader(filename=path)
+        reader.preamble()  # the header chunks only: width, height, channels, bit depth
+    except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
+        raise unreadable(e) from None
+    if reader.alpha:
+        raise InputError(
+            f"{path}: PNG has an alpha channel ({reader.planes} channels); targets must be "
+            "grayscale or RGB without alpha"
+        )
+    _check_header_size(path, reader.width, reader.height, size)
+    try:
+        width, height, rows, info = reader.asDirect()
         data = np.vstack([np.asarray(row, dtype=np.uint32) for row in rows])
     except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
-        first = (str(e).strip().splitlines() or [""])[0][:120]
-        raise InputError(f"{path}: unreadable PNG: {type(e).__name__}: {first}") from None
+        raise unreadable(e) from None
     planes = int(info["planes"])
-    if info.get("alpha", False):
+    if info.get("alpha", False):  # a tRNS chunk turns into alpha on expansion
         raise InputError(
             f"{path}: PNG has an alpha channel ({planes} channels); targets must be "
             "grayscale or RGB without alpha"
@@ -53,16 +85,21 @@ def _read_png(path: str) -> np.ndarray:
     return img / float(2 ** int(info["bitdepth"]) - 1)
 
 
-def _read_npy(path: str) -> np.ndarray:
+def _read_npy(path: str, size) -> np.ndarray:
     try:
-        img = np.load(path, allow_pickle=False)
+        # memory-mapped: the header's shape and dtype are checked before any data is read
+        img = np.load(path, mmap_mode="r", allow_pickle=False)
     except Exception as e:  # noqa: BLE001 -- a corrupt or object array is a bad input file
         raise InputError(f"{path}: unreadable .npy file: {type(e).__name__}: {e}") from None
     if not isinstance(img, np.ndarray) or not np.issubdtype(img.dtype, np.floating):
         raise InputError(f"{path}: .npy target must hold a float array, got dtype {img.dtype}")
     if img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"{path}: .npy target must have shape (height, width, 3), got {img.shape}")
-    return img.astype(np.float64)
+    _check_header_size(path, img.shape[1], img.shape[0], size)
+    try:
+        return np.array(img, dtype=np.float64)
+    except Exception as e:  # noqa: BLE001 -- a file shorter than its header says
+        raise InputError(f"{path}: unreadable .npy file: {type(e).__name__}: {e}") from None
 
 
 def read_target(
@@ -86,9 +123,9 @@ def read_target(
     except OSError as e:
         raise InputError(f"{path}: cannot read the target image: {e.strerror or e}") from None
     if head.startswith(_PNG_MAGIC):
-        img = _read_png(path)
+        img = _read_png(path, size)
     elif head.startswith(_NPY_MAGIC):
-        img = _read_npy(path)
+        img = _read_npy(path, size)
     else:
         raise InputError(f"{path}: not a PNG or .npy file")
     if size is not None:

@@ -99,15 +99,21 @@ def run(args: argparse.Namespace) -> int:
     scene = apply_light_positions(load_scene(args.scene), args.light_position)
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".png")
     img, topo, seconds = render_image(scene, args.path, args.coverage)
-    write_image(out, img)
     doc = {"image": str(out), "path": args.path, "coverage": args.coverage,
            "shape": list(img.shape), "seconds": round(seconds, 4)}
     if args.svg:
-        from ..atomic import atomic_write_text
+        from ..atomic import atomic_output
         from ..svg import hidden_line_svg
 
-        atomic_write_text(args.svg, hidden_line_svg(scene, topo))
+        # both outputs or neither: the drawing is made and both temporaries are written
+        # before either is renamed into place, so a failing --svg leaves no image behind
+        text = hidden_line_svg(scene, topo)
+        with atomic_output(out) as tmp_img, atomic_output(args.svg) as tmp_svg:
+            Path(tmp_svg).write_text(text, encoding="utf-8")
+            write_image(tmp_img, img)
         doc["svg"] = str(args.svg)
+    else:
+        write_image(out, img)
     if args.json:
         emit_json(doc)
     else:

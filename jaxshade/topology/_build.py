@@ -277,7 +277,10 @@ def compute_topology(
             if nrm > 1e-12:
                 Rn = shapely.intersection(
                     R, halfplane_poly(-a / nrm, -b / nrm, -rhs / nrm, grown_box(R.bounds, 0.1)))
-                spec = ("raw", NEAR, -1, (*f.tolist(), near), (0.0,) * 3, (0.0,) * 3)
+                # fixed = (0, 0, 0, near): the plane's normal is the view direction, recomputed
+                # from the camera wherever it is needed, so the topology's signature does not
+                # change when the eye moves (a fit of the eye keeps its compiled topology)
+                spec = ("raw", NEAR, -1, (0.0, 0.0, 0.0, near), (0.0,) * 3, (0.0,) * 3)
                 nlines.add(w, rhs, [line_in_box((a / nrm, b / nrm, rhs / nrm),
                                                 grown_box(R.bounds, 0.1))], [spec],
                            pd.u[i], pd.v[i])

@@ -16,7 +16,8 @@ SHADOW     through light ``light[p]`` and the occluder edge ``a[p] -> b[p]``:
            point light L: n = (a − L) × (b − L);  directional light travelling along d:
            n = (b − a) × d;  in both cases o = n·a.
 SIGHT      through the eye E and the occluder edge a -> b: n = (a − E) × (b − E), o = n·a.
-NEAR       the camera's near plane: n = (target − eye)/|target − eye|, o = n·eye + fixed[p, 3].
+NEAR       the camera's near plane: n = (target − eye)/|target − eye|, o = n·eye + fixed[p, 3];
+           fixed[p, :3] = 0 (n comes from the camera: the signature is eye-independent).
 =========  ==================================================================================
 
 A vertex is the intersection of three planes ``vertex_planes[v] = (receiver, p, q)``; the first

@@ -1,0 +1,184 @@
+"""Long end-to-end fuzz campaign: does any scene break the pipeline?
+
+Question: over ≥ 100,000 random scenes, perturbed data scenes and corrupted documents, does
+any case raise anything but the expected ``SceneError``, break a clipper invariant (0 ≤ lit
+area ≤ area, finite vertices, the ray-cast oracle), give a non-finite reference image, or (on
+a sample) a JAX image that differs from the reference by more than 1e-9 or a non-finite
+gradient with respect to the light?
+
+Command (one core, in the background; about an hour for 100,000 cases, see below)::
+
+    .venv/bin/python experiments/fuzz_campaign.py --cases 100000
+
+Each case ``i`` is drawn from its own generator ``numpy.random.default_rng([seed, i])``, so a
+case is reproducible alone (``--only I`` reruns it and prints the traceback) and the campaign
+is resumable: the table is rewritten every ``--chunk`` cases and ``--resume`` continues after
+the last finished chunk. The case mix is 40 % random scenes (boxes / tilted quads and convex
+polygons / concave polygons with holes, point and directional lights, random cameras), 35 %
+valid perturbations of the light data scenes (rigid object motions, moved lights, moved
+camera), 25 % corruptions (of any data scene, site and bump-sphere included, or of a random
+one) which must raise exactly ``SceneError``. The ray-cast oracle runs on every
+``--oracle-every``-th valid case, JAX on every ``--jax-every``-th, limited to
+``--jax-buckets`` compiled size buckets (a case in another bucket is counted as skipped).
+The generators, the case runner and the checks are those of ``tests/test_pipeline_fuzz.py``.
+
+Output: ``experiments/out/fuzz_campaign.json`` (counts, failures by kind, each failure's case
+index, description and message) and a printed summary.
+
+Last result (2,000 cases, seed 20240608, jax 0.10.2 / numpy 2.4 / shapely 2.2, shared 2-core
+dev machine at load ~12): 0 failures; 1,490 valid cases passed (oracle on 146), 510 expected
+SceneErrors, JAX on 28 (24 buckets compiled, 1 skipped). Without JAX a case costs about 33 ms
+of CPU (100,000 cases ≈ 55 min on one core); each new JAX bucket costs 10–20 s of compiling,
+and sampled scenes rarely share a bucket, hence ``--jax-buckets 60`` (≈ 12 min).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))  # the generators and oracles live with the tests
+
+import numpy as np  # noqa: E402
+
+FAMILIES = (("random", 0.40), ("perturbed", 0.35), ("corrupted", 0.25))
+
+
+def family_of(rng: np.random.Generator) -> str:
+    u = rng.random()
+    acc = 0.0
+    for name, p in FAMILIES:
+        acc += p
+        if u < acc:
+            return name
+    return FAMILIES[-1][0]
+
+
+def one(i: int, seed: int, args, jax_checker, fuzz):
+    """Run case i; returns (family, description, result or CaseFailure)."""
+    rng = np.random.default_rng([seed, i])
+    family = family_of(rng)
+    doc, corrupted, base, what = fuzz.make_case(fuzz.RngDraw(rng), family)
+    use_jax = jax_checker is not None and not corrupted and i % args.jax_every == 0
+    oracle = args.oracle_points if (not corrupted and i % args.oracle_every == 0) else 0
+    try:
+        res = fuzz.run_case(doc, corrupted=corrupted, base_dir=base, oracle_points=oracle,
+                            jax_checker=jax_checker if use_jax else None)
+    except fuzz.CaseFailure as e:
+        return family, what, e, oracle > 0
+    return family, what, res, oracle > 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cases", type=int, default=2000)
+    ap.add_argument("--seed", type=int, default=20240608)
+    ap.add_argument("--out", default=str(HERE / "out" / "fuzz_campaign.json"))
+    ap.add_argument("--chunk", type=int, default=1000, help="cases between table rewrites")
+    ap.add_argument("--resume", action="store_true", help="continue the run in --out")
+    ap.add_argument("--jax-every", type=int, default=50)
+    ap.add_argument("--jax-buckets", type=int, default=60, help="distinct JAX compilations")
+    ap.add_argument("--oracle-every", type=int, default=10)
+    ap.add_argument("--oracle-points", type=int, default=12)
+    ap.add_argument("--only", type=int, default=None, help="rerun one case, show traceback")
+    args = ap.parse_args(argv)
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import test_pipeline_fuzz as fuzz
+
+    jax_checker = fuzz.JaxChecker(args.jax_buckets) if args.jax_buckets > 0 else None
+    if args.only is not None:
+        rng = np.random.default_rng([args.seed, args.only])
+        family = family_of(rng)
+        doc, corrupted, base, what = fuzz.make_case(fuzz.RngDraw(rng), family)
+        print(f"case {args.only}: {what}")
+        try:
+            res = fuzz.run_case(doc, corrupted=corrupted, base_dir=base,
+                                oracle_points=args.oracle_points, jax_checker=jax_checker)
+            print(res)
+        except fuzz.CaseFailure:
+            traceback.print_exc()
+            print(json.dumps(doc))
+            return 1
+        return 0
+
+    out = Path(args.out)
+    state = {"seed": args.seed, "cases_run": 0, "scene_errors": 0, "valid_ok": 0,
+             "oracle_cases": 0, "jax_ok": 0, "jax_skipped_bucket": 0, "jax_buckets": 0,
+             "by_family": {}, "failures_by_kind": {}, "failures": [], "seconds": 0.0,
+             "fragments": 0}
+    start = 0
+    if args.resume and out.exists():
+        state = json.loads(out.read_text())
+        if state["seed"] != args.seed:
+            print(f"--resume: {out} was run with seed {state['seed']}", file=sys.stderr)
+            return 2
+        start = state["cases_run"]
+        state["jax_buckets"] = 0  # compilations are per process
+    t0 = time.perf_counter() - state["seconds"]
+    cpu0 = state.get("cpu_seconds", 0.0) - time.process_time()  # CPU time: the rate on one core
+
+    def save():
+        state["seconds"] = round(time.perf_counter() - t0, 2)
+        state["cpu_seconds"] = round(cpu0 + time.process_time(), 2)
+        state["failures_total"] = len(state["failures"])
+        state["seconds_per_case"] = round(state["seconds"] / max(state["cases_run"], 1), 5)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(state, indent=1) + "\n")
+        tmp.replace(out)
+
+    for i in range(start, args.cases):
+        family, what, res, oracle = one(i, args.seed, args, jax_checker, fuzz)
+        state["cases_run"] += 1
+        fam = state["by_family"].setdefault(family, {"cases": 0, "failures": 0})
+        fam["cases"] += 1
+        if isinstance(res, fuzz.CaseFailure):
+            fam["failures"] += 1
+            state["failures_by_kind"][res.kind] = state["failures_by_kind"].get(res.kind, 0) + 1
+            if len(state["failures"]) < 500:
+                state["failures"].append({"case": i, "kind": res.kind, "what": what,
+                                          "message": str(res)[:500]})
+            print(f"case {i}: FAIL {what}: {res}"[:400], file=sys.stderr)
+        else:
+            state["oracle_cases"] += int(oracle)
+            if res.outcome == "scene_error":
+                state["scene_errors"] += 1
+            else:
+                state["valid_ok"] += 1
+                state["fragments"] += res.fragments
+            if res.jax == "ok":
+                state["jax_ok"] += 1
+            elif res.jax == "skipped_bucket":
+                state["jax_skipped_bucket"] += 1
+        if jax_checker is not None:
+            state["jax_buckets"] = jax_checker.compiled
+        if (i + 1) % args.chunk == 0:
+            save()
+            print(f"{i + 1} cases, {len(state['failures'])} failures, "
+                  f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    save()
+    s = state
+    fams = ", ".join(f"{k} {v['cases']}" for k, v in sorted(s["by_family"].items()))
+    print(f"cases run: {s['cases_run']} ({fams})")
+    print(f"valid cases passed: {s['valid_ok']} (ray-cast oracle on {s['oracle_cases']})")
+    print(f"SceneErrors (expected, from corruption): {s['scene_errors']}")
+    print(f"JAX checked: {s['jax_ok']} (skipped, bucket not compiled: {s['jax_skipped_bucket']};"
+          f" compiled buckets this process: {s['jax_buckets']})")
+    print(f"failures: {s['failures_total']} {json.dumps(s['failures_by_kind'])}")
+    print(f"seconds: {s['seconds']:.1f} wall ({1000 * s['seconds_per_case']:.1f} ms per case), "
+          f"{s['cpu_seconds']:.1f} CPU ({1000 * s['cpu_seconds'] / max(s['cases_run'], 1):.1f} ms "
+          "per case)")
+    print(f"table: {out}")
+    return 1 if s["failures_total"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
