@@ -98,7 +98,8 @@ def test_bench_render_quick(tmp_path):
 
 @pytest.mark.slow
 def test_speed_vs_error_quick(tmp_path):
-    rows = speed_vs_error.main(["--quick", "--out", str(tmp_path)])
+    all_rows = speed_vs_error.main(["--quick", "--out", str(tmp_path)])
+    rows = [r for r in all_rows if r["study"] == "coverage"]
     modes = [(r["mode"], r["dtype"]) for r in rows]
     assert modes == [("exact", "float64"), ("ss2", "float64")]
     exact, ss2 = rows
@@ -109,4 +110,16 @@ def test_speed_vs_error_quick(tmp_path):
     assert ss2["img_max_abs"] > 1e-3
     assert ss2["grad_rel_err"] > 1e-3
     assert (tmp_path / "speed_vs_error.png").stat().st_size > 1000
-    assert len(_read_csv(tmp_path / "speed_vs_error.csv")) == 2
+    written = _read_csv(tmp_path / "speed_vs_error.csv")
+    assert [w["study"] for w in written if w["study"] == "coverage"] == ["coverage"] * 2
+    # float32 exact is close to, but not bit-equal with, float64 (it really ran in float32)
+    (f32,) = [r for r in all_rows if r["study"] == "precision"]
+    assert 0.0 < f32["img_max_abs"] < 1e-3
+    # bump study: bicubic beats bilinear at the finer table, and both improve with n
+    bump = {(r["mode"], r["table_n"], r["shading_samples"]): r for r in all_rows
+            if r["study"] == "bump"}
+    for ip in ("bilinear", "bicubic"):
+        assert bump[(ip, 32, 1)]["normal_max_angle"] < bump[(ip, 8, 1)]["normal_max_angle"]
+    assert bump[("bicubic", 32, 1)]["normal_max_angle"] < bump[("bilinear", 32, 1)][
+        "normal_max_angle"]
+    assert (tmp_path / "speed_vs_error.md").read_text().startswith("# Speed against error")
