@@ -25,13 +25,9 @@ costs a compile (10-60 s on the shared 2-core CPU). A 100-start basin takes 4-8 
 case at 128²; ``--budget-min`` (default 15) caps it (the CSV says how many starts were run)
 unless ``--basin-seconds`` is given.
 
-Last result (2026-12-14; jax 0.10.2, optimistix 0.1.0, numpy 2.4.6, shapely 2.2.0; shared
-2-core x86_64 at load 9-15, one compile 130-230 s; only 2 of the 6 cases fitted the budget):
-128², noise-free error 6.1e-16 × diagonal (cube-on-floor, point, 9 iterations, 0 topology
-updates, 149 s of which 128 s compiling) and 0.0 rad (two-lights light 1, directional, 20
-iterations, 1 update, 293 s / 232 s); σ = 0.01 RMS / CRB over 20 draws 0.74 and 1.02; basin
-(cube-on-floor) 100 / 100 random starts converged; ``--crossing``: 2 topology updates, exact.
-Tables in ``experiments/README_fit.md``.
+Last result (2026-12-14, all six cases, 100 starts each, 4,948 s on the shared 2-core CPU):
+noise-free errors 1.9e-16 … 4.2e-15 × diagonal and 0.0 rad; RMS / CRB 0.74 … 1.11; basin
+100/100 on five cases, 93/100 on interpenetrating. Table in ``experiments/README.md``.
 """
 
 from __future__ import annotations
