@@ -80,6 +80,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=20240608)
     ap.add_argument("--out", default=str(HERE / "out" / "fuzz_campaign.json"))
     ap.add_argument("--chunk", type=int, default=1000, help="cases between table rewrites")
+    ap.add_argument("--first", type=int, default=0,
+                    help="first case index: a shard runs cases FIRST .. CASES-1 (run shards "
+                         "in parallel processes, each with its own --out)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out")
     ap.add_argument("--jax-every", type=int, default=50)
     ap.add_argument("--jax-buckets", type=int, default=60, help="distinct JAX compilations")
@@ -135,7 +138,8 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps(state, indent=1) + "\n")
         tmp.replace(out)
 
-    for i in range(start, args.cases):
+    state["first_case"] = args.first
+    for i in range(args.first + start, args.cases):
         family, what, res, oracle = one(i, args.seed, args, jax_checker, fuzz)
         state["cases_run"] += 1
         fam = state["by_family"].setdefault(family, {"cases": 0, "failures": 0})

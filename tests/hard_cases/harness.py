@@ -62,14 +62,15 @@ from jaxshade.reference import render_reference
 from jaxshade.render import Renderer
 from jaxshade.scene import DirectionalLight, PointLight, Scene
 from jaxshade.topology import Topology, compute_topology, lit_areas, polygon_areas
-from jaxshade.topology.types import NEAR, VISIBLE
+from jaxshade.topology.types import VISIBLE
 
 SIZE = 16  # one image size for every case: one size bucket, one compilation per dtype
 VALUE_ATOL = 1e-9  # (b): both paths are exact; 1e-9 leaves room for 3x3 solves at 1e6 offsets
 FAST_COMPILE = {"xla_backend_optimization_level": 0}
-# compile a case's float64 and float32 versions in two threads (XLA releases the GIL): helps on
-# idle cores only; on the oversubscribed shared machine it measured no gain (16.6 s vs 16.3 s)
-PARALLEL_COMPILE = True
+# Compiling a case's float64 and float32 versions in two threads measured no gain on the shared
+# machine (16.6 s vs 16.3 s), and a full-suite run aborted inside XLA's compiler (SIGABRT, no
+# message) in a later test after threaded compiles: off, until that is understood.
+PARALLEL_COMPILE = False
 # Padded sizes covering every catalogue scene (the largest, occluder-64, needs 1024 vertices,
 # 512 edges, 128 fragments and 4096 slots per layer at 16²; the others fit in 256/64/8/1024).
 # Compile time hardly depends on these sizes (~9 s either way) and a render at these sizes
@@ -185,20 +186,14 @@ def with_tables(scene: Scene, tables) -> Scene:
 
 
 def topology_key(topo: Topology) -> tuple:
-    """``topo.signature()`` without the NEAR planes' stored normals.
+    """``topo.signature()``: equal keys mean the same discrete structure.
 
-    The clipper stores the view direction (target − eye, eye dependent) in ``fixed[:, :3]`` of
-    a NEAR plane, and ``signature()`` hashes ``fixed``: any move of the eye then "changes" the
-    signature of a scene cut by the near plane although no fragment or label changes (and no
-    consumer reads those three numbers: the JAX and numpy geometry rebuild the normal from
-    the camera). Those entries are masked here so that "same topology" means the same
-    discrete structure.
+    (The clipper once stored the eye-dependent view direction in a NEAR plane's
+    ``fixed[:, :3]``, so any eye move "changed" the signature of a scene cut by the near plane;
+    it stores zeros there now, and ``light-inside-box`` checks it: its eye FD needs an
+    unchanged key.)
     """
-    p = topo.planes
-    fixed = np.array(p.fixed, copy=True)
-    fixed[p.kind == NEAR, :3] = 0.0
-    sig = topo.signature()
-    return (sig[0], sig[1], fixed.tobytes(), *sig[3:])
+    return topo.signature()
 
 
 def topology_key_at(scene: Scene, k: int, light=None, eye=None) -> tuple:
