@@ -358,20 +358,6 @@ _OTHER_TYPE = {
 }
 
 
-def _type_of(v: Any) -> str | None:
-    if isinstance(v, bool):
-        return "bool"
-    if isinstance(v, int | float):
-        return "number"
-    if isinstance(v, str):
-        return "string"
-    if isinstance(v, list):
-        return "list"
-    if isinstance(v, dict):
-        return "object"
-    return None
-
-
 def _polys(doc):
     return [p for o in doc["objects"] for p in o["polygons"]]
 
@@ -439,9 +425,11 @@ def _unknown_field(doc, d):
 
 
 def _type_confusion(doc, d):
-    nodes = [(x, k) for x, k in _nodes(doc) if _type_of(x[k]) is not None]
+    from jaxshade.validate import _json_type  # the validator's own names of JSON types
+
+    nodes = [(x, k) for x, k in _nodes(doc) if _json_type(x[k]) in _OTHER_TYPE]
     x, k = d.choice(nodes)
-    x[k] = copy.deepcopy(d.choice(_OTHER_TYPE[_type_of(x[k])]))
+    x[k] = copy.deepcopy(d.choice(_OTHER_TYPE[_json_type(x[k])]))
 
 
 def _bad_value(doc, d):
