@@ -28,3 +28,32 @@ def data_dir() -> Path:
 def bad_scenes_dir() -> Path:
     """``tests/bad_scenes/``: one malformed scene per file; ``catalogue.json`` says what."""
     return ROOT / "tests" / "bad_scenes"
+
+
+def _map_count() -> int:
+    try:
+        with open("/proc/self/maps") as f:
+            return sum(1 for _ in f)
+    except OSError:  # not Linux
+        return -1
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop every compiled XLA program after each test module.
+
+    Each compiled CPU executable holds memory mappings of its own; a whole-suite process that
+    keeps hundreds of them can reach the kernel's ``vm.max_map_count`` (65,530 here), and
+    then XLA's compiler crashes inside ``mmap`` (seen as SIGSEGV / SIGABRT in a later test).
+    The suite does not rely on programs compiled by another module.
+    """
+    yield
+    from jaxshade.fit import refresh, solvers
+
+    solvers._CACHE.clear()  # the fits' compiled steps (their own cache, keyed by topology)
+    refresh._IMAGE_SHAPES.clear()
+    jax.clear_caches()
+
+
+def pytest_terminal_summary(terminalreporter):
+    terminalreporter.write_line(f"memory mappings of the test process at the end: {_map_count()}")

@@ -14,3 +14,16 @@ from pathlib import Path
 _TESTS = str(Path(__file__).resolve().parent.parent)
 if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_catalogue_programs():
+    """The harness keeps its compiled loss-and-gradient programs for the whole module (the
+    cases share them); release them afterwards (see tests/conftest.py for why)."""
+    yield
+    import harness
+
+    harness._JIT.clear()
