@@ -763,3 +763,19 @@ def test_fuzz_regression_jax_matches_reference(name):
     r = Renderer(scene, topo, dtype=jnp.float64, min_sizes=FUZZ_MIN_SIZES)
     err = float(np.max(np.abs(np.asarray(r(r.params0)) - render_reference(scene, topo))))
     assert err <= 1e-9, f"{name}: max |JAX - reference| = {err:.3e}"
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason="open bug (campaign seed 20240608, "
+                   "case 26545, 'random quads'): on the clipper's own topology the reference "
+                   "raises 'image_polygon: the projected fragment is not a valid polygon "
+                   "(Self-intersection ...)'; not diagnosed (a fragment folded to zero width "
+                   "gave the same error at a topology event in tests/hard_cases)")
+def test_fuzz_regression_reference_renders_folded_fragment():
+    from jaxshade.io import load_scene
+    from jaxshade.reference import render_reference
+    from jaxshade.topology import compute_topology
+
+    scene = load_scene(ROOT / "tests" / "fuzz_regressions" /
+                       "reference-refuses-folded-fragment.json")
+    img = render_reference(scene, compute_topology(scene))
+    assert np.all(np.isfinite(img))
