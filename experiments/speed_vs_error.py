@@ -202,46 +202,6 @@ COLUMNS = (
 )
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    """Two log-log panels: image mean |diff| vs forward time, gradient relative error vs
-    value_and_grad time; one marker per mode, one colour per scene; exact float64 (error 0)
-    as a dashed vertical line at its time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    markers = {"exact": "*", "ss1": "o", "ss2": "s", "ss4": "^", "ss8": "D", "ss16": "v"}
-    scenes = list(dict.fromkeys(r["scene"] for r in rows))
-    colours = dict(zip(scenes, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    panels = (("fwd_ms", "img_mean_abs", "forward time (ms)", "image mean |diff| vs exact"),
-              ("vg_ms", "grad_rel_err", "value_and_grad time (ms)",
-               "gradient relative error vs exact"))
-    for ax, (tx, ey, xl, yl) in zip(axes, panels, strict=True):
-        for r in rows:
-            c = colours[r["scene"]]
-            if r["mode"] == "exact" and r["dtype"] == "float64":
-                ax.axvline(r[tx], color=c, ls="--", lw=1)
-                continue
-            label = f"{r['scene']} {r['mode']}" + (" f32" if r["dtype"] == "float32" else "")
-            mk = "P" if r["dtype"] == "float32" else markers.get(r["mode"], "x")
-            ax.loglog(r[tx], max(r[ey], 1e-17), mk, color=c, ms=8, label=label)
-            ax.annotate(r["mode"] + (" f32" if r["dtype"] == "float32" else ""),
-                        (r[tx], max(r[ey], 1e-17)), fontsize=7, xytext=(4, 3),
-                        textcoords="offset points")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.grid(True, which="both", alpha=0.3)
-    if axes[1].get_legend_handles_labels()[0]:  # the first rows are all exact float64
-        axes[1].legend(fontsize=6, ncol=2, loc="best")
-    fig.suptitle(f"coverage modes at {rows[0]['size']}² (dashed: exact float64, error 0)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 # ---- study (c): bump interpolants against an analytic height field ---------------------------
 BUMP_REPEAT, BUMP_SCALE = 4, 0.04  # 4 periods across the plane; max bump angle ~ 27 degrees
 
