@@ -163,7 +163,7 @@ def write_obj(path: Path, v: np.ndarray, f: np.ndarray) -> None:
 
 
 def mitsuba_scene(mi, scene: Scene, light_at: np.ndarray, radius: float, folder: Path,
-                  guiding: str = "octree"):
+                  guiding: str = "none"):
     """The task scene in Mitsuba: one OBJ per object (convex polygons, fan-triangulated),
     diffuse BSDFs, a perspective camera with a box filter, an emissive icosphere light."""
     folder.mkdir(parents=True, exist_ok=True)
