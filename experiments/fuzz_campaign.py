@@ -62,7 +62,7 @@ def family_of(rng: np.random.Generator) -> str:
 def one(i: int, seed: int, args, jax_checker, fuzz):
     """Run case i; returns (family, description, result or CaseFailure)."""
     rng = np.random.default_rng([seed, i])
-    family = family_of(rng)
+    family = args.family or family_of(rng)
     doc, corrupted, base, what = fuzz.make_case(fuzz.RngDraw(rng), family)
     use_jax = jax_checker is not None and not corrupted and i % args.jax_every == 0
     oracle = args.oracle_points if (not corrupted and i % args.oracle_every == 0) else 0
@@ -89,6 +89,10 @@ def main(argv=None) -> int:
     ap.add_argument("--oracle-every", type=int, default=10)
     ap.add_argument("--oracle-points", type=int, default=12)
     ap.add_argument("--only", type=int, default=None, help="rerun one case, show traceback")
+    ap.add_argument("--family", choices=("random", "piercing", "perturbed", "corrupted"),
+                    default=None, help="run every case from this family (default: the mix "
+                    "40 %% random, 35 %% perturbed, 25 %% corrupted); 'piercing': polygons "
+                    "cutting through the floor and one another, outside the mix")
     args = ap.parse_args(argv)
 
     import jax
@@ -99,7 +103,7 @@ def main(argv=None) -> int:
     jax_checker = fuzz.JaxChecker(args.jax_buckets) if args.jax_buckets > 0 else None
     if args.only is not None:
         rng = np.random.default_rng([args.seed, args.only])
-        family = family_of(rng)
+        family = args.family or family_of(rng)
         doc, corrupted, base, what = fuzz.make_case(fuzz.RngDraw(rng), family)
         print(f"case {args.only}: {what}")
         try:
@@ -116,12 +120,16 @@ def main(argv=None) -> int:
     state = {"seed": args.seed, "cases_run": 0, "scene_errors": 0, "valid_ok": 0,
              "oracle_cases": 0, "jax_ok": 0, "jax_skipped_bucket": 0, "jax_buckets": 0,
              "by_family": {}, "failures_by_kind": {}, "failures": [], "seconds": 0.0,
-             "fragments": 0}
+             "fragments": 0, "family": args.family or "mix"}
     start = 0
     if args.resume and out.exists():
         state = json.loads(out.read_text())
         if state["seed"] != args.seed:
             print(f"--resume: {out} was run with seed {state['seed']}", file=sys.stderr)
+            return 2
+        if state.get("family", "mix") != (args.family or "mix"):
+            print(f"--resume: {out} was run with --family {state.get('family', 'mix')}",
+                  file=sys.stderr)
             return 2
         start = state["cases_run"]
         state["jax_buckets"] = 0  # compilations are per process

@@ -274,6 +274,30 @@ def gen_concave_holes(d: Draw) -> dict:
     return _document(objs, d)
 
 
+def gen_piercing(d: Draw) -> dict:
+    """Rotated boxes and tilted quads that cut through the floor and one another.
+
+    Where an edge pierces a receiver, three planes (the piercer's own, the edge's shadow plane
+    and its sight plane) meet the receiver at one point for every light and eye: the
+    configuration of campaign case 26545, which the mixed families reach once in ~50,000.
+    """
+    objs = [_floor()]
+    for k in range(d.int(1, 3)):
+        c = np.array([d.float(-1.5, 1.5), d.float(-1.5, 1.5), d.float(-0.3, 0.8)])
+        R = rotation(d)
+        if d.bool():
+            s = np.array([d.float(0.3, 1.5), d.float(0.3, 1.5), d.float(0.3, 1.5)])
+            objs.append({"name": f"box{k}", "material": "m",
+                         "polygons": box_docs(c - s / 2, c + s / 2, R)})
+        else:
+            a, b = R[:, 0] * d.float(0.4, 2.0), R[:, 1] * d.float(0.4, 2.0)
+            poly = quad_doc(c - 0.5 * (a + b), a, b, two_sided=d.bool(0.5))
+            objs.append({"name": f"q{k}", "material": "m", "polygons": [poly]})
+    return _document(objs, d)
+
+
+# the mixed "random" family; gen_piercing is a family of its own ("piercing"), so that adding
+# it left the campaign's case numbering unchanged
 GENERATORS = {"boxes": gen_boxes, "quads": gen_quads, "concave_holes": gen_concave_holes}
 
 
@@ -563,6 +587,27 @@ class JaxChecker:
         return "ok"
 
 
+# no ring edge may be shorter than this, x the scene diagonal, in exact coordinates: the
+# shortest in 300 fuzz scenes and the 11 data scenes is 8.8e-6; the clipper's grid is ~2e-10
+ZERO_EDGE = 1e-10
+
+
+def scene_diagonal(scene) -> float:
+    pts = np.concatenate([np.asarray(p.vertices, dtype=np.float64)
+                          for o in scene.objects for p in o.polygons])
+    return float(np.linalg.norm(np.ptp(pts, axis=0)))
+
+
+def shortest_ring_edge(topo) -> float:
+    """The shortest edge of any fragment ring (closing edges included), exact coordinates."""
+    x, rs = topo.vertex_xyz, np.asarray(topo.ring_start)
+    if x.shape[0] == 0:
+        return np.inf
+    nxt = np.arange(1, x.shape[0] + 1)
+    nxt[rs[1:] - 1] = rs[:-1]  # the last vertex of each ring closes to its first
+    return float(np.min(np.linalg.norm(x[nxt] - x, axis=1)))
+
+
 def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
     """The clipper's invariants (and the ray-cast oracle at ``oracle_points`` points)."""
     from jaxshade.topology import lit_areas, polygon_areas
@@ -578,6 +623,10 @@ def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
         raise CaseFailure("lit_area", f"polygon {i}: lit {la[i].tolist()} area {pa[i]}")
     if not np.all(np.isfinite(topo.vertex_xyz)):
         raise CaseFailure("vertices", "non-finite fragment vertices")
+    short = shortest_ring_edge(topo) / scene_diagonal(scene)
+    if short < ZERO_EDGE:
+        # two labels for one point (case 26545): rounding can fold the ring there
+        raise CaseFailure("zero_length_edge", f"a ring edge of {short:.3g} x the scene diagonal")
     if oracle_points:
         from test_topology import oracle_check
 
@@ -625,10 +674,12 @@ def run_case(doc: dict, *, corrupted: bool, base_dir: str | None = None, oracle_
 def make_case(d: Draw, family: str) -> tuple[dict, bool, str | None, str]:
     """A case of one family: ``(doc, corrupted, base_dir, description)``.
 
-    Families: ``random`` (one of :data:`GENERATORS`), ``perturbed`` (a light data scene,
-    valid perturbations), ``corrupted`` (any data scene or a random one, one corruption after
-    optional perturbations).
+    Families: ``random`` (one of :data:`GENERATORS`), ``piercing`` (:func:`gen_piercing`),
+    ``perturbed`` (a light data scene, valid perturbations), ``corrupted`` (any data scene or
+    a random one, one corruption after optional perturbations).
     """
+    if family == "piercing":
+        return gen_piercing(d), False, None, "piercing"
     if family == "random":
         g = d.choice(sorted(GENERATORS))
         return GENERATORS[g](d), False, None, f"random {g}"
@@ -678,6 +729,13 @@ def test_random_scenes_end_to_end(case):
     assert _run(doc, corrupted, base).outcome == "ok"
 
 
+@settings(FUZZ, max_examples=max(EXAMPLES // 2, 1))
+@given(cases("piercing"))
+def test_piercing_scenes_end_to_end(case):
+    doc, corrupted, base, _ = case
+    assert _run(doc, corrupted, base).outcome == "ok"
+
+
 @FUZZ
 @given(cases("perturbed"))
 def test_perturbed_data_scenes_end_to_end(case):
@@ -717,6 +775,13 @@ def test_generators_make_valid_scenes_of_each_kind():
             s = scene_from_dict(g(rng))
             holes += sum(len(p.holes) for o in s.objects for p in o.polygons)
     assert holes > 0
+    # the piercing family does pierce: some polygon has vertices on both sides of the floor
+    pierced = 0
+    for _ in range(20):
+        s = scene_from_dict(gen_piercing(rng))
+        z = [p.vertices[:, 2] for o in s.objects[1:] for p in o.polygons]
+        pierced += any(v.min() < 0 < v.max() for v in z)
+    assert pierced >= 10
     for name in LIGHT_SCENES:
         doc = data_doc(name)
         perturb(doc, rng)
@@ -765,17 +830,39 @@ def test_fuzz_regression_jax_matches_reference(name):
     assert err <= 1e-9, f"{name}: max |JAX - reference| = {err:.3e}"
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="open bug (campaign seed 20240608, "
-                   "case 26545, 'random quads'): on the clipper's own topology the reference "
-                   "raises 'image_polygon: the projected fragment is not a valid polygon "
-                   "(Self-intersection ...)'; not diagnosed (a fragment folded to zero width "
-                   "gave the same error at a topology event in tests/hard_cases)")
-def test_fuzz_regression_reference_renders_folded_fragment():
+def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
+    """Campaign seed 20240608, case 26545 ('random quads'): an occluder quad pierces the floor.
+
+    Where its edge crosses the floor, the quad's own plane, the edge's shadow plane and its
+    sight plane cut the floor through one point. Snap rounding left a run of ~4 grid units on
+    the quad-plane trace between the shadow and sight lines, so the VISLIT hole ring had two
+    vertices at that point from different plane pairs, 2.2e-12 apart in a rounding direction
+    that folded the ring: the reference refused the projected fragment as self-intersecting.
+    The labeller now collapses such zero-length runs (``_labels._collapse_concurrent``).
+    Checked: every projected fragment is a valid polygon, the clipper's invariants and the
+    ray-cast oracle hold, the reference renders, JAX matches it to 1e-9 (``run_case``).
+    """
+    import shapely
+
     from jaxshade.io import load_scene
-    from jaxshade.reference import render_reference
+    from jaxshade.reference.render import fragments_from_topology, pinhole_frame, project
     from jaxshade.topology import compute_topology
 
-    scene = load_scene(ROOT / "tests" / "fuzz_regressions" /
-                       "reference-refuses-folded-fragment.json")
-    img = render_reference(scene, compute_topology(scene))
-    assert np.all(np.isfinite(img))
+    path = ROOT / "tests" / "fuzz_regressions" / "occluder-pierces-receiver.json"
+    scene = load_scene(path)
+    topo = compute_topology(scene)
+    frame = pinhole_frame(scene.camera, None)
+    for k, f in enumerate(fragments_from_topology(topo, topo.vertex_xyz)):
+        rings = [project(frame, r) for r in f.rings]
+        poly = shapely.Polygon(rings[0], holes=rings[1:])
+        assert poly.is_valid, f"fragment {k}: {shapely.is_valid_reason(poly)}"
+    doc = json.loads(path.read_text())
+    result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
+    assert result.outcome == "ok" and result.jax == "ok"
+
+    # without the collapse, the zero-length-edge invariant names the problem
+    from jaxshade.topology import _labels
+
+    monkeypatch.setattr(_labels, "_collapse_concurrent", lambda ring, *args: ring)
+    with pytest.raises(CaseFailure, match="zero_length_edge"):
+        check_topology(scene, compute_topology(scene))

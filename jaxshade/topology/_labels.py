@@ -151,6 +151,47 @@ def _run_lines(cands, p0, p1, abc, tol) -> frozenset:
     return frozenset([min(sorted(cands), key=lambda x: max(_dist(abc[x], p0), _dist(abc[x], p1)))])
 
 
+def _meet(abc, x, y) -> np.ndarray:
+    """Where lines x and y meet (2D); the caller ensures they are not parallel."""
+    (a1, b1, c1), (a2, b2, c2) = abc[x], abc[y]
+    det = a1 * b2 - a2 * b1
+    return np.array([(c1 * b2 - c2 * b1) / det, (a1 * c2 - a2 * c1) / det])
+
+
+# a merged vertex's lines must be at least this far from parallel (|sin|), else keep the run
+CONCURRENT_SIN = 1e-6
+
+
+def _collapse_concurrent(ring, abc, g, specs):
+    """Drop runs whose exact length is below one grid unit ``g``: three concurrent lines.
+
+    Where an occluder edge pierces the receiver, the occluder's own plane, the edge's shadow
+    plane and its sight plane all cut the receiver through one point (they share the edge), for
+    every light and eye. Snap rounding can leave a run of a few grid units on the middle line
+    between the other two; its exact length is zero (to rounding), and the two vertices computed
+    from different plane pairs differ by rounding in an arbitrary direction, which can fold the
+    ring (a self-intersecting projected fragment). The run is replaced by one vertex on the
+    lines before and after it, so that consecutive vertices still share a plane.
+    """
+    changed = True
+    while changed and len(ring) > 3:
+        changed = False
+        for k in range(len(ring)):
+            j = (k + 1) % len(ring)
+            (p, r), (r2, q) = ring[k][0], ring[j][0]
+            if p == q or _sin(abc, p, q) < CONCURRENT_SIN:
+                continue
+            xk, xj, xn = _meet(abc, p, r), _meet(abc, r2, q), _meet(abc, p, q)
+            if max(np.hypot(*(xk - xj)), np.hypot(*(xn - xk)), np.hypot(*(xn - xj))) >= g:
+                continue
+            pos = 0.5 * (ring[k][3] + ring[j][3])
+            merged = ((p, q), specs[p], specs[q], pos, _sin(abc, p, q))
+            ring = [merged if i == k else v for i, v in enumerate(ring) if i != j]
+            changed = True
+            break
+    return ring
+
+
 def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
     m = xy.shape[0]
     keep = [k for k in range(m) if lens[k] >= short]
@@ -208,6 +249,9 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
                 f"{specs[best[0]]} and {specs[best[1]]}"
             )
         ring.append((best, specs[best[0]], specs[best[1]], pos, bs))
+    ring = _collapse_concurrent(ring, abc, short / 8.0, specs)
+    if len(ring) < 3:
+        return None
     # canonical start (the smallest label pair): shapely's choice of first vertex must not
     # change the topology's signature
     r0 = min(range(len(ring)), key=lambda r: ring[r][0])
