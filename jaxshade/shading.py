@@ -25,7 +25,11 @@ class SurfaceTable:
 
     Smooth normals: for a triangle with vertex normals (n0, n1, n2), the barycentric
     coordinates of a point x are λ1 = (x − p0)·g1, λ2 = (x − p0)·g2 (g1, g2 in-plane dual
-    vectors) and the interpolated normal is (1 − λ1 − λ2) n0 + λ1 n1 + λ2 n2.
+    vectors) and the interpolated normal is (1 − λ1 − λ2) n0 + λ1 n1 + λ2 n2. A polygon with
+    more vertices (``mvc``) uses mean value coordinates (:func:`mean_value_weights`) of its
+    outer ring, stored in the in-plane frame ``frame`` relative to p0 (``ring2``). The vertex
+    axis K is the largest smooth ring of the scene (3 when every smooth polygon is a triangle);
+    shorter rings repeat their last vertex (and normal), which changes no interpolated value.
     uv: u = (x − p0)·gu + u0, v = (x − p0)·gv + v0 (the affine map of the polygon).
     """
 
@@ -38,7 +42,10 @@ class SurfaceTable:
     smooth: np.ndarray  # bool (N,)
     p0: Float[np.ndarray, "N 3"]
     bary: Float[np.ndarray, "N 2 3"]  # g1, g2
-    vnormals: Float[np.ndarray, "N 3 3"]  # n0, n1, n2 (unit) or zeros
+    vnormals: Float[np.ndarray, "N K 3"]  # unit vertex normals (padded) or zeros
+    mvc: np.ndarray  # bool (N,): smooth with more than 3 vertices
+    frame: Float[np.ndarray, "N 2 3"]  # orthonormal in-plane axes (mvc rows)
+    ring2: Float[np.ndarray, "N K 2"]  # outer ring in frame coordinates relative to p0
     has_uv: np.ndarray  # bool (N,)
     uv_grad: Float[np.ndarray, "N 2 3"]  # gu, gv
     uv0: Float[np.ndarray, "N 2"]
@@ -64,6 +71,8 @@ class SurfaceTable:
         bump_names = bump_material_names(scene)
         rows = scene.flat_polygons()
         n = len(rows)
+        k = max([3] + [len(poly.vertices) for _, _, poly, _ in rows if poly.normals is not None])
+        square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
         t = {
             "normal": np.zeros((n, 3)),
             "offset": np.zeros(n),
@@ -74,7 +83,11 @@ class SurfaceTable:
             "smooth": np.zeros(n, bool),
             "p0": np.zeros((n, 3)),
             "bary": np.zeros((n, 2, 3)),
-            "vnormals": np.zeros((n, 3, 3)),
+            "vnormals": np.zeros((n, k, 3)),
+            "mvc": np.zeros(n, bool),
+            "frame": np.tile(np.eye(3)[:2], (n, 1, 1)),
+            # rows that are not mvc get a unit square: their weights are computed, never used
+            "ring2": np.tile(square[np.minimum(np.arange(k), 3)], (n, 1, 1)),
             "has_uv": np.zeros(n, bool),
             "uv_grad": np.zeros((n, 2, 3)),
             "uv0": np.zeros((n, 2)),
@@ -90,17 +103,21 @@ class SurfaceTable:
             t["two_sided"][g] = poly.two_sided
             p0 = poly.vertices[0]
             t["p0"][g] = p0
-            if poly.normals is not None and len(poly.vertices) != 3:
-                raise ValueError(
-                    f"object {scene.objects[oi].name!r} polygon {_pi}: smooth normals are "
-                    f"supported on triangles only by the JAX renderer, got a polygon with "
-                    f"{len(poly.vertices)} vertices (split it into triangles)"
-                )
             if poly.normals is not None:
                 t["smooth"][g] = True
                 t["bary"][g] = _dual_vectors(poly.vertices[1] - p0, poly.vertices[2] - p0, nrm)
                 vn = np.asarray(poly.normals, dtype=np.float64)
-                t["vnormals"][g] = vn / np.linalg.norm(vn, axis=1, keepdims=True)
+                vn = vn / np.linalg.norm(vn, axis=1, keepdims=True)
+                m = len(poly.vertices)
+                pad = np.minimum(np.arange(k), m - 1)  # repeat the last vertex up to K
+                t["vnormals"][g] = vn[pad]
+                if m > 3:
+                    t["mvc"][g] = True
+                    e1 = poly.vertices[1] - p0
+                    e1 = e1 - (e1 @ nrm) * nrm
+                    e1 /= np.linalg.norm(e1)
+                    t["frame"][g] = np.stack([e1, np.cross(nrm, e1)])
+                    t["ring2"][g] = ((poly.vertices - p0) @ t["frame"][g].T)[pad]
             if poly.uv is not None:
                 t["has_uv"][g] = True
                 gu, gv, uv0, pu, pv = _affine_uv(poly.vertices, poly.uv, nrm)
@@ -172,6 +189,12 @@ def shading_normal(
     d = x - surf["p0"][poly]
     lam = jnp.einsum("...ij,...j->...i", surf["bary"][poly], d)
     w = jnp.concatenate([1.0 - lam.sum(-1, keepdims=True), lam], axis=-1)
+    k = surf["vnormals"].shape[-2]
+    if k > 3:  # static: some smooth polygon has more than 3 vertices
+        w = jnp.concatenate([w, jnp.zeros(w.shape[:-1] + (k - 3,), w.dtype)], axis=-1)
+        x2 = jnp.einsum("...ij,...j->...i", surf["frame"][poly], d)
+        w_mvc = mean_value_weights(surf["ring2"][poly], x2)
+        w = jnp.where(surf["mvc"][poly][..., None], w_mvc, w)
     n_smooth = safe_normalize(jnp.einsum("...i,...ij->...j", w, surf["vnormals"][poly]))
     n = jnp.where(surf["smooth"][poly][..., None], n_smooth, n)
     if bump_fn is not None:
@@ -180,6 +203,44 @@ def shading_normal(
     eye_side = jnp.sum(surf["normal"][poly] * eye, -1) - surf["offset"][poly]
     flip = surf["two_sided"][poly] & (eye_side < 0)
     return jnp.where(flip[..., None], -n, n)
+
+
+def mean_value_weights(
+    ring: Float[Array, "... K 2"], x: Float[Array, "... 2"]
+) -> Float[Array, "... K"]:
+    """Mean value coordinates (Hormann & Floater 2006, signed angles) of 2D points ``x``.
+
+    w_i = (tan(α_{i−1}/2) + tan(α_i/2)) / r_i, r_i = |v_i − x|, α_i the signed angle at x from
+    v_i to v_{i+1}, normalised to sum 1; tan(α/2) = 2A/(r r' + D) (A: half the cross product,
+    D: the dot product). On an edge (collinear, opposite directions: α = π) the coordinates are
+    the linear ones along the first such edge, at a vertex that vertex's. A repeated vertex
+    (zero-length edge, the padding) shares its weight with its copy. Guards keep every value
+    and gradient finite (double ``where``); the on-edge test is relative, 1e-12 in float64
+    (as in the reference) and 1e-5 in float32.
+    """
+    s = ring - x[..., None, :]
+    r = safe_norm(s)
+    s1 = jnp.roll(s, -1, axis=-2)
+    r1 = jnp.roll(r, -1, axis=-1)
+    cross = s[..., 0] * s1[..., 1] - s[..., 1] * s1[..., 0]
+    dot = jnp.sum(s * s1, -1)
+    rel = 1e-12 if s.dtype == jnp.float64 else 1e-5
+    on_edge = (jnp.abs(cross) <= rel * (r * r1)) & (dot <= 0)
+    tan_half = jnp.where(on_edge, 0.0, safe_divide(cross, jnp.where(on_edge, 1.0, r * r1 + dot)))
+    w = safe_divide(jnp.roll(tan_half, 1, axis=-1) + tan_half, r)
+    lam = safe_divide(w, jnp.sum(w, -1, keepdims=True))
+    # on an edge: linear along the first edge that x lies on
+    k = ring.shape[-2]
+    first = jnp.argmax(on_edge, axis=-1)
+    idx = lift(jnp.arange(k), first.ndim + 1)
+    oh_i = idx == first[..., None]
+    oh_j = idx == ((first + 1) % k)[..., None]
+    ri = jnp.sum(jnp.where(oh_i, r, 0.0), -1)
+    rj = jnp.sum(jnp.where(oh_j, r, 0.0), -1)
+    a = safe_divide(rj, ri + rj, 1.0)  # the weight of v_i (1 when x is at v_i)
+    b = safe_divide(ri, ri + rj, 0.0)
+    lam_edge = jnp.where(oh_i, a[..., None], 0.0) + jnp.where(oh_j, b[..., None], 0.0)
+    return jnp.where(jnp.any(on_edge, -1)[..., None], lam_edge, lam)
 
 
 def light_terms(
@@ -247,6 +308,7 @@ def surface_arrays(table: SurfaceTable, dtype) -> dict:
 __all__ = [
     "SurfaceTable",
     "light_terms",
+    "mean_value_weights",
     "pixel_points",
     "safe_norm",
     "shade_light",

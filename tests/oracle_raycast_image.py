@@ -103,7 +103,8 @@ def _barycentric_normals(pl: _Plane, x: np.ndarray) -> np.ndarray:
     m = np.array([[b[0] - a[0], c[0] - a[0]], [b[1] - a[1], c[1] - a[1]]])
     st = np.linalg.solve(m, (x[:, pl.keep] - a).T).T
     w = np.stack([1 - st[:, 0] - st[:, 1], st[:, 0], st[:, 1]], axis=1)
-    nn = w @ pl.poly.normals
+    vn = np.asarray(pl.poly.normals, dtype=np.float64)
+    nn = w @ (vn / np.linalg.norm(vn, axis=1, keepdims=True))  # vertex normals are directions
     return nn / np.linalg.norm(nn, axis=1, keepdims=True)
 
 

@@ -132,7 +132,11 @@ def shading_normals(
     if poly.normals is None:
         n = np.broadcast_to(face.normal, x.shape).copy()
     else:
-        n = face.sign * interpolate_vertex_values(poly, np.asarray(poly.normals), x)
+        # vertex normals are directions (scene-format.md asks for unit ones; a scene built in
+        # code may not give them): each is normalised before interpolation
+        vn = np.asarray(poly.normals, dtype=np.float64)
+        vn = vn / np.linalg.norm(vn, axis=1, keepdims=True)
+        n = face.sign * interpolate_vertex_values(poly, vn, x)
         n = n / np.linalg.norm(n, axis=1, keepdims=True)
     if material.bump is not None:
         n = bump_perturbed_normals(poly, material, face, x, n)
