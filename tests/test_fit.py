@@ -466,6 +466,50 @@ def test_repeated_fits_reuse_the_compiled_solve():
     np.testing.assert_allclose(second.value, TRUE_POSITION, atol=1e-8)
 
 
+class ToyPointModelF32:
+    """ToyPointModel's cell 2 computed in float32 throughout (no float64 constant leaks in)."""
+
+    signature = ("toy-point-f32", 2)
+
+    def image(self, params):
+        light = params.lights[0]
+        lx, ly, lz = light.position
+        x, y, tint = X.astype(jnp.float32), Y.astype(jnp.float32), TINT.astype(jnp.float32)
+        g = light.intensity / lz**2 * jnp.exp(-((x - lx) ** 2 + (y - ly) ** 2)
+                                               / (2 * (0.06 * lz) ** 2))
+        return g[..., None] * tint[None, None, :] + params.ambient
+
+    def refresh(self, params):
+        return self
+
+    def check(self, params):
+        pass
+
+
+@pytest.mark.parametrize(
+    "solver",
+    [optx.LevenbergMarquardt(rtol=1e-5, atol=1e-5), optx.GaussNewton(rtol=1e-5, atol=1e-5),
+     optx.BFGS(rtol=1e-5, atol=1e-5)],
+    ids=["LM", "GN", "BFGS"],
+)
+def test_float32_model_fits_under_x64(solver):
+    """A float32 model with jax_enable_x64 on (this suite's setting): optimistix's float64
+    scalars used to promote part of the solver state (LM: a lineax structure mismatch; BFGS:
+    a state leaf changing dtype between compiled steps). The solver now works in float64 and
+    the model in float32; the answer comes back in float32."""
+    f32 = lambda tree: jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float32), tree)
+    model = ToyPointModelF32()
+    target = model.image(f32(point(TRUE_POSITION)))
+    assert target.dtype == jnp.float32
+    res = fit(model, f32(point([0.37, 0.5, 1.8])), target, select=select_light_position(0),
+              solver=solver, throw=False)
+    assert res.succeeded, res.result
+    assert res.value.dtype == jnp.float32
+    assert np.all(np.isfinite(res.loss_history))
+    # float32 rounding of a well-conditioned 3-parameter problem: ~1e-7 relative, 1e-4 allowed
+    np.testing.assert_array_less(np.abs(np.asarray(res.value, np.float64) - TRUE_POSITION), 1e-4)
+
+
 # --- many unknowns: the matrix-free path ------------------------------------------------------
 
 

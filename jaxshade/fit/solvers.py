@@ -187,18 +187,39 @@ def run_solve(
     least_squares = is_least_squares_solver(solver, "fit")
     options = {} if options is None else dict(options)
 
+    # The solver's own arithmetic runs in the default float type. Under jax_enable_x64 with a
+    # float32 model, optimistix's scalars (step sizes, LM's damping) are float64 and would
+    # promote part of a float32 state (a lineax structure mismatch in LM, a state leaf that
+    # changes dtype between compiled steps in BFGS); so y is float64 for the solver and cast
+    # to the model's dtype inside the residual, and the residual back.
+    y0 = jtu.tree_map(jnp.asarray, y0)
+    model_dtypes = jtu.tree_map(lambda a: a.dtype, y0)
+    solve_dtype = jnp.result_type(float)
+
+    def to_solver(tree):
+        return jtu.tree_map(
+            lambda a: a.astype(solve_dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a, tree)
+
+    def to_model(tree):
+        return jtu.tree_map(lambda a, d: a.astype(d), tree, model_dtypes)
+
+    def solver_residual(y, a):
+        return residual_fn(to_model(y), a).astype(solve_dtype)
+
     if least_squares:
         def fn(y, a):
-            return residual_fn(y, a), None
+            return solver_residual(y, a), None
     else:
         def fn(y, a):
-            r = residual_fn(y, a)
+            r = solver_residual(y, a)
             return 0.5 * jnp.sum(r**2), None
 
-    y0 = jtu.tree_map(jnp.asarray, y0)
     key = None
     if cache_key is not None:
+        # the model's dtypes (y0 before the cast) are part of the compiled computation
         key = (cache_key, solver, tuple(sorted(options.items())), _structure_key((y0, args)))
+    y0 = to_solver(y0)
+    if key is not None:
         try:
             hash(key)
         except TypeError:
@@ -206,7 +227,7 @@ def run_solve(
     compiled = None if key is None else _CACHE.get(key, (None, None))[1]
     compile_seconds = 0.0
     if compiled is None:
-        compiled = _Compiled(fn, residual_fn, solver, y0, args, options)
+        compiled = _Compiled(fn, solver_residual, solver, y0, args, options)
         compile_seconds = compiled.compile_seconds
         if key is not None:
             _CACHE[key] = (keep_alive, compiled)
@@ -222,12 +243,13 @@ def run_solve(
         n += 1
         losses.append(float(loss))
         if on_step is not None:
-            on_step(n, losses[-1], y)
+            on_step(n, losses[-1], to_model(y))
     if bool(result == optx.RESULTS.successful) and not bool(terminate):
         result = optx.RESULTS.nonlinear_max_steps_reached
     y, _, _ = compiled.solver.postprocess(
         compiled.fn, y, None, args, compiled.options, compiled.state(leaves), _TAGS, result
     )
     return SolveOutcome(
-        y=y, result=result, steps=n, losses=tuple(losses), compile_seconds=compile_seconds
+        y=to_model(y), result=result, steps=n, losses=tuple(losses),
+        compile_seconds=compile_seconds
     )
