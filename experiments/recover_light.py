@@ -104,7 +104,8 @@ def error(value, truth, directional, diag):
     return float(np.linalg.norm(v - truth) / diag)
 
 
-def run_case(name, k, size, starts, draws, rng, basin_seconds):
+def run_case(name, k, size, starts, draws, rng, basin_seconds, starts_log=None):
+    """One case's row; each basin start is appended to ``starts_log`` (a list) if given."""
     scene = load_scene(ROOT / "data" / f"{name}.json")
     scene = dataclasses.replace(
         scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
@@ -179,18 +180,35 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds):
                 s = truth + 0.3 * diag * rng.uniform() ** (1 / 3) * u / np.linalg.norm(u)
                 if s[2] > hi[2] + 0.05 * diag:
                     break
+        entry = {"scene": name, "light": k, "start": n,
+                 "start_error": error(s, truth, directional, diag)}
         try:
+            t_start = time.perf_counter()
             ms, ps = model_at(set_light(scene, k, s))
             r = fit(ms, ps, target, select=select, throw=False)
         except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
             print(f"  start {n}: {type(e).__name__}: {e}")
+            if starts_log is not None:
+                starts_log.append({**entry, "success": False,
+                                   "outcome": f"{type(e).__name__}: {e}"[:300]})
             n += 1
             continue
         n += 1
         compiles += int(r.compile_seconds > 0)
         basin_compile += r.compile_seconds
-        ok += int(r.succeeded and error(r.value, truth, directional, diag) <= 1e-6)
+        err = error(r.value, truth, directional, diag)
+        good = bool(r.succeeded and err <= 1e-6)
+        ok += int(good)
         max_updates = max(max_updates, r.topology_updates)
+        if starts_log is not None:
+            outcome = ("ok" if r.succeeded else
+                       f"{r.result}, topology stable: {r.topology_stable}")
+            starts_log.append({**entry, "success": good, "outcome": outcome[:300],
+                               "final_error": err, "iterations": r.iterations,
+                               "topology_updates": r.topology_updates,
+                               "final_loss": float(r.loss), "start_value": list(map(float, s)),
+                               "final_value": list(map(float, np.asarray(r.value))),
+                               "seconds": round(time.perf_counter() - t_start, 2)})
     row.update(basin_starts=n, basin_success=ok / n if n else float("nan"),
                max_topology_updates=max_updates, basin_compiles=compiles,
                basin_compile_seconds=round(basin_compile, 1),
@@ -274,20 +292,26 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2024)
     t0 = time.perf_counter()
-    rows = []
+    rows, starts_log = [], []
     for i, (name, k) in enumerate(cases):
         # the basin study of each case gets half of its equal share of what is left
         left = a.budget_min * 60 - (time.perf_counter() - t0)
         basin_seconds = max(left, 0) / (len(cases) - i) * 0.5
         if a.basin_seconds is not None:
             basin_seconds = a.basin_seconds
-        row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds)
+        row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds, starts_log)
         rows.append(row)
         print(row, flush=True)
     with open(out / f"{a.stem}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    if starts_log:
+        keys = list(dict.fromkeys(key for e in starts_log for key in e))
+        with open(out / f"{a.stem}_starts.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(starts_log)
     plot(rows, out / f"{a.stem}.png")
     print(f"wrote {out / a.stem}.csv in {time.perf_counter() - t0:.0f} s")
 
