@@ -592,12 +592,6 @@ class JaxChecker:
 ZERO_EDGE = 1e-10
 
 
-def scene_diagonal(scene) -> float:
-    pts = np.concatenate([np.asarray(p.vertices, dtype=np.float64)
-                          for o in scene.objects for p in o.polygons])
-    return float(np.linalg.norm(np.ptp(pts, axis=0)))
-
-
 def shortest_ring_edge(topo) -> float:
     """The shortest edge of any fragment ring (closing edges included), exact coordinates."""
     x, rs = topo.vertex_xyz, np.asarray(topo.ring_start)
@@ -623,7 +617,7 @@ def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
         raise CaseFailure("lit_area", f"polygon {i}: lit {la[i].tolist()} area {pa[i]}")
     if not np.all(np.isfinite(topo.vertex_xyz)):
         raise CaseFailure("vertices", "non-finite fragment vertices")
-    short = shortest_ring_edge(topo) / scene_diagonal(scene)
+    short = shortest_ring_edge(topo) / scene.diagonal
     if short < ZERO_EDGE:
         # two labels for one point (case 26545): rounding can fold the ring there
         raise CaseFailure("zero_length_edge", f"a ring edge of {short:.3g} x the scene diagonal")
