@@ -249,9 +249,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
                 f"{specs[best[0]]} and {specs[best[1]]}"
             )
         ring.append((best, specs[best[0]], specs[best[1]], pos, bs))
-    ring = _collapse_concurrent(ring, abc, short / 8.0, specs)
-    if len(ring) < 3:
-        return None
+    ring = _collapse_concurrent(ring, abc, short / 8.0, specs)  # keeps at least 3 vertices
     # canonical start (the smallest label pair): shapely's choice of first vertex must not
     # change the topology's signature
     r0 = min(range(len(ring)), key=lambda r: ring[r][0])
