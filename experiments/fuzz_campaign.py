@@ -6,7 +6,7 @@ area ≤ area, finite vertices, the ray-cast oracle), give a non-finite referenc
 a sample) a JAX image that differs from the reference by more than 1e-9 or a non-finite
 gradient with respect to the light?
 
-Command (one core, in the background; about an hour for 100,000 cases, see below)::
+Command (one core per shard, in the background; about 100 CPU minutes for 100,000 cases)::
 
     .venv/bin/python experiments/fuzz_campaign.py --cases 100000
 
@@ -25,11 +25,12 @@ The generators, the case runner and the checks are those of ``tests/test_pipelin
 Output: ``experiments/out/fuzz_campaign.json`` (counts, failures by kind, each failure's case
 index, description and message) and a printed summary.
 
-Last result (2,000 cases, seed 20240608, jax 0.10.2 / numpy 2.4 / shapely 2.2, shared 2-core
-dev machine at load ~12): 0 failures; 1,490 valid cases passed (oracle on 146), 510 expected
-SceneErrors, JAX on 28 (24 buckets compiled, 1 skipped). Without JAX a case costs about 33 ms
-of CPU (100,000 cases ≈ 55 min on one core); each new JAX bucket costs 10–20 s of compiling,
-and sampled scenes rarely share a bucket, hence ``--jax-buckets 60`` (≈ 12 min).
+Last result (2026-12-14, 100,000 cases as two shards ``--first 0 --cases 50000`` and
+``--first 50000 --cases 100000``, seed 20240608, jax 0.10.2 / numpy 2.4 / shapely 2.2, shared
+2-core machine): 1 failure (case 26545, an occluder piercing the floor: fixed, see
+``experiments/README.md``); 74,913 valid cases passed (oracle on 7,514, JAX on 1,432), 25,086
+expected SceneErrors; 61 ms of CPU per case (100,000 cases ≈ 100 CPU minutes), each new JAX
+bucket 10–20 s of compiling. ``--family piercing`` runs only the piercing generator.
 """
 
 from __future__ import annotations
