@@ -21,13 +21,15 @@ Writes ``experiments/out/recover_light.csv`` and ``recover_light.png``.
 
 Compiled solver steps are shared between all fits whose renderers fall in one size bucket
 (``Renderer.split``: the topology travels as arrays); only a start that needs larger buckets
-costs a compile (10-60 s on the shared 2-core CPU). A 100-start basin takes 4-8 minutes per
-case at 128²; ``--budget-min`` (default 15) caps it (the CSV says how many starts were run)
-unless ``--basin-seconds`` is given.
+costs a compile (10-60 s on the shared 2-core CPU). A 100-start basin takes 2-45 minutes per
+case at 128² (site, 721 polygons, the longest); ``--budget-min`` (default 15) caps it (the
+CSV says how many starts were run) unless ``--basin-seconds`` is given.
 
-Last result (2026-12-14, all six cases, 100 starts each, 4,948 s on the shared 2-core CPU):
-noise-free errors 1.9e-16 … 4.2e-15 × diagonal and 0.0 rad; RMS / CRB 0.74 … 1.11; basin
-100/100 on five cases, 93/100 on interpenetrating. Table in ``experiments/README.md``.
+Last result (2026-12-14, the six default cases, 100 starts each, 4,948 s on the shared 2-core
+CPU): noise-free errors 1.9e-16 … 4.2e-15 × diagonal and 0.0 rad; RMS / CRB 0.74 … 1.11; basin
+100/100 on five cases, 93/100 on interpenetrating. The other six data scenes (``--cases``, one
+process each, 100 starts): noise-free ≤ 7.6e-10 × diagonal or 0.0 rad, basin 100/100 on all
+six. Tables in ``experiments/README.md``; ``<stem>_starts.csv`` lists every basin start.
 """
 
 from __future__ import annotations

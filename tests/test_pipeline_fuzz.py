@@ -6,7 +6,8 @@ validator (``scene_from_dict``). Per case (:func:`run_case`):
 1. ``scene_from_dict``: a corrupted document must raise exactly ``SceneError``; a valid one
    must load;
 2. ``compute_topology``; invariants: polygon areas positive, 0 ≤ lit area ≤ area, finite
-   vertices; a few ray-cast oracle points (``test_topology.oracle_check``) where cheap;
+   vertices, no ring edge shorter than ``ZERO_EDGE`` × the scene diagonal; a few ray-cast
+   oracle points (``test_topology.oracle_check``) where cheap;
 3. the reference image at 8 × 8 pixels: finite and non-negative;
 4. on a sample of cases (every ``JAX_EVERY``-th, and only for scenes whose padded sizes fall in
    an already compiled bucket or while the bucket budget lasts): the JAX image and its
@@ -17,10 +18,14 @@ The generators draw through a tiny :class:`Draw` protocol so that the same code 
 hypothesis (shrinking, in this file) and a seeded numpy generator (``experiments/
 fuzz_campaign.py``: deterministic per case index, resumable, fast).
 
+Families: random scenes (:data:`GENERATORS`), piercing scenes (:func:`gen_piercing`:
+polygons cutting through the floor and one another), perturbed data scenes, corruptions.
+
 Counts (read at import time): ``JAXSHADE_FUZZ_EXAMPLES`` (default 60) is the number of
-hypothesis examples of the random and of the perturbed test (the corrupted test runs three
-times as many: they are cheap); ``JAXSHADE_FUZZ_JAX_BUCKETS`` (default 1) the number of
-distinct JAX compilations allowed in this module (each costs 15–30 s on 2 cores).
+hypothesis examples of the random and of the perturbed test (the piercing test runs half as
+many, the corrupted test three times as many: they are cheap);
+``JAXSHADE_FUZZ_JAX_BUCKETS`` (default 1) the number of distinct JAX compilations allowed in
+this module (each costs 15–30 s on 2 cores).
 The long campaign: ``.venv/bin/python experiments/fuzz_campaign.py --cases 100000``.
 """
 
