@@ -829,6 +829,18 @@ def test_fuzz_regression_jax_matches_reference(name):
     assert err <= 1e-9, f"{name}: max |JAX - reference| = {err:.3e}"
 
 
+def _projected_fragments_valid(scene, topo) -> None:
+    import shapely
+
+    from jaxshade.reference.render import fragments_from_topology, pinhole_frame, project
+
+    frame = pinhole_frame(scene.camera, None)
+    for k, f in enumerate(fragments_from_topology(topo, topo.vertex_xyz)):
+        rings = [project(frame, r) for r in f.rings]
+        poly = shapely.Polygon(rings[0], holes=rings[1:])
+        assert poly.is_valid, f"fragment {k}: {shapely.is_valid_reason(poly)}"
+
+
 def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     """Campaign seed 20240608, case 26545 ('random quads'): an occluder quad pierces the floor.
 
@@ -841,20 +853,12 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     Checked: every projected fragment is a valid polygon, the clipper's invariants and the
     ray-cast oracle hold, the reference renders, JAX matches it to 1e-9 (``run_case``).
     """
-    import shapely
-
     from jaxshade.io import load_scene
-    from jaxshade.reference.render import fragments_from_topology, pinhole_frame, project
     from jaxshade.topology import compute_topology
 
     path = ROOT / "tests" / "fuzz_regressions" / "occluder-pierces-receiver.json"
     scene = load_scene(path)
-    topo = compute_topology(scene)
-    frame = pinhole_frame(scene.camera, None)
-    for k, f in enumerate(fragments_from_topology(topo, topo.vertex_xyz)):
-        rings = [project(frame, r) for r in f.rings]
-        poly = shapely.Polygon(rings[0], holes=rings[1:])
-        assert poly.is_valid, f"fragment {k}: {shapely.is_valid_reason(poly)}"
+    _projected_fragments_valid(scene, compute_topology(scene))
     doc = json.loads(path.read_text())
     result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
     assert result.outcome == "ok" and result.jax == "ok"
@@ -865,3 +869,26 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     monkeypatch.setattr(_labels, "_collapse_concurrent", lambda ring, *args: ring)
     with pytest.raises(CaseFailure, match="zero_length_edge"):
         check_topology(scene, compute_topology(scene))
+
+
+@pytest.mark.parametrize("name", ["piercing-holes-share-an-edge", "piercing-holes-share-an-edge-2"])
+def test_fuzz_regression_holes_sharing_an_edge_are_joined(name, monkeypatch):
+    """Piercing campaign (``--family piercing``), cases 6470 and 8447: a quad pierces the floor;
+    its shadow lies on one side of the piercing line and the floor it hides from the eye on the
+    other, both ending on that line between the same two piercing points. The VISLIT fragment
+    had them as two holes sharing an edge in exact coordinates (the snapped output kept a sliver
+    of a grid unit between them): no valid polygon, and the reference refused it. The labeller
+    now joins such rings (``_labels._merge_touching_rings``); checked as in the test above."""
+    from jaxshade.io import load_scene
+    from jaxshade.topology import _labels, compute_topology
+
+    path = ROOT / "tests" / "fuzz_regressions" / f"{name}.json"
+    scene = load_scene(path)
+    _projected_fragments_valid(scene, compute_topology(scene))
+    doc = json.loads(path.read_text())
+    result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
+    assert result.outcome == "ok" and result.jax == "ok"
+
+    monkeypatch.setattr(_labels, "_merge_touching_rings", lambda rings, *args: rings)
+    with pytest.raises(CaseFailure, match="not a valid polygon"):
+        run_case(doc, corrupted=False)

@@ -85,7 +85,84 @@ def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: s
             continue
         if not dropped[pi]:
             out[pi].append(ring)
-    return [p for p, d in zip(out, dropped, strict=True) if p and not d]
+    g_exact = short / 8.0
+    return [[_canonical(r) for r in _merge_touching_rings(p, abc, g_exact, lines.spec)]
+            for p, d in zip(out, dropped, strict=True) if p and not d]
+
+
+def _canonical(ring):
+    """Start at the smallest label pair (shapely's choice of first vertex must not change the
+    topology's signature) and drop the line indices: ``(spec_p, spec_q, xy, sin)``."""
+    r0 = min(range(len(ring)), key=lambda r: ring[r][0])
+    return [v[1:] for v in ring[r0:] + ring[:r0]]
+
+
+def _junction(abc, specs, p, q, points, g):
+    """The vertex where line p (before) meets line q (after) at ``points`` (coincident
+    positions, snapped), or "drop" when p = q (no corner there), or None when p and q do not
+    make a corner within ``g`` of the points."""
+    if p == q:
+        return "drop"
+    if _sin(abc, p, q) < CONCURRENT_SIN:
+        return None
+    x = _meet(abc, p, q)
+    if max(np.hypot(*(x - _meet(abc, *v[0]))) for v in points) >= g:
+        return None
+    pos = np.mean([v[3] for v in points], axis=0)
+    return ((p, q), specs[p], specs[q], pos, _sin(abc, p, q))
+
+
+def _merge_touching_rings(rings, abc, g, specs):
+    """Join two rings of one part that share an edge (reversed) in exact coordinates.
+
+    Where an occluder pierces the receiver, its shadow (on one side of the piercing line) and
+    the region it hides from the eye (on the other) both end on that line, between the same two
+    piercing points: in exact coordinates two holes of a VISLIT fragment share an edge, which
+    is no valid polygon (the snapped output kept a sliver of a grid unit between them). The
+    union of the two is one ring: traverse the first up to the shared edge, the second from
+    it, and make each end of the shared edge one vertex on the lines before and after it.
+    """
+    changed = True
+    while changed and len(rings) > 1:
+        changed = False
+        xs = [np.array([_meet(abc, *v[0]) for v in r]) for r in rings]
+        for a in range(len(rings)):
+            for b in range(a + 1, len(rings)):
+                merged = _splice(rings[a], rings[b], xs[a], xs[b], abc, g, specs)
+                if merged is not None:
+                    rings[a] = _collapse_concurrent(merged, abc, g, specs)
+                    del rings[b]
+                    changed = True
+                    break
+            if changed:
+                break
+    return rings
+
+
+def _splice(ra, rb, xa, xb, abc, g, specs):
+    """``ra`` and ``rb`` joined across an edge ra[i] -> ra[i+1] equal to rb[j+1] -> rb[j]
+    (exact positions within ``g``), or None."""
+    lo, hi = np.maximum(xa.min(0), xb.min(0)), np.minimum(xa.max(0), xb.max(0))
+    if np.any(lo > hi + g):
+        return None
+    na, nb = len(ra), len(rb)
+    xa1, xb1 = np.roll(xa, -1, axis=0), np.roll(xb, -1, axis=0)
+    d1 = np.hypot(*(xb[None, :, :] - xa1[:, None, :]).transpose(2, 0, 1))  # |B[j] - A[i+1]|
+    d2 = np.hypot(*(xb1[None, :, :] - xa[:, None, :]).transpose(2, 0, 1))  # |B[j+1] - A[i]|
+    long = np.hypot(*(xa1 - xa).T) >= g
+    for i, j in np.argwhere((d1 < g) & (d2 < g) & long[:, None]):
+        i, j = int(i), int(j)
+        ai, ai1, bj, bj1 = ra[i], ra[(i + 1) % na], rb[j], rb[(j + 1) % nb]
+        j1 = _junction(abc, specs, ai[0][0], bj1[0][1], (ai, bj1), g)  # A[i] = B[j+1]
+        j2 = _junction(abc, specs, bj[0][0], ai1[0][1], (bj, ai1), g)  # B[j] = A[i+1]
+        if j1 is None or j2 is None:
+            continue
+        path_a = [ra[(i + 2 + k) % na] for k in range(na - 2)]  # A[i+2] .. A[i-1]
+        path_b = [rb[(j + 2 + k) % nb] for k in range(nb - 2)]  # B[j+2] .. B[j-1]
+        ring = ([] if j2 == "drop" else [j2]) + path_a + ([] if j1 == "drop" else [j1]) + path_b
+        if len(ring) >= 3:
+            return ring
+    return None
 
 
 def _near(p, abc, seg, tol):
@@ -249,8 +326,4 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
                 f"{specs[best[0]]} and {specs[best[1]]}"
             )
         ring.append((best, specs[best[0]], specs[best[1]], pos, bs))
-    ring = _collapse_concurrent(ring, abc, short / 8.0, specs)  # keeps at least 3 vertices
-    # canonical start (the smallest label pair): shapely's choice of first vertex must not
-    # change the topology's signature
-    r0 = min(range(len(ring)), key=lambda r: ring[r][0])
-    return [v[1:] for v in ring[r0:] + ring[:r0]]
+    return _collapse_concurrent(ring, abc, short / 8.0, specs)  # keeps at least 3 vertices
