@@ -841,6 +841,21 @@ def _projected_fragments_valid(scene, topo) -> None:
         assert poly.is_valid, f"fragment {k}: {shapely.is_valid_reason(poly)}"
 
 
+def _regression_passes(name: str):
+    """Every projected fragment of ``tests/fuzz_regressions/<name>.json`` is a valid polygon,
+    and the whole case passes (``run_case``: invariants, 400 oracle points, reference, JAX)."""
+    from jaxshade.io import load_scene
+    from jaxshade.topology import compute_topology
+
+    path = ROOT / "tests" / "fuzz_regressions" / f"{name}.json"
+    scene = load_scene(path)
+    _projected_fragments_valid(scene, compute_topology(scene))
+    doc = json.loads(path.read_text())
+    result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
+    assert result.outcome == "ok" and result.jax == "ok"
+    return scene, doc
+
+
 def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     """Campaign seed 20240608, case 26545 ('random quads'): an occluder quad pierces the floor.
 
@@ -853,19 +868,10 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     Checked: every projected fragment is a valid polygon, the clipper's invariants and the
     ray-cast oracle hold, the reference renders, JAX matches it to 1e-9 (``run_case``).
     """
-    from jaxshade.io import load_scene
-    from jaxshade.topology import compute_topology
+    from jaxshade.topology import _labels, compute_topology
 
-    path = ROOT / "tests" / "fuzz_regressions" / "occluder-pierces-receiver.json"
-    scene = load_scene(path)
-    _projected_fragments_valid(scene, compute_topology(scene))
-    doc = json.loads(path.read_text())
-    result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
-    assert result.outcome == "ok" and result.jax == "ok"
-
+    scene, _ = _regression_passes("occluder-pierces-receiver")
     # without the collapse, the zero-length-edge invariant names the problem
-    from jaxshade.topology import _labels
-
     monkeypatch.setattr(_labels, "_collapse_concurrent", lambda ring, *args: ring)
     with pytest.raises(CaseFailure, match="zero_length_edge"):
         check_topology(scene, compute_topology(scene))
@@ -879,16 +885,9 @@ def test_fuzz_regression_holes_sharing_an_edge_are_joined(name, monkeypatch):
     had them as two holes sharing an edge in exact coordinates (the snapped output kept a sliver
     of a grid unit between them): no valid polygon, and the reference refused it. The labeller
     now joins such rings (``_labels._merge_touching_rings``); checked as in the test above."""
-    from jaxshade.io import load_scene
-    from jaxshade.topology import _labels, compute_topology
+    from jaxshade.topology import _labels
 
-    path = ROOT / "tests" / "fuzz_regressions" / f"{name}.json"
-    scene = load_scene(path)
-    _projected_fragments_valid(scene, compute_topology(scene))
-    doc = json.loads(path.read_text())
-    result = run_case(doc, corrupted=False, oracle_points=400, jax_checker=JaxChecker(1))
-    assert result.outcome == "ok" and result.jax == "ok"
-
+    _, doc = _regression_passes(name)
     monkeypatch.setattr(_labels, "_merge_touching_rings", lambda rings, *args: rings)
     with pytest.raises(CaseFailure, match="not a valid polygon"):
         run_case(doc, corrupted=False)
