@@ -85,8 +85,7 @@ def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: s
             continue
         if not dropped[pi]:
             out[pi].append(ring)
-    g_exact = short / 8.0
-    return [[_canonical(r) for r in _merge_touching_rings(p, abc, g_exact, lines.spec)]
+    return [[_canonical(r) for r in _merge_touching_rings(p, abc, g, lines.spec)]
             for p, d in zip(out, dropped, strict=True) if p and not d]
 
 
@@ -255,14 +254,12 @@ def _collapse_concurrent(ring, abc, g, specs):
         changed = False
         for k in range(len(ring)):
             j = (k + 1) % len(ring)
-            (p, r), (r2, q) = ring[k][0], ring[j][0]
-            if p == q or _sin(abc, p, q) < CONCURRENT_SIN:
+            (p, _), (_, q) = ring[k][0], ring[j][0]
+            if p == q or np.hypot(*(_meet(abc, *ring[k][0]) - _meet(abc, *ring[j][0]))) >= g:
                 continue
-            xk, xj, xn = _meet(abc, p, r), _meet(abc, r2, q), _meet(abc, p, q)
-            if max(np.hypot(*(xk - xj)), np.hypot(*(xn - xk)), np.hypot(*(xn - xj))) >= g:
+            merged = _junction(abc, specs, p, q, (ring[k], ring[j]), g)
+            if merged is None:
                 continue
-            pos = 0.5 * (ring[k][3] + ring[j][3])
-            merged = ((p, q), specs[p], specs[q], pos, _sin(abc, p, q))
             ring = [merged if i == k else v for i, v in enumerate(ring) if i != j]
             changed = True
             break
