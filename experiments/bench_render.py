@@ -174,8 +174,8 @@ def reference_fd_gradient(scene, topo, v, h: float) -> np.ndarray:
 def bench_case(scene, name: str, size: int, dtype, repeat: int, ref_repeat: int,
                with_reference: bool) -> dict:
     """One row: the timings of ``scene`` at ``size``² in ``dtype`` (see the module docstring)."""
+    from jaxshade import Renderer
     from jaxshade.reference import render_reference
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
 
     scene = resized(scene, size)
@@ -288,9 +288,8 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     is total minus the others: shading at pixel centres, scatter of boundary cells, compositing.
     Each stage's gradient is of Σ(output · fixed random cotangent) w.r.t. its input.
     """
-    from jaxshade import raster
+    from jaxshade import Renderer, raster
     from jaxshade.geometry import project
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
     from jaxshade.topology.types import VISIBLE, VISLIT
 

@@ -69,10 +69,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from jaxshade import Renderer  # noqa: E402
 from jaxshade.bump import bump_normal, lookup, perturbed_normal  # noqa: E402
 from jaxshade.io import load_scene  # noqa: E402
 from jaxshade.params import PointLightParams, params_from_scene  # noqa: E402
-from jaxshade.render import Renderer  # noqa: E402
 from jaxshade.scene import Scene  # noqa: E402
 from jaxshade.shading import (  # noqa: E402
     SurfaceTable,

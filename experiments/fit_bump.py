@@ -55,10 +55,10 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
+from jaxshade import Renderer  # noqa: E402
+from jaxshade._fit import default_solver, fit, select_bump_table  # noqa: E402
 from jaxshade.commands.fit_bump import StackedModel, build_problem, null_modes  # noqa: E402
-from jaxshade.fit import default_solver, fit, select_bump_table  # noqa: E402
 from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.render import Renderer  # noqa: E402
 from jaxshade.scene import Bump, DirectionalLight, PointLight  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -292,10 +292,9 @@ def _finite(*xs) -> bool:
 
 def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     """All stage rows of one scene at ``size``² (with the fit row when ``with_fit``)."""
-    from jaxshade import raster
+    from jaxshade import Renderer, raster
     from jaxshade.geometry import PlaneTable, project
     from jaxshade.params import bump_material_names
-    from jaxshade.render import Renderer
     from jaxshade.shading import SurfaceTable, surface_arrays
     from jaxshade.topology import compute_topology
     from jaxshade.topology.types import VISIBLE, VISLIT
@@ -515,9 +514,9 @@ def fit_row(name: str, size: int, b_img: float, offset: float = 0.05,
     the float64 error and the times in extra columns."""
     import optimistix as optx
 
-    from jaxshade.fit import fit
+    from jaxshade import Renderer
+    from jaxshade._fit import fit
     from jaxshade.params import scene_with_params
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
 
     scene = resized(load_bench_scene(name), size)
@@ -557,7 +556,7 @@ def fit_row(name: str, size: int, b_img: float, offset: float = 0.05,
 
 
 def _light0_selection(scene):
-    from jaxshade.fit import select_light_direction, select_light_position
+    from jaxshade._fit import select_light_direction, select_light_position
 
     return select_light_position(0) if hasattr(scene.lights[0], "position") else \
         select_light_direction(0)

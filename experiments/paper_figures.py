@@ -63,11 +63,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
+from jaxshade import Renderer  # noqa: E402
 from jaxshade.generators import look_at_bounds, site_scene  # noqa: E402
 from jaxshade.imagefile import write_preview  # noqa: E402
 from jaxshade.io import load_scene  # noqa: E402
 from jaxshade.reference.camera import pinhole_frame, project  # noqa: E402
-from jaxshade.render import Renderer  # noqa: E402
 from jaxshade.scene import DirectionalLight, Scene, polygon_plane  # noqa: E402
 from jaxshade.svg import SHADOW_COLOURS, classify_segments, hidden_line_svg  # noqa: E402
 from jaxshade.topology import (  # noqa: E402

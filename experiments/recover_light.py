@@ -1,7 +1,7 @@
 """How well, and from how far, can a light be recovered from one image?
 
 Question: for the bundled scenes, a light moved by ~25 % of the scene diagonal (a direction
-rotated by 0.25 rad) is fitted back from its rendered image with ``jaxshade.fit.fit`` (the
+rotated by 0.25 rad) is fitted back from its rendered image with ``jaxshade.fit`` (the
 engine of ``jaxshade fit-light``). (1) Noise-free: is the recovered value exact
 (≤ 1e-6 × diagonal, ≤ 1e-6 rad)? (2) Gaussian noise σ = 0.01: is the RMS error over noise
 draws at the Cramér–Rao bound (ratio ≤ 1.5; noisy fits start at the truth, so this measures
@@ -47,7 +47,8 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshade.fit import (  # noqa: E402
+from jaxshade import Renderer  # noqa: E402
+from jaxshade._fit import (  # noqa: E402
     cramer_rao,
     fit,
     select_light_direction,
@@ -55,7 +56,6 @@ from jaxshade.fit import (  # noqa: E402
 )
 from jaxshade.io import load_scene  # noqa: E402
 from jaxshade.params import params_from_scene  # noqa: E402
-from jaxshade.render import Renderer  # noqa: E402
 from jaxshade.scene import DirectionalLight  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -128,8 +128,8 @@ def reference_fd_fit_gradient(scene, topo, v, target, h: float) -> np.ndarray:
 def prepare_scene(name: str, size: int, offset: float, repeat: int) -> dict:
     """The yardsticks of one scene: the exact float64 renderer (its forward timed first), its
     image, the fitting target and the reference-FD gradient of the loss."""
+    from jaxshade import Renderer
     from jaxshade.params import scene_with_params
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
 
     scene = resized(load_bench_scene(name), size)
@@ -155,8 +155,8 @@ def measure(ctx: dict, mode: str, dt: str, repeat: int) -> dict:
 
     The exact float64 row of a scene must come first: it sets the scene's exact gradient.
     """
+    from jaxshade import Renderer
     from jaxshade.raster import SupersampledCoverage
-    from jaxshade.render import Renderer
 
     dtype = jnp.dtype(dt)
     scene, topo, exact = ctx["scene"], ctx["topo"], ctx["exact"]
@@ -279,8 +279,8 @@ def analytic_bump_image(size: int, sub: int = 1) -> np.ndarray:
 
 def bump_rows(ns, size: int, repeat: int, samples=(1, 2, 4), sample_n: int = 64) -> list[dict]:
     """Study (c): one row per (interpolant, n), then per shading_samples m at n = ``sample_n``."""
+    from jaxshade import Renderer
     from jaxshade.bump import bump_normal
-    from jaxshade.render import Renderer
 
     uv1, n_exact = analytic_bump_points(size, 1)
     uv1, n_exact = uv1[:, :, 0], n_exact[:, :, 0]
@@ -327,9 +327,9 @@ def solver_rows(scenes, size: int, offset: float, max_steps: int) -> list[dict]:
     import optimistix as optx
     from float32_stages import _light0_selection
 
-    from jaxshade.fit import fit, matrix_free_linear_solver
+    from jaxshade import Renderer
+    from jaxshade._fit import fit, matrix_free_linear_solver
     from jaxshade.params import scene_with_params
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
 
     del lx  # (imported for its version in the header only)

@@ -59,7 +59,7 @@ from .raster import (
     SupersampledCoverage as SupersampledCoverage,
     parse_coverage as parse_coverage,
 )
-from .render import Renderer as Renderer, render as render
+from ._render import Renderer as Renderer, render as render
 from .bump import (
     bump_normal as bump_normal,
     filter_table as filter_table,
@@ -69,7 +69,7 @@ from .bump import (
 from . import patterns as patterns
 
 # fitting
-from .fit import (
+from ._fit import (
     FitResult as FitResult,
     cramer_rao as cramer_rao,
     default_solver as default_solver,

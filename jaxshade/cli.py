@@ -19,8 +19,7 @@ import traceback
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import InputError
-from .scene import SceneError
+from .errors import InputError, SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
 COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump")

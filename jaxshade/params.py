@@ -42,7 +42,7 @@ class CameraParams(eqx.Module):
 
 
 class RenderParams(eqx.Module):
-    """All continuous inputs of :func:`jaxshade.render.render`.
+    """All continuous inputs of :func:`jaxshade.render`.
 
     ``bump_tables[m]`` is the table of the m-th bump-mapped material, in the order of
     ``scene.materials`` restricted to materials with a bump (see ``bump_material_names``).

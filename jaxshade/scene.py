@@ -16,17 +16,15 @@ Conventions
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from jaxtyping import Float
 
+from .errors import SceneError as SceneError  # re-exported: its old home
+
 FORMAT = "jaxshade.scene/1"
-
-
-class SceneError(ValueError):
-    """An invalid scene: the message names the file, the object, the polygon and the rule broken."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,6 +146,66 @@ class Scene:
         """Length of the bounding-box diagonal of all polygons: the scene's length scale."""
         lo, hi = self.bounding_box()
         return float(np.linalg.norm(hi - lo))
+
+    # -- copies with one thing changed: what scripts, commands and tests ask for most --------
+    def with_light(
+        self,
+        k: int,
+        *,
+        position=None,
+        direction=None,
+        intensity: float | None = None,
+        irradiance: float | None = None,
+    ) -> Scene:
+        """A copy with light ``k`` changed: ``position`` / ``intensity`` for a point light,
+        ``direction`` / ``irradiance`` for a directional one (arguments left ``None`` keep
+        their value). Raises ``IndexError`` for a light that does not exist and ``ValueError``
+        for a field the light does not have or a vector that is not 3 finite numbers."""
+        if not -len(self.lights) <= k < len(self.lights):
+            raise IndexError(f"Scene.with_light: light {k} does not exist ({len(self.lights)})")
+        k = k % len(self.lights)
+        light = self.lights[k]
+        given = {"position": position, "direction": direction,
+                 "intensity": intensity, "irradiance": irradiance}
+        given = {name: v for name, v in given.items() if v is not None}
+        allowed = {"position", "intensity"} if isinstance(light, PointLight) else {
+            "direction", "irradiance"}
+        wrong = sorted(set(given) - allowed)
+        if wrong:
+            raise ValueError(
+                f"Scene.with_light: light {k} is {light.type}; it has no {', '.join(wrong)}")
+        changes: dict[str, Any] = {}
+        for name, v in given.items():
+            if name in ("position", "direction"):
+                changes[name] = _vector3(v, f"Scene.with_light({name}=...)")
+            else:
+                changes[name] = float(v)
+        lights = list(self.lights)
+        lights[k] = replace(light, **changes)
+        return replace(self, lights=tuple(lights))
+
+    def with_camera(self, **changes: Any) -> Scene:
+        """A copy with camera fields changed, e.g. ``with_camera(width=64, height=64)`` or
+        ``with_camera(eye=[0, -6, 4])`` (vectors become float64 arrays of shape (3,))."""
+        for name in ("eye", "target", "up"):
+            if name in changes:
+                changes[name] = _vector3(changes[name], f"Scene.with_camera({name}=...)")
+        return replace(self, camera=replace(self.camera, **changes))
+
+    def with_eye(self, eye) -> Scene:
+        """A copy with the camera's eye moved to ``eye`` (target, up and size kept)."""
+        return self.with_camera(eye=eye)
+
+    def with_size(self, width: int, height: int | None = None) -> Scene:
+        """A copy rendered at ``width`` × ``height`` pixels (``height`` defaults to ``width``)."""
+        return self.with_camera(width=int(width), height=int(height if height else width))
+
+
+def _vector3(v, what: str) -> Float[np.ndarray, "3"]:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be 3 finite numbers, got {v!r}")
+    return a
 
 
 def newell_normal(ring: Float[np.ndarray, "n 3"]) -> Float[np.ndarray, "3"]:

@@ -21,7 +21,7 @@ import os
 import numpy as np
 from jaxtyping import Float
 
-from .commands import InputError
+from .errors import InputError
 
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 _NPY_MAGIC = b"\x93NUMPY"

@@ -48,7 +48,7 @@ def _release_compiled_programs():
     The suite does not rely on programs compiled by another module.
     """
     yield
-    from jaxshade.fit import refresh, solvers
+    from jaxshade._fit import refresh, solvers
 
     solvers._CACHE.clear()  # the fits' compiled steps (their own cache, keyed by topology)
     refresh._IMAGE_SHAPES.clear()

@@ -16,11 +16,11 @@ import jax
 import numpy as np
 import pytest
 
+from jaxshade import Renderer
 from jaxshade.cli import main
 from jaxshade.commands.fit_bump import null_modes
 from jaxshade.imagefile import write_image
 from jaxshade.io import load_scene, save_scene
-from jaxshade.render import Renderer
 from jaxshade.scene import Bump, PointLight
 
 jax.config.update("jax_enable_x64", True)
@@ -285,8 +285,8 @@ def test_fit_bump_bad_inputs(bump_scene, capsys):
 def test_progress_only_on_a_terminal():
     import io
 
+    from jaxshade._fit import StepInfo
     from jaxshade.commands.fit_light import Progress
-    from jaxshade.fit import StepInfo
 
     class Tty(io.StringIO):
         def isatty(self):

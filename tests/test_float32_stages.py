@@ -44,7 +44,7 @@ def test_stage_finite_and_within_bound(cube_rows, stage):
 
 
 def test_float32_render_has_no_float64_ops():
-    from jaxshade.render import Renderer
+    from jaxshade import Renderer
 
     scene = fs.resized(fs.load_bench_scene("cube-on-floor"), 16)
     r = Renderer(scene, dtype=jnp.float32)

@@ -552,7 +552,7 @@ class JaxChecker:
         import jax
         import jax.numpy as jnp
 
-        from jaxshade.render import Renderer
+        from jaxshade import Renderer
         from jaxshade.scene import PointLight
 
         r = Renderer(scene, topo, dtype=jnp.float64, min_sizes=FUZZ_MIN_SIZES)
@@ -817,9 +817,9 @@ def test_fuzz_regression_jax_matches_reference(name):
     """
     import jax.numpy as jnp
 
+    from jaxshade import Renderer
     from jaxshade.io import load_scene
     from jaxshade.reference import render_reference
-    from jaxshade.render import Renderer
     from jaxshade.topology import compute_topology
 
     scene = load_scene(ROOT / "tests" / "fuzz_regressions" / f"{name}.json")

@@ -18,7 +18,6 @@ Tolerances and why:
 from __future__ import annotations
 
 import dataclasses
-import importlib
 
 import equinox as eqx
 import jax
@@ -27,10 +26,10 @@ import numpy as np
 import pytest
 from helpers import assert_allclose_with_report, central_fd
 
+from jaxshade import Renderer
 from jaxshade.io import load_scene
 from jaxshade.params import scene_with_params
 from jaxshade.reference import render_reference
-from jaxshade.render import Renderer
 from jaxshade.topology import compute_topology
 
 SMALL = 40  # image size for value tests: exactness does not depend on resolution
@@ -206,7 +205,7 @@ def test_gradient_continuous_intensity_and_ambient(scenes):
 
 def test_jit_compiles_once_per_bucket(scenes):
     """Moving the light re-uses the compiled function; so does a new topology of equal sizes."""
-    render_mod = importlib.import_module("jaxshade.render")  # jaxshade.render is the function
+    import jaxshade._render as render_mod
 
     scene = scenes["cube-on-floor"]
     r = Renderer(scene)
@@ -243,7 +242,7 @@ def test_jit_compiles_once_per_bucket(scenes):
 def test_min_sizes_let_different_scenes_share_one_compilation(scenes):
     """Two different scenes (different polygon counts and topologies) padded to common
     ``min_sizes`` trace ``_render`` once between them, and both still equal the reference."""
-    render_mod = importlib.import_module("jaxshade.render")
+    import jaxshade._render as render_mod
     holes, cube = small(scenes["holes"], 16), small(scenes["cube-on-floor"], 16)
     assert len(holes.flat_polygons()) != len(cube.flat_polygons())
     sizes = dict(polygons=32, planes=128, vertices=256, edges=256, fragments=64, slots=1024)

@@ -25,8 +25,8 @@ import pytest
 from helpers import assert_allclose_with_report
 from oracle_raycast_visibility import box, make_scene, poly, quad
 
+from jaxshade import Renderer
 from jaxshade.reference import render_reference
-from jaxshade.render import Renderer
 from jaxshade.topology import compute_topology
 
 FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))

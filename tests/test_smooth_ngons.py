@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 from helpers import assert_allclose_with_report, central_fd
 
+from jaxshade import Renderer
 from jaxshade.io import scene_from_dict
 from jaxshade.reference import render_reference
 from jaxshade.reference.shading import mean_value_weights as ref_weights
-from jaxshade.render import Renderer
 from jaxshade.shading import mean_value_weights
 from jaxshade.topology import compute_topology
 

@@ -19,9 +19,7 @@ import math
 import sys
 from typing import Any
 
-
-class InputError(ValueError):
-    """Bad input to a verb (not a bug): the message names the file or option and the problem."""
+from ..errors import InputError as InputError  # re-exported
 
 
 def parse_vector(text: str, option: str) -> tuple[float, float, float]:

@@ -51,13 +51,13 @@ def run(args: argparse.Namespace) -> int:
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
+    from .._fit import fit, select_light_position
+    from .._render import Renderer
     from ..atomic import atomic_write_text
-    from ..fit import fit, select_light_position
     from ..generators import demo_scene
     from ..imagefile import write_image, write_preview
     from ..io import save_scene
     from ..reference import render_reference
-    from ..render import Renderer
     from ..svg import hidden_line_svg
     from ..topology import compute_shadows, compute_topology, shadowed_scene
     from .areas import areas_document

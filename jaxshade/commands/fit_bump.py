@@ -17,7 +17,7 @@ components removed exactly (so it has mean zero). ``--smoothness W`` adds the re
 ``sqrt(W) · (F[r, c+1] − F[r, c])`` and ``sqrt(W) · (F[r+1, c] − F[r, c])`` (periodic) for
 noisy targets.
 
-Solver: :func:`jaxshade.fit.default_solver` for the table's size: dense Levenberg–Marquardt
+Solver: :func:`jaxshade._fit.default_solver` for the table's size: dense Levenberg–Marquardt
 up to 64 unknowns, matrix-free (CG on the normal equations, JVPs and VJPs only) above, as
 for a 64 × 64 table's 4,096 unknowns. Computation is in float64.
 """
@@ -119,8 +119,8 @@ def remove_null(table, modes):
 
 
 class StackedModel:
-    """A :class:`jaxshade.fit.RenderModel` whose "image" stacks several renders (and extra
-    residual rows) along the row axis, so that one :func:`jaxshade.fit.fit` matches them all.
+    """A :class:`jaxshade._fit.RenderModel` whose "image" stacks several renders (and extra
+    residual rows) along the row axis, so that one :func:`jaxshade.fit` matches them all.
 
     ``parts[i] = (renderer, lights)``: renderer i renders ``params`` restricted to the light
     indices ``lights`` (``None``: all lights). ``extra(params)``: a flat vector of additional
@@ -190,8 +190,8 @@ def build_problem(scene: Scene, table_index: int, targets, smoothness: float, dt
     import jax.numpy as jnp
     import numpy as np
 
+    from .._render import Renderer
     from ..params import params_from_scene
-    from ..render import Renderer
 
     dtype = dtype or jnp.float64
     params0 = params_from_scene(scene, dtype)
@@ -238,8 +238,8 @@ def run(args: argparse.Namespace) -> int:
     import jax.numpy as jnp
     import numpy as np
 
+    from .._fit import default_solver, fit, select_bump_table
     from ..atomic import atomic_output
-    from ..fit import default_solver, fit, select_bump_table
 
     model, params0, target, modes = build_problem(scene, m, targets, args.smoothness)
     shape = tuple(int(s) for s in params0.bump_tables[m].shape)

@@ -2,8 +2,8 @@
 
 Recovers light K of SCENE from a TARGET image (``shared/spec/cli.md``): a point light's
 position (scene units) or a directional light's travel direction (a unit vector, fitted as two
-angles by :class:`jaxshade.fit.UnitDirection`). Everything else in the scene is held fixed.
-The fit (:func:`jaxshade.fit.fit`) re-runs the exact clipper whenever the estimate crosses a
+angles by :class:`jaxshade._fit.UnitDirection`). Everything else in the scene is held fixed.
+The fit (:func:`jaxshade.fit`) re-runs the exact clipper whenever the estimate crosses a
 topology change; ``topology_updates`` counts those restarts. Computation is in float64.
 
 With ``--noise-sigma S`` (the known standard deviation of the target's pixel noise, per
@@ -55,7 +55,7 @@ def add_parser(subparsers: Any) -> None:
 class Progress:
     """A one-line progress display on stderr, only when stderr is a terminal.
 
-    Used as a :func:`jaxshade.fit.fit` ``callback`` (it receives :class:`StepInfo`).
+    Used as a :func:`jaxshade.fit` ``callback`` (it receives :class:`StepInfo`).
     """
 
     def __init__(self, label: str, stream=None):
@@ -124,8 +124,8 @@ def run(args: argparse.Namespace) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from ..fit import cramer_rao, fit, select_light_direction, select_light_position
-    from ..render import Renderer
+    from .._fit import cramer_rao, fit, select_light_direction, select_light_position
+    from .._render import Renderer
 
     directional = isinstance(scene.lights[k], DirectionalLight)
     select = select_light_direction(k) if directional else select_light_position(k)
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
             if directional:
                 # one dense Jacobian of the render (angles), mapped to the unit vector by the
                 # chart's own derivative G: cov_user = G cov_z Gᵀ, as cramer_rao's "user" does
-                from ..fit import UnitDirection
+                from .._fit import UnitDirection
 
                 cov_z = np.asarray(
                     cramer_rao(

@@ -80,8 +80,8 @@ def render_image(scene, path: str, coverage: str):
         import jax
 
         jax.config.update("jax_enable_x64", True)
+        from .._render import Renderer
         from ..raster import parse_coverage
-        from ..render import Renderer
 
         try:
             cov = parse_coverage(coverage)

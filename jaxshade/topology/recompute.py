@@ -14,12 +14,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from jaxtyping import Float
 
+from ..errors import SingularVertexError as SingularVertexError  # re-exported
 from ..scene import DirectionalLight, Scene
 from .types import FIXED, NEAR, SHADOW, SIGHT, Planes, Topology
-
-
-class SingularVertexError(ValueError):
-    """A vertex's three planes do not meet in one point at the given parameters."""
 
 
 def _light_params(scene: Scene, lights) -> list[tuple[bool, np.ndarray]]:

@@ -49,15 +49,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from jaxtyping import Float, Int
 
+from ..errors import TopologyError as TopologyError  # re-exported
+
 FIXED, SHADOW, SIGHT, NEAR = 0, 1, 2, 3
 LIT, VISIBLE, VISLIT = 0, 1, 2
 
 PLANE_KIND_NAMES = {FIXED: "fixed", SHADOW: "shadow", SIGHT: "sight", NEAR: "near"}
 FRAGMENT_KIND_NAMES = {LIT: "lit", VISIBLE: "visible", VISLIT: "vislit"}
-
-
-class TopologyError(RuntimeError):
-    """The clipper's output could not be explained by plane labels: a bug, never user error."""
 
 
 @dataclass(frozen=True, eq=False)

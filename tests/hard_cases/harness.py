@@ -57,9 +57,9 @@ import numpy as np
 from helpers import assert_allclose_with_report
 from test_topology import oracle_check
 
+from jaxshade import Renderer
 from jaxshade.params import RenderParams
 from jaxshade.reference import render_reference
-from jaxshade.render import Renderer
 from jaxshade.scene import DirectionalLight, PointLight, Scene
 from jaxshade.topology import Topology, compute_topology, lit_areas, polygon_areas
 from jaxshade.topology.types import VISIBLE

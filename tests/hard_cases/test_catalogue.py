@@ -31,8 +31,8 @@ from harness import (
 )
 from oracle_raycast_visibility import make_scene, quad
 
-from jaxshade.fit import fit, select_light_position
-from jaxshade.render import Renderer
+from jaxshade import Renderer
+from jaxshade._fit import fit, select_light_position
 from jaxshade.topology import compute_topology
 
 jax.config.update("jax_enable_x64", True)

@@ -2,7 +2,7 @@
 
 A selection is any function ``RenderParams -> pytree of arrays`` usable with
 ``eqx.tree_at``. These helpers are such functions with a readable ``repr`` and a
-``default_parameterisation``, which :func:`jaxshade.fit.fit` uses when its
+``default_parameterisation``, which :func:`jaxshade.fit` uses when its
 ``parameterisation`` argument is left as ``None``.
 """
 
@@ -98,7 +98,7 @@ def select_ambient() -> Selection:
 
 def select_bump_table(m: int) -> Selection:
     """Bump table ``m`` (shape (h, w), in ``params.bump_tables`` order). Default:
-    ``Identity()``. Thousands of unknowns: see :func:`jaxshade.fit.default_solver`."""
+    ``Identity()``. Thousands of unknowns: see :func:`jaxshade._fit.default_solver`."""
     m = _index(m, "select_bump_table")
     name = f"select_bump_table({m})"
 

@@ -1,8 +1,8 @@
-"""The small protocol that :func:`jaxshade.fit.fit` needs from a renderer.
+"""The small protocol that :func:`jaxshade.fit` needs from a renderer.
 
 ``fit`` never imports the renderer: anything with these four members can be fitted, which is
 how the toy models in ``tests/test_fit.py`` exercise the refresh loop, and how
-``jaxshade.render`` plugs in.
+``jaxshade._render`` plugs in.
 """
 
 from __future__ import annotations
@@ -36,9 +36,9 @@ class RenderModel(Protocol):
 
     Optional: ``split() -> (static_key, arrays, apply)`` with ``apply(arrays, params) ==
     image(params)``, ``static_key`` hashable and ``arrays`` a pytree of arrays. When present,
-    :func:`~jaxshade.fit.fit` passes ``arrays`` as a traced argument and keys its compiled
+    :func:`~jaxshade.fit` passes ``arrays`` as a traced argument and keys its compiled
     steps by ``static_key``, so models of equal keys (a new topology of the same padded
-    sizes) share one compilation. :class:`jaxshade.render.Renderer` implements it.
+    sizes) share one compilation. :class:`jaxshade.Renderer` implements it.
     """
 
     def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...

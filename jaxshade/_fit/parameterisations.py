@@ -90,7 +90,7 @@ class UnitDirection(AbstractParameterisation):
     ``(0, 0)`` is the anchor, the map is an isometry to first order there (one radian of
     either angle is one radian of arc), and its only singularity (theta = ±pi/2) is 90°
     away from the start of each outer step. Two unknowns for two degrees of freedom: no
-    gauge direction, so JᵀJ is regular and :func:`~jaxshade.fit.cramer_rao` is defined.
+    gauge direction, so JᵀJ is regular and :func:`~jaxshade._fit.cramer_rao` is defined.
 
     The user value is the *unit* vector ``u``; a fitted direction comes back unit length
     (the length of a directional light's ``direction`` does not affect the image).
@@ -116,7 +116,7 @@ class UnitDirection(AbstractParameterisation):
 
 
 def default_parameterisation(select: Callable) -> AbstractParameterisation:
-    """``select.default_parameterisation`` (the helpers in :mod:`jaxshade.fit.select` have
+    """``select.default_parameterisation`` (the helpers in :mod:`jaxshade._fit.select` have
     one), else ``Identity()``."""
     return getattr(select, "default_parameterisation", Identity())
 

@@ -1,6 +1,6 @@
 """``fit``: a fixed-topology optimistix solve inside a topology-refresh outer loop.
 
-A :class:`~jaxshade.fit.model.RenderModel`'s image is exact only while its topology holds.
+A :class:`~jaxshade._fit.model.RenderModel`'s image is exact only while its topology holds.
 So: solve with the current topology; re-run the clipper at the estimate (``model.refresh``);
 if the topology changed, restart from the estimate with the new model; stop when a solve
 ends with the topology it started with, then ``model.check`` the answer. A solve that
@@ -23,19 +23,12 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, PyTree
 
+from ..errors import FitError as FitError  # re-exported
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 from .residuals import residual_data
 from .solvers import default_solver, is_least_squares_solver, run_solve
-
-
-class FitError(RuntimeError):
-    """A fit that did not succeed, raised when ``throw=True``; ``.result`` is its FitResult."""
-
-    def __init__(self, message: str, result: FitResult):
-        super().__init__(message)
-        self.result = result
 
 
 @dataclass(frozen=True)
@@ -156,21 +149,21 @@ def fit(
 
     **Arguments:**
 
-    - ``model``: a :class:`~jaxshade.fit.model.RenderModel` whose topology is valid at
+    - ``model``: a :class:`~jaxshade._fit.model.RenderModel` whose topology is valid at
       ``params0`` (``fit`` refreshes it as the estimate moves).
     - ``params0``: the start; everything not selected stays as it is here.
     - ``target``: shape ``(rows, cols, 3)``, the model's image shape.
     - ``select``: ``eqx.tree_at``-style function picking the fitted arrays, e.g.
-      :func:`~jaxshade.fit.select_light_position` or ``lambda p: p.lights[0].position``.
+      :func:`~jaxshade._fit.select_light_position` or ``lambda p: p.lights[0].position``.
     - ``parameterisation``: how each selected array is written for the solver (see
-      :mod:`jaxshade.fit.parameterisations`); ``None``: the selection's
+      :mod:`jaxshade._fit.parameterisations`); ``None``: the selection's
       ``default_parameterisation`` if it has one, else ``Identity()``.
     - ``solver``: an optimistix least-squares solver or minimiser (the API is chosen from
-      its type); ``None``: :func:`~jaxshade.fit.default_solver` for the problem's size.
+      its type); ``None``: :func:`~jaxshade._fit.default_solver` for the problem's size.
     - ``max_steps``: solver steps per outer step. ``max_refresh``: topology restarts allowed.
     - ``throw``: raise :class:`FitError` if the last solve failed or the topology did not
       settle; with ``False`` the outcome is in ``result.result`` / ``topology_stable``.
-    - ``mask``, ``weights``: see :func:`~jaxshade.fit.residuals.residual_data`.
+    - ``mask``, ``weights``: see :func:`~jaxshade._fit.residuals.residual_data`.
     - ``callback``: called with a :class:`StepInfo` after every step and refresh.
     - ``options``: passed to the solver (e.g. ``{"jac": "bwd"}`` for Gauss-Newton types).
 

@@ -37,7 +37,7 @@ def cramer_rao(
     """Covariance bound ``sigma² (JᵀJ)⁻¹`` of the selection at ``params``.
 
     **Arguments:** ``model``, ``params``, ``select``, ``parameterisation`` (``None``: the
-    selection's default), ``mask`` and ``weights`` as in :func:`jaxshade.fit.fit`; ``sigma``,
+    selection's default), ``mask`` and ``weights`` as in :func:`jaxshade.fit`; ``sigma``,
     the noise standard deviation of each image entry (of each weighted residual, when
     ``weights`` are given: with ``weights = 1 / var`` use ``sigma=1``).
 

@@ -4,7 +4,7 @@ The residual of a render against a target is the flattened, weighted difference
 
     r = sqrt(weights) * (image - target),   restricted to ``mask``,
 
-and the loss that every solver in :mod:`jaxshade.fit` reports is the optimistix convention
+and the loss that every solver in :mod:`jaxshade._fit` reports is the optimistix convention
 ``loss = 0.5 * sum(r**2)``. ``weights`` multiply the *squared* residual, so inverse
 variances ``1 / sigma**2`` give the usual chi-squared (and ``loss = 0.5 * chi2``).
 """
@@ -127,12 +127,12 @@ def image_residuals(
 ) -> Callable[[RenderParams], Float[Array, " n"]]:
     """The residual function ``params -> sqrt(weights) * (model.image(params) - target)``.
 
-    **Arguments:** ``model``, a :class:`~jaxshade.fit.model.RenderModel`; ``target``, shape
+    **Arguments:** ``model``, a :class:`~jaxshade._fit.model.RenderModel`; ``target``, shape
     ``(rows, cols, 3)``; ``mask`` and ``weights`` as in :func:`residual_data`.
 
     **Returns:** a jit-able function of a :class:`RenderParams` giving the flattened residual,
     shape ``(n,)`` with ``n`` the number of unmasked entries. Its loss is
-    ``0.5 * sum(r**2)``. :func:`jaxshade.fit.fit` composes it with the selection and the
+    ``0.5 * sum(r**2)``. :func:`jaxshade.fit` composes it with the selection and the
     parameterisation to get a function of the fitted variables.
     """
     check_render_model(model, "image_residuals")
@@ -159,7 +159,7 @@ def fitted_residuals(
     Returns ``(residuals, z0)``: ``residuals(z)`` is :func:`image_residuals` at ``params0``
     with the selection set to the user value of the internal variables ``z`` (the chart is
     anchored at ``params0``); ``z0`` gives back ``params0``. This is the function
-    :func:`jaxshade.fit.fit` hands to optimistix (for one outer step).
+    :func:`jaxshade.fit` hands to optimistix (for one outer step).
     """
     check_render_model(model, "fitted_residuals")
     if parameterisation is None:
