@@ -168,9 +168,9 @@ def test_bad_scene_render_and_fit_light(name, capsys, tmp_path, target_npy):
 
 def test_vertex_cap_through_every_verb(capsys, tmp_path, target_npy, monkeypatch):
     """The 10^6-vertex cap, exercised cheaply by lowering it (the real size: slow test)."""
-    import jaxshade.validate as validate
+    import jaxshade.validate.limits as limits
 
-    monkeypatch.setattr(validate, "MAX_VERTICES", 1000)
+    monkeypatch.setattr(limits, "MAX_VERTICES", 1000)
     for split in (False, True):
         scene = tmp_path / f"big{int(split)}.json"
         scene.write_text(mk.big_vertex_scene(1001, split=split))
