@@ -15,7 +15,6 @@ flipped N to the front of a mirrored uv map).
 from __future__ import annotations
 
 import numpy as np
-import scipy.ndimage
 from jaxtyping import Float
 
 
@@ -162,13 +161,38 @@ def bump_normal(
 
 
 # ---------------------------------------------------------------------------- filter, frames
+def _gaussian_weights(width: float) -> np.ndarray:
+    """Sampled Gaussian exp(−x² / (2 width²)) at x = −r..r, r = int(12 width + 0.5), sum 1."""
+    radius = int(12.0 * width + 0.5)  # truncated at 12 σ: below 1e-31 of the peak there
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (width * width) * x**2)
+    return phi / phi.sum()
+
+
+def _blur_periodic(table: np.ndarray, weights: np.ndarray, axis: int) -> np.ndarray:
+    """out[i] = Σ_j w_j · table[(i + j) % n] along ``axis``, written as a direct sum.
+
+    The symmetric kernel is summed in pairs from the outside in, w_0 x_i + Σ_{j=r..1}
+    w_j (x_{i−j} + x_{i+j}): the order scipy.ndimage.correlate1d uses, so the result matches
+    ``scipy.ndimage.gaussian_filter(..., mode="grid-wrap", truncate=12)`` to the last bit.
+    """
+    n = table.shape[axis]
+    radius = len(weights) // 2
+    idx = np.arange(n)
+    out = table * weights[radius]
+    for j in range(radius, 0, -1):
+        pair = np.take(table, (idx - j) % n, axis=axis) + np.take(table, (idx + j) % n, axis=axis)
+        out = out + pair * weights[radius + j]
+    return out
+
+
 def filter_table(table, width):
-    """Periodic Gaussian blur with σ = width table cells (scipy.ndimage, grid-wrap)."""
+    """Periodic Gaussian blur with σ = width table cells: a direct circular sum per axis."""
     table = _check_table(table)
     if width == 0:
         return table.copy()
-    # truncate far out so the sampled kernel is the untruncated one to double precision
-    return scipy.ndimage.gaussian_filter(table, sigma=width, mode="grid-wrap", truncate=12.0)
+    weights = _gaussian_weights(float(width))
+    return _blur_periodic(_blur_periodic(table, weights, 0), weights, 1)
 
 
 def uv_tangents(vertices, uv):
