@@ -16,6 +16,7 @@ import numpy as np
 import png  # pypng
 from jaxtyping import Float
 
+from . import images
 from .atomic import atomic_write_bytes
 
 
@@ -45,16 +46,16 @@ def write_preview(path: str | Path, image: Float[np.ndarray, "H W 3"], gamma: fl
 def read_png(path: str | Path) -> tuple[np.ndarray, int, bool]:
     """(array (H, W, C) of floats in [0, 1], channels C, has_alpha) of an 8- or 16-bit PNG.
 
-    Raises ValueError for a file that is not a readable PNG.
+    The raw decoded pixels of :func:`jaxshade.images.read_png` (alpha kept, for inspecting
+    written files). Raises ValueError for a file that is not a readable PNG.
     """
     try:
-        w, h, rows, info = png.Reader(filename=str(path)).asDirect()
-        data = np.vstack([np.asarray(r, dtype=np.float64) for r in rows])
-    except (png.Error, EOFError) as e:
+        d = images.read_png(path)
+    except images.Unreadable as e:
+        raise ValueError(f"{path}: not a readable PNG ({e.error or e.detail})") from None
+    except images.ImageError as e:
         raise ValueError(f"{path}: not a readable PNG ({e})") from None
-    planes = int(info["planes"])
-    scale = float(2 ** int(info["bitdepth"]) - 1)
-    return data.reshape(h, w, planes) / scale, planes, bool(info["alpha"])
+    return d.pixels, d.channels, d.alpha
 
 
 def write_image(path: str | Path, image: Float[np.ndarray, "H W 3"]) -> Path:

@@ -17,13 +17,13 @@ import dataclasses
 import json
 import math
 import os
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from jaxtyping import Float
 
+from . import images, patterns
 from .atomic import atomic_write_text
 from .scene import (
     FORMAT,
@@ -215,20 +215,18 @@ def read_table(
     """Resolve a bump ``table`` value to an (h, w) float64 array.
 
     Args:
-        spec: a path to a grayscale PNG (relative to ``base_dir``; 8- or 16-bit, scaled to
-            [0, 1]; row 0 is the top row), an inline list of rows, or ``{"pattern": name, ...}``
-            (delegated to :func:`jaxshade.patterns.from_spec`).
+        spec: a path to a grayscale image (relative to ``base_dir``; read by
+            :func:`jaxshade.images.read_gray`: PNG 8- or 16-bit or any format scikit-image
+            reads, scaled to [0, 1], white = high, row 0 the top row, RGB only with equal
+            channels, alpha only fully opaque), an inline list of rows, or
+            ``{"pattern": name, ...}`` (delegated to :func:`jaxshade.patterns.from_spec`).
 
     Raises:
         SceneError: unreadable or non-grayscale image, bad pattern, ragged/empty/non-finite table.
     """
     if isinstance(spec, str):
-        table = _read_png(spec, source, where, base_dir)
+        table = _read_image_table(spec, source, where, base_dir)
     elif isinstance(spec, dict):
-        try:
-            from . import patterns  # lazy: written separately, optional for plain scenes
-        except ImportError as e:
-            raise fail(source, where, f"pattern tables need jaxshade.patterns: {e}") from None
         try:
             table = np.asarray(patterns.from_spec(dict(spec)), dtype=np.float64)
         except (ValueError, TypeError) as e:
@@ -245,72 +243,16 @@ def read_table(
     return table
 
 
-MAX_TABLE_PIXELS = 1 << 24  # a bump table of more entries is refused from the file header
-
-
-def _read_png(rel: str, source: str, where: str, base_dir: str | None) -> np.ndarray:
+def _read_image_table(rel: str, source: str, where: str, base_dir: str | None) -> np.ndarray:
+    """A table image through :func:`jaxshade.images.read_gray` (its RGB and alpha rules)."""
     path = rel if os.path.isabs(rel) else os.path.join(base_dir or os.getcwd(), rel)
     if not os.path.isfile(path):
         raise fail(source, where, f"table image {rel!r} not found (looked at {path})")
-
-    def unreadable(e: BaseException) -> Exception:
-        return fail(source, where,
-                    f"table image {rel!r} is unreadable: {type(e).__name__}: {_first_line(e)}")
-
-    with open(path, "rb") as f:
-        is_png = f.read(8) == b"\x89PNG\r\n\x1a\n"
-    if is_png:
-        # pypng, not Pillow: Pillow reads 16-bit RGB(A) PNGs as 8-bit (a silently wrong table)
-        import png
-
-        try:
-            reader = png.Reader(filename=path)
-            reader.preamble()  # header only: refuse before decoding what cannot be used
-        except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
-            raise unreadable(e) from None
-        if reader.alpha:
-            raise fail(source, where, f"table image {rel!r} has an alpha channel "
-                       f"({reader.planes} channels); bump tables must be grayscale")
-        if reader.width * reader.height > MAX_TABLE_PIXELS:
-            raise fail(source, where, f"table image {rel!r} is {reader.width}x{reader.height} "
-                       f"pixels (more than {MAX_TABLE_PIXELS})")
-        try:
-            width, height, rows, info = reader.asDirect()
-            data = np.vstack([np.asarray(row, dtype=np.float64) for row in rows])
-        except Exception as e:  # noqa: BLE001
-            raise unreadable(e) from None
-        planes = int(info["planes"])
-        if info.get("alpha", False):
-            raise fail(source, where, f"table image {rel!r} has an alpha channel "
-                       f"({planes} channels); bump tables must be grayscale")
-        img = data.reshape(height, width, planes) / float(2 ** int(info["bitdepth"]) - 1)
-    else:
-        from skimage import io as skio  # lazy: importing scikit-image costs ~0.3 s
-
-        try:
-            with warnings.catch_warnings():  # imageio warns while probing plugins for a bad file
-                warnings.simplefilter("ignore", DeprecationWarning)
-                raw = np.asarray(skio.imread(path))
-        except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad input file
-            raise unreadable(e) from None
-        if raw.ndim == 3 and raw.shape[2] in (2, 4):
-            raise fail(source, where, f"table image {rel!r} has an alpha channel "
-                       f"({raw.shape[2]} channels); bump tables must be grayscale")
-        scale = float(np.iinfo(raw.dtype).max) if raw.dtype.kind == "u" else 1.0
-        img = raw.astype(np.float64) / scale
-        if img.ndim == 2:
-            img = img[:, :, None]
-    if img.ndim == 3 and img.shape[2] == 3 and (img == img[..., :1]).all():
-        img = img[..., :1]  # RGB with equal channels is grayscale
-    if img.ndim != 3 or img.shape[2] != 1:
-        raise fail(source, where, f"table image {rel!r} is not grayscale "
-                   f"({img.shape[2] if img.ndim == 3 else img.ndim} channels)")
-    return img[..., 0]
-
-
-def _first_line(e: BaseException) -> str:
-    lines = str(e).strip().splitlines()
-    return lines[0][:120] if lines else ""
+    try:
+        return images.read_gray(path)
+    except (images.ImageError, OSError) as e:
+        reason = e if isinstance(e, images.ImageError) else images.Unreadable.of(e)
+        raise fail(source, where, f"table image {rel!r} {reason}") from None
 
 
 def normalise_holes(scene: Scene) -> Scene:
@@ -354,56 +296,19 @@ def _rows(a: Any) -> list:
 
 def scene_to_dict(scene: Scene) -> dict:
     """The canonical JSON document of a scene (see the module docstring)."""
-    mats = {}
-    for name, m in scene.materials.items():
-        md: dict[str, Any] = {"albedo": _rows(m.albedo)}
-        if m.specular != 0.0:
-            md["specular"] = _f(m.specular)
-        if m.shininess != 1.0:
-            md["shininess"] = _f(m.shininess)
-        if m.bump is not None:
-            b = m.bump
-            bd: dict[str, Any] = {
-                "table": copy.deepcopy(b.source) if b.source is not None else _rows(b.table),
-                "repeat": [_f(b.repeat[0]), _f(b.repeat[1])],
-                "scale": _f(b.scale),
-                "mode": b.mode,
-            }
-            if b.filter != 0.0:
-                bd["filter"] = _f(b.filter)
-            md["bump"] = bd
-        mats[name] = md
     objs = [
         {"name": o.name, "material": o.material, "polygons": [_polygon_dict(p) for p in o.polygons]}
         for o in scene.objects
     ]
-    lights = []
-    for light in scene.lights:
-        if isinstance(light, PointLight):
-            lights.append(
-                {
-                    "type": "point",
-                    "position": _rows(light.position),
-                    "intensity": _f(light.intensity),
-                }
-            )
-        else:
-            lights.append(
-                {
-                    "type": "directional",
-                    "direction": _rows(light.direction),
-                    "irradiance": _f(light.irradiance),
-                }
-            )
     c = scene.camera
     return {
         "format": FORMAT,
         "name": scene.name,
         "ambient": _f(scene.ambient),
         "background": _f(scene.background),
-        "materials": mats,
+        "materials": {name: _material_dict(m) for name, m in scene.materials.items()},
         "objects": objs,
-        "lights": lights,
+        "lights": [_light_dict(light) for light in scene.lights],
         "camera": {
             "eye": _rows(c.eye),
             "target": _rows(c.target),
@@ -412,6 +317,37 @@ def scene_to_dict(scene: Scene) -> dict:
             "width": int(c.width),
             "height": int(c.height),
         },
+    }
+
+
+def _material_dict(m: Material) -> dict:
+    md: dict[str, Any] = {"albedo": _rows(m.albedo)}
+    if m.specular != 0.0:
+        md["specular"] = _f(m.specular)
+    if m.shininess != 1.0:
+        md["shininess"] = _f(m.shininess)
+    if m.bump is not None:
+        b = m.bump
+        bd: dict[str, Any] = {
+            "table": copy.deepcopy(b.source) if b.source is not None else _rows(b.table),
+            "repeat": [_f(b.repeat[0]), _f(b.repeat[1])],
+            "scale": _f(b.scale),
+            "mode": b.mode,
+        }
+        if b.filter != 0.0:
+            bd["filter"] = _f(b.filter)
+        md["bump"] = bd
+    return md
+
+
+def _light_dict(light: PointLight | DirectionalLight) -> dict:
+    if isinstance(light, PointLight):
+        pos, intensity = _rows(light.position), _f(light.intensity)
+        return {"type": "point", "position": pos, "intensity": intensity}
+    return {
+        "type": "directional",
+        "direction": _rows(light.direction),
+        "irradiance": _f(light.irradiance),
     }
 
 

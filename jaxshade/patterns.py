@@ -16,10 +16,11 @@ from __future__ import annotations
 import inspect
 import math
 import numbers
-import warnings
 
 import numpy as np
 from jaxtyping import Float
+
+from . import images
 
 __all__ = ["grid", "bricks", "rivets", "letters", "from_image", "from_spec", "FONT_5X7"]
 
@@ -547,59 +548,29 @@ def letters(text: str = "JAX", size: int = 64, margin: int = 1) -> Float[np.ndar
 
 # ---------------------------------------------------------------------------- images
 def from_image(path) -> Float[np.ndarray, "h w"]:
-    """A hand-painted table (Blinn figure 8) from any image file scikit-image can read.
+    """A hand-painted table (Blinn figure 8) from an image file, read by
+    :func:`jaxshade.images.read_gray` with the same rules as a scene's table image.
 
-    Row 0 is the top of the image; white = high F. Integer images are scaled by their type's
-    maximum (8-bit: /255, 16-bit: /65535); float images must already lie in [0, 1]. RGB is
-    converted to gray with scikit-image's luminance weights (0.2125, 0.7154, 0.0721). An alpha
-    channel (gray+alpha or RGBA) is dropped when it is fully opaque and rejected otherwise, since
-    a transparent region has no height. The table must be at least 2×2.
+    Row 0 is the top of the image; white = high F. PNG is read with its full bit depth
+    (8-bit: /255, 16-bit: /65535), other formats through scikit-image (integer images scaled
+    by their type's maximum, float images must already lie in [0, 1]). An RGB image must have
+    equal channels (a colour image is refused: convert it to gray yourself, with the weights
+    you mean); an alpha channel is dropped when it is fully opaque and refused otherwise,
+    since a transparent region has no height. The table must be at least 2×2 and at most
+    ``images.MAX_TABLE_PIXELS`` entries (a PNG's size is checked from its header).
     """
-    import skimage.color
-    import skimage.io
-
     where = f"from_image({str(path)!r})"
     try:
-        with warnings.catch_warnings():  # imageio's plugin probing warns about legacy plugins
-            warnings.simplefilter("ignore", DeprecationWarning)
-            img = skimage.io.imread(str(path))
-    except Exception as exc:  # unreadable / missing / not an image: a user-input error
-        raise ValueError(f"{where}: cannot read image: {exc}") from exc
-    img = np.asarray(img)
-    if np.issubdtype(img.dtype, np.bool_):
-        img = img.astype(np.float64)
-        full = 1.0
-    elif np.issubdtype(img.dtype, np.integer):
-        if np.issubdtype(img.dtype, np.signedinteger) and img.min() < 0:
-            raise ValueError(f"{where}: negative pixel values in a {img.dtype} image")
-        full = float(np.iinfo(img.dtype).max)
-        img = img.astype(np.float64) / full
-        full = 1.0
-    elif np.issubdtype(img.dtype, np.floating):
-        img = img.astype(np.float64)
-        if not np.all(np.isfinite(img)) or img.min() < 0 or img.max() > 1:
-            raise ValueError(f"{where}: a floating-point image must hold values in [0, 1]")
-        full = 1.0
-    else:
-        raise ValueError(f"{where}: unsupported pixel type {img.dtype}")
-
-    if img.ndim == 3 and img.shape[-1] in (2, 4):
-        alpha = img[..., -1]
-        if not np.all(alpha == full):
-            raise ValueError(
-                f"{where}: the image has a non-opaque alpha channel; a bump table needs a height "
-                "everywhere (flatten the image first)"
-            )
-        img = img[..., :-1]
-    if img.ndim == 3 and img.shape[-1] == 3:
-        img = skimage.color.rgb2gray(img)
-    elif img.ndim == 3 and img.shape[-1] == 1:
-        img = img[..., 0]
-    if img.ndim != 2:
-        raise ValueError(f"{where}: expected a grayscale or RGB image, got shape {img.shape}")
+        img = images.read_gray(path)
+    except images.Unreadable as e:
+        raise ValueError(f"{where}: cannot read image: {e.detail}") from None
+    except OSError as e:  # missing file, a folder, no permission
+        raise ValueError(f"{where}: cannot read image: {e}") from None
+    except images.ImageError as e:
+        raise ValueError(f"{where}: the image {e}") from None
     if img.shape[0] < 2 or img.shape[1] < 2:
         raise ValueError(f"{where}: a bump table must be at least 2x2, got {img.shape}")
-    return np.clip(img, 0.0, 1.0)
+    return img
 
 
 # ---------------------------------------------------------------------------- spec

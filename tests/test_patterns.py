@@ -1,6 +1,7 @@
 """Bump-table generators: shapes, ranges, seamless tiling, the rivet's sphere, letters, images."""
 
 import numpy as np
+import png
 import pytest
 import skimage.io
 
@@ -120,10 +121,19 @@ def test_from_image_8_and_16_bit_and_rgb(tmp_path):
     g16 = rng.integers(0, 65536, (4, 3), dtype=np.uint16)
     skimage.io.imsave(tmp_path / "g16.png", g16, check_contrast=False)
     np.testing.assert_allclose(patterns.from_image(tmp_path / "g16.png"), g16 / 65535.0)
+    # one RGB rule with scene tables (docs/images.md): equal channels are gray, colour is refused
+    gray_rgb = np.repeat(g8[:, :, None], 3, axis=2)
+    skimage.io.imsave(tmp_path / "gray_rgb.png", gray_rgb, check_contrast=False)
+    np.testing.assert_array_equal(patterns.from_image(tmp_path / "gray_rgb.png"), g8 / 255.0)
     rgb = rng.integers(0, 256, (6, 4, 3), dtype=np.uint8)
     skimage.io.imsave(tmp_path / "rgb.png", rgb, check_contrast=False)
-    want = (rgb / 255.0) @ np.array([0.2125, 0.7154, 0.0721])
-    np.testing.assert_allclose(patterns.from_image(tmp_path / "rgb.png"), want, atol=1e-12)
+    with pytest.raises(ValueError, match="rgb.png.*not grayscale"):
+        patterns.from_image(tmp_path / "rgb.png")
+    # 16-bit RGB keeps its 16 bits (pypng; Pillow would read it as 8-bit)
+    g16_rgb = np.repeat(g16[:, :, None], 3, axis=2).reshape(g16.shape[0], -1)
+    with open(tmp_path / "g16_rgb.png", "wb") as f:
+        png.Writer(g16.shape[1], g16.shape[0], greyscale=False, bitdepth=16).write(f, g16_rgb)
+    np.testing.assert_array_equal(patterns.from_image(tmp_path / "g16_rgb.png"), g16 / 65535.0)
     # row 0 of the table is the top row of the image
     assert patterns.from_image(tmp_path / "g8.png")[0, 0] == g8[0, 0] / 255.0
 

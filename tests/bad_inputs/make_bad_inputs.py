@@ -9,7 +9,7 @@ below. ``catalogue.json`` maps each file to ``{"kind", "fragment"}``: ``kind`` i
 (given as TARGET to ``fit-light`` and ``fit-bump``) or ``bump`` (a scene whose bump table is a
 bad image, given to every verb that loads a scene); ``fragment`` is what the one-line error
 must contain besides the file's name, written by hand from the readers' documented rules
-(``jaxshade/targets.py``, ``scene-format.md``), not copied from their output.
+(``docs/images.md``, ``scene-format.md``), not copied from their output.
 """
 
 from __future__ import annotations
@@ -210,8 +210,8 @@ BUMPS = {
                               "'bumps/huge-header.png'"),
     "bump-gray-alpha.json": ("bumps/gray-alpha.png", lambda: image_png(8, 8, 8, 4),
                              "'bumps/gray-alpha.png'"),
-    # not catalogued (fragment None): accepted today as a flat table, a library bug kept as a
-    # strict xfail in tests/test_bad_inputs.py
+    # not catalogued (fragment None): a 16-bit RGBA table, refused for its alpha channel
+    # (tests/test_bad_inputs.py::test_bump_rgba16_is_refused_not_read_as_zeros)
     "bump-rgba16.json": ("bumps/rgba16.png", lambda: image_png(8, 8, 16, 6), None),
     "bump-color.json": ("bumps/color.png", lambda: image_png(8, 8, 8, 2),
                         "'bumps/color.png' is not grayscale"),
