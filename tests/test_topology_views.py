@@ -15,8 +15,7 @@ from jaxshade.io import load_scene
 from jaxshade.reference.camera import pinhole_frame, project
 from jaxshade.scene import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject
 from jaxshade.svg import hidden_line_svg
-from jaxshade.topology import VISIBLE, compute_shadows, compute_topology
-from jaxshade.topology._build import compute_view
+from jaxshade.topology import VISIBLE, compute_shadows, compute_topology, compute_view
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 SMALL = ["cube-on-floor", "two-lights", "holes", "demo", "cyclic", "interpenetrating"]

@@ -3,13 +3,13 @@
 See ``docs/topology.md``. The contract (planes, fragments) is in :mod:`.types`.
 """
 
-from ._build import compute_shadows as compute_shadows
-from ._build import compute_topology as compute_topology
-from ._build import compute_view as compute_view
 from .measure import fragment_polygons as fragment_polygons
 from .measure import lit_areas as lit_areas
 from .measure import polygon_areas as polygon_areas
 from .measure import shadowed_scene as shadowed_scene
+from .pipeline import compute_shadows as compute_shadows
+from .pipeline import compute_topology as compute_topology
+from .pipeline import compute_view as compute_view
 from .recompute import SingularVertexError as SingularVertexError
 from .recompute import plane_equations as plane_equations
 from .recompute import recompute_vertices as recompute_vertices

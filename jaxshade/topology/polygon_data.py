@@ -1,4 +1,4 @@
-"""Flat numpy view of a scene's polygons, built once per clipper run.
+"""Flat numpy view of a scene's polygons (:class:`PolyData`), built once per clipper run.
 
 Every polygon gets its unit front normal ``n``, plane offset ``o`` (n·x = o), centroid ``c``
 (mean of the outer ring, as :func:`jaxshade.scene.polygon_plane`), and an orthonormal frame

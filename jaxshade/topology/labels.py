@@ -5,19 +5,82 @@ endpoints lie within ``tol`` of. Edges shorter than ``short`` (snap-rounding art
 point where several lines meet) are collapsed; consecutive edges sharing a line are merged; a
 vertex is then the pair of lines of the two runs that meet there, the best-conditioned pair
 (largest |sin| of the angle between the lines) when a run matches several lines.
+
+Data: a run of edges is a :class:`Run`; while a ring is labelled its vertices are
+:class:`RingVertex` (two line indices into the receiver's :class:`LineSet`); where two lines
+are asked to meet, :func:`_junction` answers with a :class:`Junction` (a corner, the same line,
+or no corner); the result is :class:`LabelledVertex` (two line specs).
 """
 
 from __future__ import annotations
 
+import enum
+from dataclasses import dataclass
+
 import numpy as np
 import shapely
+from jaxtyping import Float
 
-from ._lines import LineSet
+from .candidate_lines import LineSet, LineSpec
 from .types import TopologyError
 
 # lines closer to parallel than this cannot make a corner (see _merge_collinear)
 PARALLEL = 1e-9
 THIN = 8.0  # drop output pieces (and holes) with area < THIN × grid × perimeter
+
+
+@dataclass(frozen=True, eq=False)
+class LabelledVertex:
+    """A fragment vertex: the two line specs whose planes (with the receiver's) meet there.
+
+    position: the clipper's snapped 2D point in the receiver's frame; sin: |sin| of the angle
+    between the two lines; snapped: the snapped 3D point when known directly (a vertex reused
+    from another topology), else None (``position`` in the receiver's frame).
+    """
+
+    planes: tuple[LineSpec, LineSpec]
+    position: Float[np.ndarray, "2"]
+    sin: float
+    snapped: Float[np.ndarray, "3"] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class RingVertex:
+    """A vertex while its ring is labelled: lines (p before it, q after it) as indices into
+    the receiver's LineSet, the snapped 2D position and |sin| of the angle between them."""
+
+    lines: tuple[int, int]
+    position: Float[np.ndarray, "2"]
+    sin: float
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """Consecutive output edges first..last (edge indices in the ring) sharing ``lines``."""
+
+    lines: frozenset[int]
+    first: int
+    last: int
+
+
+class Meeting(enum.Enum):
+    """How two lines meet at a set of coincident snapped points."""
+
+    CORNER = "corner"  # they make a corner within the grid of the points: one vertex
+    SAME_LINE = "same line"  # p = q: no corner there, the points drop out
+    NO_CORNER = "no corner"  # nearly parallel, or their meeting point is too far
+
+
+@dataclass(frozen=True, eq=False)
+class Junction:
+    """The answer of :func:`_junction`: the meeting, and the vertex for a CORNER."""
+
+    meeting: Meeting
+    vertex: RingVertex | None = None
+
+    def vertices(self) -> list[RingVertex]:
+        """The vertices this junction puts in a ring: one for a corner, none otherwise."""
+        return [] if self.vertex is None else [self.vertex]
 
 
 def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
@@ -42,9 +105,7 @@ def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
 def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: str):
     """Label every ring of every part.
 
-    Returns a list (per part) of lists (per ring, outer first) of vertices, each
-    ``(spec_p, spec_q, xy, sin)``: the two line specs, the snapped 2D position and |sin| of the
-    angle between the two lines.
+    Returns a list (per part) of lists (per ring, outer first) of :class:`LabelledVertex`.
     """
     if not parts:
         return []
@@ -85,33 +146,34 @@ def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: s
             continue
         if not dropped[pi]:
             out[pi].append(ring)
-    return [[_canonical(r) for r in _merge_touching_rings(p, abc, g, lines.spec)]
+    return [[_canonical(r, lines.spec) for r in _merge_touching_rings(p, abc, g)]
             for p, d in zip(out, dropped, strict=True) if p and not d]
 
 
-def _canonical(ring):
+def _canonical(ring: list[RingVertex], specs: list[LineSpec]) -> list[LabelledVertex]:
     """Start at the smallest label pair (shapely's choice of first vertex must not change the
-    topology's signature) and drop the line indices: ``(spec_p, spec_q, xy, sin)``."""
-    r0 = min(range(len(ring)), key=lambda r: ring[r][0])
-    return [v[1:] for v in ring[r0:] + ring[:r0]]
+    topology's signature) and name the lines by their specs."""
+    r0 = min(range(len(ring)), key=lambda r: ring[r].lines)
+    return [LabelledVertex((specs[v.lines[0]], specs[v.lines[1]]), v.position, v.sin)
+            for v in ring[r0:] + ring[:r0]]
 
 
-def _junction(abc, specs, p, q, points, g):
-    """The vertex where line p (before) meets line q (after) at ``points`` (coincident
-    positions, snapped), or "drop" when p = q (no corner there), or None when p and q do not
-    make a corner within ``g`` of the points."""
+def _junction(abc, p: int, q: int, points: tuple[RingVertex, ...], g: float) -> Junction:
+    """Where line p (before) meets line q (after) at ``points`` (coincident positions,
+    snapped): a CORNER (one vertex at the points' mean position) when the lines meet within
+    ``g`` of the points' own exact positions, SAME_LINE when p = q, else NO_CORNER."""
     if p == q:
-        return "drop"
+        return Junction(Meeting.SAME_LINE)
     if _sin(abc, p, q) < CONCURRENT_SIN:
-        return None
+        return Junction(Meeting.NO_CORNER)
     x = _meet(abc, p, q)
-    if max(np.hypot(*(x - _meet(abc, *v[0]))) for v in points) >= g:
-        return None
-    pos = np.mean([v[3] for v in points], axis=0)
-    return ((p, q), specs[p], specs[q], pos, _sin(abc, p, q))
+    if max(np.hypot(*(x - _meet(abc, *v.lines))) for v in points) >= g:
+        return Junction(Meeting.NO_CORNER)
+    pos = np.mean([v.position for v in points], axis=0)
+    return Junction(Meeting.CORNER, RingVertex((p, q), pos, _sin(abc, p, q)))
 
 
-def _merge_touching_rings(rings, abc, g, specs):
+def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float):
     """Join two rings of one part that share an edge (reversed) in exact coordinates.
 
     Where an occluder pierces the receiver, its shadow (on one side of the piercing line) and
@@ -124,12 +186,12 @@ def _merge_touching_rings(rings, abc, g, specs):
     changed = True
     while changed and len(rings) > 1:
         changed = False
-        xs = [np.array([_meet(abc, *v[0]) for v in r]) for r in rings]
+        xs = [np.array([_meet(abc, *v.lines) for v in r]) for r in rings]
         for a in range(len(rings)):
             for b in range(a + 1, len(rings)):
-                merged = _splice(rings[a], rings[b], xs[a], xs[b], abc, g, specs)
+                merged = _splice(rings[a], rings[b], xs[a], xs[b], abc, g)
                 if merged is not None:
-                    rings[a] = _collapse_concurrent(merged, abc, g, specs)
+                    rings[a] = _collapse_concurrent(merged, abc, g)
                     del rings[b]
                     changed = True
                     break
@@ -138,7 +200,7 @@ def _merge_touching_rings(rings, abc, g, specs):
     return rings
 
 
-def _splice(ra, rb, xa, xb, abc, g, specs):
+def _splice(ra, rb, xa, xb, abc, g):
     """``ra`` and ``rb`` joined across an edge ra[i] -> ra[i+1] equal to rb[j+1] -> rb[j]
     (exact positions within ``g``), or None."""
     lo, hi = np.maximum(xa.min(0), xb.min(0)), np.minimum(xa.max(0), xb.max(0))
@@ -152,13 +214,13 @@ def _splice(ra, rb, xa, xb, abc, g, specs):
     for i, j in np.argwhere((d1 < g) & (d2 < g) & long[:, None]):
         i, j = int(i), int(j)
         ai, ai1, bj, bj1 = ra[i], ra[(i + 1) % na], rb[j], rb[(j + 1) % nb]
-        j1 = _junction(abc, specs, ai[0][0], bj1[0][1], (ai, bj1), g)  # A[i] = B[j+1]
-        j2 = _junction(abc, specs, bj[0][0], ai1[0][1], (bj, ai1), g)  # B[j] = A[i+1]
-        if j1 is None or j2 is None:
+        j1 = _junction(abc, ai.lines[0], bj1.lines[1], (ai, bj1), g)  # A[i] = B[j+1]
+        j2 = _junction(abc, bj.lines[0], ai1.lines[1], (bj, ai1), g)  # B[j] = A[i+1]
+        if Meeting.NO_CORNER in (j1.meeting, j2.meeting):
             continue
         path_a = [ra[(i + 2 + k) % na] for k in range(na - 2)]  # A[i+2] .. A[i-1]
         path_b = [rb[(j + 2 + k) % nb] for k in range(nb - 2)]  # B[j+2] .. B[j-1]
-        ring = ([] if j2 == "drop" else [j2]) + path_a + ([] if j1 == "drop" else [j1]) + path_b
+        ring = j2.vertices() + path_a + j1.vertices() + path_b
         if len(ring) >= 3:
             return ring
     return None
@@ -182,7 +244,7 @@ def _sin(abc, x, y) -> float:
     return abs(abc[x, 0] * abc[y, 1] - abc[x, 1] * abc[y, 0])
 
 
-def _merge_collinear(runs, xy, abc, tol, short):
+def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
     """Merge neighbouring runs on coincident lines (collinear edges of different polygons,
     e.g. the shadows of two aligned box tops): the vertex between them is not a corner.
 
@@ -203,15 +265,14 @@ def _merge_collinear(runs, xy, abc, tol, short):
             a, b = runs[r - 1], runs[r]
             if a is b:
                 break
-            pa, pb = xy[a[2]], xy[(b[3] + 1) % m]
-            pj = xy[b[2]]
+            pa, pb = xy[a.first], xy[(b.last + 1) % m]
+            pj = xy[b.first]
             if any((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
                    or (_sin(abc, x, y) < PARALLEL
                        and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
-                   for x in a[1] for y in b[0]):
-                one = _run_lines(a[0] | a[1] | b[0] | b[1], xy[a[2]], xy[(b[3] + 1) % m],
-                                 abc, tol)
-                runs[r - 1] = [one, one, a[2], b[3]]
+                   for x in a.lines for y in b.lines):
+                one = _run_lines(a.lines | b.lines, pa, pb, abc, tol)
+                runs[r - 1] = Run(one, a.first, b.last)
                 del runs[r]
                 changed = True
                 break
@@ -238,7 +299,7 @@ def _meet(abc, x, y) -> np.ndarray:
 CONCURRENT_SIN = 1e-6
 
 
-def _collapse_concurrent(ring, abc, g, specs):
+def _collapse_concurrent(ring: list[RingVertex], abc, g: float) -> list[RingVertex]:
     """Drop runs whose exact length is below one grid unit ``g``: three concurrent lines.
 
     Where an occluder edge pierces the receiver, the occluder's own plane, the edge's shadow
@@ -254,13 +315,13 @@ def _collapse_concurrent(ring, abc, g, specs):
         changed = False
         for k in range(len(ring)):
             j = (k + 1) % len(ring)
-            (p, _), (_, q) = ring[k][0], ring[j][0]
-            if p == q or np.hypot(*(_meet(abc, *ring[k][0]) - _meet(abc, *ring[j][0]))) >= g:
+            (p, _), (_, q) = ring[k].lines, ring[j].lines
+            if p == q or np.hypot(*(_meet(abc, *ring[k].lines) - _meet(abc, *ring[j].lines))) >= g:
                 continue
-            merged = _junction(abc, specs, p, q, (ring[k], ring[j]), g)
-            if merged is None:
+            merged = _junction(abc, p, q, (ring[k], ring[j]), g)
+            if merged.meeting is not Meeting.CORNER:
                 continue
-            ring = [merged if i == k else v for i, v in enumerate(ring) if i != j]
+            ring = [merged.vertex if i == k else v for i, v in enumerate(ring) if i != j]
             changed = True
             break
     return ring
@@ -287,7 +348,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
     if start is None:
         return None  # all edges on one line: a degenerate sliver
     order = keep[start:] + keep[:start]
-    # runs of edges sharing a line: [first-edge lines, last-edge lines, first edge, last edge]
+    # runs of edges sharing a line
     runs = []
     cur, first = sets[order[0]], order[0]
     last = first
@@ -296,16 +357,16 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
         if nxt:
             cur, last = nxt, k
         else:
-            runs.append([cur, cur, first, last])
+            runs.append(Run(cur, first, last))
             cur, first, last = sets[k], k, k
-    runs.append([cur, cur, first, last])
+    runs.append(Run(cur, first, last))
     runs = _merge_collinear(runs, xy, abc, tol, short)
-    if runs is None or len(runs) < 3:
+    if len(runs) < 3:
         return None
     ring = []
     for r in range(len(runs)):
-        _, sa, _, la = runs[r - 1]
-        sb, _, fb, _ = runs[r]
+        sa, la = runs[r - 1].lines, runs[r - 1].last
+        sb, fb = runs[r].lines, runs[r].first
         # snapped junction: from the end of edge la to the start of edge fb (short edges between)
         p_end = xy[(la + 1) % m]
         p_start = xy[fb]
@@ -322,5 +383,5 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
                 f"{where}: vertex near {pos.tolist()} is between parallel lines "
                 f"{specs[best[0]]} and {specs[best[1]]}"
             )
-        ring.append((best, specs[best[0]], specs[best[1]], pos, bs))
-    return _collapse_concurrent(ring, abc, short / 8.0, specs)  # keeps at least 3 vertices
+        ring.append(RingVertex(best, pos, bs))
+    return _collapse_concurrent(ring, abc, short / 8.0)  # keeps at least 3 vertices

@@ -1,0 +1,157 @@
+"""Candidate lines in a receiver's plane, each with the 3D plane that cuts the receiver along it.
+
+A line is ``A s + B t = C`` in the receiver's local (u, v) frame with (A, B) unit, plus a 2D
+segment (the part of the line where an output edge can legitimately lie) and a *spec* saying how
+to build its plane for the planes table (see :mod:`jaxshade.topology.types` and
+:mod:`.plane_table`). The specs are frozen (hashable) dataclasses:
+
+* :class:`EdgePlane` ``(receiver, edge)``: FIXED edge plane of a receiver through its ring edge;
+* :class:`SourceEdgePlane` ``(kind, light, edge)``: SHADOW/SIGHT plane through a source and a
+  scene edge;
+* :class:`PolygonPlane` ``(polygon)``: FIXED, a polygon's own plane (an occluder cut by the
+  receiver's plane);
+* :class:`RawPlane` ``(kind, light, fixed, a, b)``: explicit data (clip-plane cuts, the near
+  plane, planes copied from another topology).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from jaxtyping import Float
+
+from .polygon_data import PolyData, cross
+
+
+@dataclass(frozen=True)
+class EdgePlane:
+    """FIXED plane through ring edge ``edge`` of polygon ``receiver``, normal n_R × edge."""
+
+    receiver: int
+    edge: int
+
+
+@dataclass(frozen=True)
+class SourceEdgePlane:
+    """Plane of kind ``kind`` (SHADOW or SIGHT) through a source and scene edge ``edge``."""
+
+    kind: int
+    light: int  # the light index for SHADOW (-1 for the eye)
+    edge: int
+
+
+@dataclass(frozen=True)
+class PolygonPlane:
+    """FIXED: polygon ``polygon``'s own plane."""
+
+    polygon: int
+
+
+@dataclass(frozen=True)
+class RawPlane:
+    """A planes-table row given directly: kind, light, fixed (n, o) and the points a, b."""
+
+    kind: int
+    light: int
+    fixed: tuple[float, float, float, float]
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+
+
+LineSpec = EdgePlane | SourceEdgePlane | PolygonPlane | RawPlane
+
+
+class LineSet:
+    """Append-only columns of candidate lines for one receiver."""
+
+    def __init__(self) -> None:
+        self.abc: list[np.ndarray] = []
+        self.seg: list[np.ndarray] = []
+        self.spec: list[LineSpec] = []
+
+    def add(self, w: np.ndarray, rhs: np.ndarray, seg: np.ndarray, specs: list[LineSpec],
+            u: np.ndarray, v: np.ndarray) -> None:
+        """Add the traces of planes w·x = rhs (x relative to the receiver's origin).
+
+        w: (k, 3) plane normals, rhs: (k,), seg: (k, 2, 2) 2D segments. Planes (nearly)
+        parallel to the receiver (no trace) are skipped.
+        """
+        w = np.atleast_2d(w)
+        a = w @ u
+        b = w @ v
+        nrm = np.hypot(a, b)
+        ok = nrm > 1e-12 * np.linalg.norm(w, axis=1)
+        if not np.any(ok):
+            return
+        nrm = np.where(ok, nrm, 1.0)
+        abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
+        self.abc.append(abc[ok])
+        self.seg.append(np.asarray(seg)[ok])
+        self.spec.extend(s for s, k in zip(specs, ok, strict=True) if k)
+
+    def extend(self, *others: LineSet) -> None:
+        """Append the lines of ``others``, in order."""
+        for other in others:
+            self.abc.extend(other.abc)
+            self.seg.extend(other.seg)
+            self.spec.extend(other.spec)
+
+    def arrays(self) -> tuple[Float[np.ndarray, "L 3"], Float[np.ndarray, "L 2 2"]]:
+        """(abc, seg): every line's (A, B, C) and its 2D segment."""
+        if not self.abc:
+            return np.zeros((0, 3)), np.zeros((0, 2, 2))
+        return np.concatenate(self.abc), np.concatenate(self.seg)
+
+
+def joined(*sets: LineSet) -> LineSet:
+    """A new LineSet with the lines of ``sets``, in order."""
+    out = LineSet()
+    out.extend(*sets)
+    return out
+
+
+def trace(w: np.ndarray, rhs: float, u: np.ndarray, v: np.ndarray):
+    """The trace (a, b, r, ok) of the plane w·x = rhs in the frame (u, v): a s + b t = r with
+    (a, b) unit; ok False (zeros) when the plane is (nearly) parallel to the receiver."""
+    a, b = float(w @ u), float(w @ v)
+    nrm = np.hypot(a, b)
+    if nrm <= 1e-12 * np.linalg.norm(w):
+        return 0.0, 0.0, 0.0, False
+    return a / nrm, b / nrm, float(rhs) / nrm, True
+
+
+def edge_plane_lines(pd: PolyData, j: int, i: int, lines: LineSet) -> None:
+    """Add the lines where polygon j's FIXED edge planes cut receiver i (segments: the edges
+    themselves in i's frame). j = i gives the receiver's own edges."""
+    c, u, v = pd.c[i], pd.u[i], pd.v[i]
+    e0, e1 = pd.poly_estart[j], pd.poly_estart[j + 1]
+    A, B = pd.vert[pd.edge_a[e0:e1]] - c, pd.vert[pd.edge_b[e0:e1]] - c
+    w = cross(pd.n[j], B - A)
+    seg = np.stack([np.stack([A @ u, A @ v], 1), np.stack([B @ u, B @ v], 1)], axis=1)
+    lines.add(w, np.einsum("ij,ij->i", w, A), seg, [EdgePlane(j, int(e)) for e in range(e0, e1)],
+              u, v)
+
+
+def line_in_box(abc: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray:
+    """The segment of line A s + B t = C inside the box (x0, y0, x1, y1); (2, 2).
+
+    Falls back to a degenerate segment at the foot of the origin when the line misses the box
+    (such a line can match no output edge anyway).
+    """
+    a, b, c = abc
+    x0, y0, x1, y1 = box
+    p = np.array([a * c, b * c])  # foot of the perpendicular from the origin
+    d = np.array([-b, a])
+    # parametric clip of p + t d against the box (Liang-Barsky)
+    t0, t1 = -np.inf, np.inf
+    for pk, dk, lo, hi in ((p[0], d[0], x0, x1), (p[1], d[1], y0, y1)):
+        if abs(dk) < 1e-300:
+            if pk < lo or pk > hi:
+                return np.array([p, p])
+            continue
+        ta, tb = (lo - pk) / dk, (hi - pk) / dk
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+    if t0 > t1:
+        return np.array([p, p])
+    return np.array([p + t0 * d, p + t1 * d])

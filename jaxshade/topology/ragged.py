@@ -1,0 +1,15 @@
+"""Ragged (offset-indexed) arrays: the one gather used for polygons' vertices and edges."""
+
+from __future__ import annotations
+
+import numpy as np
+from jaxtyping import Int
+
+
+def ragged_index(
+    starts: Int[np.ndarray, " K"], counts: Int[np.ndarray, " K"]
+) -> tuple[Int[np.ndarray, " M"], Int[np.ndarray, " K+1"]]:
+    """The indices of the ranges ``starts[k] : starts[k] + counts[k]`` concatenated, and the
+    offsets of each range in that concatenation (``offs[k] : offs[k + 1]``), M = sum(counts)."""
+    offs = np.concatenate([[0], np.cumsum(counts)])
+    return np.repeat(starts - offs[:-1], counts) + np.arange(offs[-1]), offs
