@@ -864,15 +864,15 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     the quad-plane trace between the shadow and sight lines, so the VISLIT hole ring had two
     vertices at that point from different plane pairs, 2.2e-12 apart in a rounding direction
     that folded the ring: the reference refused the projected fragment as self-intersecting.
-    The labeller now collapses such zero-length runs (``_labels._collapse_concurrent``).
+    The labeller now collapses such zero-length runs (``labels._collapse_concurrent``).
     Checked: every projected fragment is a valid polygon, the clipper's invariants and the
     ray-cast oracle hold, the reference renders, JAX matches it to 1e-9 (``run_case``).
     """
-    from jaxshade.topology import _labels, compute_topology
+    from jaxshade.topology import compute_topology, labels
 
     scene, _ = _regression_passes("occluder-pierces-receiver")
     # without the collapse, the zero-length-edge invariant names the problem
-    monkeypatch.setattr(_labels, "_collapse_concurrent", lambda ring, *args: ring)
+    monkeypatch.setattr(labels, "_collapse_concurrent", lambda ring, *args: ring)
     with pytest.raises(CaseFailure, match="zero_length_edge"):
         check_topology(scene, compute_topology(scene))
 
@@ -884,10 +884,10 @@ def test_fuzz_regression_holes_sharing_an_edge_are_joined(name, monkeypatch):
     other, both ending on that line between the same two piercing points. The VISLIT fragment
     had them as two holes sharing an edge in exact coordinates (the snapped output kept a sliver
     of a grid unit between them): no valid polygon, and the reference refused it. The labeller
-    now joins such rings (``_labels._merge_touching_rings``); checked as in the test above."""
-    from jaxshade.topology import _labels
+    now joins such rings (``labels._merge_touching_rings``); checked as in the test above."""
+    from jaxshade.topology import labels
 
     _, doc = _regression_passes(name)
-    monkeypatch.setattr(_labels, "_merge_touching_rings", lambda rings, *args: rings)
+    monkeypatch.setattr(labels, "_merge_touching_rings", lambda rings, *args: rings)
     with pytest.raises(CaseFailure, match="not a valid polygon"):
         run_case(doc, corrupted=False)

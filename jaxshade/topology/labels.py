@@ -327,7 +327,36 @@ def _collapse_concurrent(ring: list[RingVertex], abc, g: float) -> list[RingVert
     return ring
 
 
-def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
+def _runs(order: list[int], sets: list[frozenset]) -> list[Run]:
+    """The runs of consecutive edges (in ``order``) that share a line."""
+    runs = []
+    cur, first = sets[order[0]], order[0]
+    last = first
+    for k in order[1:]:
+        nxt = cur & sets[k]
+        if nxt:
+            cur, last = nxt, k
+        else:
+            runs.append(Run(cur, first, last))
+            cur, first, last = sets[k], k, k
+    runs.append(Run(cur, first, last))
+    return runs
+
+
+def _best_pair(sa: frozenset, sb: frozenset, abc) -> tuple[float, tuple[int, int]]:
+    """(|sin|, (a, b)): the best-conditioned pair of a line of ``sa`` and one of ``sb``;
+    among pairs within 2x of the best, the first in creation order, so that a small parameter
+    change does not flip the choice (stable signature)."""
+    pairs = [(abs(abc[a, 0] * abc[b, 1] - abc[a, 1] * abc[b, 0]), a, b)
+             for a in sorted(sa) for b in sorted(sb)]
+    top = max(p[0] for p in pairs)
+    bs, ba, bb = min((p for p in pairs if p[0] >= 0.5 * top), key=lambda p: (p[1], p[2]))
+    return bs, (ba, bb)
+
+
+def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVertex] | None:
+    """One ring's vertices from its snapped points ``xy`` (m, 2), the line set of each edge
+    and the edge lengths; None when the ring collapses under the grid."""
     m = xy.shape[0]
     keep = [k for k in range(m) if lens[k] >= short]
     if len(keep) < 3:
@@ -347,20 +376,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
             break
     if start is None:
         return None  # all edges on one line: a degenerate sliver
-    order = keep[start:] + keep[:start]
-    # runs of edges sharing a line
-    runs = []
-    cur, first = sets[order[0]], order[0]
-    last = first
-    for k in order[1:]:
-        nxt = cur & sets[k]
-        if nxt:
-            cur, last = nxt, k
-        else:
-            runs.append(Run(cur, first, last))
-            cur, first, last = sets[k], k, k
-    runs.append(Run(cur, first, last))
-    runs = _merge_collinear(runs, xy, abc, tol, short)
+    runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy, abc, tol, short)
     if len(runs) < 3:
         return None
     ring = []
@@ -371,13 +387,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where):
         p_end = xy[(la + 1) % m]
         p_start = xy[fb]
         pos = 0.5 * (p_end + p_start)
-        # best-conditioned pair; among pairs within 2x of the best, the first in creation
-        # order, so that a small parameter change does not flip the choice (stable signature)
-        pairs = [(abs(abc[a, 0] * abc[b, 1] - abc[a, 1] * abc[b, 0]), a, b)
-                 for a in sorted(sa) for b in sorted(sb)]
-        top = max(p[0] for p in pairs)
-        bs, ba, bb = min((p for p in pairs if p[0] >= 0.5 * top), key=lambda p: (p[1], p[2]))
-        best = (ba, bb)
+        bs, best = _best_pair(sa, sb, abc)
         if bs < 1e-12:
             raise TopologyError(
                 f"{where}: vertex near {pos.tolist()} is between parallel lines "

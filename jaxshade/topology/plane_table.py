@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .candidate_lines import EdgePlane, LineSpec, PolygonPlane, RawPlane, SourceEdgePlane
@@ -13,32 +11,23 @@ from .types import FIXED, SHADOW, Planes
 _Z3, _Z4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class PlaneRow:
-    """One row of :class:`~jaxshade.topology.types.Planes` (hashable: equal rows are one plane)."""
-
-    kind: int
-    light: int
-    fixed: tuple[float, float, float, float]
-    a: tuple[float, float, float]
-    b: tuple[float, float, float]
-
-
-def plane_row(spec: LineSpec, pd: PolyData) -> PlaneRow:
-    """The planes-table row that a line spec names (see :mod:`.candidate_lines`)."""
+def plane_row(spec: LineSpec, pd: PolyData) -> RawPlane:
+    """The planes-table row that a line spec names (see :mod:`.candidate_lines`), as the
+    :class:`RawPlane` that names it directly (light -1 unless SHADOW; equal rows are one
+    plane)."""
     if isinstance(spec, EdgePlane):
         a, b = pd.vert[pd.edge_a[spec.edge]], pd.vert[pd.edge_b[spec.edge]]
         n = cross(pd.n[spec.receiver], b - a)
-        return PlaneRow(FIXED, -1, (*n.tolist(), float(n @ a)), _Z3, _Z3)
+        return RawPlane(FIXED, -1, (*n.tolist(), float(n @ a)), _Z3, _Z3)
     if isinstance(spec, PolygonPlane):
         p = spec.polygon
-        return PlaneRow(FIXED, -1, (*pd.n[p].tolist(), float(pd.o[p])), _Z3, _Z3)
+        return RawPlane(FIXED, -1, (*pd.n[p].tolist(), float(pd.o[p])), _Z3, _Z3)
     if isinstance(spec, SourceEdgePlane):
         a, b = pd.vert[pd.edge_a[spec.edge]], pd.vert[pd.edge_b[spec.edge]]
-        return PlaneRow(spec.kind, spec.light if spec.kind == SHADOW else -1, _Z4,
+        return RawPlane(spec.kind, spec.light if spec.kind == SHADOW else -1, _Z4,
                         tuple(a.tolist()), tuple(b.tolist()))
     if isinstance(spec, RawPlane):
-        return PlaneRow(spec.kind, spec.light if spec.kind == SHADOW else -1, tuple(spec.fixed),
+        return RawPlane(spec.kind, spec.light if spec.kind == SHADOW else -1, tuple(spec.fixed),
                         tuple(spec.a), tuple(spec.b))
     raise TypeError(f"not a line spec: {spec!r}")
 
@@ -48,8 +37,8 @@ class PlaneTable:
 
     def __init__(self, pd: PolyData) -> None:
         self.pd = pd
-        self.rows: list[PlaneRow] = []
-        self.by_row: dict[PlaneRow, int] = {}
+        self.rows: list[RawPlane] = []
+        self.by_row: dict[RawPlane, int] = {}
         self.by_spec: dict[LineSpec, int] = {}
 
     def intern(self, spec: LineSpec) -> int:

@@ -63,28 +63,26 @@ class PolyData:
         return int(self.n.shape[0])
 
 
+def _plane_frame(vertices: np.ndarray):
+    """(n, c, u, v) of a polygon's outer ring (k, 3): Newell normal, centroid, frame."""
+    r0 = vertices - vertices[0]
+    n = cross(r0, np.roll(r0, -1, axis=0)).sum(axis=0)
+    n = n / np.linalg.norm(n)
+    u, v = frame_of(n)
+    return n, vertices.mean(axis=0), u, v
+
+
 def poly_data(scene: Scene) -> PolyData:
+    """The scene's polygons (``Scene.flat_polygons`` order) as a :class:`PolyData`."""
     flat = scene.flat_polygons()
     if not flat:
         raise ValueError("the scene has no polygons")
-    ns, os_, cs, us, vs, two, rings = [], [], [], [], [], [], []
+    frames = [_plane_frame(poly.vertices) for _, _, poly, _ in flat]
+    rings = [[np.asarray(r, dtype=np.float64) for r in poly.rings] for _, _, poly, _ in flat]
     verts, vpoly, vstart, ea, eb, epoly, estart = [], [], [0], [], [], [], [0]
     own2d = []
     nv = 0
-    for gi, (_, _, poly, _) in enumerate(flat):
-        r0 = poly.vertices - poly.vertices[0]
-        n = cross(r0, np.roll(r0, -1, axis=0)).sum(axis=0)
-        n = n / np.linalg.norm(n)
-        c = poly.vertices.mean(axis=0)
-        u, v = frame_of(n)
-        ns.append(n)
-        os_.append(float(n @ c))
-        cs.append(c)
-        us.append(u)
-        vs.append(v)
-        two.append(bool(poly.two_sided))
-        rr = [np.asarray(r, dtype=np.float64) for r in poly.rings]
-        rings.append(rr)
+    for gi, ((_, c, u, v), rr) in enumerate(zip(frames, rings, strict=True)):
         loc = []
         for r in rr:
             k = r.shape[0]
@@ -100,6 +98,7 @@ def poly_data(scene: Scene) -> PolyData:
         own2d.append(shapely.Polygon(loc[0], loc[1:]))
         vstart.append(nv)
         estart.append(nv)
+    ns, cs, us, vs = ([f[m] for f in frames] for m in range(4))
     vert = np.concatenate(verts)
     vert_poly = np.concatenate(vpoly)
     poly_vstart = np.asarray(vstart)
@@ -108,11 +107,11 @@ def poly_data(scene: Scene) -> PolyData:
     glo, ghi = lo.min(axis=0), hi.max(axis=0)
     return PolyData(
         n=np.asarray(ns),
-        o=np.asarray(os_),
+        o=np.asarray([float(n @ c) for n, c in zip(ns, cs, strict=True)]),
         c=np.asarray(cs),
         u=np.asarray(us),
         v=np.asarray(vs),
-        two_sided=np.asarray(two),
+        two_sided=np.asarray([bool(poly.two_sided) for _, _, poly, _ in flat]),
         rings=rings,
         vert=vert,
         vert_poly=vert_poly,
