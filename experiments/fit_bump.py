@@ -56,8 +56,14 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade._fit import default_solver, fit, select_bump_table  # noqa: E402
-from jaxshade.commands.fit_bump import StackedModel, build_problem, null_modes  # noqa: E402
+from jaxshade._fit import (  # noqa: E402
+    StackedModel,
+    build_problem,
+    default_solver,
+    fit,
+    null_modes,
+    select_bump_table,
+)
 from jaxshade.io import load_scene  # noqa: E402
 from jaxshade.scene import Bump, DirectionalLight, PointLight  # noqa: E402
 

@@ -137,6 +137,10 @@ class Scene:
                 out.append((oi, pi, poly, mat))
         return out
 
+    def bump_material_names(self) -> tuple[str, ...]:
+        """Names of the materials with a bump table, in the order of ``bump_tables``."""
+        return tuple(name for name, m in self.materials.items() if m.bump is not None)
+
     def bounding_box(self) -> tuple[Float[np.ndarray, "3"], Float[np.ndarray, "3"]]:
         pts = np.concatenate([r for o in self.objects for p in o.polygons for r in p.rings])
         return pts.min(axis=0), pts.max(axis=0)

@@ -48,10 +48,9 @@ def _release_compiled_programs():
     The suite does not rely on programs compiled by another module.
     """
     yield
-    from jaxshade._fit import refresh, solvers
+    from jaxshade._fit import clear_caches
 
-    solvers._CACHE.clear()  # the fits' compiled steps (their own cache, keyed by topology)
-    refresh._IMAGE_SHAPES.clear()
+    clear_caches()  # the fits' compiled steps and image shapes (their own cache)
     jax.clear_caches()
 
 

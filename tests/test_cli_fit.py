@@ -16,9 +16,8 @@ import jax
 import numpy as np
 import pytest
 
-from jaxshade import Renderer
+from jaxshade import Renderer, null_modes
 from jaxshade.cli import main
-from jaxshade.commands.fit_bump import null_modes
 from jaxshade.imagefile import write_image
 from jaxshade.io import load_scene, save_scene
 from jaxshade.scene import Bump, PointLight
@@ -285,8 +284,8 @@ def test_fit_bump_bad_inputs(bump_scene, capsys):
 def test_progress_only_on_a_terminal():
     import io
 
+    from jaxshade import Progress
     from jaxshade._fit import StepInfo
-    from jaxshade.commands.fit_light import Progress
 
     class Tty(io.StringIO):
         def isatty(self):

@@ -2,10 +2,18 @@
 
 A flat namespace over small modules: ``model`` (the RenderModel protocol), ``residuals``,
 ``parameterisations`` and ``select`` (what to fit and how), ``solvers`` (one optimistix solve
-per topology), ``refresh`` (``fit``: the topology-refresh outer loop), ``cramer_rao``.
+per topology, and the :class:`CompiledSteps` cache), ``refresh`` (``fit``: the
+topology-refresh outer loop), ``cramer_rao``; problems built on them: ``stacked`` (several
+renders as one model) and ``bump_problem`` (the bump-table fit and its null modes).
 """
 
+from .bump_problem import BumpProblem as BumpProblem
+from .bump_problem import build_problem as build_problem
+from .bump_problem import null_modes as null_modes
+from .bump_problem import remove_null as remove_null
+from .cramer_rao import CramerRaoBound as CramerRaoBound
 from .cramer_rao import cramer_rao as cramer_rao
+from .cramer_rao import cramer_rao_bound as cramer_rao_bound
 from .model import RenderModel as RenderModel
 from .parameterisations import AbstractParameterisation as AbstractParameterisation
 from .parameterisations import Identity as Identity
@@ -18,17 +26,18 @@ from .refresh import FitResult as FitResult
 from .refresh import OuterStep as OuterStep
 from .refresh import StepInfo as StepInfo
 from .refresh import fit as fit
-from .refresh import value_as_numpy as value_as_numpy
 from .residuals import ResidualData as ResidualData
 from .residuals import fitted_residuals as fitted_residuals
 from .residuals import image_residuals as image_residuals
 from .residuals import residual_data as residual_data
-from .residuals import sum_of_squares_loss as sum_of_squares_loss
 from .select import Selection as Selection
 from .select import select_ambient as select_ambient
 from .select import select_bump_table as select_bump_table
 from .select import select_light_direction as select_light_direction
 from .select import select_light_intensity as select_light_intensity
 from .select import select_light_position as select_light_position
+from .solvers import CompiledSteps as CompiledSteps
+from .solvers import clear_caches as clear_caches
 from .solvers import default_solver as default_solver
 from .solvers import matrix_free_linear_solver as matrix_free_linear_solver
+from .stacked import StackedModel as StackedModel

@@ -9,6 +9,7 @@ Jacobian of the residual; a least-squares fit attains its inverse to first order
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Literal
 
 import jax
@@ -21,6 +22,39 @@ from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 from .residuals import residual_data
+
+
+@dataclass(frozen=True)
+class CramerRaoBound:
+    """Both forms of the bound from one Jacobian: ``internal`` is the ``(k, k)`` covariance of
+    the solver's variables z; ``jacobian`` is ``G = d user / d z`` at the estimate, shape
+    ``(m, k)``; :attr:`user` is the delta-method covariance ``G Σ_z Gᵀ``, shape ``(m, m)``."""
+
+    internal: Float[Array, "k k"]
+    jacobian: Float[Array, "m k"]
+
+    @property
+    def user(self) -> Float[Array, "m m"]:
+        return self.jacobian @ self.internal @ self.jacobian.T
+
+
+def cramer_rao_bound(
+    model: RenderModel,
+    params: RenderParams,
+    select: Callable[[RenderParams], PyTree[Array]],
+    sigma: float,
+    parameterisation: PyTree[AbstractParameterisation] | None = None,
+    *,
+    mask: ArrayLike | None = None,
+    weights: ArrayLike | None = None,
+) -> CramerRaoBound:
+    """The bound in the solver's variables and the chart's Jacobian (see :func:`cramer_rao`,
+    whose arguments these are): for reporting a direction's bound both as angles and as
+    unit-vector components without forming the image Jacobian twice."""
+    cov, unknowns, anchor, z0, unravel = _internal(
+        model, params, select, sigma, parameterisation, mask, weights, "cramer_rao_bound"
+    )
+    return CramerRaoBound(cov, _chart_jacobian(unknowns, anchor, z0, unravel))
 
 
 def cramer_rao(
@@ -50,19 +84,30 @@ def cramer_rao(
     The Jacobian is formed densely (``n_residuals × k``): this is for a handful of unknowns.
     Raises ``ValueError`` if the information matrix is singular (an unidentifiable selection).
     """
-    check_render_model(model, "cramer_rao")
-    if not (isinstance(sigma, int | float | np.floating) and np.isfinite(sigma) and sigma > 0):
-        raise ValueError(f"cramer_rao: sigma must be a positive finite number, got {sigma!r}")
     if space not in ("user", "internal"):
         raise ValueError(f"cramer_rao: space must be 'user' or 'internal', got {space!r}")
+    cov, unknowns, anchor, z0, unravel = _internal(
+        model, params, select, sigma, parameterisation, mask, weights, "cramer_rao"
+    )
+    if space == "internal":
+        return cov
+    g = _chart_jacobian(unknowns, anchor, z0, unravel)
+    return g @ cov @ g.T
+
+
+def _internal(model, params, select, sigma, parameterisation, mask, weights, where):
+    """``(Σ_z, unknowns, anchor, z0, unravel)``: the covariance of the flat solver variables."""
+    check_render_model(model, where)
+    if not (isinstance(sigma, int | float | np.floating) and np.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"{where}: sigma must be a positive finite number, got {sigma!r}")
     if parameterisation is None:
         parameterisation = default_parameterisation(select)
-    unknowns = Unknowns(select, parameterisation, "cramer_rao")
+    unknowns = Unknowns(select, parameterisation, where)
     anchor = unknowns.anchor(params)
     image = jax.eval_shape(model.image, params)
     # The Jacobian does not depend on the target: a zero target of the right shape will do.
     data = residual_data(
-        np.zeros(image.shape, image.dtype), mask=mask, weights=weights, where="cramer_rao"
+        np.zeros(image.shape, image.dtype), mask=mask, weights=weights, where=where
     )
     z0, unravel = ravel_pytree(unknowns.to_internal(anchor, anchor))
 
@@ -74,11 +119,15 @@ def cramer_rao(
     evals, evecs = jnp.linalg.eigh(info)
     if not bool(evals[0] > evals[-1] * jnp.finfo(info.dtype).eps * info.shape[0]):
         raise ValueError(
-            f"cramer_rao: the information matrix JᵀJ of {select!r} is singular "
+            f"{where}: the information matrix JᵀJ of {select!r} is singular "
             f"(eigenvalues {np.asarray(evals)}): the selection is not identifiable here"
         )
     cov = sigma**2 * (evecs / evals[None, :]) @ evecs.T
-    if space == "internal":
-        return cov
-    g = jax.jit(jax.jacfwd(lambda zf: ravel_pytree(unknowns.to_user(unravel(zf), anchor))[0]))(z0)
-    return g @ cov @ g.T
+    return cov, unknowns, anchor, z0, unravel
+
+
+def _chart_jacobian(unknowns, anchor, z0, unravel) -> Float[Array, "m k"]:
+    """``G = d user / d z`` at ``z0`` (the flat solver variables at the anchor)."""
+    return jax.jit(
+        jax.jacfwd(lambda zf: ravel_pytree(unknowns.to_user(unravel(zf), anchor))[0])
+    )(z0)

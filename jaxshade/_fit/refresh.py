@@ -13,13 +13,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import jax
 import jax.numpy as jnp
 import jax.tree_util as jtu
-import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, PyTree
 
@@ -28,7 +26,13 @@ from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
 from .residuals import residual_data
-from .solvers import default_solver, is_least_squares_solver, run_solve
+from .solvers import (
+    COMPILED_STEPS,
+    CompiledSteps,
+    default_solver,
+    is_least_squares_solver,
+    run_solve,
+)
 
 
 @dataclass(frozen=True)
@@ -115,18 +119,110 @@ def _all_finite(tree: PyTree[Array]) -> bool:
     return all(bool(jnp.all(jnp.isfinite(x))) for x in jtu.tree_leaves(tree))
 
 
-_IMAGE_SHAPES: dict[int, tuple[RenderModel, tuple[int, ...]]] = {}
+@dataclass
+class _Loop:
+    """The outer loop's state: the current model, estimate and chart anchor, and the tally."""
+
+    model: RenderModel
+    params: RenderParams
+    anchor: PyTree[Array]
+    iterations: int = 0
+    updates: int = 0
+    compile_seconds: float = 0.0
+    history: list[OuterStep] = field(default_factory=list)
+    stable: bool = False
 
 
-def _image_shape(model: RenderModel, params: RenderParams) -> tuple[int, ...]:
-    # Tracing a real render to learn its shape is not free; repeated fits of one model
-    # (a noise study) ask once. The model is kept alive with its entry so ids stay unique.
-    hit = _IMAGE_SHAPES.get(id(model))
-    if hit is None or hit[0] is not model:
-        if len(_IMAGE_SHAPES) >= 16:
-            _IMAGE_SHAPES.pop(next(iter(_IMAGE_SHAPES)))
-        hit = _IMAGE_SHAPES[id(model)] = (model, tuple(jax.eval_shape(model.image, params).shape))
-    return hit[1]
+def _residual_problem(model, unknowns, data, loop, select, parameterisation):
+    """``(residual_fn, args, cache_key)`` for one fixed-topology solve of ``model``."""
+    split = getattr(model, "split", None)
+    if split is not None:
+        # The model can hand over its arrays: compiled steps are keyed by its static part
+        # only, so a new topology of the same sizes reuses them (see Renderer.split).
+        static_key, dynamic, apply = split()
+
+        def residual_fn(z, args):
+            d, base, anc, dyn = args
+            return d(apply(dyn, unknowns.params(z, base, anc)))
+
+        return residual_fn, (data, loop.params, loop.anchor, dynamic), (
+            static_key, select, parameterisation)
+
+    def residual_fn(z, args):
+        d, base, anc = args
+        return d(model.image(unknowns.params(z, base, anc)))
+
+    # Same model object and selection => same computation: reuse its compiled steps.
+    return residual_fn, (data, loop.params, loop.anchor), (id(model), select, parameterisation)
+
+
+def _solve_once(loop, unknowns, data, solver, select, parameterisation, max_steps, options,
+                callback, cache) -> OuterStep:
+    """One fixed-topology solve from the current estimate; updates ``loop`` and returns it."""
+    outer, done, anchor = len(loop.history), loop.iterations, loop.anchor
+    residual_fn, args, cache_key = _residual_problem(
+        loop.model, unknowns, data, loop, select, parameterisation)
+    on_step = None
+    if callback is not None:
+
+        def on_step(n, loss, z):
+            callback(StepInfo("step", outer, n, done + n, max_steps, loss,
+                              unknowns.to_user(z, anchor)))
+
+    out = run_solve(
+        residual_fn,
+        solver,
+        unknowns.to_internal(anchor, anchor),
+        args,
+        max_steps=max_steps,
+        options=options,
+        on_step=on_step,
+        cache_key=cache_key,
+        keep_alive=loop.model,
+        cache=cache,
+    )
+    loop.iterations += out.steps
+    loop.compile_seconds += out.compile_seconds
+    loop.params = unknowns.params(out.y, loop.params, anchor)
+    loss = out.losses[-1] if out.losses else float("nan")
+    step = OuterStep(loop.model.signature, unknowns.to_user(out.y, anchor), loss, out.steps,
+                     out.result, out.losses)
+    loop.history.append(step)
+    return step
+
+
+def _refresh(loop, step, unknowns, max_steps, max_refresh, callback) -> bool:
+    """Re-run the clipper at the estimate; True when the outer loop should go on."""
+    if not _all_finite(step.value):
+        return False  # nowhere to refresh at
+    new_model = loop.model.refresh(loop.params)
+    changed = new_model.signature != loop.model.signature
+    if callback is not None:
+        callback(StepInfo("refresh", len(loop.history) - 1, step.steps, loop.iterations,
+                          max_steps, step.loss, step.value, topology_changed=changed))
+    loop.model = new_model
+    if not changed:
+        loop.stable = True
+        return False
+    if loop.updates == max_refresh:
+        return False
+    loop.updates += 1
+    # Re-anchor: the next solve's chart is centred on the current estimate.
+    loop.anchor = unknowns.anchor(loop.params)
+    return True
+
+
+def _failure(loop, select, max_refresh) -> str:
+    """Why a fit that did not succeed failed, for :class:`FitError`'s message."""
+    last = loop.history[-1]
+    if loop.stable:
+        why = f"the solver failed: {optx.RESULTS[last.result]}"
+    elif _all_finite(last.value):
+        why = f"the topology did not settle within max_refresh={max_refresh} restarts"
+    else:
+        why = "the estimate became non-finite"
+    return (f"fit: {why} (select={select!r}, {loop.iterations} steps, {loop.updates} topology "
+            f"updates, loss {last.loss:.6g})")
 
 
 def fit(
@@ -144,6 +240,7 @@ def fit(
     weights: ArrayLike | None = None,
     callback: Callable[[StepInfo], None] | None = None,
     options: dict[str, Any] | None = None,
+    cache: CompiledSteps | None = None,
 ) -> FitResult:
     """Fit the parameters chosen by ``select`` so that ``model.image`` matches ``target``.
 
@@ -166,6 +263,8 @@ def fit(
     - ``mask``, ``weights``: see :func:`~jaxshade._fit.residuals.residual_data`.
     - ``callback``: called with a :class:`StepInfo` after every step and refresh.
     - ``options``: passed to the solver (e.g. ``{"jac": "bwd"}`` for Gauss-Newton types).
+    - ``cache``: the :class:`~jaxshade._fit.solvers.CompiledSteps` that keeps compiled steps
+      between fits; ``None``: the process-wide one (cleared by ``jaxshade.clear_caches()``).
 
     ``model.check`` is called on the result whenever the topology settled; whatever it
     raises propagates, ``throw`` or not (it means the renderer, not the fit, is wrong).
@@ -178,122 +277,37 @@ def fit(
     max_refresh = _positive_int(max_refresh, "max_refresh", 0)
     if parameterisation is None:
         parameterisation = default_parameterisation(select)
+    cache = COMPILED_STEPS if cache is None else cache
     unknowns = Unknowns(select, parameterisation, "fit")
-    anchor = unknowns.anchor(params0)
-    image_shape = _image_shape(model, params0)
-    data = residual_data(
-        target, image_shape=image_shape, mask=mask, weights=weights, where="fit"
-    )
+    loop = _Loop(model, params0, unknowns.anchor(params0))
+    data = residual_data(target, image_shape=cache.image_shape(model, params0), mask=mask,
+                         weights=weights, where="fit")
     if solver is None:
-        solver = default_solver(unknowns.n_unknowns(anchor), data.size)
+        solver = default_solver(unknowns.n_unknowns(loop.anchor), data.size)
     is_least_squares_solver(solver, "fit")
 
-    params, iterations, updates, compile_seconds = params0, 0, 0, 0.0
-    history: list[OuterStep] = []
-    stable = False
     while True:
-        outer = len(history)
-        step_model = model
-        split = getattr(model, "split", None)
-        if split is not None:
-            # The model can hand over its arrays: compiled steps are keyed by its static part
-            # only, so a new topology of the same sizes reuses them (see Renderer.split).
-            static_key, dynamic, apply = split()
-
-            def residual_fn(z, args, _apply=apply):
-                d, base, anc, dyn = args
-                return d(_apply(dyn, unknowns.params(z, base, anc)))
-
-            args: tuple = (data, params, anchor, dynamic)
-            cache_key = (static_key, select, parameterisation)
-        else:
-
-            def residual_fn(z, args, _model=step_model):
-                d, base, anc = args
-                return d(_model.image(unknowns.params(z, base, anc)))
-
-            args = (data, params, anchor)
-            # Same model object and selection => same computation: reuse its compiled steps.
-            cache_key = (id(step_model), select, parameterisation)
-        on_step = None
-        if callback is not None:
-
-            def on_step(n, loss, z, _outer=outer, _args=args):
-                callback(
-                    StepInfo("step", _outer, n, iterations + n, max_steps, loss,
-                             unknowns.to_user(z, _args[2]))
-                )
-
-        z0 = unknowns.to_internal(anchor, anchor)
-        out = run_solve(
-            residual_fn,
-            solver,
-            z0,
-            args,
-            max_steps=max_steps,
-            options=options,
-            on_step=on_step,
-            cache_key=cache_key,
-            keep_alive=step_model,
-        )
-        iterations += out.steps
-        compile_seconds += out.compile_seconds
-        value = unknowns.to_user(out.y, anchor)
-        params = unknowns.params(out.y, params, anchor)
-        loss = out.losses[-1] if out.losses else float("nan")
-        history.append(OuterStep(model.signature, value, loss, out.steps, out.result, out.losses))
-        if not _all_finite(out.y):
-            break  # nowhere to refresh at
-        new_model = model.refresh(params)
-        changed = new_model.signature != model.signature
-        if callback is not None:
-            callback(StepInfo("refresh", outer, out.steps, iterations, max_steps, loss, value,
-                              topology_changed=changed))
-        if not changed:
-            stable = True
-            model = new_model
+        step = _solve_once(loop, unknowns, data, solver, select, parameterisation, max_steps,
+                           options, callback, cache)
+        if not _refresh(loop, step, unknowns, max_steps, max_refresh, callback):
             break
-        model = new_model
-        if updates == max_refresh:
-            break
-        updates += 1
-        # Re-anchor: the next solve's chart is centred on the current estimate.
-        anchor = unknowns.anchor(params)
-
-    if stable:
-        model.check(params)
-    last = history[-1]
+    if loop.stable:
+        loop.model.check(loop.params)
+    last = loop.history[-1]
     result = FitResult(
-        params=params,
+        params=loop.params,
         value=last.value,
         loss=last.loss,
-        iterations=iterations,
-        topology_updates=updates,
+        iterations=loop.iterations,
+        topology_updates=loop.updates,
         result=last.result,
-        topology_stable=stable,
-        history=tuple(history),
+        topology_stable=loop.stable,
+        history=tuple(loop.history),
         seconds=time.perf_counter() - t_start,
-        compile_seconds=compile_seconds,
-        model=model,
+        compile_seconds=loop.compile_seconds,
+        model=loop.model,
         solver=solver,
     )
     if throw and not result.succeeded:
-        if not stable:
-            why = (
-                f"the topology did not settle within max_refresh={max_refresh} restarts"
-                if _all_finite(last.value)
-                else "the estimate became non-finite"
-            )
-        else:
-            why = f"the solver failed: {optx.RESULTS[last.result]}"
-        raise FitError(
-            f"fit: {why} (select={select!r}, {iterations} steps, {updates} topology "
-            f"updates, loss {last.loss:.6g})",
-            result,
-        )
+        raise FitError(_failure(loop, select, max_refresh), result)
     return result
-
-
-def value_as_numpy(value: PyTree[Array]) -> PyTree[np.ndarray]:
-    """A fitted value as numpy arrays (for JSON reports and plots)."""
-    return jtu.tree_map(np.asarray, value)

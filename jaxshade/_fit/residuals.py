@@ -173,7 +173,3 @@ def fitted_residuals(
 
     return residuals, unknowns.to_internal(anchor, anchor)
 
-
-def sum_of_squares_loss(residual: Float[Array, " n"]) -> Float[Array, ""]:
-    """``0.5 * sum(residual**2)``: the loss reported by every fit (optimistix's convention)."""
-    return 0.5 * jnp.sum(residual**2)

@@ -151,9 +151,69 @@ class _Compiled:
 
 _TAGS = frozenset()
 
-# Compiled solves by problem: repeated fits of one model (a noise study) compile once.
-_CACHE: OrderedDict[Hashable, tuple[Any, _Compiled]] = OrderedDict()
-_CACHE_SIZE = 16
+class _Lru:
+    """At most ``size`` entries, least recently used dropped first; each entry holds an
+    object alive beside its value (the model whose ``id`` is in the key stays unique)."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._entries: OrderedDict[Hashable, tuple[Any, Any]] = OrderedDict()
+
+    def get(self, key: Hashable, keep_alive: Any = None) -> Any:
+        """The value stored under ``key`` (``None`` if none, or if it was stored for
+        another ``keep_alive`` object: an id that was reused)."""
+        hit = self._entries.get(key)
+        if hit is None or (keep_alive is not None and hit[0] is not keep_alive):
+            return None
+        self._entries.move_to_end(key)
+        return hit[1]
+
+    def put(self, key: Hashable, value: Any, keep_alive: Any = None) -> None:
+        self._entries[key] = (keep_alive, value)
+        self._entries.move_to_end(key)
+        while len(self._entries) > self.size:
+            self._entries.popitem(last=False)
+
+    def clear(self) -> None:
+        self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+class CompiledSteps:
+    """What a process keeps between fits so that repeated fits of one problem (a noise study,
+    a second start) trace and compile nothing: the compiled init and step of each solve
+    (``size`` of them, keyed by problem), and each model's image shape.
+
+    :func:`jaxshade.fit` uses :data:`COMPILED_STEPS` unless given another instance;
+    :meth:`clear` (or :func:`clear_caches`) drops everything, so the compiled programs can be
+    freed (the test suite does so after every module).
+    """
+
+    def __init__(self, size: int = 16):
+        self.solves = _Lru(size)
+        self.image_shapes = _Lru(size)
+
+    def image_shape(self, model: Any, params: Any) -> tuple[int, ...]:
+        """``model.image(params).shape``, traced once per model (``jax.eval_shape``)."""
+        shape = self.image_shapes.get(id(model), keep_alive=model)
+        if shape is None:
+            shape = tuple(jax.eval_shape(model.image, params).shape)
+            self.image_shapes.put(id(model), shape, keep_alive=model)
+        return shape
+
+    def clear(self) -> None:
+        self.solves.clear()
+        self.image_shapes.clear()
+
+
+COMPILED_STEPS = CompiledSteps()
+
+
+def clear_caches() -> None:
+    """Drop the compiled fit steps and image shapes that :data:`COMPILED_STEPS` holds."""
+    COMPILED_STEPS.clear()
 
 
 def _structure_key(tree: Any) -> Hashable:
@@ -174,6 +234,7 @@ def run_solve(
     on_step: Callable[[int, float, PyTree[Array]], None] | None = None,
     cache_key: Hashable | None = None,
     keep_alive: Any = None,
+    cache: CompiledSteps | None = None,
 ) -> SolveOutcome:
     """Minimise ``0.5 * sum(residual_fn(y, args)**2)`` from ``y0`` with ``solver``.
 
@@ -183,6 +244,7 @@ def run_solve(
     ``cache_key``: when given, it must identify ``residual_fn``'s computation (given the
     structure of ``y0`` and ``args``); compiled steps are then reused across calls.
     ``keep_alive`` is held with the cache entry (e.g. the model whose ``id`` is in the key).
+    ``cache``: where compiled steps are kept (default :data:`COMPILED_STEPS`).
     """
     least_squares = is_least_squares_solver(solver, "fit")
     options = {} if options is None else dict(options)
@@ -224,17 +286,14 @@ def run_solve(
             hash(key)
         except TypeError:
             key = None
-    compiled = None if key is None else _CACHE.get(key, (None, None))[1]
+    cache = COMPILED_STEPS if cache is None else cache
+    compiled = None if key is None else cache.solves.get(key)
     compile_seconds = 0.0
     if compiled is None:
         compiled = _Compiled(fn, solver_residual, solver, y0, args, options)
         compile_seconds = compiled.compile_seconds
         if key is not None:
-            _CACHE[key] = (keep_alive, compiled)
-            while len(_CACHE) > _CACHE_SIZE:
-                _CACHE.popitem(last=False)
-    elif key is not None:
-        _CACHE.move_to_end(key)
+            cache.solves.put(key, compiled, keep_alive)
 
     leaves, terminate, result = compiled.init(y0, args)
     y, losses, n = y0, [], 0

@@ -10,6 +10,12 @@ Register a new verb by adding its module name to ``jaxshade.cli.COMMANDS``. Bad 
 (a bad option value, an unreadable file) should raise :class:`InputError` or
 :class:`jaxshade.scene.SceneError`; the CLI turns both into exit status 2 with a one-line
 message. Any other exception is an internal error (exit status 1).
+
+Imports: ``jaxshade --help`` imports every verb module, and ``check``, ``shadows``, ``areas``
+and ``render --path reference`` must not import JAX (``shared/spec/cli.md``). So a verb
+module imports only JAX-free modules at its top; a verb that needs JAX imports the JAX
+modules inside ``run``, after :func:`use_jax` (float64 and the compilation cache must be set
+before JAX creates its first array or compiles its first program).
 """
 
 from __future__ import annotations
@@ -19,7 +25,20 @@ import math
 import sys
 from typing import Any
 
+from ..compile_cache import enable_compilation_cache
 from ..errors import InputError as InputError  # re-exported
+
+# one line per verb for `jaxshade --help`: the CLI lists the verbs from here without
+# importing their modules (only the verb being run is imported)
+HELP: dict[str, str] = {
+    "check": "validate a scene file and print a summary",
+    "shadows": "compute exact shadows and write the shadowed scene",
+    "areas": "polygon areas and lit areas per light",
+    "render": "render the scene's camera view (PNG or .npy), optionally the hidden-line SVG",
+    "demo": "run the whole pipeline on the embedded demo scene (no files needed)",
+    "fit_light": "recover a light's position or direction from a target image",
+    "fit_bump": "fit a material's bump table to target images",
+}
 
 
 def parse_vector(text: str, option: str) -> tuple[float, float, float]:
@@ -43,3 +62,30 @@ def add_json_flag(parser: Any) -> None:
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object on stdout and nothing else"
     )
+
+
+def use_jax() -> None:
+    """Set JAX up for a verb that computes with it: float64, and the persistent compilation
+    cache (:func:`jaxshade.compile_cache.enable_compilation_cache`; ``JAXSHADE_CACHE_DIR``)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    enable_compilation_cache()
+
+
+def warn_unless_converged(verb: str, result: Any) -> None:
+    """One warning line on stderr when a :class:`jaxshade.FitResult` did not succeed."""
+    if result.succeeded:
+        return
+    if not result.topology_stable:
+        why = "topology did not settle"
+    else:
+        from optimistix import RESULTS
+
+        why = RESULTS[result.result]
+    print(f"jaxshade {verb}: warning: the fit did not converge ({why})", file=sys.stderr)
+
+
+def finite_or_none(x: float) -> float | None:
+    """``float(x)``, or ``None`` for a NaN or infinity (JSON has no such numbers)."""
+    return float(x) if math.isfinite(x) else None

@@ -6,13 +6,15 @@ import argparse
 from typing import Any
 
 from ..io import load_scene
-from . import add_json_flag, emit_json
+from ..topology import compute_shadows
+from ..topology.measure import areas_document
+from . import HELP, add_json_flag, emit_json
 
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "areas",
-        help="polygon areas and lit areas per light",
+        help=HELP["areas"],
         description="For every polygon: its area and, per light, its lit area (shadow area = "
         "area - lit area), in scene units^2, from the exact shadow topology.",
     )
@@ -21,22 +23,9 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def areas_document(scene) -> dict[str, Any]:
-    """``{"polygons": [{"object", "index", "area", "lit": [...]}, ...]}`` (cli.md)."""
-    from ..topology import compute_shadows, lit_areas, polygon_areas
-
-    la = lit_areas(scene, compute_shadows(scene))
-    pa = polygon_areas(scene)
-    rows = []
-    for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
-        rows.append({"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
-                     "lit": [float(x) for x in la[g]]})
-    return {"polygons": rows}
-
-
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    doc = areas_document(scene)
+    doc = areas_document(scene, compute_shadows(scene))
     if args.json:
         emit_json(doc)
         return 0

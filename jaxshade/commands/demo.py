@@ -18,7 +18,16 @@ from typing import Any
 
 import numpy as np
 
-from . import add_json_flag, emit_json
+from ..atomic import atomic_write_text
+from ..generators import demo_scene
+from ..imagefile import write_image, write_preview
+from ..io import save_scene
+from ..reference import render_reference
+from ..scene import Scene
+from ..svg import hidden_line_svg
+from ..topology import compute_shadows, compute_topology, shadowed_scene
+from ..topology.measure import areas_document
+from . import HELP, add_json_flag, emit_json, use_jax
 
 HIDDEN_OFFSET = (0.55, -0.45, 0.35)  # scene units: where the hidden light is, from the scene's
 FIT_SIZE = 128  # pixels: the recovery runs at 128² (the picture is 256²)
@@ -27,7 +36,7 @@ FIT_SIZE = 128  # pixels: the recovery runs at 128² (the picture is 256²)
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "demo",
-        help="run the whole pipeline on the embedded demo scene (no files needed)",
+        help=HELP["demo"],
         description="Renders the bundled demo scene (shadows from several lights, a "
         "bump-mapped surface), recovers a hidden light position from a rendered target, and "
         "writes the images and a short report to DIR.",
@@ -42,45 +51,28 @@ def _say(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def run(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    import equinox as eqx
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    import jax.numpy as jnp
-
-    from .._fit import fit, select_light_position
-    from .._render import Renderer
-    from ..atomic import atomic_write_text
-    from ..generators import demo_scene
-    from ..imagefile import write_image, write_preview
-    from ..io import save_scene
-    from ..reference import render_reference
-    from ..svg import hidden_line_svg
-    from ..topology import compute_shadows, compute_topology, shadowed_scene
-    from .areas import areas_document
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    scene = demo_scene()
-    report: dict[str, Any] = {"scene": scene.name, "out": str(out)}
-
-    _say("[1/3] exact shadows in object space ...")
+def _shadow_step(scene: Scene, out: Path, report: dict[str, Any]) -> dict[str, Any]:
+    """[1/3] Exact shadows: the shadowed scene and the area table (json, csv)."""
     t0 = time.perf_counter()
     shadows = compute_shadows(scene)
     report["shadow_seconds"] = time.perf_counter() - t0
     save_scene(shadowed_scene(scene, shadows), out / "demo-shadowed.json")
-    areas = areas_document(scene)
+    areas = areas_document(scene, shadows)
     atomic_write_text(out / "areas.json", json.dumps(areas, indent=1) + "\n")
     lines = ["object,index,area," + ",".join(f"lit_{k}" for k in range(len(scene.lights)))]
     for r in areas["polygons"]:
         lines.append(f"{r['object']},{r['index']},{r['area']:.9g},"
                      + ",".join(f"{a:.9g}" for a in r["lit"]))
     atomic_write_text(out / "areas.csv", "\n".join(lines) + "\n")
+    return areas
 
-    _say("[2/3] rendering (JAX, checked against the reference path) ...")
+
+def _render_step(scene: Scene, out: Path, report: dict[str, Any]) -> None:
+    """[2/3] The JAX render (first call and steady state) against the reference path."""
+    import jax
+
+    from .._render import Renderer
+
     topo = compute_topology(scene)
     r = Renderer(scene, topo)
     t0 = time.perf_counter()
@@ -97,16 +89,16 @@ def run(args: argparse.Namespace) -> int:
     write_preview(out / "demo-preview.png", img)
     atomic_write_text(out / "demo.svg", hidden_line_svg(scene, topo))
 
-    _say("[3/3] recovering a hidden light from a rendered target ...")
-    cam = dataclasses.replace(scene.camera, width=FIT_SIZE, height=FIT_SIZE)
-    small = dataclasses.replace(scene, camera=cam)
+
+def _recovery_step(scene: Scene, out: Path, report: dict[str, Any]) -> dict[str, Any]:
+    """[3/3] Light 0 moved by ``HIDDEN_OFFSET`` renders the target; fit it back at 128²."""
+    from .._fit import fit, select_light_position
+    from .._render import Renderer
+
+    small = scene.with_size(FIT_SIZE)
     start = np.asarray(scene.lights[0].position, dtype=np.float64)
     truth = start + np.asarray(HIDDEN_OFFSET)
-    hidden = dataclasses.replace(
-        small,
-        lights=(dataclasses.replace(small.lights[0], position=truth), *small.lights[1:]),
-    )
-    rt = Renderer(hidden)
+    rt = Renderer(small.with_light(0, position=truth))
     target = np.asarray(rt(rt.params0))
     write_image(out / "target.png", target)
     model = Renderer(small)
@@ -129,14 +121,20 @@ def run(args: argparse.Namespace) -> int:
         "seconds": report["fit_seconds"],
         "compile_seconds": float(res.compile_seconds),
     }
-    del eqx, jnp  # imported for their side effects on the fit's pytrees only
+    return report["recovery"]
 
+
+def _report_lines(scene: Scene, areas: dict[str, Any], report: dict[str, Any]) -> list[str]:
+    """``report.md``: what was computed, how long it took and how well the light came back."""
+    rec = report["recovery"]
+    truth, start, got = (np.asarray(rec[k]) for k in ("truth", "start", "recovered"))
+    err = rec["error"]
     lit_total = np.sum([r["lit"] for r in areas["polygons"]], axis=0)
-    md = [
+    return [
         "# jaxshade demo",
         "",
         f"Scene `{scene.name}`: {len(scene.flat_polygons())} polygons, "
-        f"{len(scene.lights)} lights, {cam.width}x{cam.height} fit / "
+        f"{len(scene.lights)} lights, {FIT_SIZE}x{FIT_SIZE} fit / "
         f"{scene.camera.width}x{scene.camera.height} picture.",
         "",
         f"- shadows (all lights, object space): {report['shadow_seconds']:.3f} s; lit area "
@@ -148,13 +146,28 @@ def run(args: argparse.Namespace) -> int:
         f"- hidden light: truth {np.round(truth, 6).tolist()}, start "
         f"{np.round(start, 6).tolist()}, recovered {np.round(got, 9).tolist()}",
         f"  error {err:.2e} ({err / scene.diagonal:.1e} of the scene diagonal), "
-        f"{res.iterations} iterations, {res.topology_updates} topology updates, "
-        f"{report['fit_seconds']:.1f} s of which {res.compile_seconds:.1f} s compilation",
+        f"{rec['iterations']} iterations, {rec['topology_updates']} topology updates, "
+        f"{report['fit_seconds']:.1f} s of which {rec['compile_seconds']:.1f} s compilation",
         "",
         "Files: demo.png (16-bit linear), demo-preview.png (8-bit, gamma 2.2), demo.svg "
         "(hidden-line drawing), demo-shadowed.json (the shadowed scene), areas.csv / "
         "areas.json, target.png, recovered.png.",
     ]
+
+
+def run(args: argparse.Namespace) -> int:
+    use_jax()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scene = demo_scene()
+    report: dict[str, Any] = {"scene": scene.name, "out": str(out)}
+    _say("[1/3] exact shadows in object space ...")
+    areas = _shadow_step(scene, out, report)
+    _say("[2/3] rendering (JAX, checked against the reference path) ...")
+    _render_step(scene, out, report)
+    _say("[3/3] recovering a hidden light from a rendered target ...")
+    _recovery_step(scene, out, report)
+    md = _report_lines(scene, areas, report)
     atomic_write_text(out / "report.md", "\n".join(md) + "\n")
     atomic_write_text(out / "report.json", json.dumps(report, indent=1) + "\n")
     if args.json:

@@ -15,22 +15,32 @@ direction, of the unit vector's components; ``crb_std_rad`` then gives the two a
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
-import time
 from typing import Any
 
+import numpy as np
+
 from ..io import load_scene
+from ..progress import Progress
 from ..scene import DirectionalLight, Scene
 from ..targets import read_target
-from . import InputError, add_json_flag, emit_json, parse_vector
+from . import (
+    HELP,
+    InputError,
+    add_json_flag,
+    emit_json,
+    finite_or_none,
+    parse_vector,
+    use_jax,
+    warn_unless_converged,
+)
 
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "fit-light",
-        help="recover a light's position or direction from a target image",
+        help=HELP["fit_light"],
         description="Fit light K of SCENE (a point light's position, a directional light's "
         "direction) so that the render matches TARGET (PNG, 8/16-bit gray or RGB, linear; or "
         ".npy float (H, W, 3)), starting from --init (default: the scene's value).",
@@ -52,36 +62,6 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-class Progress:
-    """A one-line progress display on stderr, only when stderr is a terminal.
-
-    Used as a :func:`jaxshade.fit` ``callback`` (it receives :class:`StepInfo`).
-    """
-
-    def __init__(self, label: str, stream=None):
-        self.label = label
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.t0 = time.perf_counter()
-
-    def __call__(self, info) -> None:
-        if not self.enabled:
-            return
-        frac = min(info.step / max(info.max_steps, 1), 1.0)
-        bar = "#" * int(20 * frac)
-        what = "refresh" if info.event == "refresh" else f"step {info.step}"
-        self.stream.write(
-            f"\r{self.label} [{bar:<20}] outer {info.outer} {what} loss {info.loss:.4g} "
-            f"({time.perf_counter() - self.t0:.1f} s)\x1b[K"
-        )
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\r\x1b[K")
-            self.stream.flush()
-
-
 def _check_args(scene: Scene, args: argparse.Namespace) -> None:
     n = len(scene.lights)
     k = args.light
@@ -96,18 +76,32 @@ def _start_scene(scene: Scene, k: int, init: str | None) -> Scene:
     """``scene`` with light ``k`` moved to ``--init`` (unchanged when it is ``None``)."""
     if init is None:
         return scene
-    import numpy as np
-
     v = np.asarray(parse_vector(init, "--init"), dtype=np.float64)
-    light = scene.lights[k]
-    if isinstance(light, DirectionalLight):
+    if isinstance(scene.lights[k], DirectionalLight):
         if not np.linalg.norm(v) > 0:
             raise InputError(f"--init {init!r}: a direction must be non-zero")
-        light = dataclasses.replace(light, direction=v)
-    else:
-        light = dataclasses.replace(light, position=v)
-    lights = tuple(light if i == k else lt for i, lt in enumerate(scene.lights))
-    return dataclasses.replace(scene, lights=lights)
+        return scene.with_light(k, direction=v)
+    return scene.with_light(k, position=v)
+
+
+def _crb(result: Any, select: Any, sigma: float, directional: bool) -> dict[str, Any]:
+    """The Cramér–Rao std of the estimate (user space; for a direction also the angles')."""
+    from .._fit import cramer_rao_bound
+
+    try:
+        bound = cramer_rao_bound(result.model, result.params, select, sigma)
+    except ValueError as e:  # singular information: the light is not identifiable here
+        print(f"jaxshade fit-light: warning: no Cramér-Rao bound: {e}", file=sys.stderr)
+        return {"crb_std": None}
+    out: dict[str, Any] = {}
+    if directional:
+        out["crb_std_rad"] = _std(bound.internal)
+    out["crb_std"] = _std(bound.user)
+    return out
+
+
+def _std(cov: Any) -> list[float]:
+    return np.sqrt(np.maximum(np.diag(np.asarray(cov)), 0.0)).tolist()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,31 +112,25 @@ def run(args: argparse.Namespace) -> int:
     cam = scene.camera
     target = read_target(args.target, (cam.width, cam.height))
 
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    use_jax()
     import jax.numpy as jnp
-    import numpy as np
 
-    from .._fit import cramer_rao, fit, select_light_direction, select_light_position
+    from .._fit import fit, select_light_direction, select_light_position
     from .._render import Renderer
 
     directional = isinstance(scene.lights[k], DirectionalLight)
     select = select_light_direction(k) if directional else select_light_position(k)
     renderer = Renderer(start, dtype=jnp.float64)
-    progress = Progress(f"fit-light {k}")
-    try:
+    with Progress(f"fit-light {k}") as progress:
         result = fit(
             renderer, renderer.params0, target, select=select, throw=False, callback=progress
         )
-    finally:
-        progress.close()
     value = np.asarray(result.value, dtype=np.float64)
-    key = "direction" if directional else "position"
+    kind = "direction" if directional else "position"
     out: dict[str, Any] = {
         "light": k,
-        key: value.tolist(),
-        "loss": float(result.loss) if math.isfinite(result.loss) else None,
+        kind: value.tolist(),
+        "loss": finite_or_none(result.loss),
         "iterations": int(result.iterations),
         "topology_updates": int(result.topology_updates),
         "seconds": float(result.seconds),
@@ -152,41 +140,11 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.noise_sigma is not None:
         out["noise_sigma"] = float(args.noise_sigma)
-        try:
-            if directional:
-                # one dense Jacobian of the render (angles), mapped to the unit vector by the
-                # chart's own derivative G: cov_user = G cov_z Gᵀ, as cramer_rao's "user" does
-                from .._fit import UnitDirection
-
-                cov_z = np.asarray(
-                    cramer_rao(
-                        result.model, result.params, select, args.noise_sigma, space="internal"
-                    )
-                )
-                anchor = jnp.asarray(value)
-                chart = UnitDirection()
-                g = np.asarray(
-                    jax.jacfwd(lambda z: chart.to_user(z, anchor))(
-                        chart.to_internal(anchor, anchor)
-                    )
-                )
-                out["crb_std_rad"] = np.sqrt(np.maximum(np.diag(cov_z), 0.0)).tolist()
-                cov = g @ cov_z @ g.T
-            else:
-                cov = np.asarray(cramer_rao(result.model, result.params, select, args.noise_sigma))
-            out["crb_std"] = np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist()
-        except ValueError as e:  # singular information: the light is not identifiable here
-            out["crb_std"] = None
-            print(f"jaxshade fit-light: warning: no Cramér-Rao bound: {e}", file=sys.stderr)
-    if not result.succeeded:
-        from optimistix import RESULTS
-
-        why = "topology did not settle" if not result.topology_stable else RESULTS[result.result]
-        print(f"jaxshade fit-light: warning: the fit did not converge ({why})", file=sys.stderr)
+        out.update(_crb(result, select, args.noise_sigma, directional))
+    warn_unless_converged("fit-light", result)
     if args.json:
         emit_json(out)
         return 0
-    kind = "direction" if directional else "position"
     print(f"{args.scene}: light {k} ({'directional' if directional else 'point'}) fitted to "
           f"{args.target}")
     print(f"  {kind}: ({', '.join(f'{v:.9g}' for v in value)})")

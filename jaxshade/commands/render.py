@@ -10,13 +10,20 @@ from typing import Any
 
 import numpy as np
 
-from . import InputError, add_json_flag, emit_json, parse_vector
+from ..atomic import atomic_output
+from ..imagefile import write_image
+from ..io import load_scene
+from ..reference import render_reference
+from ..scene import PointLight, Scene
+from ..svg import hidden_line_svg
+from ..topology import Topology, compute_topology
+from . import HELP, InputError, add_json_flag, emit_json, parse_vector, use_jax
 
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "render",
-        help="render the scene's camera view (PNG or .npy), optionally the hidden-line SVG",
+        help=HELP["render"],
         description="Render the scene's camera view as defined in image-model.md: exact "
         "box-filtered coverage of the shadowed fragments times the shading at pixel centres. "
         "OUT ending in .npy holds the float image (rows, cols, 3), unclipped; otherwise a "
@@ -38,13 +45,8 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def apply_light_positions(scene, overrides: list[str]):
+def apply_light_positions(scene: Scene, overrides: list[str]) -> Scene:
     """The scene with ``K=x,y,z`` overrides applied to its point lights."""
-    import dataclasses
-
-    from ..scene import PointLight
-
-    lights = list(scene.lights)
     for item in overrides:
         key, sep, vec = item.partition("=")
         if not sep:
@@ -53,58 +55,49 @@ def apply_light_positions(scene, overrides: list[str]):
             k = int(key)
         except ValueError:
             raise InputError(f"--light-position: light index must be an integer, got {key!r}")
-        if not 0 <= k < len(lights):
+        n = len(scene.lights)
+        if not 0 <= k < n:
+            raise InputError(f"--light-position: light {k} does not exist (the scene has {n})")
+        if not isinstance(scene.lights[k], PointLight):
             raise InputError(
-                f"--light-position: light {k} does not exist (the scene has {len(lights)})"
-            )
-        if not isinstance(lights[k], PointLight):
-            raise InputError(f"--light-position: light {k} is {lights[k].type}, not a point light")
-        position = np.asarray(parse_vector(vec, "--light-position"))
-        lights[k] = dataclasses.replace(lights[k], position=position)
-    return dataclasses.replace(scene, lights=tuple(lights))
+                f"--light-position: light {k} is {scene.lights[k].type}, not a point light")
+        scene = scene.with_light(k, position=parse_vector(vec, "--light-position"))
+    return scene
 
 
-def render_image(scene, path: str, coverage: str):
+def _jax_image(scene: Scene, topo: Topology, coverage: str) -> np.ndarray:
+    use_jax()
+    from .._render import Renderer
+    from ..raster import parse_coverage
+
+    try:
+        cov = parse_coverage(coverage)
+    except ValueError as e:
+        raise InputError(f"--coverage: {e}") from None
+    r = Renderer(scene, topo, coverage=cov)
+    return np.asarray(r(r.params0), dtype=np.float64)
+
+
+def render_image(scene: Scene, path: str, coverage: str) -> tuple[np.ndarray, Topology, float]:
     """(image (H, W, 3) float64, topology, seconds) on the chosen path."""
-    from ..topology import compute_topology
-
     t0 = time.perf_counter()
     topo = compute_topology(scene)
     if path == "reference":
         if coverage != "exact":
             raise InputError("--coverage: the reference path computes exact coverage only")
-        from ..reference import render_reference
-
         img = render_reference(scene, topo)
     else:
-        import jax
-
-        jax.config.update("jax_enable_x64", True)
-        from .._render import Renderer
-        from ..raster import parse_coverage
-
-        try:
-            cov = parse_coverage(coverage)
-        except ValueError as e:
-            raise InputError(f"--coverage: {e}") from None
-        r = Renderer(scene, topo, coverage=cov)
-        img = np.asarray(r(r.params0), dtype=np.float64)
+        img = _jax_image(scene, topo, coverage)
     return img, topo, time.perf_counter() - t0
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..imagefile import write_image
-    from ..io import load_scene
-
     scene = apply_light_positions(load_scene(args.scene), args.light_position)
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".png")
     img, topo, seconds = render_image(scene, args.path, args.coverage)
     doc = {"image": str(out), "path": args.path, "coverage": args.coverage,
            "shape": list(img.shape), "seconds": round(seconds, 4)}
     if args.svg:
-        from ..atomic import atomic_output
-        from ..svg import hidden_line_svg
-
         # both outputs or neither: the drawing is made and both temporaries are written
         # before either is renamed into place, so a failing --svg leaves no image behind
         text = hidden_line_svg(scene, topo)

@@ -7,13 +7,14 @@ import sys
 from typing import Any
 
 from ..io import load_scene, save_scene
-from . import InputError
+from ..topology import compute_shadows, shadowed_scene
+from . import HELP, InputError
 
 
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "shadows",
-        help="compute exact shadows and write the shadowed scene",
+        help=HELP["shadows"],
         description="Compute the lit detail polygons of every polygon for every light (exact "
         "object-space shadows) and write SCENE with them added as OUT (jaxshade.scene/1, "
         "section 'Shadowed scene'). OUT is written atomically.",
@@ -25,8 +26,6 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..topology import compute_shadows, shadowed_scene
-
     if not str(args.output).strip():
         raise InputError("shadows: -o OUT.json must be a file name, got ''")
     scene = load_scene(args.scene)

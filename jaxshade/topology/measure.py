@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from jaxtyping import Float
@@ -75,3 +76,19 @@ def shadowed_scene(scene: Scene, topo: Topology) -> Scene:
             gi += 1
         objs.append(SceneObject(name=obj.name, material=obj.material, polygons=tuple(polys)))
     return replace(scene, objects=tuple(objs))
+
+
+def areas_document(scene: Scene, shadows: Topology) -> dict[str, Any]:
+    """Every polygon's area and lit area per light, as ``jaxshade areas --json`` prints it.
+
+    ``shadows`` is :func:`jaxshade.compute_shadows` ``(scene)``. Returns
+    ``{"polygons": [{"object": name, "index": i, "area": A, "lit": [A_0, A_1, ...]}, ...]}``
+    (``shared/spec/cli.md``), areas in scene units², polygons in scene order.
+    """
+    la = lit_areas(scene, shadows)
+    pa = polygon_areas(scene)
+    rows = []
+    for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
+        rows.append({"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
+                     "lit": [float(x) for x in la[g]]})
+    return {"polygons": rows}
