@@ -1,8 +1,10 @@
 """The ``jaxshade`` command line (``shared/spec/cli.md``).
 
 Verbs live in ``jaxshade/commands/<verb>.py`` (see :mod:`jaxshade.commands` for the protocol);
-adding one is adding its module name to :data:`COMMANDS`. Every listed module must import: a
-missing verb is a bug, not something to hide.
+adding one is adding its module name to :data:`COMMANDS` (and its one-line help to
+:data:`jaxshade.commands.HELP`). Every listed module must import: a missing verb is a bug, not
+something to hide. Only the module of the verb being run is imported; the others are listed
+from their help line, so ``jaxshade --help`` imports no verb (and no numpy, shapely or JAX).
 
 Exit status: 0 success; 2 bad input (invalid scene, unreadable file, bad option) with one line
 on stderr naming the file and the problem; 1 internal error, one line plus a hint to rerun with
@@ -19,13 +21,22 @@ import traceback
 from collections.abc import Sequence
 
 from . import __version__
+from .commands import HELP
 from .errors import InputError, SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
 COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The verb named on the command line: the first argument that is not an option (the
+    top-level options, ``--help`` and ``--version``, take no values)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; the verb named in ``argv`` (if any) gets its full sub-parser, the others a
+    placeholder with their help line (``argv=None``: every verb in full)."""
     parser = argparse.ArgumentParser(
         prog="jaxshade",
         description="Differentiable object-space polygon shadows (Atherton-Weiler-Greenberg "
@@ -35,8 +46,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"jaxshade {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = None if argv is None else _chosen(argv)
     for name in COMMANDS:
-        importlib.import_module(f".commands.{name}", __package__).add_parser(sub)
+        verb = name.replace("_", "-")
+        if argv is None or verb == chosen or name not in HELP:
+            importlib.import_module(f".commands.{name}", __package__).add_parser(sub)
+        else:
+            sub.add_parser(verb, help=HELP[name])
     return parser
 
 
@@ -52,7 +68,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (the console script exits with it)."""
     prog = "jaxshade"
     try:
-        parser = build_parser()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(argv)
         args = parser.parse_args(argv)
         if getattr(args, "func", None) is None:
             parser.print_usage(sys.stderr)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from jaxshade import cli
@@ -134,3 +135,111 @@ def test_console_script(data_dir, bad_scenes_dir):
     assert bad.returncode == 2 and bad.stdout == ""
     assert bad.stderr.count("\n") == 1 and "self-intersecting ring" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+# -- what the command line imports, and the compilation cache -------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Runs each verb through jaxshade.cli.main in one fresh process and reports, after each, the
+# exit status and which of JAX / optimistix are imported by then (stdout of the verbs is
+# swallowed; the report is the last line).
+_IMPORT_PROBE = """
+import contextlib, io, json, sys
+from jaxshade.cli import main
+report = []
+for argv in json.loads(sys.argv[1]):
+    with contextlib.redirect_stdout(io.StringIO()):
+        rc = main(argv)
+    report.append([argv[0], rc, [m for m in ("jax", "optimistix") if m in sys.modules]])
+print(json.dumps(report))
+"""
+
+
+def _child_env(**extra: str) -> dict[str, str]:
+    """The environment of a child python: this checkout first on the path, no debug
+    tracebacks, and the persistent compilation cache off unless ``extra`` says otherwise
+    (so the suite never writes into the user's cache folder)."""
+    env = {k: v for k, v in os.environ.items() if k != "JAXSHADE_DEBUG"}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env["JAXSHADE_CACHE_DIR"] = "off"
+    env.update(extra)
+    return env
+
+
+def test_verbs_without_jax_do_not_import_it(tmp_path, data_dir):
+    from jaxshade import load_scene, save_scene
+
+    scene = str(tmp_path / "small.json")  # 16² so the reference render takes no time
+    save_scene(load_scene(data_dir / "cube-on-floor.json").with_size(16), scene)
+    verbs = [
+        ["--help"],
+        ["check", scene],
+        ["areas", scene, "--json"],
+        ["shadows", scene, "-o", str(tmp_path / "shadowed.json")],
+        ["render", scene, "--path", "reference", "-o", str(tmp_path / "ref.npy")],
+    ]
+    done = subprocess.run(
+        [sys.executable, "-c", _IMPORT_PROBE, json.dumps(verbs)],
+        capture_output=True, text=True, env=_child_env(), timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert [r[0] for r in report] == [v[0] for v in verbs]
+    for verb, rc, heavy in report:
+        assert rc == 0, (verb, done.stderr)
+        assert heavy == [], f"jaxshade {verb} imported {heavy}"
+    assert np.load(tmp_path / "ref.npy").shape == (16, 16, 3)  # the render did run
+
+
+def test_compilation_cache_folder(monkeypatch, tmp_path):
+    from jaxshade.compile_cache import cache_dir
+
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
+    assert cache_dir() is None
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", " OFF ")
+    assert cache_dir() is None
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", str(tmp_path / "c"))
+    assert cache_dir() == tmp_path / "c"
+    assert cache_dir(tmp_path / "given") == tmp_path / "given"  # an explicit path wins
+    assert cache_dir("off") is None
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "")  # empty: the user's cache folder
+    default = cache_dir()
+    assert default is not None and default.name == "jaxshade" and default.is_absolute()
+
+
+def test_compilation_cache_off_changes_nothing(monkeypatch):
+    import jax
+
+    import jaxshade
+
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
+    before = jax.config.jax_compilation_cache_dir
+    assert jaxshade.enable_compilation_cache() is None
+    assert jax.config.jax_compilation_cache_dir == before
+
+
+_CACHE_PROBE = """
+import sys
+import jax, jax.numpy as jnp
+import jaxshade
+where = jaxshade.enable_compilation_cache()
+jax.block_until_ready(jax.jit(lambda x: jnp.sin(x) * 2.0 + 1.0)(jnp.arange(3.0)))
+print(where, jax.config.jax_compilation_cache_dir)
+"""
+
+
+@pytest.mark.parametrize("how", ["env", "off"])
+def test_compilation_cache_writes_where_told(tmp_path, how):
+    folder = tmp_path / "cache"
+    env = _child_env(JAXSHADE_CACHE_DIR=str(folder) if how == "env" else "off")
+    done = subprocess.run([sys.executable, "-c", _CACHE_PROBE], capture_output=True,
+                          text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    where, jax_dir = done.stdout.split()
+    if how == "off":
+        assert where == jax_dir == "None" and not folder.exists()
+        return
+    assert Path(where) == Path(jax_dir) == folder
+    written = [p for p in folder.rglob("*") if p.is_file()]
+    assert written, "a tiny jitted run wrote nothing into the cache folder"
