@@ -27,10 +27,15 @@ jax.config.update("jax_enable_x64", True)
 SIZE = 32
 
 
+@pytest.fixture(autouse=True)
+def _no_persistent_cache(monkeypatch):
+    # the fit verbs run in this process turn the compilation cache on: keep it off, so the
+    # suite writes nothing into the user's cache folder (and compiles as it always did)
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
+
+
 def small(scene, size=SIZE):
-    return dataclasses.replace(
-        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
-    )
+    return scene.with_size(size)
 
 
 def with_light(scene, k, light):

@@ -8,9 +8,10 @@ Jacobian of the residual; a least-squares fit attains its inverse to first order
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
@@ -26,12 +27,21 @@ from .residuals import residual_data
 
 @dataclass(frozen=True)
 class CramerRaoBound:
-    """Both forms of the bound from one Jacobian: ``internal`` is the ``(k, k)`` covariance of
-    the solver's variables z; ``jacobian`` is ``G = d user / d z`` at the estimate, shape
-    ``(m, k)``; :attr:`user` is the delta-method covariance ``G Σ_z Gᵀ``, shape ``(m, m)``."""
+    """The bound of :func:`cramer_rao_bound`, in both spaces, from one image Jacobian.
+
+    ``internal``: the ``(k, k)`` covariance of the solver's variables z (angles in radians for
+    :class:`UnitDirection`, log-values for :class:`Positive`). :attr:`jacobian`: the chart's
+    ``G = d user / d z`` at the estimate, shape ``(m, k)``, formed on first use. :attr:`user`:
+    the delta-method covariance ``G Σ_z Gᵀ`` of the user values, ``(m, m)`` (rank 2 and 3×3
+    for a unit direction). Rows follow ``jax.flatten_util.ravel_pytree`` of the selection.
+    """
 
     internal: Float[Array, "k k"]
-    jacobian: Float[Array, "m k"]
+    chart_jacobian: Callable[[], Float[Array, "m k"]] = field(repr=False)
+
+    @functools.cached_property
+    def jacobian(self) -> Float[Array, "m k"]:
+        return self.chart_jacobian()
 
     @property
     def user(self) -> Float[Array, "m m"]:
@@ -47,14 +57,26 @@ def cramer_rao_bound(
     *,
     mask: ArrayLike | None = None,
     weights: ArrayLike | None = None,
+    where: str = "cramer_rao_bound",
 ) -> CramerRaoBound:
-    """The bound in the solver's variables and the chart's Jacobian (see :func:`cramer_rao`,
-    whose arguments these are): for reporting a direction's bound both as angles and as
-    unit-vector components without forming the image Jacobian twice."""
+    """Covariance bound ``sigma² (JᵀJ)⁻¹`` of the selection at ``params``, in both spaces.
+
+    **Arguments:** ``model``, ``params``, ``select``, ``parameterisation`` (``None``: the
+    selection's default), ``mask`` and ``weights`` as in :func:`jaxshade.fit`; ``sigma``,
+    the noise standard deviation of each image entry (of each weighted residual, when
+    ``weights`` are given: with ``weights = 1 / var`` use ``sigma=1``); ``where`` names the
+    caller in error messages.
+
+    **Returns:** a :class:`CramerRaoBound` (``.internal`` and ``.user``): for reporting a
+    direction's bound both as angles and as unit-vector components from one Jacobian.
+
+    The Jacobian is formed densely (``n_residuals × k``): this is for a handful of unknowns.
+    Raises ``ValueError`` if the information matrix is singular (an unidentifiable selection).
+    """
     cov, unknowns, anchor, z0, unravel = _internal(
-        model, params, select, sigma, parameterisation, mask, weights, "cramer_rao_bound"
+        model, params, select, sigma, parameterisation, mask, weights, where
     )
-    return CramerRaoBound(cov, _chart_jacobian(unknowns, anchor, z0, unravel))
+    return CramerRaoBound(cov, functools.partial(_chart_jacobian, unknowns, anchor, z0, unravel))
 
 
 def cramer_rao(
@@ -62,37 +84,16 @@ def cramer_rao(
     params: RenderParams,
     select: Callable[[RenderParams], PyTree[Array]],
     sigma: float,
-    parameterisation: PyTree[AbstractParameterisation] | None = None,
-    *,
-    mask: ArrayLike | None = None,
-    weights: ArrayLike | None = None,
+    *args: Any,
     space: Literal["user", "internal"] = "user",
+    **kwargs: Any,
 ) -> Float[Array, "k k"]:
-    """Covariance bound ``sigma² (JᵀJ)⁻¹`` of the selection at ``params``.
-
-    **Arguments:** ``model``, ``params``, ``select``, ``parameterisation`` (``None``: the
-    selection's default), ``mask`` and ``weights`` as in :func:`jaxshade.fit`; ``sigma``,
-    the noise standard deviation of each image entry (of each weighted residual, when
-    ``weights`` are given: with ``weights = 1 / var`` use ``sigma=1``).
-
-    **Returns:** with ``space="internal"``, the ``(k, k)`` covariance of the solver's
-    variables z (angles in radians for :class:`UnitDirection`, log-values for
-    :class:`Positive`); with ``space="user"`` (default), the delta-method covariance
-    ``G Σ_z Gᵀ`` of the user values, ``G = d user / d z`` (rank 2 and 3×3 for a unit
-    direction). Rows follow ``jax.flatten_util.ravel_pytree`` of the selection.
-
-    The Jacobian is formed densely (``n_residuals × k``): this is for a handful of unknowns.
-    Raises ``ValueError`` if the information matrix is singular (an unidentifiable selection).
-    """
+    """The covariance bound of :func:`cramer_rao_bound` (same arguments) in one ``space``:
+    ``"user"`` (default) for :attr:`CramerRaoBound.user`, ``"internal"`` for ``.internal``."""
     if space not in ("user", "internal"):
         raise ValueError(f"cramer_rao: space must be 'user' or 'internal', got {space!r}")
-    cov, unknowns, anchor, z0, unravel = _internal(
-        model, params, select, sigma, parameterisation, mask, weights, "cramer_rao"
-    )
-    if space == "internal":
-        return cov
-    g = _chart_jacobian(unknowns, anchor, z0, unravel)
-    return g @ cov @ g.T
+    bound = cramer_rao_bound(model, params, select, sigma, *args, where="cramer_rao", **kwargs)
+    return bound.internal if space == "internal" else bound.user
 
 
 def _internal(model, params, select, sigma, parameterisation, mask, weights, where):

@@ -41,6 +41,13 @@ HELP: dict[str, str] = {
 }
 
 
+def verb_parser(subparsers: Any, module: str, description: str) -> Any:
+    """The sub-parser of the verb defined in ``module`` (pass ``__name__``): named after the
+    module (``fit_light`` → ``fit-light``), with its line from :data:`HELP`."""
+    name = module.rpartition(".")[2]
+    return subparsers.add_parser(name.replace("_", "-"), help=HELP[name], description=description)
+
+
 def parse_vector(text: str, option: str) -> tuple[float, float, float]:
     """``"x,y,z"`` → three finite floats; ``InputError`` naming ``option`` otherwise."""
     try:
@@ -73,17 +80,33 @@ def use_jax() -> None:
     enable_compilation_cache()
 
 
-def warn_unless_converged(verb: str, result: Any) -> None:
-    """One warning line on stderr when a :class:`jaxshade.FitResult` did not succeed."""
-    if result.succeeded:
-        return
-    if not result.topology_stable:
-        why = "topology did not settle"
-    else:
-        from optimistix import RESULTS
+def read_targets(scene: Any, paths: list[str]) -> list[Any]:
+    """The target images at ``paths``, each checked against the scene camera's size:
+    float64 arrays (H, W, 3) (:func:`jaxshade.targets.read_target`)."""
+    from ..targets import read_target
 
-        why = RESULTS[result.result]
-    print(f"jaxshade {verb}: warning: the fit did not converge ({why})", file=sys.stderr)
+    size = (scene.camera.width, scene.camera.height)
+    return [read_target(p, size) for p in paths]
+
+
+def run_fit(verb: str, label: str, model: Any, params0: Any, target: Any, **options: Any) -> Any:
+    """:func:`jaxshade.fit` for a verb: with a progress line on stderr (when a terminal), not
+    raising when the fit does not converge (``throw=False``) but warning on stderr in one
+    line. Returns the :class:`jaxshade.FitResult`."""
+    from .._fit import fit
+    from ..progress import Progress
+
+    with Progress(f"{verb} {label}") as progress:
+        result = fit(model, params0, target, throw=False, callback=progress, **options)
+    if not result.succeeded:
+        if not result.topology_stable:
+            why = "topology did not settle"
+        else:
+            from optimistix import RESULTS
+
+            why = RESULTS[result.result]
+        print(f"jaxshade {verb}: warning: the fit did not converge ({why})", file=sys.stderr)
+    return result
 
 
 def finite_or_none(x: float) -> float | None:

@@ -8,14 +8,14 @@ from typing import Any
 from ..io import load_scene
 from ..topology import compute_shadows
 from ..topology.measure import areas_document
-from . import HELP, add_json_flag, emit_json
+from . import add_json_flag, emit_json, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "areas",
-        help=HELP["areas"],
-        description="For every polygon: its area and, per light, its lit area (shadow area = "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "For every polygon: its area and, per light, its lit area (shadow area = "
         "area - lit area), in scene units^2, from the exact shadow topology.",
     )
     p.add_argument("scene", metavar="SCENE", help="scene JSON file")

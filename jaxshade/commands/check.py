@@ -7,14 +7,14 @@ from typing import Any
 
 from ..io import load_scene
 from ..scene import Scene
-from . import HELP, add_json_flag, emit_json
+from . import add_json_flag, emit_json, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "check",
-        help=HELP["check"],
-        description="Validate SCENE against the jaxshade.scene/1 format and print a summary "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Validate SCENE against the jaxshade.scene/1 format and print a summary "
         "(objects, polygons, vertices, lights, materials, bounding box). Exit status 2 with "
         "the validation message if it is invalid.",
     )

@@ -27,17 +27,17 @@ from ..scene import Scene
 from ..svg import hidden_line_svg
 from ..topology import compute_shadows, compute_topology, shadowed_scene
 from ..topology.measure import areas_document
-from . import HELP, add_json_flag, emit_json, use_jax
+from . import add_json_flag, emit_json, use_jax, verb_parser
 
 HIDDEN_OFFSET = (0.55, -0.45, 0.35)  # scene units: where the hidden light is, from the scene's
 FIT_SIZE = 128  # pixels: the recovery runs at 128² (the picture is 256²)
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "demo",
-        help=HELP["demo"],
-        description="Renders the bundled demo scene (shadows from several lights, a "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Renders the bundled demo scene (shadows from several lights, a "
         "bump-mapped surface), recovers a hidden light position from a rendered target, and "
         "writes the images and a short report to DIR.",
     )

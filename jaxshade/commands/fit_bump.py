@@ -26,25 +26,24 @@ import numpy as np
 
 from ..atomic import atomic_output
 from ..io import load_scene
-from ..progress import Progress
 from ..scene import Scene
-from ..targets import read_target
 from . import (
-    HELP,
     InputError,
     add_json_flag,
     emit_json,
     finite_or_none,
+    read_targets,
+    run_fit,
     use_jax,
-    warn_unless_converged,
+    verb_parser,
 )
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "fit-bump",
-        help=HELP["fit_bump"],
-        description="Fit the bump table of material NAME so that renders of SCENE match the "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Fit the bump table of material NAME so that renders of SCENE match the "
         "TARGETs: one TARGET = the scene lit by all its lights; one TARGET per light = TARGET k "
         "lit by light k alone plus ambient (photometric stereo). Starts from a flat table; the "
         "table is determined only up to a constant (and, for even sizes, alternating "
@@ -100,30 +99,19 @@ def _write_table(path: str, table: np.ndarray) -> None:
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     m = _check_args(scene, args)
-    cam = scene.camera
-    targets = [read_target(t, (cam.width, cam.height)) for t in args.targets]
+    targets = read_targets(scene, args.targets)
 
     use_jax()
-    from .._fit import build_problem, default_solver, fit, remove_null, select_bump_table
+    from .._fit import build_problem, default_solver, remove_null, select_bump_table
 
     model, params0, target, modes = build_problem(scene, m, targets, args.smoothness)
     shape = tuple(int(s) for s in params0.bump_tables[m].shape)
     solver = default_solver(shape[0] * shape[1], int(target.size))
-    with Progress(f"fit-bump {args.material}") as progress:
-        result = fit(
-            model,
-            params0,
-            target,
-            select=select_bump_table(m),
-            solver=solver,
-            max_steps=args.max_steps,
-            throw=False,
-            callback=progress,
-        )
+    result = run_fit("fit-bump", args.material, model, params0, target,
+                     select=select_bump_table(m), solver=solver, max_steps=args.max_steps)
     table = np.asarray(remove_null(result.value, modes), dtype=np.float64)
     if args.output is not None:
         _write_table(args.output, table)
-    warn_unless_converged("fit-bump", result)
     out = {
         "material": args.material,
         "table_shape": list(shape),

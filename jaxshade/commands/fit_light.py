@@ -22,26 +22,25 @@ from typing import Any
 import numpy as np
 
 from ..io import load_scene
-from ..progress import Progress
 from ..scene import DirectionalLight, Scene
-from ..targets import read_target
 from . import (
-    HELP,
     InputError,
     add_json_flag,
     emit_json,
     finite_or_none,
     parse_vector,
+    read_targets,
+    run_fit,
     use_jax,
-    warn_unless_converged,
+    verb_parser,
 )
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "fit-light",
-        help=HELP["fit_light"],
-        description="Fit light K of SCENE (a point light's position, a directional light's "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Fit light K of SCENE (a point light's position, a directional light's "
         "direction) so that the render matches TARGET (PNG, 8/16-bit gray or RGB, linear; or "
         ".npy float (H, W, 3)), starting from --init (default: the scene's value).",
     )
@@ -109,22 +108,18 @@ def run(args: argparse.Namespace) -> int:
     _check_args(scene, args)
     k = args.light
     start = _start_scene(scene, k, args.init)
-    cam = scene.camera
-    target = read_target(args.target, (cam.width, cam.height))
+    (target,) = read_targets(scene, [args.target])
 
     use_jax()
     import jax.numpy as jnp
 
-    from .._fit import fit, select_light_direction, select_light_position
+    from .._fit import select_light_direction, select_light_position
     from .._render import Renderer
 
     directional = isinstance(scene.lights[k], DirectionalLight)
     select = select_light_direction(k) if directional else select_light_position(k)
     renderer = Renderer(start, dtype=jnp.float64)
-    with Progress(f"fit-light {k}") as progress:
-        result = fit(
-            renderer, renderer.params0, target, select=select, throw=False, callback=progress
-        )
+    result = run_fit("fit-light", str(k), renderer, renderer.params0, target, select=select)
     value = np.asarray(result.value, dtype=np.float64)
     kind = "direction" if directional else "position"
     out: dict[str, Any] = {
@@ -141,7 +136,6 @@ def run(args: argparse.Namespace) -> int:
     if args.noise_sigma is not None:
         out["noise_sigma"] = float(args.noise_sigma)
         out.update(_crb(result, select, args.noise_sigma, directional))
-    warn_unless_converged("fit-light", result)
     if args.json:
         emit_json(out)
         return 0

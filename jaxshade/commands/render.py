@@ -17,14 +17,14 @@ from ..reference import render_reference
 from ..scene import PointLight, Scene
 from ..svg import hidden_line_svg
 from ..topology import Topology, compute_topology
-from . import HELP, InputError, add_json_flag, emit_json, parse_vector, use_jax
+from . import InputError, add_json_flag, emit_json, parse_vector, use_jax, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "render",
-        help=HELP["render"],
-        description="Render the scene's camera view as defined in image-model.md: exact "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Render the scene's camera view as defined in image-model.md: exact "
         "box-filtered coverage of the shadowed fragments times the shading at pixel centres. "
         "OUT ending in .npy holds the float image (rows, cols, 3), unclipped; otherwise a "
         "16-bit linear PNG clipped to [0, 1].",

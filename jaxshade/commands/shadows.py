@@ -8,14 +8,14 @@ from typing import Any
 
 from ..io import load_scene, save_scene
 from ..topology import compute_shadows, shadowed_scene
-from . import HELP, InputError
+from . import InputError, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "shadows",
-        help=HELP["shadows"],
-        description="Compute the lit detail polygons of every polygon for every light (exact "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Compute the lit detail polygons of every polygon for every light (exact "
         "object-space shadows) and write SCENE with them added as OUT (jaxshade.scene/1, "
         "section 'Shadowed scene'). OUT is written atomically.",
     )
