@@ -25,7 +25,7 @@ from ..errors import FitError as FitError  # re-exported
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
-from .residuals import residual_data
+from .residuals import ResidualData, residual_data
 from .solvers import (
     COMPILED_STEPS,
     CompiledSteps,
@@ -119,6 +119,23 @@ def _all_finite(tree: PyTree[Array]) -> bool:
     return all(bool(jnp.all(jnp.isfinite(x))) for x in jtu.tree_leaves(tree))
 
 
+@dataclass(frozen=True)
+class _Problem:
+    """What stays fixed over one :func:`fit`: the unknowns and residual data, the solver and
+    its limits, the callback and the cache of compiled steps."""
+
+    unknowns: Unknowns
+    data: ResidualData
+    solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser
+    select: Callable[[RenderParams], PyTree[Array]]
+    parameterisation: PyTree[AbstractParameterisation]
+    max_steps: int
+    max_refresh: int
+    options: dict[str, Any] | None
+    callback: Callable[[StepInfo], None] | None
+    cache: CompiledSteps
+
+
 @dataclass
 class _Loop:
     """The outer loop's state: the current model, estimate and chart anchor, and the tally."""
@@ -133,8 +150,9 @@ class _Loop:
     stable: bool = False
 
 
-def _residual_problem(model, unknowns, data, loop, select, parameterisation):
-    """``(residual_fn, args, cache_key)`` for one fixed-topology solve of ``model``."""
+def _residual_problem(pb: _Problem, loop: _Loop):
+    """``(residual_fn, args, cache_key)`` for one fixed-topology solve of ``loop.model``."""
+    model, unknowns = loop.model, pb.unknowns
     split = getattr(model, "split", None)
     if split is not None:
         # The model can hand over its arrays: compiled steps are keyed by its static part
@@ -145,41 +163,40 @@ def _residual_problem(model, unknowns, data, loop, select, parameterisation):
             d, base, anc, dyn = args
             return d(apply(dyn, unknowns.params(z, base, anc)))
 
-        return residual_fn, (data, loop.params, loop.anchor, dynamic), (
-            static_key, select, parameterisation)
+        return residual_fn, (pb.data, loop.params, loop.anchor, dynamic), (
+            static_key, pb.select, pb.parameterisation)
 
     def residual_fn(z, args):
         d, base, anc = args
         return d(model.image(unknowns.params(z, base, anc)))
 
     # Same model object and selection => same computation: reuse its compiled steps.
-    return residual_fn, (data, loop.params, loop.anchor), (id(model), select, parameterisation)
+    return residual_fn, (pb.data, loop.params, loop.anchor), (
+        id(model), pb.select, pb.parameterisation)
 
 
-def _solve_once(loop, unknowns, data, solver, select, parameterisation, max_steps, options,
-                callback, cache) -> OuterStep:
+def _solve_once(pb: _Problem, loop: _Loop) -> OuterStep:
     """One fixed-topology solve from the current estimate; updates ``loop`` and returns it."""
-    outer, done, anchor = len(loop.history), loop.iterations, loop.anchor
-    residual_fn, args, cache_key = _residual_problem(
-        loop.model, unknowns, data, loop, select, parameterisation)
+    outer, done, anchor, unknowns = len(loop.history), loop.iterations, loop.anchor, pb.unknowns
+    residual_fn, args, cache_key = _residual_problem(pb, loop)
     on_step = None
-    if callback is not None:
+    if pb.callback is not None:
 
         def on_step(n, loss, z):
-            callback(StepInfo("step", outer, n, done + n, max_steps, loss,
-                              unknowns.to_user(z, anchor)))
+            pb.callback(StepInfo("step", outer, n, done + n, pb.max_steps, loss,
+                                 unknowns.to_user(z, anchor)))
 
     out = run_solve(
         residual_fn,
-        solver,
+        pb.solver,
         unknowns.to_internal(anchor, anchor),
         args,
-        max_steps=max_steps,
-        options=options,
+        max_steps=pb.max_steps,
+        options=pb.options,
         on_step=on_step,
         cache_key=cache_key,
         keep_alive=loop.model,
-        cache=cache,
+        cache=pb.cache,
     )
     loop.iterations += out.steps
     loop.compile_seconds += out.compile_seconds
@@ -191,38 +208,38 @@ def _solve_once(loop, unknowns, data, solver, select, parameterisation, max_step
     return step
 
 
-def _refresh(loop, step, unknowns, max_steps, max_refresh, callback) -> bool:
+def _refresh(pb: _Problem, loop: _Loop, step: OuterStep) -> bool:
     """Re-run the clipper at the estimate; True when the outer loop should go on."""
     if not _all_finite(step.value):
         return False  # nowhere to refresh at
     new_model = loop.model.refresh(loop.params)
     changed = new_model.signature != loop.model.signature
-    if callback is not None:
-        callback(StepInfo("refresh", len(loop.history) - 1, step.steps, loop.iterations,
-                          max_steps, step.loss, step.value, topology_changed=changed))
+    if pb.callback is not None:
+        pb.callback(StepInfo("refresh", len(loop.history) - 1, step.steps, loop.iterations,
+                             pb.max_steps, step.loss, step.value, topology_changed=changed))
     loop.model = new_model
     if not changed:
         loop.stable = True
         return False
-    if loop.updates == max_refresh:
+    if loop.updates == pb.max_refresh:
         return False
     loop.updates += 1
     # Re-anchor: the next solve's chart is centred on the current estimate.
-    loop.anchor = unknowns.anchor(loop.params)
+    loop.anchor = pb.unknowns.anchor(loop.params)
     return True
 
 
-def _failure(loop, select, max_refresh) -> str:
+def _failure(pb: _Problem, loop: _Loop) -> str:
     """Why a fit that did not succeed failed, for :class:`FitError`'s message."""
     last = loop.history[-1]
     if loop.stable:
         why = f"the solver failed: {optx.RESULTS[last.result]}"
     elif _all_finite(last.value):
-        why = f"the topology did not settle within max_refresh={max_refresh} restarts"
+        why = f"the topology did not settle within max_refresh={pb.max_refresh} restarts"
     else:
         why = "the estimate became non-finite"
-    return (f"fit: {why} (select={select!r}, {loop.iterations} steps, {loop.updates} topology "
-            f"updates, loss {last.loss:.6g})")
+    return (f"fit: {why} (select={pb.select!r}, {loop.iterations} steps, {loop.updates} "
+            f"topology updates, loss {last.loss:.6g})")
 
 
 def fit(
@@ -285,12 +302,10 @@ def fit(
     if solver is None:
         solver = default_solver(unknowns.n_unknowns(loop.anchor), data.size)
     is_least_squares_solver(solver, "fit")
-
-    while True:
-        step = _solve_once(loop, unknowns, data, solver, select, parameterisation, max_steps,
-                           options, callback, cache)
-        if not _refresh(loop, step, unknowns, max_steps, max_refresh, callback):
-            break
+    pb = _Problem(unknowns, data, solver, select, parameterisation, max_steps, max_refresh,
+                  options, callback, cache)
+    while _refresh(pb, loop, _solve_once(pb, loop)):
+        pass
     if loop.stable:
         loop.model.check(loop.params)
     last = loop.history[-1]
@@ -309,5 +324,5 @@ def fit(
         solver=solver,
     )
     if throw and not result.succeeded:
-        raise FitError(_failure(loop, select, max_refresh), result)
+        raise FitError(_failure(pb, loop), result)
     return result
