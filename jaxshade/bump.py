@@ -32,10 +32,13 @@ and zero a give finite values and finite gradients in float32 and float64.
 
 from __future__ import annotations
 
+import abc
 import functools
 import math
 import numbers
+from typing import ClassVar
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -141,6 +144,89 @@ def _bilinear_lookup(table, x0, y0, fx, fy, su, sv):
     return f, 0.5 * du * su, 0.5 * dv * sv
 
 
+# ---------------------------------------------------------------------------- strategies
+class AbstractInterpolant(eqx.Module):
+    """How F and (Fu, Fv) are read from the table between its entries."""
+
+    name: eqx.AbstractClassVar[str]
+
+    @abc.abstractmethod
+    def lookup(self, table, x0, y0, fx, fy, su, sv):
+        """(F, Fu, Fv) in the cell with corner (x0, y0) at fractions (fx, fy); ``su`` = ru·w
+        and ``sv`` = rv·h convert per-cell derivatives to per-unit-u (v) ones."""
+
+
+class Bilinear(AbstractInterpolant):
+    """Blinn section 3: F bilinear; Fu, Fv central differences one table cell apart."""
+
+    name: ClassVar[str] = "bilinear"
+
+    def lookup(self, table, x0, y0, fx, fy, su, sv):
+        return _bilinear_lookup(table, x0, y0, fx, fy, su, sv)
+
+
+class Bicubic(AbstractInterpolant):
+    """Catmull–Rom on the 4×4 neighbourhood (C¹, interpolates the entries)."""
+
+    name: ClassVar[str] = "bicubic"
+
+    def lookup(self, table, x0, y0, fx, fy, su, sv):
+        return _bicubic_lookup(table, x0, y0, fx, fy, su, sv)
+
+
+class AbstractBumpMode(eqx.Module):
+    """How Blinn's displacement D of the normal is scaled."""
+
+    name: eqx.AbstractClassVar[str]
+
+    @abc.abstractmethod
+    def scaled(self, d, fu, fv, nn):
+        """D for N' = N + D, from Blinn's first-order D, (Fu, Fv) and |N|."""
+
+
+class BlinnMode(AbstractBumpMode):
+    """``"blinn"``: N' = N + D (the ratio |D| / |N| sets the bump angle)."""
+
+    name: ClassVar[str] = "blinn"
+
+    def scaled(self, d, fu, fv, nn):
+        return d
+
+
+class ScaleInvariantMode(AbstractBumpMode):
+    """``"scale_invariant"`` (Blinn section 4): D' = a |N| D / |D|, a = sqrt(Fu² + Fv²)."""
+
+    name: ClassVar[str] = "scale_invariant"
+
+    def scaled(self, d, fu, fv, nn):
+        a = _safe_sqrt(fu * fu + fv * fv)
+        nd = safe_norm(d)
+        dpos = nd > 0
+        return d * jnp.where(dpos, a * nn / jnp.where(dpos, nd, 1), 0)[..., None]
+
+
+_INTERPOLANTS = {c.name: c for c in (Bilinear, Bicubic)}
+_MODES = {c.name: c for c in (BlinnMode, ScaleInvariantMode)}
+
+
+def as_interpolant(value: str | AbstractInterpolant, where: str = "lookup") -> AbstractInterpolant:
+    """The interpolant object for ``"bilinear"`` / ``"bicubic"`` (objects pass through)."""
+    if isinstance(value, AbstractInterpolant):
+        return value
+    _check_choice(value, INTERPOLANTS, "interpolant", where)
+    return _INTERPOLANTS[value]()
+
+
+def as_bump_mode(
+    value: str | AbstractBumpMode, where: str = "perturbed_normal"
+) -> AbstractBumpMode:
+    """The mode object for ``"blinn"`` / ``"scale_invariant"`` (objects pass through)."""
+    if isinstance(value, AbstractBumpMode):
+        return value
+    _check_choice(value, MODES, "mode", where)
+    return _MODES[value]()
+
+
 # ---------------------------------------------------------------------------- public API
 @functools.partial(jax.jit, static_argnames=("interpolant",))
 def lookup(
@@ -148,7 +234,7 @@ def lookup(
     uv: Float[ArrayLike, "... 2"],
     *,
     repeat=(1.0, 1.0),
-    interpolant: str = "bilinear",
+    interpolant: str | AbstractInterpolant = "bilinear",
 ) -> tuple[Float[Array, " ..."], Float[Array, " ..."], Float[Array, " ..."]]:
     """F and its surface derivatives (Fu, Fv) = (∂F/∂u, ∂F/∂v) at surface parameters ``uv``.
 
@@ -166,14 +252,15 @@ def lookup(
         table: (h, w) one period of F, at least 2×2.
         uv: (..., 2) surface parameters (u, v); any real values (the table wraps).
         repeat: (ru, rv) replication counts per unit of u and v.
-        interpolant: ``"bilinear"`` or ``"bicubic"``.
+        interpolant: ``"bilinear"`` or ``"bicubic"``, or the strategy object
+            (:class:`Bilinear`, :class:`Bicubic`).
 
     Returns:
         (F, Fu, Fv), each of shape (...), in units of the table values (per unit u or v).
     """
     where = "lookup"
     table = _as_table(table, where)
-    _check_choice(interpolant, INTERPOLANTS, "interpolant", where)
+    interp = as_interpolant(interpolant, where)
     ru, rv = _as_repeat(repeat, where)
     uv = jnp.asarray(uv, dtype=table.dtype)
     if uv.ndim < 1 or uv.shape[-1] != 2:
@@ -183,10 +270,12 @@ def lookup(
     x = ru * uv[..., 0] * w
     y = rv * uv[..., 1] * h
     x0, y0 = jnp.floor(x), jnp.floor(y)
-    fx, fy = x - x0, y - y0
-    if interpolant == "bilinear":
-        return _bilinear_lookup(table, x0, y0, x - x0, y - y0, ru * w, rv * h)
-    fx, fy = x - x0, y - y0
+    return interp.lookup(table, x0, y0, x - x0, y - y0, ru * w, rv * h)
+
+
+def _bicubic_lookup(table, x0, y0, fx, fy, su, sv):
+    """Catmull–Rom on the 4×4 neighbourhood of the cell, with its analytic derivative."""
+    h, w = table.shape
     # the 4x4 neighbourhood, rows y0-1..y0+2 and columns x0-1..x0+2, wrapped
     # (wrapping in floating point is exact for integers below 2**24 / 2**53; then cast)
     offs = jnp.arange(-1, 3, dtype=table.dtype).reshape((1,) * x0.ndim + (4,))
@@ -203,8 +292,8 @@ def lookup(
 
     cy, cx = _catmull_rom_weights(fy), _catmull_rom_weights(fx)
     f = corner + combine(cy, cx)
-    fu = combine(cy, _catmull_rom_dweights(fx)) * (ru * w)
-    fv = combine(_catmull_rom_dweights(fy), cx) * (rv * h)
+    fu = combine(cy, _catmull_rom_dweights(fx)) * su
+    fv = combine(_catmull_rom_dweights(fy), cx) * sv
     return f, fu, fv
 
 
@@ -216,7 +305,7 @@ def perturbed_normal(
     fu: Float[ArrayLike, " ..."],
     fv: Float[ArrayLike, " ..."],
     *,
-    mode: str = "blinn",
+    mode: str | AbstractBumpMode = "blinn",
 ) -> Float[Array, "... 3"]:
     """Blinn's perturbed unit normal from the frame and the derivatives of F.
 
@@ -229,12 +318,13 @@ def perturbed_normal(
         n: (..., 3) unnormalised surface normal N (for Blinn's formula, |N| = |Pu × Pv|).
         pu, pv: (..., 3) ∂P/∂u and ∂P/∂v.
         fu, fv: (...) ∂F/∂u and ∂F/∂v of the displacement (already multiplied by any scale).
-        mode: ``"blinn"`` or ``"scale_invariant"``.
+        mode: ``"blinn"`` or ``"scale_invariant"``, or the strategy object
+            (:class:`BlinnMode`, :class:`ScaleInvariantMode`).
 
     Returns:
         (..., 3) unit N' (the zero vector where N = 0). All arguments broadcast.
     """
-    _check_choice(mode, MODES, "mode", "perturbed_normal")
+    strategy = as_bump_mode(mode, "perturbed_normal")
     n, pu, pv, fu, fv = _broadcast_frame(n, pu, pv, fu, fv)
     nn = safe_norm(n)
     pos = nn > 0
@@ -242,12 +332,7 @@ def perturbed_normal(
     sigma = jnp.where(jnp.sum(n * jnp.cross(pu, pv), axis=-1) < 0, -1, 1)
     factor = (sigma * inv_nn)[..., None]
     d = (fu[..., None] * jnp.cross(n, pv) - fv[..., None] * jnp.cross(n, pu)) * factor
-    if mode == "scale_invariant":
-        a = _safe_sqrt(fu * fu + fv * fv)
-        nd = safe_norm(d)
-        dpos = nd > 0
-        d = d * jnp.where(dpos, a * nn / jnp.where(dpos, nd, 1), 0)[..., None]
-    return safe_normalize(n + d)
+    return safe_normalize(n + strategy.scaled(d, fu, fv, nn))
 
 
 @functools.partial(jax.jit, static_argnames=("mode", "interpolant"))
@@ -260,8 +345,8 @@ def bump_normal(
     *,
     repeat=(1.0, 1.0),
     scale=1.0,
-    mode: str = "blinn",
-    interpolant: str = "bilinear",
+    mode: str | AbstractBumpMode = "blinn",
+    interpolant: str | AbstractInterpolant = "bilinear",
 ) -> Float[Array, "... 3"]:
     """The bump-mapped unit normal at ``uv``: :func:`lookup` then :func:`perturbed_normal`.
 
@@ -278,7 +363,7 @@ def bump_normal(
     Returns:
         (..., 3) unit perturbed normal.
     """
-    _check_choice(mode, MODES, "mode", "bump_normal")
+    mode = as_bump_mode(mode, "bump_normal")
     _, fu, fv = lookup(table, uv, repeat=repeat, interpolant=interpolant)
     n, pu, pv, fu, fv = _broadcast_frame(n, pu, pv, fu, fv, dtype=fu.dtype)
     big_n = safe_normalize(n) * safe_norm(jnp.cross(pu, pv))[..., None]

@@ -223,3 +223,25 @@ def pixel_rays(
         + (cols - width / 2.0)[..., None] * lift(r, nd)
         - (rows - height / 2.0)[..., None] * lift(u, nd)
     )
+
+
+def project_numpy(
+    points: Float[np.ndarray, "N 3"], camera: CameraParams, width: int, height: int
+) -> Float[np.ndarray, "N 2"]:
+    """:func:`project` in numpy float64, outside any trace: image positions of concrete points
+    (the renderer's static preparation sizes its rasterizer buckets with it, compiling
+    nothing). Points at or behind the eye (zc ≤ 0) map to the image centre."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (camera.eye, camera.target,
+                                                                   camera.up))  # fmt: skip
+    f = target - eye
+    f = f / np.linalg.norm(f)
+    r = np.cross(f, up)
+    r = r / np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = np.asarray(points, dtype=np.float64) - eye
+    xc, yc, zc = d @ r, d @ u, d @ f
+    focal = (height / 2.0) / np.tan(np.deg2rad(float(camera.fov_y_deg)) / 2.0)
+    safe = np.where(zc != 0, zc, 1.0)
+    px = width / 2.0 + focal * np.where(zc != 0, xc / safe, 0.0)
+    py = height / 2.0 - focal * np.where(zc != 0, yc / safe, 0.0)
+    return np.stack([px, py], axis=-1)

@@ -10,13 +10,40 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Bool, Float, Int
 
 from .geometry import lift, pixel_rays, safe_divide, safe_norm, safe_normalize
 from .params import RenderParams
 from .scene import Scene, polygon_plane
+
+
+class Surface(eqx.Module):
+    """The :class:`SurfaceTable` as JAX arrays (floats in the renderer's dtype): the per-polygon
+    shading constants the traced image reads, indexed by global polygon index (N rows, padded;
+    K: the largest smooth ring). Field meanings as in :class:`SurfaceTable`."""
+
+    normal: Float[Array, "N 3"]
+    offset: Float[Array, " N"]
+    albedo: Float[Array, "N 3"]
+    specular: Float[Array, " N"]
+    shininess: Float[Array, " N"]
+    two_sided: Bool[Array, " N"]
+    smooth: Bool[Array, " N"]
+    p0: Float[Array, "N 3"]
+    bary: Float[Array, "N 2 3"]
+    vnormals: Float[Array, "N K 3"]
+    mvc: Bool[Array, " N"]
+    frame: Float[Array, "N 2 3"]
+    ring2: Float[Array, "N K 2"]
+    has_uv: Bool[Array, " N"]
+    uv_grad: Float[Array, "N 2 3"]
+    uv0: Float[Array, "N 2"]
+    pu: Float[Array, "N 3"]
+    pv: Float[Array, "N 3"]
+    bump: Int[Array, " N"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +90,14 @@ class SurfaceTable:
             k: np.concatenate([v, np.repeat(v[:1], n - rows, axis=0)])
             for k, v in self.__dict__.items()
         })
+
+    def to_jax(self, dtype) -> Surface:
+        """The table as a :class:`Surface` of JAX arrays (floats in ``dtype``)."""
+        out = {}
+        for name, val in self.__dict__.items():
+            val = np.asarray(val)
+            out[name] = jnp.asarray(val, dtype=dtype) if val.dtype.kind == "f" else jnp.asarray(val)
+        return Surface(**out)
 
     @staticmethod
     def from_scene(scene: Scene) -> SurfaceTable:
@@ -154,7 +189,7 @@ def _affine_uv(vertices, uv, n):
 
 def pixel_points(
     params: RenderParams,
-    surf: dict,
+    surf: Surface,
     poly: Int[Array, "..."],
     cols: Float[Array, "..."],
     rows: Float[Array, "..."],
@@ -164,9 +199,9 @@ def pixel_points(
     """x_fp = pixel-centre ray ∩ polygon plane, and the unit vector from x toward the eye."""
     cam = params.camera
     ray = pixel_rays(cam, cols, rows, width, height)
-    n = surf["normal"][poly]
+    n = surf.normal[poly]
     eye = lift(cam.eye, ray.ndim)
-    t = safe_divide(surf["offset"][poly] - jnp.sum(n * eye, -1), jnp.sum(n * ray, -1))
+    t = safe_divide(surf.offset[poly] - jnp.sum(n * eye, -1), jnp.sum(n * ray, -1))
     x = eye + t[..., None] * ray
     # v = (eye − x)/|eye − x| = −sign(t)·ray: on a plane seen almost edge-on, a partly covered
     # pixel's centre ray can meet the plane behind the eye (t < 0), where v is +ray
@@ -175,7 +210,7 @@ def pixel_points(
 
 def shading_normal(
     params: RenderParams,
-    surf: dict,
+    surf: Surface,
     poly: Int[Array, "..."],
     x: Float[Array, "... 3"],
     bump_fn=None,
@@ -185,23 +220,23 @@ def shading_normal(
     Oriented toward the eye for two-sided polygons (image-model.md); one-sided polygons keep
     their front normal (seen from the back they get no light terms at all, by topology).
     """
-    n = surf["normal"][poly]
-    d = x - surf["p0"][poly]
-    lam = jnp.einsum("...ij,...j->...i", surf["bary"][poly], d)
+    n = surf.normal[poly]
+    d = x - surf.p0[poly]
+    lam = jnp.einsum("...ij,...j->...i", surf.bary[poly], d)
     w = jnp.concatenate([1.0 - lam.sum(-1, keepdims=True), lam], axis=-1)
-    k = surf["vnormals"].shape[-2]
+    k = surf.vnormals.shape[-2]
     if k > 3:  # static: some smooth polygon has more than 3 vertices
         w = jnp.concatenate([w, jnp.zeros(w.shape[:-1] + (k - 3,), w.dtype)], axis=-1)
-        x2 = jnp.einsum("...ij,...j->...i", surf["frame"][poly], d)
-        w_mvc = mean_value_weights(surf["ring2"][poly], x2)
-        w = jnp.where(surf["mvc"][poly][..., None], w_mvc, w)
-    n_smooth = safe_normalize(jnp.einsum("...i,...ij->...j", w, surf["vnormals"][poly]))
-    n = jnp.where(surf["smooth"][poly][..., None], n_smooth, n)
+        x2 = jnp.einsum("...ij,...j->...i", surf.frame[poly], d)
+        w_mvc = mean_value_weights(surf.ring2[poly], x2)
+        w = jnp.where(surf.mvc[poly][..., None], w_mvc, w)
+    n_smooth = safe_normalize(jnp.einsum("...i,...ij->...j", w, surf.vnormals[poly]))
+    n = jnp.where(surf.smooth[poly][..., None], n_smooth, n)
     if bump_fn is not None:
         n = bump_fn(params, surf, poly, x, n)
     eye = lift(params.camera.eye, x.ndim)
-    eye_side = jnp.sum(surf["normal"][poly] * eye, -1) - surf["offset"][poly]
-    flip = surf["two_sided"][poly] & (eye_side < 0)
+    eye_side = jnp.sum(surf.normal[poly] * eye, -1) - surf.offset[poly]
+    flip = surf.two_sided[poly] & (eye_side < 0)
     return jnp.where(flip[..., None], -n, n)
 
 
@@ -264,7 +299,7 @@ def light_terms(
 
 def shade_light(
     params: RenderParams,
-    surf: dict,
+    surf: Surface,
     light: tuple[Float[Array, "3"], Array, Float[Array, ""]],
     poly: Int[Array, "..."],
     x: Float[Array, "... 3"],
@@ -278,31 +313,22 @@ def shade_light(
     Lambert factor is already 0 by n', but the specular lobe is not gated by n'·ω).
     """
     w, e = light_terms(light, x)
-    n_geo = surf["normal"][poly]
+    n_geo = surf.normal[poly]
     # the eye's side from the eye itself (x_fp may lie behind the eye on a plane seen almost
     # edge-on, where v would flip); x lies on the plane, so n·ω gives the light's side
-    eye_side = jnp.sum(n_geo * lift(params.camera.eye, x.ndim), -1) - surf["offset"][poly]
+    eye_side = jnp.sum(n_geo * lift(params.camera.eye, x.ndim), -1) - surf.offset[poly]
     seen_side = eye_side * jnp.sum(n_geo * w, -1) > 0
     e = jnp.where(seen_side, e, 0.0)
     ndotl = jnp.sum(normal * w, -1)
-    diffuse = surf["albedo"][poly] * (e * jnp.maximum(ndotl, 0.0))[..., None]
+    diffuse = surf.albedo[poly] * (e * jnp.maximum(ndotl, 0.0))[..., None]
     refl = 2.0 * ndotl[..., None] * normal - w
     rv = jnp.sum(refl * view, -1)
     pos = rv > 0
-    shin = surf["shininess"][poly]
+    shin = surf.shininess[poly]
     # double where: rv**shin has an infinite slope at rv = 0 when shininess < 1
     spec_lobe = jnp.where(pos, jnp.power(jnp.where(pos, rv, 1.0), shin), 0.0)
-    spec = surf["specular"][poly] * e * spec_lobe
+    spec = surf.specular[poly] * e * spec_lobe
     return diffuse + spec[..., None]
-
-
-def surface_arrays(table: SurfaceTable, dtype) -> dict:
-    """The table as a dict of JAX arrays (floats in ``dtype``)."""
-    out = {}
-    for name, val in table.__dict__.items():
-        val = np.asarray(val)
-        out[name] = jnp.asarray(val, dtype=dtype) if val.dtype.kind == "f" else jnp.asarray(val)
-    return out
 
 
 __all__ = [
@@ -313,5 +339,5 @@ __all__ = [
     "safe_norm",
     "shade_light",
     "shading_normal",
-    "surface_arrays",
+    "Surface",
 ]

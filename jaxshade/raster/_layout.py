@@ -15,33 +15,11 @@ row j, covers [i, i+1] x [j, j+1]; y grows downward.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from jaxtyping import Int
 
-# Bucket ladder m * 2**k with m in {4, 5, 6, 7}: successive sizes grow by at most 1.25x, so a
-# bucket wastes at most 25% of the work while a slowly growing layer recompiles only rarely.
-_LADDER = (4, 5, 6, 7)
-_MIN_BUCKET = 16
-
-
-def bucket_size(n: int) -> int:
-    """The smallest bucket >= ``n`` on the ladder 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, ...
-
-    Buckets are m * 2**k with m in {4, 5, 6, 7} (at most 1.25x apart), and at least 16.
-    """
-    n = int(n)
-    if n < 0:
-        raise ValueError(f"bucket_size(n) needs n >= 0, got {n}")
-    k = 2
-    while True:
-        for m in _LADDER:
-            b = m * 2**k
-            if b >= max(n, _MIN_BUCKET):
-                return b
-        k += 1
+from .layer import Layer
 
 
 def roundoff_eps(dtype, height: int, width: int, coord_scale: float | None = None):
@@ -168,11 +146,10 @@ def cross_layout(xp, x0, y0, x1, y1, valid, rows, cols, tiny) -> CrossLayout:
 # numpy side: static sizes for the renderer
 
 
-def _edge_endpoints_np(xy, edges, edge_frag):
+def _edge_endpoints_np(layer: Layer, xy):
     xy = np.asarray(xy, dtype=np.float64)
-    edges = np.asarray(edges)
-    edge_frag = np.asarray(edge_frag)
-    valid = edge_frag >= 0
+    edges = np.asarray(layer.edges)
+    valid = np.asarray(layer.edge_frag) >= 0
     e = np.where(valid[:, None], edges, 0)
     p0, p1 = xy[e[:, 0]], xy[e[:, 1]]
     return p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1], valid
@@ -184,31 +161,31 @@ def _count_margin_eps(xy, height, width):
     return 4.0 * roundoff_eps(np.float32, height, width, scale)
 
 
-def count_slots(xy, edges, edge_frag, height: int, width: int) -> int:
-    """Slots the exact mode needs for this layer (numpy, before tracing), not yet bucketed.
+def count_slots(layer: Layer, xy) -> int:
+    """Slots the exact mode needs for this layer at ``xy`` (numpy, before tracing), unbucketed.
 
     It is the larger of the cell-slot count and the crossing-slot count (the exact mode uses
-    ``n_slots`` for both passes). Pass ``bucket_size(count_slots(...))`` as ``n_slots``.
+    ``n_slots`` for both passes); an upper bound of the traced count (``LayerCoverage.needed``).
     """
-    _check_hw(height, width, "count_slots")
+    h, w = layer.height, layer.width
     xy = np.asarray(xy, dtype=np.float64)
-    x0, y0, x1, y1, valid = _edge_endpoints_np(xy, edges, edge_frag)
-    eps = _count_margin_eps(xy, height, width)
+    x0, y0, x1, y1, valid = _edge_endpoints_np(layer, xy)
+    eps = _count_margin_eps(xy, h, w)
     tiny = tiny_for(np.float64)
     with np.errstate(all="ignore"):
-        lay = exact_layout(np, x0, y0, x1, y1, valid, height, width, eps, tiny)
-        cr = cross_layout(np, x0, y0, x1, y1, valid, height, width, tiny)
+        lay = exact_layout(np, x0, y0, x1, y1, valid, h, w, eps, tiny)
+        cr = cross_layout(np, x0, y0, x1, y1, valid, h, w, tiny)
     return int(max(int(np.sum(lay.n_slots)), int(np.sum(cr.n_slots))))
 
 
-def count_supersample_slots(xy, edges, edge_frag, height: int, width: int, k: int) -> int:
-    """Crossing slots the ``ssK`` mode needs (numpy, before tracing), not yet bucketed."""
-    _check_hw(height, width, "count_supersample_slots")
+def count_supersample_slots(layer: Layer, xy, k: int) -> int:
+    """Crossing slots the ``ssK`` mode needs at ``xy`` (numpy, before tracing), unbucketed."""
     k = check_k(k, "count_supersample_slots")
     xy = np.asarray(xy, dtype=np.float64) * k
-    x0, y0, x1, y1, valid = _edge_endpoints_np(xy, edges, edge_frag)
+    x0, y0, x1, y1, valid = _edge_endpoints_np(layer, xy)
+    h, w = layer.height * k, layer.width * k
     with np.errstate(all="ignore"):
-        cr = cross_layout(np, x0, y0, x1, y1, valid, height * k, width * k, tiny_for(np.float64))
+        cr = cross_layout(np, x0, y0, x1, y1, valid, h, w, tiny_for(np.float64))
     return int(np.sum(cr.n_slots))
 
 
@@ -216,65 +193,3 @@ def check_k(k, where: str) -> int:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise ValueError(f"{where}: supersampling factor k must be an integer >= 1, got {k!r}")
     return int(k)
-
-
-def _check_hw(height, width, where: str):
-    for name, v in (("height", height), ("width", width)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{where}: {name} must be a positive int, got {v!r}")
-
-
-class LayerEdges(NamedTuple):
-    """Static (numpy) edge structure of one layer; the vertex positions travel separately.
-
-    ``edges[e] = (a, b)``: a directed edge from vertex a to vertex b (rings closed);
-    ``edge_frag[e]``: its fragment, -1 for padding (padding edges are (0, 0)).
-    """
-
-    edges: Int[np.ndarray, "E 2"]
-    edge_frag: Int[np.ndarray, " E"]
-    n_frag: int
-
-
-def layer_from_rings(
-    rings_per_fragment: Sequence[Sequence[Sequence[int]]], pad_to: int | None = None
-) -> LayerEdges:
-    """Edges of a layer from its fragments, each a list of rings of vertex indices.
-
-    Each ring ``[v0, v1, ..., vn-1]`` (at least 3 vertex indices into the layer's ``xy``, the
-    first not repeated at the end) becomes the closed chain v0->v1->...->vn-1->v0. Fragment
-    order gives the fragment indices. The edge arrays are padded (fragment -1) to
-    ``bucket_size(E)``, or to ``pad_to`` when given.
-    """
-    src, dst, frag = [], [], []
-    for f, rings in enumerate(rings_per_fragment):
-        for r, ring in enumerate(rings):
-            idx = np.asarray(ring)
-            if idx.ndim != 1 or idx.shape[0] < 3:
-                raise ValueError(
-                    f"layer_from_rings: fragment {f} ring {r} needs >= 3 vertex indices, "
-                    f"got shape {idx.shape}"
-                )
-            if not np.issubdtype(idx.dtype, np.integer):
-                raise TypeError(
-                    f"layer_from_rings: fragment {f} ring {r} must hold integer vertex "
-                    f"indices, got dtype {idx.dtype}"
-                )
-            if np.any(idx < 0):
-                raise ValueError(
-                    f"layer_from_rings: fragment {f} ring {r} has negative vertex indices {idx}"
-                )
-            src.append(idx)
-            dst.append(np.roll(idx, -1))
-            frag.append(np.full(idx.shape[0], f))
-    n = int(sum(a.shape[0] for a in src))
-    size = bucket_size(n) if pad_to is None else int(pad_to)
-    if size < n:
-        raise ValueError(f"layer_from_rings: pad_to={pad_to} is smaller than the {n} edges")
-    edges = np.zeros((size, 2), dtype=np.int32)
-    edge_frag = np.full(size, -1, dtype=np.int32)
-    if n:
-        edges[:n, 0] = np.concatenate(src)
-        edges[:n, 1] = np.concatenate(dst)
-        edge_frag[:n] = np.concatenate(frag)
-    return LayerEdges(edges, edge_frag, len(rings_per_fragment))

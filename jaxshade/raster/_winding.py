@@ -6,58 +6,58 @@ Shared by the exact mode (one sample per pixel, at its centre, for the interior 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import cross_layout, tiny_for
+from .layer import Layer
 
 
-def fragment_orientation(
-    xy: Float[Array, "V 2"], edges: Int[Array, "E 2"], edge_frag: Int[Array, " E"], n_frag: int
-) -> Int[Array, " F"]:
+def fragment_orientation(layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, " F"]:
     """+1 or -1 per fragment so that (sign) x (raw Green integral) is a non-negative area.
 
     The raw integral Σ_e ∫ clamp(i + 1 - x, 0, 1) dy sums, over all columns, to -∮ x dy, the
     negated shoelace area; so the sign is -sign(shoelace). Degenerate (zero-area) fragments get
     +1. Holes need no special case: within a fragment their rings run opposite to the outer one.
     """
-    xy = jax.lax.stop_gradient(xy)
-    p0, p1 = xy[edges[:, 0]], xy[edges[:, 1]]
-    term = p0[:, 0] * p1[:, 1] - p1[:, 0] * p0[:, 1]
-    seg = jnp.where(edge_frag >= 0, edge_frag, n_frag)
-    area2 = jax.ops.segment_sum(term, seg, num_segments=n_frag + 1)[:n_frag]
+    area2 = signed_areas(layer, jax.lax.stop_gradient(xy))
     return jnp.where(area2 > 0, -1, 1).astype(jnp.int32)
 
 
-def centre_ids(
-    x0: Float[Array, " E"],
-    y0: Float[Array, " E"],
-    x1: Float[Array, " E"],
-    y1: Float[Array, " E"],
-    edge_frag: Int[Array, " E"],
-    orient: Int[Array, " F"],
-    n_frag: int,
-    rows: int,
-    cols: int,
-    n_slots: int,
-) -> tuple[Int[Array, "rows cols"], Int[Array, ""]]:
-    """Fragment containing each sample centre (m + 0.5, n + 0.5) of a rows x cols grid, or -1.
+def signed_areas(layer: Layer, xy: Float[Array, "V 2"]) -> Float[Array, " F"]:
+    """Twice the signed (shoelace) area of every fragment, in pixels² (y down)."""
+    n_frag = layer.n_frag
+    p0, p1 = xy[layer.edges[:, 0]], xy[layer.edges[:, 1]]
+    term = p0[:, 0] * p1[:, 1] - p1[:, 0] * p0[:, 1]
+    seg = jnp.where(layer.edge_frag >= 0, layer.edge_frag, n_frag)
+    return jax.ops.segment_sum(term, seg, num_segments=n_frag + 1)[:n_frag]
 
-    Coordinates are in *sample* units (pixel coordinates times K). Each edge crossing the line
-    y = m + 0.5 under the half-open rule min(y0, y1) <= y < max(y0, y1), at x_c, adds
-    sign(dy) * orient at column clip(ceil(x_c - 0.5), 0, cols) of an integer accumulator, so the
-    cumulative sum along the row is the winding number of the sample (nonzero rule). One int32
-    carries two counts: each crossing adds sign * (f + 1 + M) with M = n_frag + 1, so the sum is
-    v + M * nw with nw the number of fragments containing the point and v = Σ (f + 1) of them;
-    a sample belongs to fragment v - 1 exactly when the sum lies in [M + 1, M + n_frag]
-    (one fragment). Zero or several fragments (overlap by roundoff on a shared edge) give -1.
+
+def centre_ids(
+    layer: Layer, ends: Endpoints, orient: Int[Array, " F"], k: int = 1
+) -> tuple[Int[Array, "rows cols"], Int[Array, ""]]:
+    """Fragment containing each sample centre (m + 0.5, n + 0.5) of the layer's image refined
+    k times (rows = k H, cols = k W), or -1.
+
+    ``ends`` are the edge endpoints in *sample* units (pixel coordinates times k). Each edge
+    crossing the line y = m + 0.5 under the half-open rule min(y0, y1) <= y < max(y0, y1), at
+    x_c, adds sign(dy) * orient at column clip(ceil(x_c - 0.5), 0, cols) of an integer
+    accumulator, so the cumulative sum along the row is the winding number of the sample
+    (nonzero rule). One int32 carries two counts: each crossing adds sign * (f + 1 + M) with M =
+    n_frag + 1, so the sum is v + M * nw with nw the number of fragments containing the point
+    and v = Σ (f + 1) of them; a sample belongs to fragment v - 1 exactly when the sum lies in
+    [M + 1, M + n_frag] (one fragment). Zero or several fragments (overlap by roundoff on a
+    shared edge) give -1.
 
     Returns ``(ids, needed)``: ``needed`` is the number of slots this layer required, so
     ``needed > n_slots`` means coverage would be dropped (the caller reports it).
     """
-    x0, y0, x1, y1 = (jax.lax.stop_gradient(a) for a in (x0, y0, x1, y1))
+    x0, y0, x1, y1 = (jax.lax.stop_gradient(a) for a in ends)
+    edge_frag, n_frag, n_slots = layer.edge_frag, layer.n_frag, layer.n_slots
+    rows, cols = layer.height * k, layer.width * k
     valid = edge_frag >= 0
     tiny = tiny_for(x0.dtype)
     lay = cross_layout(jnp, x0, y0, x1, y1, valid, rows, cols, tiny)
@@ -90,40 +90,23 @@ def centre_ids(
     return ids, needed.astype(jnp.int32)
 
 
-def edge_endpoints(xy: Float[Array, "V 2"], edges: Int[Array, "E 2"], edge_frag: Int[Array, " E"]):
-    """Endpoints (x0, y0, x1, y1) of every edge; padding edges read vertex 0 (never used)."""
-    e = jnp.where((edge_frag >= 0)[:, None], edges, 0)
+class Endpoints(NamedTuple):
+    """Edge endpoints (x0, y0) -> (x1, y1), each (E,); padding edges read vertex 0."""
+
+    x0: Float[Array, " E"]
+    y0: Float[Array, " E"]
+    x1: Float[Array, " E"]
+    y1: Float[Array, " E"]
+
+    def scaled(self, k: int) -> Endpoints:
+        return Endpoints(*(a * k for a in self))
+
+
+def edge_endpoints(layer: Layer, xy: Float[Array, "V 2"]) -> Endpoints:
+    """Endpoints of every edge of the layer at ``xy``; padding edges read vertex 0 (unused)."""
+    e = jnp.where((layer.edge_frag >= 0)[:, None], layer.edges, 0)
     p0, p1 = xy[e[:, 0]], xy[e[:, 1]]
-    return p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1]
-
-
-def check_layer_shapes(xy, edges, edge_frag, n_frag, height, width, n_slots, where: str):
-    """Static (shape and type) checks of the layer arguments; raises ValueError / TypeError."""
-    if getattr(xy, "ndim", None) != 2 or xy.shape[-1] != 2:
-        raise ValueError(f"{where}: xy must have shape (V, 2), got {getattr(xy, 'shape', xy)}")
-    if not jnp.issubdtype(xy.dtype, jnp.floating):
-        raise TypeError(f"{where}: xy must be floating point, got dtype {xy.dtype}")
-    if getattr(edges, "ndim", None) != 2 or edges.shape[-1] != 2:
-        raise ValueError(
-            f"{where}: edges must have shape (E, 2), got {getattr(edges, 'shape', edges)}"
-        )
-    if edges.shape[0] < 1:
-        raise ValueError(
-            f"{where}: edges must hold at least one (padding) edge, got shape {edges.shape}"
-        )
-    if getattr(edge_frag, "shape", None) != (edges.shape[0],):
-        raise ValueError(
-            f"{where}: edge_frag must have shape ({edges.shape[0]},), "
-            f"got {getattr(edge_frag, 'shape', edge_frag)}"
-        )
-    for name, v, lo in (
-        ("n_frag", n_frag, 0),
-        ("height", height, 1),
-        ("width", width, 1),
-        ("n_slots", n_slots, 1),
-    ):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise ValueError(f"{where}: {name} must be a static int >= {lo}, got {v!r}")
+    return Endpoints(p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1])
 
 
 def overflow_flag(needed: Int[Array, ""], n_slots: int) -> Bool[Array, ""]:

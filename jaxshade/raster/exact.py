@@ -24,6 +24,7 @@ the parts left of the image: never edges x pixels. Conventions: ``docs/conventio
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
@@ -31,16 +32,11 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import exact_layout, roundoff_eps, strip, tiny_for
-from ._winding import (
-    centre_ids,
-    check_layer_shapes,
-    edge_endpoints,
-    fragment_orientation,
-    overflow_flag,
-)
+from ._winding import Endpoints, centre_ids, edge_endpoints, fragment_orientation, overflow_flag
+from .layer import AbstractLayerCoverage, Layer, ValuesAt, check_layer_shapes, check_xy
 
 
-class LayerCoverage(eqx.Module):
+class LayerCoverage(AbstractLayerCoverage):
     """Sparse exact coverage of one layer of disjoint fragments.
 
     Boundary entries (length S = n_slots): ``cell_frag`` (-1 unused), ``cell_row``,
@@ -100,6 +96,26 @@ class LayerCoverage(eqx.Module):
         img = img.at[self.cell_row, self.cell_col].add(self.cell_cov)
         return img + (self.interior >= 0).astype(img.dtype)
 
+    def shade(self, values: ValuesAt, dtype) -> tuple[Float[Array, "H W 3"], Float[Array, "H W"]]:
+        """Interior pixels: one fragment covers the pixel, shaded at its centre; boundary
+        entries: the exact partial coverage of one fragment in one pixel times its value."""
+        h, w = self.shape
+        rows_c = jnp.arange(h, dtype=dtype)[:, None] + 0.5
+        cols_c = jnp.arange(w, dtype=dtype)[None, :] + 0.5
+        rows_c, cols_c = jnp.broadcast_arrays(rows_c, cols_c)
+        inside = self.interior >= 0
+        vals = values(jnp.maximum(self.interior, 0), cols_c, rows_c)
+        img = jnp.where(inside[..., None], vals, 0.0)
+        cov = inside.astype(dtype)
+        used = self.cell_frag >= 0
+        r = jnp.clip(self.cell_row, 0, h - 1)
+        c = jnp.clip(self.cell_col, 0, w - 1)
+        bval = values(jnp.maximum(self.cell_frag, 0), c.astype(dtype) + 0.5, r.astype(dtype) + 0.5)
+        wgt = jnp.where(used, self.cell_cov, 0.0)
+        img = img.at[r, c].add(wgt[:, None] * bval)
+        cov = cov.at[r, c].add(wgt)
+        return img, cov
+
 
 # where-based max / min / clip: at a tie the gradient goes wholly to one branch (jnp.maximum
 # would split it 0.5 / 0.5, which at a vertex on a grid line is no one-sided derivative at all).
@@ -138,90 +154,112 @@ def _segmented_cumsum(v: Float[Array, " S"], start: Bool[Array, " S"]) -> Float[
     return run - drift[seg]
 
 
-def exact_coverage(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-    n_slots: int,
-    *,
-    throw: bool = True,
-) -> LayerCoverage:
+def exact_coverage(layer: Layer, xy: Float[Array, "V 2"], *, throw: bool = True) -> LayerCoverage:
     """Exact sparse coverage of a layer (see :class:`LayerCoverage`); differentiable in ``xy``.
 
     Args:
+        layer: the layer's edges and static sizes; ``layer.n_slots`` from
+            :meth:`~jaxshade.raster.ExactCoverage.sized` (or ``bucket_size(count_slots(...))``).
         xy: vertex positions in image coordinates (pixels, y down); carries the gradients.
-        edges: directed edges (vertex index pairs), rings closed; orientation arbitrary per
-            fragment but consistent within it (holes opposite to the outer ring).
-        edge_frag: fragment of each edge, -1 for padding.
-        n_frag, height, width, n_slots: static sizes; ``n_slots`` from
-            ``bucket_size(count_slots(...))``.
         throw: raise (``eqx.error_if``) when the layer needs more than ``n_slots`` slots;
             with ``throw=False`` the result's ``overflow`` flag says so instead.
     """
-    check_layer_shapes(xy, edges, edge_frag, n_frag, height, width, n_slots, "exact_coverage")
-    dtype = xy.dtype
-    valid = edge_frag >= 0
-    x0, y0, x1, y1 = edge_endpoints(xy, edges, edge_frag)
-    orient = fragment_orientation(xy, edges, edge_frag, n_frag)
-    tiny = tiny_for(dtype)
-    sx0, sy0, sx1, sy1 = (jax.lax.stop_gradient(a) for a in (x0, y0, x1, y1))
-    scale = max(height, width) + jnp.max(
-        jnp.where(
-            valid,
-            jnp.maximum(
-                jnp.maximum(jnp.abs(sx0), jnp.abs(sy0)), jnp.maximum(jnp.abs(sx1), jnp.abs(sy1))
-            ),
-            0.0,
-        ),
-        initial=0.0,
-    )
-    eps = roundoff_eps(dtype, height, width, 1.0) * scale
+    check_layer_shapes(layer, "exact_coverage")
+    check_xy(xy, "exact_coverage")
+    ends = edge_endpoints(layer, xy)
+    orient = fragment_orientation(layer, xy)
+    slots = _slot_cells(layer, ends)
+    pdy, pq = _pieces(layer, ends, slots)
+    cell_frag, cell_row, cell_col, cov = _cell_sums(layer, slots, pdy, pq, orient)
+    ids, needed_c = centre_ids(layer, ends, orient)
+    # interior: winding at pixel centres, unless that fragment has an entry there
+    h, w = layer.height, layer.width
+    live = cell_frag >= 0
+    hit = live & (ids[cell_row, cell_col] == cell_frag)
+    has = jnp.zeros((h, w), bool).at[jnp.where(live, cell_row, h), cell_col].max(hit, mode="drop")
+    interior = jnp.where(has, -1, ids)
+    needed = jnp.maximum(slots.needed, needed_c)
+    overflow = overflow_flag(needed, layer.n_slots)
+    if throw:
+        cov = eqx.error_if(
+            cov,
+            overflow,
+            "exact_coverage: the layer needs more slots than n_slots; "
+            "recompute n_slots with ExactCoverage().sized(layer, xy)",
+        )
+    return LayerCoverage(cell_frag=cell_frag, cell_row=cell_row, cell_col=cell_col,
+                         cell_cov=cov, interior=interior, needed=needed, overflow=overflow)
 
-    # ---- slot -> (edge, cell) ------------------------------------------------------------
+
+class _Slots(NamedTuple):
+    """Slot s -> (edge e, cell (col, row)); ``ok``: the slot holds a visible cell."""
+
+    e: Int[Array, " S"]
+    col: Int[Array, " S"]
+    row: Int[Array, " S"]
+    ok: Bool[Array, " S"]
+    is_left: Bool[Array, " S"]
+    needed: Int[Array, ""]
+
+
+def _slot_cells(layer: Layer, ends: Endpoints) -> _Slots:
+    """Enumerate the (edge, cell) slots: each edge's middle cells, then its left-part rows."""
+    height, width, n_slots = layer.height, layer.width, layer.n_slots
+    valid = layer.edge_frag >= 0
+    sx0, sy0, sx1, sy1 = (jax.lax.stop_gradient(a) for a in ends)
+    dtype = sx0.dtype
+    tiny = tiny_for(dtype)
+    extent = jnp.maximum(jnp.maximum(jnp.abs(sx0), jnp.abs(sy0)),
+                         jnp.maximum(jnp.abs(sx1), jnp.abs(sy1)))  # fmt: skip
+    scale = max(height, width) + jnp.max(jnp.where(valid, extent, 0.0), initial=0.0)
+    eps = roundoff_eps(dtype, height, width, 1.0) * scale
     lay = exact_layout(jnp, sx0, sy0, sx1, sy1, valid, height, width, eps, tiny)
-    ends = jnp.cumsum(lay.n_slots)
-    needed = (ends[-1] if ends.shape[0] else jnp.int32(0)).astype(jnp.int32)
+    ends_c = jnp.cumsum(lay.n_slots)
+    n_edges = layer.edges.shape[0]
+    needed = (ends_c[-1] if ends_c.shape[0] else jnp.int32(0)).astype(jnp.int32)
     s = jnp.arange(n_slots, dtype=jnp.int32)
-    e = jnp.searchsorted(ends, s, side="right").astype(jnp.int32)
-    in_use = e < edges.shape[0]
-    e = jnp.minimum(e, max(edges.shape[0] - 1, 0))
-    k = s - (ends[e] - lay.n_slots[e])
+    e = jnp.searchsorted(ends_c, s, side="right").astype(jnp.int32)
+    in_use = e < n_edges
+    e = jnp.minimum(e, max(n_edges - 1, 0))
+    k = s - (ends_c[e] - lay.n_slots[e])
     n_mid = 3 * lay.n_major[e]
     is_left = k >= n_mid
     major = lay.major_lo[e] + k // 3
-    minor_off = k % 3
-    a0x, a0y, a1x, a1y = sx0[e], sy0[e], sx1[e], sy1[e]
-    adx, ady = a1x - a0x, a1y - a0y
     shallow = lay.shallow[e]
-    # The minor-axis range of the middle part within the major cell, dilated by eps.
-    p0 = jnp.where(shallow, a0x, a0y)
-    dp = jnp.where(shallow, adx, ady)
-    q0 = jnp.where(shallow, a0y, a0x)
-    dq = jnp.where(shallow, ady, adx)
+    # the minor-axis range of the middle part within the major cell, dilated by eps
+    p0 = jnp.where(shallow, sx0[e], sy0[e])
+    dp = jnp.where(shallow, sx1[e] - sx0[e], sy1[e] - sy0[e])
+    q0 = jnp.where(shallow, sy0[e], sx0[e])
+    dq = jnp.where(shallow, sy1[e] - sy0[e], sx1[e] - sx0[e])
     mj = major.astype(dtype)
     tl, th = strip(jnp, p0, dp, mj - eps, mj + 1.0 + eps, tiny)
     tl = jnp.maximum(tl, lay.t_lo[e])
     th = jnp.minimum(th, lay.t_hi[e])
     q_lo = jnp.minimum(q0 + tl * dq, q0 + th * dq)
     minor = jnp.clip(jnp.floor(q_lo - eps), -2, max(height, width) + 2).astype(jnp.int32)
-    minor = minor + minor_off
+    minor = minor + k % 3
     col = jnp.where(is_left, -1, jnp.where(shallow, major, minor))
     row = jnp.where(is_left, lay.left_row_lo[e] + (k - n_mid), jnp.where(shallow, minor, major))
     ok = in_use & (row >= 0) & (row < height) & (col >= -1) & (col < width)
     ok = ok & jnp.where(is_left, True, col >= 0)
+    return _Slots(e, col, row, ok, is_left, needed)
 
-    # ---- the piece of edge e in cell (col, row) -------------------------------------------
-    # The parameter t of each strip boundary is computed in global coordinates, by the same
-    # expression in both cells that share the boundary, so the pieces partition the edge
-    # exactly (no gap, no overlap, even for nearly axis-parallel edges). The endpoints are then
-    # evaluated in cell-local coordinates and clipped to the cell, which keeps roundoff small.
-    ex0, ey0, ex1, ey1 = x0[e], y0[e], x1[e], y1[e]
+
+def _pieces(layer: Layer, ends: Endpoints, sl: _Slots):
+    """(dy, dy · mean local x) of the piece of each slot's edge in its cell (traced in ``xy``).
+
+    The parameter t of each strip boundary is computed in global coordinates, by the same
+    expression in both cells that share the boundary, so the pieces partition the edge
+    exactly (no gap, no overlap, even for nearly axis-parallel edges). The endpoints are then
+    evaluated in cell-local coordinates and clipped to the cell, which keeps roundoff small.
+    """
+    e, is_left = sl.e, sl.is_left
+    dtype = ends.x0.dtype
+    tiny = tiny_for(dtype)
+    ex0, ey0, ex1, ey1 = ends.x0[e], ends.y0[e], ends.x1[e], ends.y1[e]
     dx, dy = ex1 - ex0, ey1 - ey0
-    cx = jnp.maximum(col, 0).astype(dtype)
-    ry = row.astype(dtype)
+    cx = jnp.maximum(sl.col, 0).astype(dtype)
+    ry = sl.row.astype(dtype)
     # left slots: the strip x in [below the whole edge, 0); middle slots: [c, c + 1]
     below = jax.lax.stop_gradient(jnp.minimum(ex0, ex1)) - 1.0
     x_lo = jnp.where(is_left, below, cx)
@@ -230,7 +268,7 @@ def exact_coverage(
     tyl, tyh = strip(jnp, ey0, dy, ry, ry + 1.0, tiny)
     t0 = _max(_max(txl, tyl), 0.0)
     t1 = _min(_min(txh, tyh), 1.0)
-    nonempty = ok & (t1 > t0)
+    nonempty = sl.ok & (t1 > t0)
     t0 = jnp.where(nonempty, t0, 0.0)
     t1 = jnp.where(nonempty, t1, 0.0)
     lx0, ly0 = ex0 - cx, ey0 - ry
@@ -240,17 +278,23 @@ def exact_coverage(
     xb = _clip01(lx0 + t1 * dx)
     piece_dy = jnp.where(nonempty, yb - ya, 0.0)
     piece_q = jnp.where(nonempty & ~is_left, piece_dy * 0.5 * (xa + xb), 0.0)
+    return piece_dy, piece_q
 
-    # ---- sort by (fragment, row, column), segmented sums ------------------------------------
-    frag = jnp.where(ok, edge_frag[e], n_frag)
-    row_k = jnp.where(ok, row, 0)
-    col_k = jnp.where(ok, col, 0)
+
+def _cell_sums(layer: Layer, sl: _Slots, piece_dy, piece_q, orient):
+    """Sort the pieces by (fragment, row, column); segmented sums give each cell's coverage."""
+    n_frag, n_slots = layer.n_frag, layer.n_slots
+    dtype = piece_dy.dtype
+    frag = jnp.where(sl.ok, layer.edge_frag[sl.e], n_frag)
+    row_k = jnp.where(sl.ok, sl.row, 0)
+    col_k = jnp.where(sl.ok, sl.col, 0)
+    s = jnp.arange(n_slots, dtype=jnp.int32)
     sf, sr, sc, perm = jax.lax.sort((frag, row_k, col_k, s), num_keys=3)
     pdy, pq = piece_dy[perm], piece_q[perm]
-    first = jnp.arange(n_slots) == 0
+    first = s == 0
     row_start = first | (sf != jnp.roll(sf, 1)) | (sr != jnp.roll(sr, 1))
     grp_start = row_start | (sc != jnp.roll(sc, 1))
-    grp_last = jnp.roll(grp_start, -1) | (jnp.arange(n_slots) == n_slots - 1)
+    grp_last = jnp.roll(grp_start, -1) | (s == n_slots - 1)
     srow = _segmented_cumsum(pdy, row_start)
     sgrp = jax.ops.segment_sum(pq, jnp.cumsum(grp_start) - 1, num_segments=n_slots)
     sgrp = sgrp[jnp.cumsum(grp_start) - 1]  # group total, read at the group's last slot
@@ -261,39 +305,12 @@ def exact_coverage(
     cell_frag = jnp.where(live, sf, -1).astype(jnp.int32)
     cell_row = jnp.where(live, sr, 0).astype(jnp.int32)
     cell_col = jnp.where(live, sc, 0).astype(jnp.int32)
-
-    # ---- interior: winding at pixel centres, unless that fragment has an entry there -------
-    ids, needed_c = centre_ids(x0, y0, x1, y1, edge_frag, orient, n_frag, height, width, n_slots)
-    has = jnp.zeros((height, width), bool)
-    hit = live & (ids[cell_row, cell_col] == cell_frag)
-    has = has.at[jnp.where(live, cell_row, height), cell_col].max(hit, mode="drop")
-    interior = jnp.where(has, -1, ids)
-
-    needed = jnp.maximum(needed, needed_c)
-    overflow = overflow_flag(needed, n_slots)
-    if throw:
-        cov = eqx.error_if(
-            cov,
-            overflow,
-            "exact_coverage: the layer needs more slots than n_slots; "
-            "recompute n_slots with bucket_size(count_slots(...))",
-        )
-    return LayerCoverage(cell_frag, cell_row, cell_col, cov, interior, needed, overflow)
+    return cell_frag, cell_row, cell_col, cov
 
 
-def coverage_image(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-    n_slots: int,
-    *,
-    throw: bool = True,
-) -> Float[Array, "H W"]:
-    """Σ_f c_fp per pixel: the exact total coverage of the layer (differentiable in ``xy``)."""
-    return exact_coverage(xy, edges, edge_frag, n_frag, height, width, n_slots, throw=throw).image()
+def coverage_image(layer: Layer, xy: Float[Array, "V 2"], *, throw: bool = True):
+    """Σ_f c_fp per pixel (H, W): the exact total coverage of the layer (differentiable)."""
+    return exact_coverage(layer, xy, throw=throw).image()
 
 
 def _clamp_antiderivative(u):
@@ -301,21 +318,15 @@ def _clamp_antiderivative(u):
     return jnp.where(u <= 0, 0.0, jnp.where(u >= 1, u - 0.5, 0.5 * u * u))
 
 
-def dense_coverage_debug(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-) -> Float[Array, "F H W"]:
+def dense_coverage_debug(layer: Layer, xy: Float[Array, "V 2"]) -> Float[Array, "F H W"]:
     """Dense c_fp for every fragment and pixel, O(E H W): a debugging and testing aid only.
 
     Independent of the sparse path: each edge is clipped to each row strip in closed form and
     ∫ clamp(i + 1 - x, 0, 1) dy is taken with the antiderivative of the clamp, per column.
     """
-    x0, y0, x1, y1 = edge_endpoints(xy, edges, edge_frag)
-    orient = fragment_orientation(xy, edges, edge_frag, n_frag).astype(xy.dtype)
+    height, width, n_frag, edge_frag = layer.height, layer.width, layer.n_frag, layer.edge_frag
+    x0, y0, x1, y1 = edge_endpoints(layer, xy)
+    orient = fragment_orientation(layer, xy).astype(xy.dtype)
     j = jnp.arange(height, dtype=xy.dtype)[None, :]  # (1, H)
     ylo, yhi = jnp.minimum(y0, y1)[:, None], jnp.maximum(y0, y1)[:, None]
     a = jnp.clip(j, ylo, yhi)

@@ -1,47 +1,53 @@
 """Coverage strategies for the renderer: ``exact`` and ``ssK`` (``--coverage exact | ssK``).
 
-Pass one as a keyword argument (``coverage=ExactCoverage()``); the renderer calls
-``strategy.count_slots(...)`` on the numpy layer to get the static bucket, then
-``strategy(xy, edges, edge_frag, n_frag, height, width, n_slots)`` inside ``jit``, and reads the
-result through ``.weighted(s_at)`` / ``.image()``, which both result types provide.
+Pass one as a keyword argument (``Renderer(scene, coverage=ExactCoverage())``). The renderer
+sizes each layer once in numpy with ``strategy.sized(layer, xy)`` (the static slot bucket at the
+given vertex positions), then calls ``strategy.layer_coverage(layer, xy)`` inside ``jit`` and
+reads the result through ``.shade(values, dtype)`` (or ``.image()`` / ``.weighted(s_at)``),
+which every result type provides. That is the whole interface: tests and benchmarks drive
+exactly this path.
 """
 
 from __future__ import annotations
 
 import abc
+import dataclasses
+import math
 import re
 
 import equinox as eqx
 from jaxtyping import Array, Float, Int
 
-from ._layout import bucket_size, check_k, count_slots, count_supersample_slots
+from ._layout import check_k, count_slots, count_supersample_slots
 from .exact import LayerCoverage, exact_coverage
+from .layer import AbstractLayerCoverage, Layer, bucket_size
 from .supersample import SampledCoverage, supersampled_coverage
 
 
 class AbstractCoverage(eqx.Module):
     """How a layer's polygons become per-pixel weights.
 
-    Finals carry ``throw`` (static): raise when a layer needs more slots than given, rather
-    than returning the ``overflow`` flag.
+    Finals carry ``throw`` (static): raise when a layer needs more slots than its
+    ``n_slots``, rather than returning the ``overflow`` flag in the result.
     """
 
     @abc.abstractmethod
-    def count_slots(self, xy, edges, edge_frag, height: int, width: int) -> int:
-        """Static, bucketed slot count for this layer (numpy arrays, before tracing)."""
+    def slots_needed(self, layer: Layer, xy) -> int:
+        """Slots this layer needs at ``xy`` (numpy, before tracing; not bucketed)."""
 
     @abc.abstractmethod
-    def __call__(
-        self,
-        xy: Float[Array, "V 2"],
-        edges: Int[Array, "E 2"],
-        edge_frag: Int[Array, " E"],
-        n_frag: int,
-        height: int,
-        width: int,
-        n_slots: int,
-    ) -> LayerCoverage | SampledCoverage:
-        """The layer's coverage, with ``.weighted(s_at)`` and ``.image()``."""
+    def layer_coverage(self, layer: Layer, xy: Float[Array, "V 2"]) -> AbstractLayerCoverage:
+        """The layer's coverage at ``xy`` (traceable), with ``.shade`` / ``.image()``."""
+
+    def sized(self, layer: Layer, xy, *, margin: float = 1.0, minimum: int = 16) -> Layer:
+        """``layer`` with ``n_slots = bucket_size(ceil(margin × slots_needed), minimum)``."""
+        need = self.slots_needed(layer, xy)
+        return layer.with_slots(bucket_size(math.ceil(need * margin), minimum))
+
+    def needed(self, layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, ""]:
+        """Slots the layer needs at ``xy``, traced (never raises): compare with n_slots."""
+        quiet = dataclasses.replace(self, throw=False)
+        return quiet.layer_coverage(layer, xy).needed
 
 
 class ExactCoverage(AbstractCoverage):
@@ -49,13 +55,11 @@ class ExactCoverage(AbstractCoverage):
 
     throw: bool = eqx.field(default=True, static=True)
 
-    def count_slots(self, xy, edges, edge_frag, height: int, width: int) -> int:
-        return bucket_size(count_slots(xy, edges, edge_frag, height, width))
+    def slots_needed(self, layer: Layer, xy) -> int:
+        return count_slots(layer, xy)
 
-    def __call__(self, xy, edges, edge_frag, n_frag, height, width, n_slots) -> LayerCoverage:
-        return exact_coverage(
-            xy, edges, edge_frag, n_frag, height, width, n_slots, throw=self.throw
-        )
+    def layer_coverage(self, layer: Layer, xy: Float[Array, "V 2"]) -> LayerCoverage:
+        return exact_coverage(layer, xy, throw=self.throw)
 
 
 class SupersampledCoverage(AbstractCoverage):
@@ -67,13 +71,11 @@ class SupersampledCoverage(AbstractCoverage):
     def __check_init__(self):
         check_k(self.k, "SupersampledCoverage(k=...)")
 
-    def count_slots(self, xy, edges, edge_frag, height: int, width: int) -> int:
-        return bucket_size(count_supersample_slots(xy, edges, edge_frag, height, width, self.k))
+    def slots_needed(self, layer: Layer, xy) -> int:
+        return count_supersample_slots(layer, xy, self.k)
 
-    def __call__(self, xy, edges, edge_frag, n_frag, height, width, n_slots) -> SampledCoverage:
-        return supersampled_coverage(
-            xy, edges, edge_frag, n_frag, height, width, self.k, n_slots, throw=self.throw
-        )
+    def layer_coverage(self, layer: Layer, xy: Float[Array, "V 2"]) -> SampledCoverage:
+        return supersampled_coverage(layer, xy, self.k, throw=self.throw)
 
 
 _SS = re.compile(r"ss([0-9]+)")

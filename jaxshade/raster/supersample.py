@@ -12,20 +12,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import check_k
-from ._winding import (
-    centre_ids,
-    check_layer_shapes,
-    edge_endpoints,
-    fragment_orientation,
-    overflow_flag,
-)
+from ._winding import centre_ids, edge_endpoints, fragment_orientation, overflow_flag
+from .layer import AbstractLayerCoverage, Layer, ValuesAt, check_layer_shapes, check_xy
 
 
-class SampledCoverage(eqx.Module):
+class SampledCoverage(AbstractLayerCoverage):
     """Per-sample fragment ids of one layer (``ids[HK, WK]``, -1 none) and the slot report."""
 
     ids: Int[Array, "HK WK"]
@@ -61,84 +57,64 @@ class SampledCoverage(eqx.Module):
         k = self.k
         return (self.ids >= 0).reshape(h, k, w, k).mean(axis=(1, 3))
 
+    def shade(self, values: ValuesAt, dtype) -> tuple[Float[Array, "H W 3"], Float[Array, "H W"]]:
+        """Mean over each pixel's K x K samples of the value (at the pixel centre) of the
+        sample's fragment; a loop over samples, so compile time is independent of K."""
+        h, w = self.shape
+        k = self.k
+        rows_c = jnp.arange(h, dtype=dtype)[:, None] + 0.5
+        cols_c = jnp.arange(w, dtype=dtype)[None, :] + 0.5
+        rows_c, cols_c = jnp.broadcast_arrays(rows_c, cols_c)
+        ids = self.ids.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
+
+        def one_sample(s, carry):
+            img, cnt = carry
+            idx = jax.lax.dynamic_index_in_dim(ids, s, axis=2, keepdims=False)
+            hit = idx >= 0
+            img = img + jnp.where(hit[..., None], values(jnp.maximum(idx, 0), cols_c, rows_c), 0.0)
+            return img, cnt + hit
+
+        zero = (jnp.zeros((h, w, 3), dtype), jnp.zeros((h, w), dtype))
+        img, cnt = jax.lax.fori_loop(0, k * k, one_sample, zero)
+        return img / (k * k), cnt / (k * k)
+
 
 def supersampled_coverage(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-    k: int,
-    n_slots: int | None = None,
-    *,
-    throw: bool = True,
+    layer: Layer, xy: Float[Array, "V 2"], k: int, *, throw: bool = True
 ) -> SampledCoverage:
-    """K x K point-sampled coverage of a layer. Arguments as in ``exact_coverage``;
-    ``n_slots`` from ``bucket_size(count_supersample_slots(..., k))``, or ``None`` for the
-    static worst case E x height x k (always enough, but proportionally more work)."""
-    check_layer_shapes(
-        xy,
-        edges,
-        edge_frag,
-        n_frag,
-        height,
-        width,
-        1 if n_slots is None else n_slots,
-        "supersampled_coverage",
-    )
+    """K x K point-sampled coverage of a layer. ``layer.n_slots`` from
+    :meth:`~jaxshade.raster.SupersampledCoverage.sized`; a layer without a counted size
+    (``n_slots == 1``, the :class:`Layer` default) gets the static worst case E x H x K
+    (always enough, but proportionally more work)."""
+    check_layer_shapes(layer, "supersampled_coverage")
+    check_xy(xy, "supersampled_coverage")
     k = check_k(k, "supersampled_coverage")
-    if n_slots is None:
+    if layer.n_slots == 1:
         # no data-dependent count available under tracing: the static worst case, every edge
         # crossing every sample row (correct, but pass a counted n_slots to save the work)
-        n_slots = int(edges.shape[0]) * height * k
-    orient = fragment_orientation(xy, edges, edge_frag, n_frag)
-    x0, y0, x1, y1 = (a * k for a in edge_endpoints(xy, edges, edge_frag))
-    ids, needed = centre_ids(
-        x0, y0, x1, y1, edge_frag, orient, n_frag, height * k, width * k, n_slots
-    )
-    overflow = overflow_flag(needed, n_slots)
+        layer = layer.with_slots(int(layer.edges.shape[0]) * layer.height * k)
+    orient = fragment_orientation(layer, xy)
+    ids, needed = centre_ids(layer, edge_endpoints(layer, xy).scaled(k), orient, k)
+    overflow = overflow_flag(needed, layer.n_slots)
     if throw:
         ids = eqx.error_if(
             ids,
             overflow,
             "supersampled_coverage: the layer needs more slots than n_slots; "
-            "recompute n_slots with bucket_size(count_supersample_slots(...))",
+            "recompute n_slots with SupersampledCoverage(k).sized(layer, xy)",
         )
-    return SampledCoverage(ids, k, needed, overflow)
+    return SampledCoverage(ids=ids, k=k, needed=needed, overflow=overflow)
 
 
 def supersampled_ids(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-    k: int,
-    n_slots: int | None = None,
-    *,
-    throw: bool = True,
+    layer: Layer, xy: Float[Array, "V 2"], k: int, *, throw: bool = True
 ) -> Int[Array, "HK WK"]:
     """Fragment containing each of the K x K samples of every pixel (-1: none)."""
-    return supersampled_coverage(
-        xy, edges, edge_frag, n_frag, height, width, k, n_slots, throw=throw
-    ).ids
+    return supersampled_coverage(layer, xy, k, throw=throw).ids
 
 
 def supersampled_coverage_image(
-    xy: Float[Array, "V 2"],
-    edges: Int[Array, "E 2"],
-    edge_frag: Int[Array, " E"],
-    n_frag: int,
-    height: int,
-    width: int,
-    k: int,
-    n_slots: int | None = None,
-    *,
-    throw: bool = True,
+    layer: Layer, xy: Float[Array, "V 2"], k: int, *, throw: bool = True
 ) -> Float[Array, "H W"]:
     """Fraction of each pixel's K x K samples inside the layer (zero gradient in ``xy``)."""
-    return supersampled_coverage(
-        xy, edges, edge_frag, n_frag, height, width, k, n_slots, throw=throw
-    ).image()
+    return supersampled_coverage(layer, xy, k, throw=throw).image()

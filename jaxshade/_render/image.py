@@ -1,0 +1,169 @@
+"""The traced image: parameters → fragment vertices → coverage per layer → shaded image.
+
+One jitted function, :func:`render_image`, keyed by the static :class:`RenderSpec`; the
+topology's arrays (:class:`RenderArrays`) and the shading constants (:class:`Surface`) are
+traced arguments, so a new topology of the same padded sizes reuses the compiled program.
+Layer 0 holds the VISIBLE fragments (ambient ρ·a, and the background where nothing is
+visible); layer k + 1 the VISLIT fragments of light k (its diffuse and specular term), all
+light layers in one ``lax.map`` body (compile time independent of the number of lights).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+from ..bump import bump_normal, filter_table
+from ..geometry import light_sources, plane_equations, project, solve_vertices
+from ..params import PointLightParams, RenderParams
+from ..raster import signed_areas
+from ..shading import Surface, pixel_points, shade_light, shading_normal
+from .arrays import BumpSpec, LayerGroup, PlaneArrays, RenderArrays, RenderSpec
+
+TRACE_COUNT = [0]  # how many times render_image was traced (compiled): observed by the tests
+
+
+def vertices(planes: PlaneArrays, params: RenderParams) -> Float[Array, "V 3"]:
+    """World positions of all (padded) vertices at ``params``."""
+    n, o = plane_equations(planes.kind, planes.light, planes.fixed, planes.a, planes.b,
+                           params.lights, params.camera, planes.origin, planes.near)  # fmt: skip
+    return solve_vertices(n, o, planes.vertex_planes, planes.origin)
+
+
+def image_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):
+    """Image positions (V, 2) of all vertices at ``params``, in pixels."""
+    return project(vertices(arrays.planes, params), params.camera, spec.width, spec.height)[0]
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def render_image(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
+) -> Float[Array, "H W 3"]:
+    """The image (H, W, 3), linear, at ``params``: the whole render as one program."""
+    TRACE_COUNT[0] += 1  # a Python side effect: runs at trace time only
+    xy = image_xy(spec, arrays, params)
+    dtype = xy.dtype
+    vis = arrays.visible
+
+    def ambient(poly, cols, rows):
+        return surf.albedo[poly] * params.ambient
+
+    layer = vis.layer(vis.edges[0], vis.edge_frag[0])
+    cov = spec.coverage.layer_coverage(layer, xy)
+    fpoly = vis.frag_polygon[0]
+    image, covered = cov.shade(lambda f, c, r: ambient(fpoly[f], c, r), dtype)
+    if arrays.lit is not None:
+        image = image + _light_images(spec, arrays.lit, surf, params, xy).sum(axis=0)
+    return image + (1.0 - covered)[..., None] * params.background
+
+
+def _light_images(spec, lit: LayerGroup, surf: Surface, params: RenderParams, xy):
+    """The diffuse + specular image (L, H, W, 3) of every light, one ``lax.map`` body."""
+    h, w = spec.height, spec.width
+    tables = tuple(filter_table(t, b.filter) if b.filter > 0 else t
+                   for t, b in zip(params.bump_tables, spec.bumps, strict=True))  # fmt: skip
+    bump_fn = _make_bump_fn(spec.bumps, tables) if spec.bumps else None
+    src, is_point = light_sources(params.lights)
+    strength = jnp.stack([lt.intensity if isinstance(lt, PointLightParams) else lt.irradiance
+                          for lt in params.lights])  # fmt: skip
+    is_point = jnp.asarray(is_point)
+
+    def one_light(inputs):
+        k, edges, edge_frag, fpoly = inputs
+        light = (src[k], is_point[k], strength[k])
+
+        def at(poly, cols, rows):
+            x, view = pixel_points(params, surf, poly, cols, rows, w, h)
+            normal = shading_normal(params, surf, poly, x, bump_fn)
+            return shade_light(params, surf, light, poly, x, view, normal)
+
+        values = _supersampled(at, spec.shading_samples, xy.dtype)
+        cov = spec.coverage.layer_coverage(lit.layer(edges, edge_frag), xy)
+        return cov.shade(lambda f, c, r: values(fpoly[f], c, r), xy.dtype)[0]
+
+    ks = jnp.arange(src.shape[0])
+    return jax.lax.map(one_light, (ks, lit.edges, lit.edge_frag, lit.frag_polygon))
+
+
+def _supersampled(at, m: int, dtype):
+    """``at`` itself for m = 1 (the image model: shading at the pixel centre); for m > 1 the
+    mean of the shading at m × m stratified points of the pixel (an approximation against
+    bump aliasing, Blinn §5)."""
+    if m == 1:
+        return at
+
+    def values(poly, cols, rows):
+        def one(s, acc):
+            dx = ((s % m) + 0.5) / m - 0.5
+            dy = ((s // m) + 0.5) / m - 0.5
+            return acc + at(poly, cols + dx, rows + dy)
+
+        zero = jnp.zeros((*jnp.shape(cols), 3), dtype)
+        return jax.lax.fori_loop(0, m * m, one, zero) / (m * m)
+
+    return values
+
+
+def _make_bump_fn(bumps: tuple[BumpSpec, ...], tables):
+    def bump_fn(params, surf: Surface, poly, x, n):
+        m = surf.bump[poly]
+        d = x - surf.p0[poly]
+        uv = jnp.einsum("...ij,...j->...i", surf.uv_grad[poly], d) + surf.uv0[poly]
+        pu, pv = surf.pu[poly], surf.pv[poly]
+        out = n
+        for i, (b, t) in enumerate(zip(bumps, tables, strict=True)):
+            nb = bump_normal(t, uv, n, pu, pv, repeat=b.repeat, scale=b.scale, mode=b.mode,
+                             interpolant=b.interpolant)  # fmt: skip
+            out = jnp.where((m == i)[..., None], nb, out)
+        return out
+
+    return bump_fn
+
+
+class Validity(eqx.Module):
+    """What traced code can know, cheaply, about whether a renderer holds at ``params``.
+
+    - ``needed`` (L,), ``n_slots`` (L,): slots each layer (visible first, then each light)
+      needs at ``params`` and has; ``slots_ok = needed <= n_slots``. A layer that outgrew its
+      slots drops coverage (or raises, with a throwing coverage): re-bucket
+      (``Renderer.rebucketed``).
+    - ``orientation_ok`` (L,): no fragment's image-space area changed sign from where the
+      topology was made (a sign flip means the fragment folded over: the topology is stale).
+    - ``finite``: every vertex position is finite.
+
+    ``ok`` combines them. This is necessary, not sufficient, for the topology to hold: the
+    exact test is the clipper (``Renderer.check`` / ``Renderer.holds``), outside any trace.
+    """
+
+    needed: Int[Array, " L"]
+    n_slots: Int[Array, " L"]
+    orientation_ok: Bool[Array, " L"]
+    finite: Bool[Array, ""]
+
+    @property
+    def slots_ok(self) -> Bool[Array, " L"]:
+        return self.needed <= self.n_slots
+
+    @property
+    def ok(self) -> Bool[Array, ""]:
+        return jnp.all(self.slots_ok) & jnp.all(self.orientation_ok) & self.finite
+
+
+def validity(spec: RenderSpec, arrays: RenderArrays, params: RenderParams) -> Validity:
+    """:class:`Validity` at ``params`` (traceable; costs a fraction of a render)."""
+    xy = image_xy(spec, arrays, params)
+    needed, n_slots, orient = [], [], []
+    groups = [g for g in (arrays.visible, arrays.lit) if g is not None]
+    for g in groups:
+        for i in range(g.edges.shape[0]):
+            layer = g.layer(g.edges[i], g.edge_frag[i])
+            needed.append(spec.coverage.needed(layer, xy))
+            n_slots.append(g.n_slots)
+            sign = jnp.sign(signed_areas(layer, xy)).astype(jnp.int32)
+            orient.append(jnp.all((g.area_sign[i] == 0) | (sign == g.area_sign[i])))
+    return Validity(jnp.stack(needed), jnp.asarray(n_slots, jnp.int32), jnp.stack(orient),
+                    jnp.all(jnp.isfinite(xy)))  # fmt: skip

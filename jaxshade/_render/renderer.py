@@ -1,0 +1,283 @@
+"""The differentiable image: one entry point, :class:`Renderer` (and :func:`render`).
+
+Pipeline for a fixed topology (``docs/conventions.md``, ``shared/spec/image-model.md``)::
+
+    params ──geometry──▶ fragment vertices (3D) ──project──▶ image-space polygons
+           ──raster────▶ coverage per layer ──shading──▶ image
+
+The static structure is prepared once in numpy (:mod:`.prepare`: the topology's arrays padded
+to bucketed sizes, the jit key); ``renderer(params)`` is one compiled program per size bucket
+(:func:`.image.render_image`), with the topology passed in as traced arrays.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..errors import TopologyError
+from ..params import RenderParams, params_from_scene, scene_with_params
+from ..raster import AbstractCoverage, ExactCoverage, parse_coverage
+from ..scene import Scene
+from ..shading import SurfaceTable
+from ..topology.types import Topology
+from .image import Validity, render_image, validity, vertices
+from .prepare import check_min_sizes, prepare
+
+SLOT_MARGIN = 1.5  # room for edges to lengthen during a fit before a re-bucket is needed
+_HELD_CACHE = 8  # parameter values an eager call has verified, remembered per renderer
+
+_vertices = jax.jit(vertices)
+_validity = jax.jit(validity, static_argnums=0)
+
+
+class Renderer:
+    """A compiled renderer of one scene for one topology.
+
+    ``Renderer(scene)`` runs the exact clipper at the scene's own parameters;
+    ``renderer(params)`` renders any parameters where that topology holds. Images are float
+    arrays of shape (height, width, 3), linear.
+
+    Stale topologies: an *eager* call (concrete ``params``, not under a JAX transformation) at
+    parameters other than the ones the topology was made at re-runs the clipper there (numpy,
+    no compilation) and raises :class:`~jaxshade.errors.TopologyError` when the topology
+    found differs — never a silent wrong image; when it holds but an edge outgrew its slot
+    bucket the call renders with a re-bucketed copy. Verified parameter values are
+    remembered, so repeated eager calls pay once. Traced calls (jit, grad, vmap, the fits)
+    do no check and cost nothing extra; traced code asks :meth:`validity` instead.
+
+    Args:
+        scene: the scene (camera size, materials, geometry).
+        topology: a precomputed topology (``jaxshade.topology.compute_topology``); computed at
+            ``params`` (or the scene's values) when omitted.
+        params: the parameters the topology is computed at; defaults to the scene's.
+        coverage: ``ExactCoverage()`` (default) or ``SupersampledCoverage(k)`` (or its name,
+            ``"exact"`` / ``"ssK"``); its ``throw=False`` turns slot overflow into a value
+            (:meth:`validity`) instead of a runtime error.
+        interpolant: bump-table interpolant, ``"bilinear"`` (Blinn's) or ``"bicubic"``, or the
+            strategy object (``jaxshade.bump.Bilinear()`` / ``Bicubic()``).
+        shading_samples: m ≥ 1; with m > 1 the light terms are the mean of the shading at
+            m × m stratified points of each pixel instead of its centre — a named
+            approximation against aliasing of bump maps finer than a pixel (Blinn §5); the
+            default 1 is the image model exactly.
+        dtype: float dtype of the computation (default: JAX's default float).
+        slot_margin: head room of the rasterizer's slot buckets (edges lengthen in a fit).
+        min_sizes: minimum padded sizes, a dict with any of the keys ``polygons``, ``planes``,
+            ``vertices``, ``edges``, ``fragments``, ``slots`` (each rounded up onto the bucket
+            ladder, ``jaxshade.raster.bucket_size``). Renderers of *different* small scenes
+            with equal padded sizes, image size, light types and bump set share one
+            compilation: a catalogue of test scenes compiles once instead of once per scene.
+        stale_check: the eager stale-topology check above (default on).
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        topology: Topology | None = None,
+        *,
+        params: RenderParams | None = None,
+        coverage: AbstractCoverage | str | None = None,
+        interpolant="bilinear",
+        shading_samples: int = 1,
+        dtype=None,
+        slot_margin: float = SLOT_MARGIN,
+        min_sizes: dict[str, int] | None = None,
+        stale_check: bool = True,
+    ):
+        from ..topology import compute_topology
+
+        self.scene = scene
+        self.dtype = jnp.dtype(dtype) if dtype is not None else jnp.zeros(()).dtype
+        self.params0 = params if params is not None else params_from_scene(scene, self.dtype)
+        if topology is None:
+            topology = compute_topology(scene_with_params(scene, self.params0))
+        self.topology = topology
+        if isinstance(coverage, str):
+            coverage = parse_coverage(coverage)
+        self.coverage = coverage if coverage is not None else ExactCoverage()
+        self.interpolant = interpolant
+        if not isinstance(shading_samples, int) or shading_samples < 1:
+            raise ValueError(
+                f"Renderer(shading_samples=...) must be an integer >= 1, got {shading_samples!r}"
+            )
+        self.shading_samples = shading_samples
+        self.slot_margin = slot_margin
+        self.min_sizes = check_min_sizes(min_sizes)
+        self.stale_check = bool(stale_check)
+        self._surface_table = SurfaceTable.from_scene(scene)
+        self._build(self.topology.vertex_xyz)
+
+    # -- static preparation ----------------------------------------------------------------
+    def _build(self, xyz: np.ndarray, params: RenderParams | None = None) -> None:
+        """Prepare the arrays and the jit key, slot buckets counted at vertices ``xyz``."""
+        self._spec, self._arrays, self._surface = prepare(
+            self.scene, self.topology, self.params0 if params is None else params, xyz,
+            coverage=self.coverage, interpolant=self.interpolant,
+            shading_samples=self.shading_samples, slot_margin=self.slot_margin,
+            least=self.min_sizes, surface=self._surface_table, dtype=self.dtype,
+        )  # fmt: skip
+        self._held = [_leaf_key(self.params0)]
+
+    def _copy(self, **changes) -> Renderer:
+        new = object.__new__(Renderer)
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
+
+    # -- the differentiable function ---------------------------------------------------------
+    def __call__(self, params: RenderParams) -> Float[Array, "H W 3"]:
+        """The image at ``params``; eager calls check the topology first (see the class)."""
+        r = self
+        if self.stale_check and not _is_traced(params):
+            r = self._verified(params)
+        return render_image(r._spec, r._arrays, r._surface, params)
+
+    image = __call__
+
+    def split(self):
+        """(static key, dynamic arrays, apply) with ``apply(arrays, params) == self(params)``.
+
+        For callers that jit over renderers (the fits): renderers whose keys are equal share
+        one compiled computation, with their topology passed in as arrays — a topology change
+        inside the same size bucket costs no recompilation. ``apply`` does no stale check.
+        """
+        return self._spec, (self._arrays, self._surface), functools.partial(_apply, self._spec)
+
+    def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
+        """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
+        n_v = self.topology.vertex_planes.shape[0]
+        return _vertices(self._arrays.planes, params)[:n_v]
+
+    def validity(self, params: RenderParams) -> Validity:
+        """Cheap necessary conditions for this renderer to hold at ``params``, as traced
+        values (:class:`~jaxshade._render.image.Validity`: per-layer slot need and overflow,
+        fragment orientation, finiteness; ``.ok``). Usable inside jit / a solver step."""
+        return _validity(self._spec, self._arrays, params)
+
+    # -- topology management (numpy, outside jit) --------------------------------------------
+    @property
+    def signature(self):
+        return self.topology.signature()
+
+    def holds(self, params: RenderParams) -> bool:
+        """Whether the clipper at concrete ``params`` finds this renderer's topology."""
+        return self._clip(params).signature() == self.signature
+
+    def _clip(self, params: RenderParams) -> Topology:
+        from ..topology import compute_topology
+
+        return compute_topology(scene_with_params(self.scene, params))
+
+    def _verified(self, params: RenderParams) -> Renderer:
+        """``self`` (or a re-bucketed copy) after checking the topology holds at ``params``."""
+        key = _leaf_key(params)
+        if any(_same(key, k) for k in self._held):
+            return self
+        topo = self._clip(params)
+        if topo.signature() != self.signature:
+            raise TopologyError(
+                "Renderer: the topology does not hold at these parameters (the clipper finds "
+                "another one there); use renderer.refresh(params) for a renderer of that "
+                "topology, or Renderer(..., stale_check=False) for the smooth extension"
+            )
+        r = self._fitting(topo.vertex_xyz, params)
+        if r is self:
+            self._held = [key, *self._held[: _HELD_CACHE - 1]]
+        return r
+
+    def _fitting(self, xyz: np.ndarray, params: RenderParams) -> Renderer:
+        """``self`` if every layer's slots suffice at vertices ``xyz``, else a copy whose slot
+        buckets are counted there (with ``slot_margin``)."""
+        tight = self._copy(slot_margin=1.0)
+        tight._build(xyz, params)
+        fits = all(new[2] <= old[2] for new, old in zip(tight._spec.layers, self._spec.layers))
+        if fits:
+            return self
+        new = self._copy()
+        new._build(xyz, params)
+        return new
+
+    def rebucketed(self, params: RenderParams) -> Renderer:
+        """This topology with slot buckets re-counted at concrete ``params`` (the JAX vertices
+        there, ``slot_margin`` head room): ``self`` when every layer still fits, else a new
+        renderer of equal :attr:`signature` (its :meth:`split` key differs: one compilation for
+        the new bucket). No clipper run: pair it with :meth:`refresh` / :meth:`holds`."""
+        xyz = np.asarray(self.vertices(params), dtype=np.float64)
+        return self._fitting(xyz, params)
+
+    def refresh(self, params: RenderParams) -> Renderer:
+        """Re-run the exact clipper at ``params``: a renderer for the topology there — ``self``
+        if it is unchanged and its slots suffice, a re-bucketed copy (same signature) if it is
+        unchanged but an edge outgrew its slots."""
+        topo = self._clip(params)
+        if topo.signature() == self.signature:
+            return self._fitting(topo.vertex_xyz, params)
+        return self.with_topology(topo, params)
+
+    def with_topology(self, topo: Topology, params: RenderParams) -> Renderer:
+        """A renderer of ``topo`` (made at ``params``) with this one's settings."""
+        new = self._copy(topology=topo, params0=params)
+        new._build(topo.vertex_xyz)
+        return new
+
+    def check(self, params: RenderParams, rtol: float | None = None) -> None:
+        """Raise :class:`~jaxshade.errors.TopologyError` unless the JAX geometry reproduces the
+        clipper at ``params``.
+
+        The clipper is re-run at ``params``; its topology must equal this renderer's, and the
+        JAX vertices must match the clipper's to ``rtol`` × scene diagonal. Default ``rtol``:
+        1e-9 in float64; in float32, 1e3 × its machine epsilon (1.2e-4) — a vertex solved
+        from three planes carries a few ulps times the solve's condition number.
+        """
+        if rtol is None:
+            rtol = max(1e-9, 1e3 * float(jnp.finfo(self.dtype).eps))
+        topo = self._clip(params)
+        if topo.signature() != self.signature:
+            raise TopologyError("Renderer.check: the topology at these parameters differs")
+        xyz = np.asarray(self.vertices(params), dtype=np.float64)
+        err = float(np.max(np.abs(xyz - topo.vertex_xyz), initial=0.0))
+        tol = rtol * self.scene.diagonal
+        if not err <= tol:
+            raise TopologyError(
+                f"Renderer.check: JAX geometry differs from the clipper by {err:.3e} "
+                f"(tolerance {tol:.3e})"
+            )
+
+
+def _apply(spec, dynamic, params: RenderParams):
+    arrays, surf = dynamic
+    return render_image(spec, arrays, surf, params)
+
+
+def _is_traced(tree) -> bool:
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(tree))
+
+
+def _leaf_key(params: RenderParams) -> tuple:
+    return tuple(np.asarray(x) for x in jax.tree.leaves(params))
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return len(a) == len(b) and all(
+        x.shape == y.shape and np.array_equal(x, y) for x, y in zip(a, b, strict=True)
+    )
+
+
+def render(
+    scene: Scene,
+    params: RenderParams | None = None,
+    *,
+    coverage: AbstractCoverage | str = "exact",
+    topology: Topology | None = None,
+    dtype=None,
+) -> Float[Array, "H W 3"]:
+    """Render ``scene`` (at ``params``, default the scene's own values): a one-shot convenience.
+
+    For repeated renders (fits, gradients, batches) build a :class:`Renderer` once.
+    """
+    r = Renderer(scene, topology, params=params, coverage=coverage, dtype=dtype)
+    return r(r.params0)
