@@ -7,9 +7,12 @@ how large is the ssK error (mean and max absolute coverage error per pixel, agai
 Command:  .venv/bin/python experiments/bench_raster.py [--sizes 128 256 512] [--x64]
           [--repeat 5] [--edges 320]
 
-Compile time is reported separately from the steady-state time per call (median of
-``--repeat`` calls, each ended by ``jax.block_until_ready``). The layer: a 4 x 4 grid of
-random star-shaped (concave) polygons, scaled with the image, so the edge count is fixed
+Each mode is timed on the path the renderer takes: ``strategy.sized(layer, xy)`` for the static
+slot bucket (numpy), then ``strategy.layer_coverage(layer, xy).shade(values, dtype)`` inside
+``jit`` with a per-fragment RGB value (the renderer's shading callback, here a constant per
+fragment), and its gradient. Compile time is reported separately from the steady-state time per
+call (median of ``--repeat`` calls, each ended by ``jax.block_until_ready``). The layer: a 4 x 4
+grid of random star-shaped (concave) polygons, scaled with the image, so the edge count is fixed
 and the edge lengths grow with the image size.
 
 Last result: see the report of the session that added this file (CPU, 2 shared cores).
@@ -40,7 +43,7 @@ def make_layer(size: int, n_edges: int, seed: int = 0):
             xs.append(c + rad[:, None] * np.stack([np.cos(ang), np.sin(ang)], 1))
             rings.append([list(range(off, off + per))])
             off += per
-    lay = layer_from_rings(rings)
+    lay = layer_from_rings(rings, size, size)
     return np.concatenate(xs), lay
 
 
@@ -84,16 +87,17 @@ def main(argv=None):
     for size in a.sizes:
         xy_np, lay = make_layer(size, a.edges)
         xy = jnp.asarray(xy_np, dtype)
-        edges, ef = jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag)
-        wts = jnp.asarray(np.random.default_rng(1).uniform(size=(size, size)), dtype)
+        colours = jnp.asarray(np.random.default_rng(2).uniform(size=(lay.n_frag, 3)), dtype)
+        wts = jnp.asarray(np.random.default_rng(1).uniform(size=(size, size, 3)), dtype)
         exact_img = None
         for name, strat in [("exact", ExactCoverage())] + [
             (f"ss{k}", SupersampledCoverage(k)) for k in a.ks
         ]:
-            n = strat.count_slots(xy_np, lay.edges, lay.edge_frag, size, size)
+            sized = strat.sized(lay, xy_np)  # the renderer's own sizing call
 
-            def image(p, strat=strat, n=n):
-                return strat(p, edges, ef, lay.n_frag, size, size, n).image()
+            def image(p, strat=strat, sized=sized):
+                cov = strat.layer_coverage(sized, p)  # the renderer's own coverage call
+                return cov.shade(lambda f, c, r: colours[f], p.dtype)[0]
 
             fwd = jax.jit(image)
             grad = jax.jit(jax.grad(lambda p, image=image: jnp.sum(image(p) * wts)))
@@ -104,7 +108,7 @@ def main(argv=None):
                 exact_img = img
             err = np.abs(img - exact_img)
             print(
-                f"{size:>5} {name:>6} {n:>8} {cf:>9.2f} {tf * 1e3:>8.1f} {cg:>9.2f} "
+                f"{size:>5} {name:>6} {sized.n_slots:>8} {cf:>9.2f} {tf * 1e3:>8.1f} {cg:>9.2f} "
                 f"{tg * 1e3:>8.1f} {err.mean():>9.2e} {err.max():>8.2e}",
                 flush=True,
             )

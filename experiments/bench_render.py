@@ -283,15 +283,15 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
 
     Stages, built from public pieces only: ``geometry`` (plane equations, vertex solves and
     projection, light 0 -> image xy: ``Renderer.vertices`` + ``geometry.project``), ``raster``
-    of each layer (``raster.exact_coverage`` of the VISIBLE fragments, then of each light's
-    VISLIT fragments: xy -> sparse coverage), and ``total`` (the renderer). ``shading + rest``
+    of each layer (``Renderer.layers()`` and ``coverage.layer_coverage``, the renderer's own
+    layers and call: the VISIBLE fragments, then each light's VISLIT fragments: xy -> sparse
+    coverage, padded as the renderer pads them), and ``total`` (the renderer). ``shading + rest``
     is total minus the others: shading at pixel centres, scatter of boundary cells, compositing.
     Each stage's gradient is of Σ(output · fixed random cotangent) w.r.t. its input.
     """
-    from jaxshade import Renderer, raster
+    from jaxshade import Renderer
     from jaxshade.geometry import project
     from jaxshade.topology import compute_topology
-    from jaxshade.topology.types import VISIBLE, VISLIT
 
     scene = resized(scene, size)
     topo = compute_topology(scene)
@@ -322,20 +322,15 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     v0 = light0(p0)
     parts = [stage("geometry", geometry, v0)]
     xy = jax.jit(geometry)(v0)
-    xy_np = np.asarray(xy, np.float64)
-    layers = [("visible", topo.select(VISIBLE))]
-    layers += [(f"light {k} vislit", topo.select(VISLIT, k)) for k in range(len(scene.lights))]
-    for label, frags in layers:
-        lay = raster.layer_from_rings([topo.rings_of(int(f)) for f in frags])
-        n_s = raster.ExactCoverage().count_slots(xy_np, lay.edges, lay.edge_frag, h, w)
-        edges, owner = jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag)
+    labels = ["visible"] + [f"light {k} vislit" for k in range(len(scene.lights))]
+    for label, lay in zip(labels, r.layers(), strict=True):  # the renderer's own layers
 
-        def cov(xy, edges=edges, owner=owner, n_f=lay.n_frag, n_s=n_s):
-            return raster.exact_coverage(xy, edges, owner, n_f, h, w, n_s).cell_cov
+        def cov(xy, lay=lay):
+            return r.coverage.layer_coverage(lay, xy).cell_cov  # the renderer's own call
 
-        n_e = int(np.sum(lay.edge_frag >= 0))
-        parts.append(stage(f"raster {label} ({len(frags)} frags, {n_e} edges, {n_s} slots)",
-                           cov, xy))
+        n_e = int(np.sum(np.asarray(lay.edge_frag) >= 0))
+        parts.append(stage(f"raster {label} ({lay.n_frag} frags, {n_e} edges, "
+                           f"{lay.n_slots} slots)", cov, xy))
 
     tot = stage("total (renderer)", lambda v: r(with_light0(p0, v)), v0)
     rest = {"stage": "shading + rest (total − above)", "fwd_compile_s": float("nan"),

@@ -79,7 +79,6 @@ from jaxshade.shading import (  # noqa: E402
     light_terms,
     pixel_points,
     shade_light,
-    surface_arrays,
 )
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -140,7 +139,7 @@ def make_pixels(scene: Scene, g: int):
     cam = scene.camera
     params = params_from_scene(scene, jnp.float64)
     table = SurfaceTable.from_scene(scene)
-    surf = surface_arrays(table, jnp.float64)
+    surf = table.to_jax(jnp.float64)
     rows, cols = jnp.meshgrid(
         jnp.arange(cam.height, dtype=jnp.float64) + 0.5,
         jnp.arange(cam.width, dtype=jnp.float64) + 0.5,
@@ -148,7 +147,7 @@ def make_pixels(scene: Scene, g: int):
     )
     poly = jnp.full((cam.height, cam.width), g, dtype=jnp.int32)
     x, view = pixel_points(params, surf, poly, cols, rows, cam.width, cam.height)
-    uv = jnp.einsum("ij,...j->...i", surf["uv_grad"][g], x - surf["p0"][g]) + surf["uv0"][g]
+    uv = jnp.einsum("ij,...j->...i", surf.uv_grad[g], x - surf.p0[g]) + surf.uv0[g]
     return Pixels(x, view, uv, poly), params, surf
 
 
@@ -161,9 +160,9 @@ def phong(params, surf, px: Pixels, albedo, normal):
     refl = 2.0 * ndotl[..., None] * normal - w
     rv = jnp.sum(refl * px.view, -1)
     pos = rv > 0
-    shin = surf["shininess"][px.poly]
+    shin = surf.shininess[px.poly]
     lobe = jnp.where(pos, jnp.power(jnp.where(pos, rv, 1.0), shin), 0.0)
-    spec = surf["specular"][px.poly] * e * lobe
+    spec = surf.specular[px.poly] * e * lobe
     diffuse = albedo * (params.ambient + e * jnp.maximum(ndotl, 0.0))[..., None]
     return diffuse + spec[..., None]
 
@@ -183,8 +182,8 @@ def with_light(params, pos):
 def make_variants(params, surf, px: Pixels, bump):
     """{name: (fn(pos, table) -> image (H, W, 3), table or None)} for the four variants."""
     ru, rv = (float(r) for r in bump.repeat)
-    flat_n = surf["normal"][px.poly]
-    albedo = surf["albedo"][px.poly]
+    flat_n = surf.normal[px.poly]
+    albedo = surf.albedo[px.poly]
     rgb = jnp.asarray(colour_texture(bump.table))
     gray = jnp.asarray(bump.table, dtype=jnp.float64)
 
@@ -201,7 +200,7 @@ def make_variants(params, surf, px: Pixels, bump):
 
     def f_bump(pos, table):
         n = bump_normal(
-            table, px.uv, flat_n, surf["pu"][px.poly], surf["pv"][px.poly],
+            table, px.uv, flat_n, surf.pu[px.poly], surf.pv[px.poly],
             repeat=(ru, rv), scale=float(bump.scale), mode=bump.mode,
         )  # fmt: skip
         return phong(with_light(params, pos), surf, px, albedo, n)
@@ -209,7 +208,7 @@ def make_variants(params, surf, px: Pixels, bump):
     def f_bump_elementwise(pos, table):
         # bump_normal with lookup replaced by lookup_elementwise (same frame and formula)
         _, fu, fv = lookup_elementwise(table, px.uv, (ru, rv))
-        pu, pv = surf["pu"][px.poly], surf["pv"][px.poly]
+        pu, pv = surf.pu[px.poly], surf.pv[px.poly]
         big_n = flat_n * jnp.linalg.norm(jnp.cross(pu, pv), axis=-1)[..., None]
         s = float(bump.scale)
         n = perturbed_normal(big_n, pu, pv, s * fu, s * fv, mode=bump.mode)
@@ -266,11 +265,11 @@ def check_elementwise(bump, px: Pixels) -> float:
 
 def check_against_shade_light(params, surf, px: Pixels) -> float:
     """Max |our Phong − ambient·ρ − jaxshade.shading.shade_light| over the pixels."""
-    n = surf["normal"][px.poly]
-    ref = surf["albedo"][px.poly] * params.ambient + shade_light(
+    n = surf.normal[px.poly]
+    ref = surf.albedo[px.poly] * params.ambient + shade_light(
         params, surf, light0(params), px.poly, px.x, px.view, n
     )
-    ours = phong(params, surf, px, surf["albedo"][px.poly], n)
+    ours = phong(params, surf, px, surf.albedo[px.poly], n)
     return float(jnp.max(jnp.abs(ours - ref)))
 
 

@@ -163,12 +163,12 @@ def _bump_fn(scene, tables):
                                                                              strict=True)]
 
     def fn(params, surf, poly, x, n):
-        m = surf["bump"][poly]
-        d = x - surf["p0"][poly]
-        uv = jnp.einsum("...ij,...j->...i", surf["uv_grad"][poly], d) + surf["uv0"][poly]
+        m = surf.bump[poly]
+        d = x - surf.p0[poly]
+        uv = jnp.einsum("...ij,...j->...i", surf.uv_grad[poly], d) + surf.uv0[poly]
         out = n
         for i, (b, t) in enumerate(zip(specs, tabs, strict=True)):
-            nb = bump_normal(t, uv, n, surf["pu"][poly], surf["pv"][poly],
+            nb = bump_normal(t, uv, n, surf.pu[poly], surf.pv[poly],
                              repeat=tuple(float(r) for r in b.repeat), scale=float(b.scale),
                              mode=b.mode)
             out = jnp.where((m == i)[..., None], nb, out)
@@ -295,7 +295,7 @@ def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     from jaxshade import Renderer, raster
     from jaxshade.geometry import PlaneTable, project
     from jaxshade.params import bump_material_names
-    from jaxshade.shading import SurfaceTable, surface_arrays
+    from jaxshade.shading import SurfaceTable
     from jaxshade.topology import compute_topology
     from jaxshade.topology.types import VISIBLE, VISLIT
 
@@ -370,14 +370,13 @@ def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     for label, frags in layers:
         if len(frags) == 0:
             continue
-        lay = raster.layer_from_rings([topo.rings_of(int(f)) for f in frags])
-        need = raster.count_slots(xy[jnp.float64], lay.edges, lay.edge_frag, h, w)
-        n_s = raster.bucket_size(int(1.5 * need) + 16)
+        lay = raster.layer_from_rings([topo.rings_of(int(f)) for f in frags], h, w)
+        need = raster.count_slots(lay, xy[jnp.float64])
+        lay = lay.with_slots(raster.bucket_size(int(1.5 * need) + 16))
         out = {}
-        cov_fn = jax.jit(raster.exact_coverage, static_argnums=(3, 4, 5, 6))
+        cov_fn = jax.jit(raster.exact_coverage)
         for dt in dts:
-            lc = cov_fn(jnp.asarray(xy[dt], dt), jnp.asarray(lay.edges),
-                        jnp.asarray(lay.edge_frag), lay.n_frag, h, w, n_s)
+            lc = cov_fn(lay, jnp.asarray(xy[dt], dt))
             out[dt] = (_dense_coverage(lc, lay.n_frag, h, w), _finite(lc.cell_cov))
         verts = np.unique(lay.edges[lay.edge_frag >= 0])
         bc = 4 * np.sqrt(2) * bp_all[verts].max() + 64 * U32 * max(h, w)
@@ -387,7 +386,7 @@ def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
                          err.max(), bc, out[jnp.float32][1], lay.n_frag))
 
     # shading terms of each light at the centres of the pixels its fragments cover
-    surf = {dt: surface_arrays(SurfaceTable.from_scene(scene), dt) for dt in dts}
+    surf = {dt: SurfaceTable.from_scene(scene).to_jax(dt) for dt in dts}
     st = SurfaceTable.from_scene(scene)
     bump_names = bump_material_names(scene)
     shade_bounds = {}

@@ -14,6 +14,7 @@ Units: scene units for positions; intensity I of a point light gives irradiance 
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -55,6 +56,12 @@ class RenderParams(eqx.Module):
     bump_tables: tuple[Float[Array, "h w"], ...] = ()
 
 
+def default_float(dtype=None) -> np.dtype:
+    """``dtype`` as a numpy dtype; default JAX's default float (float64 with x64, else
+    float32); float64 becomes float32 when x64 is off, as JAX would make it."""
+    return np.dtype(jax.dtypes.canonicalize_dtype(jnp.float64 if dtype is None else dtype))
+
+
 def bump_material_names(scene: Scene) -> tuple[str, ...]:
     """Names of the materials with a bump table, in the order used by ``bump_tables``."""
     return tuple(name for name, m in scene.materials.items() if m.bump is not None)
@@ -65,10 +72,10 @@ def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
 
     ``dtype`` defaults to JAX's default float (float64 when x64 is enabled, else float32).
     """
-    dtype = dtype or jnp.zeros(()).dtype
+    dtype = default_float(dtype)
 
-    def arr(x):
-        return jnp.asarray(np.asarray(x, dtype=np.float64), dtype=dtype)
+    def arr(x):  # cast in numpy and device_put: compiles nothing (jnp.asarray would)
+        return jax.device_put(np.asarray(x, dtype=np.float64).astype(dtype))
 
     lights = []
     for light in scene.lights:

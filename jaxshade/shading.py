@@ -91,8 +91,11 @@ class SurfaceTable:
             for k, v in self.__dict__.items()
         })
 
-    def to_jax(self, dtype) -> Surface:
-        """The table as a :class:`Surface` of JAX arrays (floats in ``dtype``)."""
+    def to_jax(self, dtype=None) -> Surface:
+        """The table as a :class:`Surface`: JAX arrays with floats in ``dtype``, or, with
+        ``dtype=None``, the numpy arrays themselves (the renderer casts and moves them)."""
+        if dtype is None:
+            return Surface(**self.__dict__)
         out = {}
         for name, val in self.__dict__.items():
             val = np.asarray(val)

@@ -21,6 +21,7 @@ import shapely  # noqa: E402
 from jaxshade.raster import (  # noqa: E402
     AbstractCoverage,
     ExactCoverage,
+    Layer,
     SupersampledCoverage,
     bucket_size,
     count_slots,
@@ -38,6 +39,11 @@ H = W = 24
 N_FRAG = 4
 E_PAD = 96
 N_SLOTS = 4096
+
+
+def L(edges, edge_frag, n_frag=N_FRAG, h=H, w=W, n=N_SLOTS):
+    """The :class:`Layer` of these edges with the tests' shared static sizes."""
+    return Layer(edges, edge_frag, n_frag, h, w, n)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -74,7 +80,7 @@ def layer(polys, rng=None, dtype=np.float64, e_pad=E_PAD):
             off += len(c)
         rings_all.append(rings)
         rounded.append(shapely.Polygon(coords_f[0], coords_f[1:]))
-    lay = layer_from_rings(rings_all, pad_to=e_pad)
+    lay = layer_from_rings(rings_all, H, W, pad_to=e_pad)
     return np.concatenate(xs), lay.edges, lay.edge_frag, rounded
 
 
@@ -87,7 +93,7 @@ def truth(polys, h=H, w=W):
 
 @eqx.filter_jit
 def _exact(xy, edges, edge_frag):
-    return exact_coverage(xy, edges, edge_frag, N_FRAG, H, W, N_SLOTS)
+    return exact_coverage(L(edges, edge_frag), xy)
 
 
 V_PAD = 64
@@ -201,7 +207,7 @@ def case(name, seed, dtype=np.float64):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_exact_matches_shapely_float64(name, seed):
     xy, edges, edge_frag, polys = case(name, seed)
-    assert count_slots(xy, edges, edge_frag, H, W) <= N_SLOTS
+    assert count_slots(L(edges, edge_frag), xy) <= N_SLOTS
     cov = run_exact(xy, edges, edge_frag)
     assert not bool(cov.overflow)
     t = truth(polys)
@@ -270,10 +276,8 @@ def test_float32_64x64():
     p = shapely.Polygon(star(rng, (32, 32), 10, 30, 14)).buffer(0)
     polys = [q for g in split_polygon(p, (30, 30), (40, 47)) for q in polys_of(g)]
     xy, edges, edge_frag, polys = layer(polys, rng, np.float32)
-    n = bucket_size(count_slots(xy, edges, edge_frag, 64, 64))
-    cov = exact_coverage(
-        jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), len(polys), 64, 64, n
-    )
+    n = bucket_size(count_slots(L(edges, edge_frag, len(polys), 64, 64), xy))
+    cov = exact_coverage(L(edges, edge_frag, len(polys), 64, 64, n), jnp.asarray(xy))
     t = truth(polys, 64, 64)
     assert np.abs(entries_dense(cov, len(polys), 64, 64) - t).max() <= 1e-5
 
@@ -285,9 +289,7 @@ def test_weighted_decomposition_equals_dense(seed):
     s = np.random.default_rng(seed).normal(size=(N_FRAG, H, W))
     got = np.asarray(cov.weighted_dense(jnp.asarray(s)))
     dense = np.asarray(
-        dense_coverage_debug(
-            jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), N_FRAG, H, W
-        )
+        dense_coverage_debug(L(jnp.asarray(edges), jnp.asarray(edge_frag)), jnp.asarray(xy))
     )
     assert np.abs(dense[: len(polys)] - truth(polys)).max() <= 1e-12  # the helper is honest
     assert np.abs(got - (dense * s).sum(0)).max() <= 1e-12
@@ -344,7 +346,7 @@ def test_grad_matches_finite_differences_of_truth(name, seed):
 @eqx.filter_jit
 def _grad_image(xy, edges, edge_frag, wts):
     def loss(p):
-        cov = exact_coverage(p, edges, edge_frag, N_FRAG, H, W, N_SLOTS)
+        cov = exact_coverage(L(edges, edge_frag), p)
         return jnp.sum(cov.image() * wts)
 
     return jax.value_and_grad(loss)(xy)
@@ -376,22 +378,18 @@ DEGENERATE = {
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_grad_finite_in_degenerate_cases(name, dtype):
     pts = np.asarray(DEGENERATE[name], dtype=dtype)
-    lay = layer_from_rings([[list(range(len(pts)))]], pad_to=E_PAD)
+    lay = layer_from_rings([[list(range(len(pts)))]], H, W, pad_to=E_PAD)
     wts = jnp.asarray(np.random.default_rng(0).uniform(size=(H, W)), dtype)
 
     def loss(p):
-        cov = exact_coverage(
-            p, jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag), N_FRAG, H, W, N_SLOTS
-        )
+        cov = exact_coverage(L(jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag)), p)
         return jnp.sum(cov.image() * wts)
 
     val, g = jax.value_and_grad(loss)(jnp.asarray(pts))
     assert np.isfinite(float(val))
     assert np.all(np.isfinite(np.asarray(g)))
     area = shapely.Polygon(pts.astype(np.float64)).intersection(shapely.box(0, 0, W, H)).area
-    img = coverage_image(
-        jnp.asarray(pts), jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag), N_FRAG, H, W, N_SLOTS
-    )
+    img = coverage_image(L(jnp.asarray(lay.edges), jnp.asarray(lay.edge_frag)), jnp.asarray(pts))
     assert float(img.sum()) == pytest.approx(area, abs=1e-4 if dtype == np.float32 else 1e-12)
 
 
@@ -399,7 +397,7 @@ def test_grad_on_grid_lines_is_exact_where_the_loss_is_smooth():
     """Edges on grid lines and vertices on pixel corners: where the weights are constant across
     the grid lines involved the loss is smooth, and its gradient must match the truth's FD."""
     pts = np.array([(2.0, 2.0), (10.0, 2.0), (10.0, 10.0), (2.0, 10.0)])
-    lay = layer_from_rings([[[0, 1, 2, 3]]], pad_to=E_PAD)
+    lay = layer_from_rings([[[0, 1, 2, 3]]], H, W, pad_to=E_PAD)
     rings = [[np.arange(4)]]
     wts = np.ones((H, W))
     wts[:, 6] = 2.0  # varies only along a column the square's edges do not sit on
@@ -418,7 +416,7 @@ def test_grad_on_grid_lines_is_exact_where_the_loss_is_smooth():
 def test_coverage_is_continuous_across_cell_changes():
     """Moving a vertex across a grid line (and onto a pixel corner) changes coverage by O(h)."""
     base = np.array([(3.3, 2.7), (10.0, 6.0), (4.1, 12.2)])
-    lay = layer_from_rings([[[0, 1, 2]]], pad_to=E_PAD)
+    lay = layer_from_rings([[[0, 1, 2]]], H, W, pad_to=E_PAD)
     imgs = []
     for dx, dy in [(-1e-9, 0), (0, 0), (1e-9, 0), (0, -1e-9), (1e-9, 1e-9)]:
         p = base.copy()
@@ -431,7 +429,7 @@ def test_coverage_is_continuous_across_cell_changes():
 def test_gradient_is_continuous_across_cell_changes():
     """The vertex moves from one pixel to the next: the gradient barely changes."""
     base = np.array([(3.3, 2.7), (10.0, 6.4), (4.1, 12.2), (1.2, 8.8)])
-    lay = layer_from_rings([[[0, 1, 2, 3]]], pad_to=E_PAD)
+    lay = layer_from_rings([[[0, 1, 2, 3]]], H, W, pad_to=E_PAD)
     wts = np.random.default_rng(2).uniform(0.5, 1.5, size=(H, W))
     grads = []
     for dx in (-1e-8, 1e-8):
@@ -452,7 +450,7 @@ def test_jit_compiles_once_per_bucket():
     @jax.jit
     def f(xy, edges, edge_frag):
         traces.append(1)  # runs only while tracing
-        return exact_coverage(xy, edges, edge_frag, N_FRAG, H, W, N_SLOTS).image().sum()
+        return exact_coverage(L(edges, edge_frag), xy).image().sum()
 
     for seed in range(3):
         xy, edges, edge_frag, _ = case("concave_hole", seed)
@@ -481,29 +479,33 @@ def test_count_slots_bounds_traced_need(dtype):
         for seed in range(2):
             xy, edges, edge_frag, _ = case(name, seed, dtype)
             cov = run_exact(xy.astype(dtype), edges, edge_frag)
-            assert int(cov.needed) <= count_slots(xy, edges, edge_frag, H, W), name
+            assert int(cov.needed) <= count_slots(L(edges, edge_frag), xy), name
 
 
 def test_work_grows_with_edge_length_not_area():
     """Scaling a polygon and the image by 8 multiplies the slots by about 8, not 64."""
     rng = np.random.default_rng(3)
     pts = star(rng, (12, 12), 5, 10, 12)
-    lay = layer_from_rings([[list(range(12))]])
-    n1 = count_slots(pts, lay.edges, lay.edge_frag, 24, 24)
-    n8 = count_slots(pts * 8, lay.edges, lay.edge_frag, 192, 192)
+    lay = layer_from_rings([[list(range(12))]], 24, 24)
+    n1 = count_slots(lay, pts)
+    n8 = count_slots(L(lay.edges, lay.edge_frag, 1, 192, 192), pts * 8)
     assert 6 * n1 <= n8 <= 10 * n1
 
 
 def test_overflow_is_reported_never_silent():
     xy, edges, edge_frag, _ = case("concave_hole", 0)
-    need = count_slots(xy, edges, edge_frag, H, W)
+    need = count_slots(L(edges, edge_frag), xy)
     small = need // 2
-    args = (jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag))
-    f = jax.jit(exact_coverage, static_argnums=(3, 4, 5, 6), static_argnames="throw")
-    cov = f(*args, N_FRAG, H, W, small, throw=False)
+    lay = L(jnp.asarray(edges), jnp.asarray(edge_frag), n=small)
+    f = jax.jit(exact_coverage, static_argnames="throw")
+    cov = f(lay, jnp.asarray(xy), throw=False)
     assert bool(cov.overflow) and int(cov.needed) > small
     with pytest.raises(RuntimeError, match="n_slots"):
-        f(*args, N_FRAG, H, W, small, throw=True).cell_cov.block_until_ready()
+        f(lay, jnp.asarray(xy), throw=True).cell_cov.block_until_ready()
+    # the strategy the renderer calls honours throw=False: a value, not an error
+    quiet = ExactCoverage(throw=False).layer_coverage(lay, jnp.asarray(xy))
+    assert bool(quiet.overflow)
+    assert int(ExactCoverage().needed(lay, jnp.asarray(xy))) == int(cov.needed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -513,7 +515,7 @@ def test_overflow_is_reported_never_silent():
 def test_supersampled_ids_match_shapely_contains():
     xy, edges, edge_frag, polys = case("split_shared_edge", 4)
     k = 4
-    assert count_supersample_slots(xy, edges, edge_frag, H, W, k) <= SS_SLOTS
+    assert count_supersample_slots(L(edges, edge_frag), xy, k) <= SS_SLOTS
     ids = np.asarray(_ss(jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), k).ids)
     assert ids.shape == (H * k, W * k)
     sy, sx = np.meshgrid((np.arange(H * k) + 0.5) / k, (np.arange(W * k) + 0.5) / k, indexing="ij")
@@ -532,7 +534,7 @@ SS_SLOTS = 8192
 
 @jax.jit(static_argnums=3)
 def _ss(xy, edges, edge_frag, k):
-    return supersampled_coverage(xy, edges, edge_frag, N_FRAG, H, W, k, SS_SLOTS)
+    return supersampled_coverage(L(edges, edge_frag, n=SS_SLOTS), xy, k)
 
 
 def test_supersampled_error_shrinks_with_k():
@@ -543,7 +545,7 @@ def test_supersampled_error_shrinks_with_k():
     ks = np.array([1, 2, 4])
     errs = []
     for k in ks:
-        assert count_supersample_slots(xy, edges, edge_frag, H, W, int(k)) <= SS_SLOTS
+        assert count_supersample_slots(L(edges, edge_frag), xy, int(k)) <= SS_SLOTS
         img = _ss(jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag), int(k)).image()
         errs.append(np.abs(np.asarray(img) - exact).mean())
     slope = np.polyfit(np.log(ks), np.log(errs), 1)[0]
@@ -555,19 +557,16 @@ def test_supersampled_default_slots_are_the_worst_case():
     xy, edges, edge_frag, _ = case("split_shared_edge", 4)
     args = (jnp.asarray(xy), jnp.asarray(edges), jnp.asarray(edge_frag))
     want = np.asarray(_ss(*args, 4).ids)
-    got = jax.jit(supersampled_ids, static_argnums=(3, 4, 5, 6))(*args, N_FRAG, H, W, 4)
+    got = jax.jit(supersampled_ids, static_argnums=2)(L(args[1], args[2], n=1), args[0], 4)
     np.testing.assert_array_equal(np.asarray(got), want)
 
 
 def test_supersampled_gradient_is_zero():
     xy, edges, edge_frag, _ = case("concave_hole", 0)
-    n = bucket_size(count_supersample_slots(xy, edges, edge_frag, H, W, 2))
     strategy = SupersampledCoverage(2)
-    g = jax.grad(
-        lambda p: (
-            strategy(p, jnp.asarray(edges), jnp.asarray(edge_frag), N_FRAG, H, W, n).image().sum()
-        )
-    )(jnp.asarray(xy))
+    lay = strategy.sized(L(jnp.asarray(edges), jnp.asarray(edge_frag)), xy)
+    assert lay.n_slots == bucket_size(count_supersample_slots(lay, xy, 2))
+    g = jax.grad(lambda p: strategy.layer_coverage(lay, p).image().sum())(jnp.asarray(xy))
     assert np.all(np.asarray(g) == 0)
 
 
@@ -595,11 +594,11 @@ def test_strategy_results_agree_on_interface():
     s = np.random.default_rng(0).normal(size=(N_FRAG, H, W))
     out = {}
     for strat in [ExactCoverage(), SupersampledCoverage(8)]:
-        n = strat.count_slots(xy, edges, edge_frag, H, W)
+        n = strat.sized(L(edges, edge_frag), xy).n_slots
 
         @jax.jit
         def run(xy, edges, edge_frag, s):
-            res = strat(xy, edges, edge_frag, N_FRAG, H, W, n)  # noqa: B023
+            res = strat.layer_coverage(L(edges, edge_frag, n=n), xy)  # noqa: B023
             return res.weighted_dense(s)
 
         out[type(strat).__name__] = np.asarray(
@@ -611,7 +610,7 @@ def test_strategy_results_agree_on_interface():
 
 
 def test_layer_from_rings_builds_closed_padded_rings():
-    lay = layer_from_rings([[[0, 1, 2, 3], [6, 5, 4]], [[7, 8, 9]]])
+    lay = layer_from_rings([[[0, 1, 2, 3], [6, 5, 4]], [[7, 8, 9]]], H, W)
     n = 10
     assert lay.n_frag == 2 and lay.edges.shape == (16, 2)
     np.testing.assert_array_equal(lay.edges[:4], [[0, 1], [1, 2], [2, 3], [3, 0]])
@@ -619,24 +618,24 @@ def test_layer_from_rings_builds_closed_padded_rings():
     np.testing.assert_array_equal(lay.edge_frag[:n], [0] * 7 + [1] * 3)
     assert np.all(lay.edge_frag[n:] == -1)
     with pytest.raises(ValueError, match="fragment 0 ring 1"):
-        layer_from_rings([[[0, 1, 2], [3, 4]]])
+        layer_from_rings([[[0, 1, 2], [3, 4]]], H, W)
     with pytest.raises(ValueError, match="negative"):
-        layer_from_rings([[[0, -1, 2]]])
+        layer_from_rings([[[0, -1, 2]]], H, W)
     with pytest.raises(TypeError, match="integer"):
-        layer_from_rings([[[0.0, 1.0, 2.0]]])
+        layer_from_rings([[[0.0, 1.0, 2.0]]], H, W)
     with pytest.raises(ValueError, match="pad_to"):
-        layer_from_rings([[[0, 1, 2]]], pad_to=2)
+        layer_from_rings([[[0, 1, 2]]], H, W, pad_to=2)
 
 
 def test_bad_arguments_raise():
     xy, edges, edge_frag, _ = case("concave_hole", 0)
     with pytest.raises(ValueError, match="xy must have shape"):
-        exact_coverage(jnp.zeros((5, 3)), edges, edge_frag, 1, H, W, 64)
+        exact_coverage(L(edges, edge_frag, 1, n=64), jnp.zeros((5, 3)))
     with pytest.raises(ValueError, match="height"):
-        exact_coverage(jnp.asarray(xy), edges, edge_frag, 1, 0, W, 64)
+        exact_coverage(L(edges, edge_frag, 1, 0, W, 64), jnp.asarray(xy))
     with pytest.raises(ValueError, match="n_slots"):
-        exact_coverage(jnp.asarray(xy), edges, edge_frag, 1, H, W, 2.5)
+        exact_coverage(L(edges, edge_frag, 1, H, W, 2.5), jnp.asarray(xy))
     with pytest.raises(ValueError, match="edge_frag"):
-        exact_coverage(jnp.asarray(xy), edges, edge_frag[:-1], 1, H, W, 64)
+        exact_coverage(L(edges, edge_frag[:-1], 1, n=64), jnp.asarray(xy))
     with pytest.raises(TypeError, match="floating"):
-        exact_coverage(jnp.asarray(xy).astype(jnp.int32), edges, edge_frag, 1, H, W, 64)
+        exact_coverage(L(edges, edge_frag, 1, n=64), jnp.asarray(xy).astype(jnp.int32))

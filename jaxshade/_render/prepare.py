@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ..bump import as_bump_mode, as_interpolant
@@ -137,13 +136,18 @@ def bump_specs(scene: Scene, interpolant) -> tuple[BumpSpec, ...]:
 
 
 def to_jax(tree, dtype):
-    """numpy leaves → JAX arrays (floats in ``dtype``, integers as they are)."""
+    """numpy leaves → JAX arrays (floats in ``dtype``, integers int32, booleans as they are).
+
+    Cast in numpy and moved with ``jax.device_put``, which compiles nothing (``jnp.asarray``
+    of a numpy array compiles a small conversion program per shape and dtype)."""
 
     def one(v):
         v = np.asarray(v)
-        return jnp.asarray(v, dtype=dtype) if v.dtype.kind == "f" else jnp.asarray(v)
+        if v.dtype.kind == "f":
+            return v.astype(np.dtype(dtype))
+        return v.astype(np.int32) if v.dtype.kind in "iu" else v
 
-    return jax.tree.map(one, tree)
+    return jax.device_put(jax.tree.map(one, tree))
 
 
 def prepare(
@@ -189,4 +193,4 @@ def prepare(
     n_poly = len(surface.normal)
     rows = bucket_size(n_poly, least["polygons"]) if "polygons" in least else n_poly
     arrays = to_jax(RenderArrays(planes, visible, lit), dtype)
-    return spec, arrays, surface.padded(rows).to_jax(dtype)
+    return spec, arrays, to_jax(surface.padded(rows).to_jax(), dtype)

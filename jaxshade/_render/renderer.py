@@ -20,8 +20,8 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..errors import TopologyError
-from ..params import RenderParams, params_from_scene, scene_with_params
-from ..raster import AbstractCoverage, ExactCoverage, parse_coverage
+from ..params import RenderParams, default_float, params_from_scene, scene_with_params
+from ..raster import AbstractCoverage, ExactCoverage, Layer, parse_coverage
 from ..scene import Scene
 from ..shading import SurfaceTable
 from ..topology.types import Topology
@@ -91,7 +91,7 @@ class Renderer:
         from ..topology import compute_topology
 
         self.scene = scene
-        self.dtype = jnp.dtype(dtype) if dtype is not None else jnp.zeros(()).dtype
+        self.dtype = default_float(dtype)
         self.params0 = params if params is not None else params_from_scene(scene, self.dtype)
         if topology is None:
             topology = compute_topology(scene_with_params(scene, self.params0))
@@ -157,6 +157,12 @@ class Renderer:
         values (:class:`~jaxshade._render.image.Validity`: per-layer slot need and overflow,
         fragment orientation, finiteness; ``.ok``). Usable inside jit / a solver step."""
         return _validity(self._spec, self._arrays, params)
+
+    def layers(self) -> list[Layer]:
+        """The rasterizer's layers as this renderer passes them (padded, slot-sized): the
+        VISIBLE layer, then each light's VISLIT layer (for benchmarks and tests)."""
+        groups = [g for g in (self._arrays.visible, self._arrays.lit) if g is not None]
+        return [g.layer(g.edges[i], g.edge_frag[i]) for g in groups for i in range(len(g.edges))]
 
     # -- topology management (numpy, outside jit) --------------------------------------------
     @property
