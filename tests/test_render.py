@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from helpers import assert_allclose_with_report, central_fd
 
-from jaxshade import Renderer
+from jaxshade import Renderer, TopologyError
 from jaxshade.io import load_scene
 from jaxshade.params import scene_with_params
 from jaxshade.reference import render_reference
@@ -306,3 +306,90 @@ def test_shading_supersampling_is_a_bounded_approximation(scenes):
     assert 0 < diff.max() < 0.02  # shading varies slowly across one pixel of a flat floor
     with pytest.raises(ValueError, match="shading_samples"):
         Renderer(scene, topo, shading_samples=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# one program per render (issue 15), stale topologies and slot overflow (issue 14)
+
+
+def test_first_render_is_one_compiled_program(scenes):
+    """A first render compiles exactly one XLA program: the whole image (not op by op, as an
+    eager one-off render did: ~35 compilations). The image size is one no other test uses, so
+    the bucket is cold."""
+    import jaxshade._render as render_mod
+
+    scene = small(scenes["two-lights"], 18)
+    compiles = []
+
+    def on(name, secs, **kwargs):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(secs)
+
+    jax.monitoring.register_event_duration_secs_listener(on)
+    try:
+        before = render_mod.TRACE_COUNT[0]
+        r = Renderer(scene)
+        img = np.asarray(r(r.params0))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(on)
+    assert render_mod.TRACE_COUNT[0] - before == 1
+    assert len(compiles) == 1
+    assert_allclose_with_report(img, render_reference(scene, r.topology), rtol=0, atol=1e-9,
+                                what="the one-program render")  # fmt: skip
+
+
+def _moved_light(r, delta):
+    return eqx.tree_at(lambda p: p.lights[0].position, r.params0,
+                       r.params0.lights[0].position + jnp.asarray(delta))  # fmt: skip
+
+
+def test_stale_topology_raises_in_eager_calls_only(scenes):
+    """issue 14: a light moved by 1.1 units changes the topology; an eager call says so
+    (TopologyError) instead of returning a wrong image; traced calls are not checked."""
+    scene = small(scenes["cube-on-floor"], 20)
+    r = Renderer(scene)
+    far = _moved_light(r, [1.1, 1.1, 1.1])
+    assert not r.holds(far)
+    with pytest.raises(TopologyError, match="refresh"):
+        r(far)
+    with pytest.raises(TopologyError, match="differs"):
+        r.check(far)
+    extension = np.asarray(jax.jit(r)(far))  # traced: the smooth extension, no check
+    truth = render_reference(scene_with_params(scene, far), compute_topology(
+        scene_with_params(scene, far)))  # fmt: skip
+    assert np.abs(extension - truth).max() > 0.1  # what the check protects against
+    unchecked = Renderer(scene, r.topology, stale_check=False)
+    assert_allclose_with_report(unchecked(far), extension, rtol=0, atol=1e-12, what="unchecked")
+    # a small move keeps the topology: the eager call renders (and equals the traced one)
+    near = _moved_light(r, [0.01, 0.0, 0.0])
+    assert r.holds(near)
+    assert_allclose_with_report(r(near), jax.jit(r)(near), rtol=0, atol=1e-12, what="near")
+    fresh = r.refresh(far)
+    assert fresh.holds(far)
+    assert_allclose_with_report(fresh(far), truth, rtol=0, atol=1e-9, what="refreshed")
+
+
+def test_slot_overflow_is_a_value_and_rebucketing_fixes_it(scenes):
+    """issue 14: zooming in (the topology holds) lengthens every edge in pixels past its slot
+    bucket. validity() reports it as a traced value; rebucketed() gives a renderer whose
+    slots suffice; an eager call re-buckets by itself and stays exact."""
+    from jaxshade.raster import ExactCoverage
+
+    scene = small(scenes["cube-on-floor"], 20)
+    r = Renderer(scene, coverage=ExactCoverage(throw=False), slot_margin=1.0)
+    assert bool(r.validity(r.params0).ok)
+    assert r.rebucketed(r.params0) is r
+    zoom = eqx.tree_at(lambda p: p.camera.fov_y_deg, r.params0, r.params0.camera.fov_y_deg / 2)
+    assert r.holds(zoom)
+    v = r.validity(zoom)
+    assert not bool(jnp.all(v.slots_ok)) and np.all(np.asarray(v.orientation_ok))
+    assert not bool(jax.jit(lambda p: r.validity(p).ok)(zoom))  # usable in traced code
+    truth = render_reference(scene_with_params(scene, zoom), r.topology)
+    dropped = np.asarray(jax.jit(r)(zoom))  # throw=False: coverage dropped, as reported
+    assert np.abs(dropped - truth).max() > 0.1
+    r2 = r.rebucketed(zoom)
+    assert r2 is not r and r2.signature == r.signature and bool(r2.validity(zoom).ok)
+    assert r2.split()[0] != r.split()[0]  # a new size bucket: its own compiled program
+    assert_allclose_with_report(jax.jit(r2)(zoom), truth, rtol=0, atol=1e-9, what="rebucketed")
+    assert_allclose_with_report(r(zoom), truth, rtol=0, atol=1e-9, what="eager re-bucket")
+    assert r.refresh(zoom).split()[0] == r2.split()[0]  # refresh re-buckets too

@@ -33,7 +33,14 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import exact_layout, roundoff_eps, strip, tiny_for
 from ._winding import Endpoints, centre_ids, edge_endpoints, fragment_orientation, overflow_flag
-from .layer import AbstractLayerCoverage, Layer, ValuesAt, check_layer_shapes, check_xy
+from .layer import (
+    AbstractLayerCoverage,
+    Layer,
+    ValuesAt,
+    check_layer_shapes,
+    check_xy,
+    pixel_centres,
+)
 
 
 class LayerCoverage(AbstractLayerCoverage):
@@ -100,9 +107,7 @@ class LayerCoverage(AbstractLayerCoverage):
         """Interior pixels: one fragment covers the pixel, shaded at its centre; boundary
         entries: the exact partial coverage of one fragment in one pixel times its value."""
         h, w = self.shape
-        rows_c = jnp.arange(h, dtype=dtype)[:, None] + 0.5
-        cols_c = jnp.arange(w, dtype=dtype)[None, :] + 0.5
-        rows_c, cols_c = jnp.broadcast_arrays(rows_c, cols_c)
+        cols_c, rows_c = pixel_centres(h, w, dtype)
         inside = self.interior >= 0
         vals = values(jnp.maximum(self.interior, 0), cols_c, rows_c)
         img = jnp.where(inside[..., None], vals, 0.0)

@@ -17,6 +17,7 @@ import abc
 from collections.abc import Callable, Sequence
 
 import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
@@ -153,6 +154,16 @@ def _ring_indices(ring, f: int, r: int) -> Int[np.ndarray, " n"]:
             f"layer_from_rings: fragment {f} ring {r} has negative vertex indices {idx}"
         )
     return idx
+
+
+def pixel_centres(
+    height: int, width: int, dtype
+) -> tuple[Float[Array, "H W"], Float[Array, "H W"]]:
+    """(columns, rows) of every pixel centre, (H, W) each: column + 0.5, row + 0.5."""
+    rows = jnp.arange(height, dtype=dtype)[:, None] + 0.5
+    cols = jnp.arange(width, dtype=dtype)[None, :] + 0.5
+    rows, cols = jnp.broadcast_arrays(rows, cols)
+    return cols, rows
 
 
 # (fragment, pixel column, pixel row) -> RGB value of a fragment at float pixel coordinates

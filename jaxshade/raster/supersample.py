@@ -18,7 +18,14 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import check_k
 from ._winding import centre_ids, edge_endpoints, fragment_orientation, overflow_flag
-from .layer import AbstractLayerCoverage, Layer, ValuesAt, check_layer_shapes, check_xy
+from .layer import (
+    AbstractLayerCoverage,
+    Layer,
+    ValuesAt,
+    check_layer_shapes,
+    check_xy,
+    pixel_centres,
+)
 
 
 class SampledCoverage(AbstractLayerCoverage):
@@ -62,9 +69,7 @@ class SampledCoverage(AbstractLayerCoverage):
         sample's fragment; a loop over samples, so compile time is independent of K."""
         h, w = self.shape
         k = self.k
-        rows_c = jnp.arange(h, dtype=dtype)[:, None] + 0.5
-        cols_c = jnp.arange(w, dtype=dtype)[None, :] + 0.5
-        rows_c, cols_c = jnp.broadcast_arrays(rows_c, cols_c)
+        cols_c, rows_c = pixel_centres(h, w, dtype)
         ids = self.ids.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
 
         def one_sample(s, carry):
