@@ -20,7 +20,13 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..errors import TopologyError
-from ..params import RenderParams, default_float, params_from_scene, scene_with_params
+from ..params import (
+    DirectionalLightParams,
+    RenderParams,
+    default_float,
+    params_from_scene,
+    scene_with_params,
+)
 from ..raster import AbstractCoverage, ExactCoverage, Layer, parse_coverage
 from ..scene import Scene
 from ..shading import SurfaceTable
@@ -43,12 +49,13 @@ class Renderer:
     arrays of shape (height, width, 3), linear.
 
     Stale topologies: an *eager* call (concrete ``params``, not under a JAX transformation) at
-    parameters other than the ones the topology was made at re-runs the clipper there (numpy,
-    no compilation) and raises :class:`~jaxshade.errors.TopologyError` when the topology
-    found differs — never a silent wrong image; when it holds but an edge outgrew its slot
-    bucket the call renders with a re-bucketed copy. Verified parameter values are
-    remembered, so repeated eager calls pay once. Traced calls (jit, grad, vmap, the fits)
-    do no check and cost nothing extra; traced code asks :meth:`validity` instead.
+    parameters other than the ones the topology was made at re-runs the clipper there (numpy, no
+    compilation) and raises :class:`~jaxshade.errors.TopologyError` when the topology found
+    differs — never a silent wrong image; when it holds but an edge outgrew its slot bucket the
+    call renders with a re-bucketed copy. Verified parameter values are remembered (light
+    positions / directions and camera only: intensities, ambient, background and bump tables
+    change no topology), so repeated eager calls pay once. Traced calls (jit, grad, vmap, the
+    fits) do no check and cost nothing extra; traced code asks :meth:`validity` instead.
 
     Args:
         scene: the scene (camera size, materials, geometry).
@@ -264,7 +271,11 @@ def _is_traced(tree) -> bool:
 
 
 def _leaf_key(params: RenderParams) -> tuple:
-    return tuple(np.asarray(x) for x in jax.tree.leaves(params))
+    """The values the topology and the slot counts depend on: light positions / directions
+    and the camera (intensities, ambient, background and bump tables change neither)."""
+    where = [lt.direction if isinstance(lt, DirectionalLightParams) else lt.position
+             for lt in params.lights]  # fmt: skip
+    return tuple(np.asarray(x) for x in jax.tree.leaves((where, params.camera)))
 
 
 def _same(a: tuple, b: tuple) -> bool:
