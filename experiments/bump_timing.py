@@ -92,7 +92,7 @@ VARIANTS = ("phong", "texture_rgb", "texture_gray", "bump", "bump_elementwise")
 
 # ---------------------------------------------------------------------------- scene set-up
 def sized(scene: Scene, n: int) -> Scene:
-    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=n, height=n))
+    return scene.with_size(n)
 
 
 def specular_scene(scene: Scene, material: str) -> Scene:

@@ -72,7 +72,6 @@ mismatch; BFGS: AOT dtype mismatch in the fit's compiled steps).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -80,9 +79,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_render import (  # noqa: E402  (a sibling script, not a package)
+from bench_render import (  # a sibling script (its folder is on sys.path)
     ROOT,
     light0,
     load_bench_scene,

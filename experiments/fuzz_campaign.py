@@ -20,7 +20,8 @@ camera), 25 % corruptions (of any data scene, site and bump-sphere included, or 
 one) which must raise exactly ``SceneError``. The ray-cast oracle runs on every
 ``--oracle-every``-th valid case, JAX on every ``--jax-every``-th, limited to
 ``--jax-buckets`` compiled size buckets (a case in another bucket is counted as skipped).
-The generators, the case runner and the checks are those of ``tests/test_pipeline_fuzz.py``.
+The generators, the case runner and the checks are :mod:`jaxshade.testing.fuzz` (those of
+``tests/test_pipeline_fuzz.py``).
 
 Output: ``experiments/out/fuzz_campaign.json`` (counts, failures by kind, each failure's case
 index, description and message) and a printed summary.
@@ -42,10 +43,9 @@ import time
 import traceback
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))  # the generators and oracles live with the tests
+import numpy as np
 
-import numpy as np  # noqa: E402
+HERE = Path(__file__).resolve().parent
 
 FAMILIES = (("random", 0.40), ("perturbed", 0.35), ("corrupted", 0.25))
 
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    import test_pipeline_fuzz as fuzz
+    from jaxshade.testing import fuzz
 
     jax_checker = fuzz.JaxChecker(args.jax_buckets) if args.jax_buckets > 0 else None
     if args.only is not None:

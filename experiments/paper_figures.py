@@ -99,9 +99,7 @@ def resized(scene: Scene, size: int | None) -> Scene:
     """``scene`` with a size × size camera (same view), or unchanged when ``size`` is None."""
     if size is None:
         return scene
-    return dataclasses.replace(
-        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
-    )
+    return scene.with_size(size)
 
 
 def render(scene: Scene, topo: Topology, halftone: bool = True):

@@ -58,9 +58,7 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_render import machine_header  # noqa: E402  (a sibling script, not a package)
+from bench_render import machine_header  # noqa: E402  (a sibling script: its folder is on sys.path)
 
 from jaxshade import Renderer  # noqa: E402
 from jaxshade._fit import fit, select_light_position  # noqa: E402
@@ -75,16 +73,14 @@ def task_scene(size: int) -> Scene:
     """cube-on-floor at size², with ambient and specular off (see the module docstring)."""
     scene = load_scene(ROOT / "data" / "cube-on-floor.json")
     mats = {k: dataclasses.replace(m, specular=0.0) for k, m in scene.materials.items()}
-    cam = dataclasses.replace(scene.camera, width=size, height=size)
-    return dataclasses.replace(scene, materials=mats, ambient=0.0, background=0.0, camera=cam)
+    scene = dataclasses.replace(scene, materials=mats, ambient=0.0, background=0.0)
+    return scene.with_size(size)
 
 
 def with_light(scene: Scene, position) -> Scene:
-    light = scene.lights[0]
-    assert isinstance(light, PointLight)
-    return dataclasses.replace(
-        scene, lights=(dataclasses.replace(light, position=np.asarray(position, float)),)
-    )
+    """The one-light task scene with its point light at ``position``."""
+    assert len(scene.lights) == 1 and isinstance(scene.lights[0], PointLight)
+    return scene.with_light(0, position=position)
 
 
 def true_position(scene: Scene) -> np.ndarray:

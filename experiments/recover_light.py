@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import time
 from pathlib import Path
 
@@ -79,15 +78,10 @@ def model_at(scene):
 
 
 def set_light(scene, k, value):
-    light = scene.lights[k]
-    v = np.asarray(value, dtype=np.float64)
-    if isinstance(light, DirectionalLight):
-        light = dataclasses.replace(light, direction=v)
-    else:
-        light = dataclasses.replace(light, position=v)
-    return dataclasses.replace(
-        scene, lights=tuple(light if i == k else lt for i, lt in enumerate(scene.lights))
-    )
+    """The scene with light k's position (point) or direction (directional) set to value."""
+    if isinstance(scene.lights[k], DirectionalLight):
+        return scene.with_light(k, direction=value)
+    return scene.with_light(k, position=value)
 
 
 def rotate(d, axis, angle):
@@ -109,9 +103,7 @@ def error(value, truth, directional, diag):
 def run_case(name, k, size, starts, draws, rng, basin_seconds, starts_log=None):
     """One case's row; each basin start is appended to ``starts_log`` (a list) if given."""
     scene = load_scene(ROOT / "data" / f"{name}.json")
-    scene = dataclasses.replace(
-        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
-    )
+    scene = scene.with_size(size)
     diag = scene.diagonal
     light = scene.lights[k]
     directional = isinstance(light, DirectionalLight)
@@ -223,9 +215,7 @@ def crossing_case(size, truth=(1.5, -1.0, 1.6)):
     planes x = ±0.5 and y = ±0.5 of its side faces and dropping from z = 3.5 to 1.6 (from
     (-1.5, 1, 3.5) to (1.5, -1, 1.6): the fit crosses 2 topology changes)."""
     scene = load_scene(ROOT / "data" / "cube-on-floor.json")
-    scene = dataclasses.replace(
-        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
-    )
+    scene = scene.with_size(size)
     truth = np.asarray(truth, dtype=np.float64)
     rt = Renderer(set_light(scene, 0, truth), dtype=jnp.float64)
     target = np.asarray(rt(rt.params0))

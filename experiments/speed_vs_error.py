@@ -59,9 +59,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_render import (  # noqa: E402  (a sibling script, not a package)
+from bench_render import (  # a sibling script (its folder is on sys.path)
     ROOT,
     light0,
     load_bench_scene,

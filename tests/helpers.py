@@ -1,6 +1,6 @@
 """Small, generic test helpers: one tolerance check with a readable report, one finite difference.
 
-Import as ``from helpers import ...`` (pytest puts ``tests/`` on sys.path: it has no __init__.py).
+Import as ``from helpers import ...`` (``tests/`` is on pytest's ``pythonpath``, see pyproject).
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import make_bad_inputs as mk  # tests/bad_inputs/ is on pytest's pythonpath (pyproject.toml)
 import numpy as np
 import pytest
 
@@ -33,8 +34,6 @@ from jaxshade import cli
 HERE = Path(__file__).resolve().parent
 BAD = HERE / "bad_inputs"
 SCENE = str(BAD / "scene.json")
-sys.path.insert(0, str(BAD))
-import make_bad_inputs as mk  # noqa: E402
 
 CATALOGUE = json.loads((BAD / "catalogue.json").read_text())
 BAD_SCENES = json.loads((HERE / "bad_scenes" / "catalogue.json").read_text())

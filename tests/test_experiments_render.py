@@ -10,18 +10,13 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 from pathlib import Path
 
+import bench_render  # experiments/ is on pytest's pythonpath (pyproject.toml)
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
-
-import bench_render  # noqa: E402
-import speed_vs_error  # noqa: E402
+import speed_vs_error
 
 
 def test_image_errors_by_hand():

@@ -9,17 +9,10 @@ the float32 fit are ``slow``.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import float32_stages as fs  # experiments/ is on pytest's pythonpath (pyproject.toml)
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
-
-import float32_stages as fs  # noqa: E402
 
 STAGES = ("planes", "vertices", "image_xy", "coverage[visible]", "coverage[light 0]",
           "shading[0]", "image", "grad_light", "grad_eye")

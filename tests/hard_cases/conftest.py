@@ -1,22 +1,14 @@
-"""Put ``tests/`` on sys.path so the catalogue can import the shared helpers and oracles.
+"""Release the catalogue harness's compiled programs after each module.
 
-``tests/`` is not a package; pytest prepends the directory of each test file to sys.path, so
-for files in ``tests/hard_cases/`` it adds only this folder. The strict settings of
-``tests/conftest.py`` (x64 on, rank promotion raises) still apply: pytest loads every
-conftest.py from the rootdir down.
+The shared helpers and oracles of ``tests/`` import here as everywhere (``tests/`` is on
+pytest's ``pythonpath``, ``pyproject.toml``); the strict settings of ``tests/conftest.py``
+(x64 on, rank promotion raises) still apply: pytest loads every conftest.py from the rootdir
+down.
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-_TESTS = str(Path(__file__).resolve().parent.parent)
-if _TESTS not in sys.path:
-    sys.path.insert(0, _TESTS)
-
-
-import pytest  # noqa: E402
+import pytest
 
 
 @pytest.fixture(autouse=True, scope="module")
