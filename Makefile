@@ -1,12 +1,13 @@
 # Two commands do everything on a fresh machine:
 #   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
-#   make test   -- runs the test suite (bootstraps .venv on first use)
+#   make test   -- runs the test suite (bootstraps .venv on first use; about 14 min on 2 cores)
+#   make test-fast -- the quick tier: every module lightly, fewer fuzz examples (a few minutes)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint venv clean
+.PHONY: demo test test-fast lint venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +24,11 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	@# pytest exits 5 when it selects no test: that is not a failure of the suite.
 	$(BIN)/python -m pytest -q; rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
+
+test-fast: $(STAMP)
+	$(BIN)/ruff check .
+	JAXSHADE_FUZZ_EXAMPLES=10 $(BIN)/python -m pytest -q -m "not slow and not heavy"; \
+	  rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

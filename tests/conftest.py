@@ -2,7 +2,10 @@
 
 * float64 everywhere (exactness tests compare to ~1e-12);
 * implicit rank promotion raises, so a broadcasting slip is an error rather than a wrong number;
-* ``data_dir``: the bundled scenes in ``data/``; ``bad_scenes_dir``: the malformed catalogue.
+* ``data_dir``: the bundled scenes in ``data/``; ``bad_scenes_dir``: the malformed catalogue;
+* the quick tier: in the modules of :data:`QUICK_SUBSET` (the ones that compile many JAX
+  programs) every test but the few named there is marked ``heavy``, so
+  ``pytest -m "not slow and not heavy"`` (``make test-fast``) still touches every module.
 """
 
 from __future__ import annotations
@@ -16,6 +19,36 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# module (relative to the repository) -> the tests it keeps in the quick tier, by name (a
+# parametrized test: "name[id]" keeps one case, the bare name keeps them all)
+QUICK_SUBSET: dict[str, tuple[str, ...]] = {
+    "tests/test_render.py": ("test_values_match_reference_float64[cube-on-floor]",),
+    "tests/test_fit.py": (
+        "test_point_light_position_recovered[LM]",
+        "test_unit_direction_chart_is_centred_and_isometric",
+        "test_bad_arguments_raise_with_the_bad_value",
+        "test_solver_api_chosen_from_type_and_bad_solver_rejected",
+    ),
+    "tests/test_cli_fit.py": ("test_fit_bump_bad_inputs", "test_progress_only_on_a_terminal"),
+    "tests/test_render_hard.py": ("test_hard_case_values_and_finite_gradients[sliver]",),
+    "tests/test_smooth_ngons.py": ("test_weights_match_reference_and_reproduce_linear_functions",),
+    "tests/hard_cases/test_catalogue.py": (
+        "test_harness_rejects_a_wrong_closed_form",
+        "test_harness_refuses_a_central_fd_across_a_topology_event",
+        "test_harness_reports_a_kink_instead_of_a_gradient_mismatch",
+        "test_every_case_is_named_and_described",
+    ),
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark ``heavy`` the tests of :data:`QUICK_SUBSET`'s modules that it does not keep."""
+    heavy = pytest.mark.heavy
+    for item in items:
+        keep = QUICK_SUBSET.get(Path(item.path).resolve().relative_to(ROOT).as_posix())
+        if keep is not None and item.name not in keep and item.originalname not in keep:
+            item.add_marker(heavy)
 
 
 @pytest.fixture(scope="session")
