@@ -33,6 +33,15 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
     "tests/test_cli_fit.py": ("test_fit_bump_bad_inputs", "test_progress_only_on_a_terminal"),
     "tests/test_render_hard.py": ("test_hard_case_values_and_finite_gradients[sliver]",),
     "tests/test_smooth_ngons.py": ("test_weights_match_reference_and_reproduce_linear_functions",),
+    "tests/test_pipeline_fuzz.py": (  # all but the regression scenes (each compiles)
+        "test_random_scenes_end_to_end",
+        "test_piercing_scenes_end_to_end",
+        "test_perturbed_data_scenes_end_to_end",
+        "test_corrupted_scenes_raise_scene_error",
+        "test_jax_stage_ran",
+        "test_generators_make_valid_scenes_of_each_kind",
+        "test_support_package_does_not_need_hypothesis",
+    ),
     "tests/hard_cases/test_catalogue.py": (
         "test_harness_rejects_a_wrong_closed_form",
         "test_harness_refuses_a_central_fd_across_a_topology_event",

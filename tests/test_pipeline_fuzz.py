@@ -148,6 +148,17 @@ def test_generators_make_valid_scenes_of_each_kind():
     assert set(CORRUPTIONS) == {corrupt(data_doc("holes"), rng) for _ in range(200)}
 
 
+def test_support_package_does_not_need_hypothesis():
+    """``jaxshade.testing`` imports without hypothesis (a dev extra): only ``HypDraw`` needs it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, jaxshade.testing.fuzz, jaxshade.testing.visibility_oracle; "
+            "sys.exit('hypothesis' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr or "importing jaxshade.testing imported hypothesis"
+
+
 @pytest.mark.slow
 def test_campaign_smoke(tmp_path):
     """The campaign script runs a few cases and writes its table (slow: imports JAX anew)."""

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .draw import Draw
-from .scenes import _l
+from .scenes import as_list
 
 
 def _nodes(doc: dict) -> list[tuple[Any, Any]]:
@@ -75,7 +75,7 @@ def _non_planar(doc, d):
     lo, hi = v.min(axis=0), v.max(axis=0)
     # off the plane by a tenth of the polygon's size: far beyond 1e-9 x the scene diagonal
     v[0] += n * 0.1 * max(float(np.linalg.norm(hi - lo)), 1e-3)
-    p["vertices"] = _l(v)
+    p["vertices"] = as_list(v)
 
 
 def _delete_required(doc, d):

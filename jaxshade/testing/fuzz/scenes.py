@@ -42,13 +42,14 @@ def rotation(d: Draw, max_angle: float = math.pi) -> np.ndarray:
     return np.eye(3) + math.sin(a) * k + (1 - math.cos(a)) * (k @ k)
 
 
-def _l(a) -> list:
+def as_list(a) -> list:
+    """An array-like as nested lists of floats (for a JSON document)."""
     return np.asarray(a, dtype=np.float64).tolist()
 
 
 def quad_doc(o, a, b, two_sided=False, uv=False) -> dict:
     o, a, b = (np.asarray(x, dtype=np.float64) for x in (o, a, b))
-    p = {"vertices": _l([o, o + a, o + a + b, o + b])}
+    p = {"vertices": as_list([o, o + a, o + a + b, o + b])}
     if uv:
         p["uv"] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
     if two_sided:
@@ -105,7 +106,7 @@ def planar_polygon_doc(d: Draw, centre, R, radius: float, *, holes: bool, concav
     c = np.asarray(centre, float)
 
     def to3(xy):
-        return _l(c + xy[:, :1] * e1 + xy[:, 1:2] * e2)
+        return as_list(c + xy[:, :1] * e1 + xy[:, 1:2] * e2)
 
     p: dict[str, Any] = {"vertices": to3(ring)}
     if hole_rings:
@@ -250,11 +251,11 @@ def _rigid(obj: dict, R: np.ndarray, t: np.ndarray) -> None:
     """Move one object rigidly (vertices, holes, normals) in place; uv stay valid."""
     c = _object_centre(obj)
     for p in obj["polygons"]:
-        p["vertices"] = _l(c + (np.asarray(p["vertices"], float) - c) @ R.T + t)
+        p["vertices"] = as_list(c + (np.asarray(p["vertices"], float) - c) @ R.T + t)
         if "holes" in p:
-            p["holes"] = [_l(c + (np.asarray(h, float) - c) @ R.T + t) for h in p["holes"]]
+            p["holes"] = [as_list(c + (np.asarray(h, float) - c) @ R.T + t) for h in p["holes"]]
         if "normals" in p:
-            p["normals"] = _l(np.asarray(p["normals"], float) @ R.T)
+            p["normals"] = as_list(np.asarray(p["normals"], float) @ R.T)
 
 
 def perturb(doc: dict, d: Draw) -> list[str]:
@@ -272,7 +273,7 @@ def perturb(doc: dict, d: Draw) -> list[str]:
             s = 1.0 if key == "position" else 0.4
             v = np.asarray(lt[key], float) + [d.float(-s, s) for _ in range(3)]
             if key == "position" or np.linalg.norm(v) > 0.1:
-                lt[key] = _l(v)
+                lt[key] = as_list(v)
                 done.append(f"light {k}")
     if d.bool(0.5):
         cam = doc["camera"]
@@ -281,6 +282,6 @@ def perturb(doc: dict, d: Draw) -> list[str]:
         up = np.asarray(cam["up"], float)
         # keep the camera valid: eye != target and up not parallel to the view
         if np.linalg.norm(np.cross(f, up)) > 1e-3 * np.linalg.norm(f) * np.linalg.norm(up):
-            cam["eye"] = _l(eye)
+            cam["eye"] = as_list(eye)
             done.append("camera")
     return done
