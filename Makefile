@@ -1,7 +1,7 @@
 # Two commands do everything on a fresh machine:
 #   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
 #   make test   -- runs the test suite (bootstraps .venv on first use; about 14 min on 2 cores)
-#   make test-fast -- the quick tier: every module lightly, fewer fuzz examples (a few minutes)
+#   make test-fast -- the quick tier: every module lightly, fewer fuzz examples (aimed at a few minutes)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
