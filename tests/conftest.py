@@ -10,10 +10,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import jax
 import pytest
+
+# the suite never writes into the user's compilation cache (the CLI verbs it runs in-process
+# would turn it on); a test that wants a cache names its own folder
+os.environ.setdefault("JAXSHADE_CACHE_DIR", "off")
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
