@@ -22,7 +22,9 @@ from . import __version__
 from .errors import InputError, SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
-COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump")
+COMMANDS: tuple[str, ...] = (
+    "check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump", "sun_study",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

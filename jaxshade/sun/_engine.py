@@ -1,0 +1,104 @@
+"""Where the chunks run: in this process, or on a Dask cluster (strategies, passed as objects).
+
+An engine maps a chunk function over ``(chunk id, directions)`` tasks and yields
+``(chunk id, result)`` pairs as they finish, in any order; the study puts them in order and
+checks them. Neither engine changes a result: the chunk function is deterministic and gets the
+same inputs everywhere.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+
+Task = tuple[int, np.ndarray]
+
+
+class AbstractEngine:
+    """Runs ``fn(payload, directions)`` for every task; yields ``(chunk id, result)``."""
+
+    def map(self, fn: Callable, payload: Any, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class InProcess(AbstractEngine):
+    """Every chunk in this process, one after another (no Dask)."""
+
+    def map(self, fn, payload, tasks):
+        for i, d in tasks:
+            yield i, fn(payload, d)
+
+    def describe(self) -> str:
+        return "in process"
+
+
+@dataclass(frozen=True)
+class DaskCluster(AbstractEngine):
+    """Chunks as ``dask.distributed`` tasks.
+
+    Args:
+        address: a running scheduler (``tcp://host:port``); ``None`` starts a ``LocalCluster``
+            of ``workers`` processes (one thread each) listening on 127.0.0.1 only, closed when
+            the study ends.
+        workers: local worker processes (default: the cores); ignored with ``address``.
+        connect_timeout: seconds to wait for the scheduler at ``address``.
+
+    The scene is scattered once to every worker (``broadcast=True``); each task carries only
+    its suns. A worker that dies mid-task is replaced (the local cluster's nannies restart it)
+    and the scheduler reruns its tasks elsewhere; results are yielded as tasks complete.
+    """
+
+    address: str | None = None
+    workers: int | None = None
+    connect_timeout: float = 30.0
+
+    def n_local_workers(self) -> int:
+        return int(self.workers) if self.workers else (os.cpu_count() or 1)
+
+    def describe(self) -> str:
+        if self.address:
+            return f"dask scheduler {self.address}"
+        return f"local dask cluster of {self.n_local_workers()} worker process(es) on 127.0.0.1"
+
+    def _client(self):
+        from distributed import Client, LocalCluster
+
+        if self.address:
+            try:
+                return Client(self.address, timeout=self.connect_timeout), None
+            except (OSError, TimeoutError) as e:
+                raise InputError(f"--scheduler {self.address}: cannot connect ({e})") from None
+        cluster = LocalCluster(n_workers=self.n_local_workers(), threads_per_worker=1,
+                               processes=True, host="127.0.0.1", dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+
+    def map(self, fn, payload, tasks):
+        from distributed import as_completed
+
+        if not tasks:
+            return
+        client, cluster = self._client()
+        try:
+            [shared] = client.scatter([payload], broadcast=True, hash=False)
+            run = uuid.uuid4().hex[:12]
+            futures = {client.submit(fn, shared, d, key=f"sun-study-{run}-chunk-{i}",
+                                     pure=False): i for i, d in tasks}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()

@@ -1,0 +1,156 @@
+"""The study: the grid of times, the suns above the horizon, chunks of suns, results in order."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime
+
+import numpy as np
+import pandas as pd
+from jaxtyping import Float
+
+from ..scene import Scene
+from ._chunk import StudyScene, check_fractions, chunk_fractions, study_scene
+from ._engine import AbstractEngine, InProcess
+from ._progress import Progress
+from ._solar import check_site, sun_directions
+from ._store import ResumeStore
+from ._times import step_grid
+
+DEFAULT_CHUNK = 8  # suns per chunk: fixed, so chunking never depends on the cluster
+
+
+@dataclass(frozen=True, eq=False)
+class StudyPlan:
+    """Everything a study computes, decided before any work is sent.
+
+    Attributes:
+        grid: every step ``start + k·step`` in [start, end), in start's offset.
+        step_min: the step, minutes.
+        up: (len(grid),) whether the sun is above the horizon at each step.
+        directions: (T, 3) light directions (unit, sun → scene) at the daylight steps.
+        chunks: [(a, b), ...] half-open ranges of daylight steps, in time order.
+        payload: the scene as sent to workers (with its areas and a geometry hash).
+        names: ``"<object>:<index>"`` per polygon, flat polygon order.
+    """
+
+    grid: pd.DatetimeIndex
+    step_min: float
+    up: np.ndarray
+    directions: Float[np.ndarray, "T 3"]
+    chunks: tuple[tuple[int, int], ...]
+    payload: StudyScene
+    names: tuple[str, ...]
+    lat: float
+    lon: float
+
+    @property
+    def times(self) -> pd.DatetimeIndex:
+        """The daylight steps (the rows of the output)."""
+        return self.grid[self.up]
+
+    def fingerprint(self) -> dict:
+        """What identifies the study's results (for ``--resume``)."""
+        h = hashlib.sha256(np.ascontiguousarray(self.directions).tobytes()).hexdigest()
+        return {"scene": self.payload.token, "polygons": len(self.names),
+                "lat": self.lat, "lon": self.lon, "start": self.grid[0].isoformat(),
+                "steps": len(self.grid), "step_min": self.step_min,
+                "suns_sha256": h, "chunks": [list(c) for c in self.chunks]}
+
+
+def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
+               step_min: float, chunk_size: int = DEFAULT_CHUNK) -> StudyPlan:
+    """The study's plan; ``InputError`` for a bad site, period, step or scene."""
+    check_site(lat, lon)
+    grid = step_grid(start, end, step_min)
+    payload = study_scene(scene)
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise ValueError(f"plan_study(chunk_size={chunk_size!r}): must be an int >= 1")
+    dirs, up = sun_directions(grid, lat, lon)
+    dirs = np.ascontiguousarray(dirs[up])
+    T = int(dirs.shape[0])
+    chunks = tuple((a, min(a + chunk_size, T)) for a in range(0, T, chunk_size))
+    names = tuple(f"{scene.objects[oi].name}:{pi}" for oi, pi, _, _ in scene.flat_polygons())
+    return StudyPlan(grid=grid, step_min=float(step_min), up=up, directions=dirs,
+                     chunks=chunks, payload=payload, names=names, lat=float(lat),
+                     lon=float(lon))
+
+
+@dataclass(frozen=True, eq=False)
+class SunStudy:
+    """A finished study: ``fractions[t, i]`` is polygon i's sunlit fraction at ``times[t]``."""
+
+    plan: StudyPlan
+    fractions: Float[np.ndarray, "T N"]
+
+    @property
+    def times(self) -> pd.DatetimeIndex:
+        return self.plan.times
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.plan.names
+
+
+def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
+              resume: str | None = None, progress: bool | None = None,
+              chunk_fn: Callable = chunk_fractions) -> SunStudy:
+    """Compute every chunk of ``plan`` on ``engine`` (default :class:`InProcess`).
+
+    Each result is checked (:func:`check_fractions`) before it is kept or stored; with
+    ``resume`` (a folder) finished chunks are read from and written to a
+    :class:`ResumeStore`, so a study that was killed computes only what is missing.
+    ``progress``: draw a bar on stderr (default: when stderr is a terminal).
+    ``chunk_fn(payload, directions) -> (N, k)``: the per-chunk work (tests wrap it).
+    """
+    engine = InProcess() if engine is None else engine
+    N = len(plan.names)
+    out = np.empty((len(plan.directions), N), dtype=np.float64)
+    store = ResumeStore(resume, plan.fingerprint()) if resume is not None else None
+    todo = []
+    for i, (a, b) in enumerate(plan.chunks):
+        got = store.load(i, N, b - a) if store is not None else None
+        if got is None:
+            todo.append((i, plan.directions[a:b]))
+        else:
+            out[a:b] = got.T
+    bar = Progress(len(plan.chunks), "chunks", enabled=progress)
+    bar.advance(len(plan.chunks) - len(todo))
+    try:
+        for i, res in engine.map(chunk_fn, plan.payload, todo):
+            a, b = plan.chunks[i]
+            fr = check_fractions(res, N, b - a, f"chunk {i} (steps {a}..{b - 1})")
+            if store is not None:
+                store.save(i, fr)
+            out[a:b] = fr.T
+            bar.advance()
+    finally:
+        bar.close()
+    return SunStudy(plan=plan, fractions=out)
+
+
+def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
+              step_min: float, engine: AbstractEngine | None = None,
+              chunk_size: int = DEFAULT_CHUNK, resume: str | None = None,
+              progress: bool | None = None) -> SunStudy:
+    """Sunlit fraction of every polygon at every step in [start, end) with the sun up.
+
+    Args:
+        scene: a validated scene; its lights are replaced by the sun (a directional light
+            with the scene's first directional irradiance, else 1; fractions do not depend
+            on it).
+        lat, lon: the site, degrees (north, east positive).
+        start, end: aware datetimes (see :func:`jaxshade.sun.parse_time`).
+        step_min: minutes between steps.
+        engine: :class:`InProcess` (default) or :class:`DaskCluster`.
+        chunk_size: suns per task; the output does not depend on it.
+        resume: a folder for finished chunks (see :class:`ResumeStore`).
+
+    Returns:
+        A :class:`SunStudy`; ``fractions`` has shape (daylight steps, polygons).
+    """
+    plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end, step_min=step_min,
+                      chunk_size=chunk_size)
+    return run_study(plan, engine=engine, resume=resume, progress=progress)
