@@ -226,6 +226,7 @@ def test_a_bad_result_is_never_written(tmp_path):
         run_study(plan, chunk_fn=lambda p, d: chunk_fractions(p, d)[:-1])
 
 
+@pytest.mark.slow  # 116 s under load 22 on 2 cores (process start-ups); ~10 s quiet
 def test_real_scheduler_and_two_workers_match_serial(serial_csv, tmp_path):
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
@@ -315,3 +316,26 @@ def test_a_scene_without_receivers_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "empty.json" in err[0], err
 
+
+
+def test_the_sun_study_code_imports_no_jax():
+    """The verb stays JAX-free: no module of jaxshade.sun nor the command imports jax,
+    equinox, optimistix or lineax, nor a jaxshade module that does (the renderer, fits)."""
+    import ast
+
+    heavy = {"jax", "jaxlib", "equinox", "optimistix", "lineax"}
+    jaxy = {"_render", "_fit", "params", "raster", "shading", "bump", "geometry", "targets"}
+    files = [*(ROOT / "jaxshade" / "sun").glob("*.py"),
+             ROOT / "jaxshade" / "commands" / "sun_study.py"]
+    assert len(files) >= 8
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [(node.module or "")] + [a.name for a in node.names]
+            else:
+                continue
+            for n in names:
+                parts = set(n.split("."))
+                assert not parts & heavy and not parts & jaxy, f"{f.name} imports {n}"
