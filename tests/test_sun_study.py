@@ -101,6 +101,21 @@ def test_output_does_not_depend_on_chunk_size():
     assert study_csv(a) == study_csv(b)
 
 
+def test_receiver_tiles_give_the_whole_scenes_fractions(tmp_path):
+    from jaxshade.sun import receiver_tiles
+
+    scene = load_scene(ROOT / "data" / "demo.json")
+    tiles = receiver_tiles(scene, 5)
+    assert len(tiles) == 4 and sorted(np.concatenate(tiles).tolist()) == list(range(19))
+    whole = run_study(_plan("demo.json"))
+    plan = plan_study(scene, start=parse_time("2025-06-21T03:00", "s"),
+                      end=parse_time("2025-06-21T11:00", "e"), step_min=90.0, chunk_size=2,
+                      max_per_tile=5, **SITE)
+    tiled = run_study(plan, resume=tmp_path / "r")
+    assert np.max(np.abs(tiled.fractions - whole.fractions)) <= 1e-12
+    assert len(list((tmp_path / "r").glob("chunk-*-tile-*.npy"))) == 4 * len(plan.chunks)
+
+
 def test_csv_layout(serial_csv):
     rows = list(csv.reader(io.StringIO(serial_csv.decode())))
     scene = load_scene(ROOT / "data" / "demo.json")
@@ -151,11 +166,11 @@ class DieOnce:
     def __init__(self, marker: Path) -> None:
         self.marker = str(marker)
 
-    def __call__(self, payload, directions):
+    def __call__(self, payload, directions, tile):
         try:
             fd = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         except FileExistsError:
-            return chunk_fractions(payload, directions)
+            return chunk_fractions(payload, directions, tile)
         os.close(fd)
         os._exit(1)
 
@@ -179,11 +194,11 @@ class StopAfter:
     def __init__(self, n: int) -> None:
         self.n, self.calls = n, 0
 
-    def __call__(self, payload, directions):
+    def __call__(self, payload, directions, tile):
         if self.calls >= self.n:
             raise KeyboardInterrupt
         self.calls += 1
-        return chunk_fractions(payload, directions)
+        return chunk_fractions(payload, directions, tile)
 
 
 def test_resume_continues_where_it_stopped(tmp_path, cluster):
@@ -212,8 +227,8 @@ def test_resume_refuses_another_study(tmp_path):
 def test_a_bad_result_is_never_written(tmp_path):
     plan = _plan(chunk_size=1)
 
-    def bad(payload, d):
-        f = chunk_fractions(payload, d)
+    def bad(payload, d, tile):
+        f = chunk_fractions(payload, d, tile)
         f[0, 0] = np.nan
         return f
 
@@ -221,9 +236,9 @@ def test_a_bad_result_is_never_written(tmp_path):
         run_study(plan, resume=tmp_path / "r", chunk_fn=bad)
     assert list((tmp_path / "r").glob("chunk-*.npy")) == []
     with pytest.raises(RuntimeError, match="outside"):
-        run_study(plan, chunk_fn=lambda p, d: chunk_fractions(p, d) + 0.5)
+        run_study(plan, chunk_fn=lambda p, d, t: chunk_fractions(p, d, t) + 0.5)
     with pytest.raises(RuntimeError, match="expected"):
-        run_study(plan, chunk_fn=lambda p, d: chunk_fractions(p, d)[:-1])
+        run_study(plan, chunk_fn=lambda p, d, t: chunk_fractions(p, d, t)[:-1])
 
 
 @pytest.mark.slow  # 116 s under load 22 on 2 cores (process start-ups); ~10 s quiet

@@ -19,6 +19,9 @@ from ._study import SunStudy as SunStudy
 from ._study import plan_study as plan_study
 from ._study import run_study as run_study
 from ._study import sun_study as sun_study
+from ._tiles import casters_of as casters_of
+from ._tiles import receiver_tiles as receiver_tiles
+from ._tiles import sub_scene as sub_scene
 from ._times import parse_time as parse_time
 from ._times import step_grid as step_grid
 from ._writers import energyplus_csv as energyplus_csv

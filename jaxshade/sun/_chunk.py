@@ -5,7 +5,8 @@ token; what does not change between suns -- the parsed scene without its lights 
 polygons' areas -- is kept in :data:`_WORKER_CACHE` under that token, so each chunk costs only
 the clipper's work for its suns. All the chunk's suns go to the clipper in one call (one
 directional light per sun), which shares the per-scene set-up (polygon frames, planes) among
-them; the lit areas per light are the same, bit for bit, as one sun per call.
+them; the lit areas per light are the same, bit for bit, as one sun per call. A big site is
+also cut into receiver tiles (:mod:`._tiles`); a task is then one tile under one chunk of suns.
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from jaxtyping import Float
+from jaxtyping import Float, Int
 
 from ..errors import InputError
 from ..scene import DirectionalLight, Scene
+from ._tiles import MAX_RECEIVERS_PER_TILE, casters_of, receiver_tiles, sub_scene
 
 FRACTION_SLACK = 1e-9  # lit/area may exceed [0, 1] by rounding; more than this is a bug
 
@@ -24,12 +26,14 @@ FRACTION_SLACK = 1e-9  # lit/area may exceed [0, 1] by rounding; more than this 
 @dataclass(frozen=True, eq=False)
 class StudyScene:
     """What every worker needs, sent once: the scene, its polygons' areas (scene units², flat
-    polygon order), the irradiance given to each sun, and a content hash naming it."""
+    polygon order), the irradiance given to each sun, a content hash naming it, and the
+    receiver tiles (flat indices; one tile of every polygon unless the site is big)."""
 
     scene: Scene
     areas: Float[np.ndarray, " N"]
     irradiance: float
     token: str
+    tiles: tuple[Int[np.ndarray, " n"], ...]
 
 
 _WORKER_CACHE: dict[str, StudyScene] = {}
@@ -44,9 +48,10 @@ def _cached(payload: StudyScene) -> StudyScene:
 
 
 def chunk_fractions(
-    payload: StudyScene, directions: Float[np.ndarray, "k 3"]
-) -> Float[np.ndarray, "N k"]:
-    """Sunlit fraction (lit area / area) of every polygon for each of ``k`` light directions.
+    payload: StudyScene, directions: Float[np.ndarray, "k 3"], tile: int = 0
+) -> Float[np.ndarray, "n k"]:
+    """Sunlit fraction (lit area / area) of the receivers of ``tile`` (all polygons for a
+    one-tile scene) for each of ``k`` light directions.
 
     Deterministic: the same inputs give the same bits on any machine running the same
     library versions (no randomness, no dependence on the chunk's neighbours).
@@ -55,10 +60,16 @@ def chunk_fractions(
 
     st = _cached(payload)
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    rec = st.tiles[tile]
+    if len(st.tiles) == 1:
+        scene, rows = st.scene, slice(None)
+    else:
+        keep = casters_of(st.scene, rec, d)
+        scene, rows = sub_scene(st.scene, keep), np.searchsorted(keep, rec)
     lights = tuple(DirectionalLight(direction=v, irradiance=st.irradiance) for v in d)
-    scene = replace(st.scene, lights=lights)
-    lit = lit_areas(scene, compute_shadows(scene))
-    return lit / st.areas[:, None]
+    scene = replace(scene, lights=lights)
+    lit = lit_areas(scene, compute_shadows(scene))[rows]
+    return lit / st.areas[rec][:, None]
 
 
 def check_fractions(
@@ -82,8 +93,9 @@ def check_fractions(
     return np.clip(a.astype(np.float64), 0.0, 1.0)
 
 
-def study_scene(scene: Scene) -> StudyScene:
-    """The payload for ``scene``: its areas, an irradiance, a hash of its geometry.
+def study_scene(scene: Scene, max_per_tile: int = MAX_RECEIVERS_PER_TILE) -> StudyScene:
+    """The payload for ``scene``: its areas, an irradiance, a hash of its geometry, its
+    receiver tiles of at most ``max_per_tile`` polygons.
 
     Raises ``InputError`` for a scene without polygons (no receivers) or with a polygon of
     zero area (its fraction is undefined).
@@ -110,4 +122,8 @@ def study_scene(scene: Scene) -> StudyScene:
         for ring in poly.rings:
             h.update(np.ascontiguousarray(ring, dtype=np.float64).tobytes())
             h.update(b"|")
-    return StudyScene(scene=scene, areas=areas, irradiance=irr, token=h.hexdigest())
+    tiles = receiver_tiles(scene, max_per_tile)
+    for t in tiles:  # the token names what a worker caches: the scene and its tiles
+        h.update(b"tile" + np.ascontiguousarray(t, dtype=np.int64).tobytes())
+    return StudyScene(scene=scene, areas=areas, irradiance=irr, token=h.hexdigest(),
+                      tiles=tiles)

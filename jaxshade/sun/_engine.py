@@ -1,9 +1,9 @@
 """Where the chunks run: in this process, or on a Dask cluster (strategies, passed as objects).
 
-An engine maps a chunk function over ``(chunk id, directions)`` tasks and yields
-``(chunk id, result)`` pairs as they finish, in any order; the study puts them in order and
-checks them. Neither engine changes a result: the chunk function is deterministic and gets the
-same inputs everywhere.
+An engine maps a chunk function over ``(task id, args)`` tasks, calling
+``fn(payload, *args)``, and yields ``(task id, result)`` pairs as they finish, in any order;
+the study puts them in order and checks them. Neither engine changes a result: the chunk
+function is deterministic and gets the same inputs everywhere.
 """
 
 from __future__ import annotations
@@ -15,15 +15,13 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ..errors import InputError
 
-Task = tuple[int, np.ndarray]
+Task = tuple[Any, tuple]
 
 
 class AbstractEngine:
-    """Runs ``fn(payload, directions)`` for every task; yields ``(chunk id, result)``."""
+    """Runs ``fn(payload, *args)`` for every ``(task id, args)``; yields ``(task id, result)``."""
 
     def map(self, fn: Callable, payload: Any, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
         raise NotImplementedError
@@ -37,8 +35,8 @@ class InProcess(AbstractEngine):
     """Every chunk in this process, one after another (no Dask)."""
 
     def map(self, fn, payload, tasks):
-        for i, d in tasks:
-            yield i, fn(payload, d)
+        for i, a in tasks:
+            yield i, fn(payload, *a)
 
     def describe(self) -> str:
         return "in process"
@@ -94,8 +92,8 @@ class DaskCluster(AbstractEngine):
         try:
             [shared] = client.scatter([payload], broadcast=True, hash=False)
             run = uuid.uuid4().hex[:12]
-            futures = {client.submit(fn, shared, d, key=f"sun-study-{run}-chunk-{i}",
-                                     pure=False): i for i, d in tasks}
+            futures = {client.submit(fn, shared, *a, key=f"sun-study-{run}-{i}", pure=False): i
+                       for i, a in tasks}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         finally:

@@ -1,8 +1,8 @@
 """``--resume DIR``: finished chunks kept on disk, so a killed study continues where it stopped.
 
 DIR holds ``study.json`` (what the study is: a fingerprint of the scene, the suns and the
-chunking) and one ``chunk-NNNNNN.npy`` per finished chunk, each written atomically after it was
-checked. A DIR that holds another study is refused rather than mixed in.
+chunking) and one ``chunk-NNNNNN-tile-TTT.npy`` per finished task, each written atomically
+after it was checked. A DIR that holds another study is refused rather than mixed in.
 """
 
 from __future__ import annotations
@@ -52,13 +52,13 @@ class ResumeStore:
             with atomic_output(meta) as tmp:
                 tmp.write_text(json.dumps(want, indent=1) + "\n")
 
-    def _path(self, i: int) -> Path:
-        return self.folder / f"chunk-{i:06d}.npy"
+    def _path(self, i: int, j: int) -> Path:
+        return self.folder / f"chunk-{i:06d}-tile-{j:03d}.npy"
 
-    def load(self, i: int, n_polygons: int, k: int) -> np.ndarray | None:
-        """Chunk ``i`` if it is stored and passes the checks; ``None`` otherwise (a file that
-        fails them is reported on stderr and recomputed)."""
-        p = self._path(i)
+    def load(self, i: int, j: int, n_polygons: int, k: int) -> np.ndarray | None:
+        """Chunk ``i``, tile ``j`` if it is stored and passes the checks; ``None`` otherwise (a
+        file that fails them is reported on stderr and recomputed)."""
+        p = self._path(i, j)
         if not p.exists():
             return None
         try:
@@ -68,6 +68,6 @@ class ResumeStore:
                   file=sys.stderr)
             return None
 
-    def save(self, i: int, fractions: np.ndarray) -> None:
-        with atomic_output(self._path(i)) as tmp, open(tmp, "wb") as f:
+    def save(self, i: int, j: int, fractions: np.ndarray) -> None:
+        with atomic_output(self._path(i, j)) as tmp, open(tmp, "wb") as f:
             np.save(f, np.ascontiguousarray(fractions, dtype=np.float64), allow_pickle=False)

@@ -17,6 +17,7 @@ from ._engine import AbstractEngine, InProcess
 from ._progress import Progress
 from ._solar import check_site, sun_directions
 from ._store import ResumeStore
+from ._tiles import MAX_RECEIVERS_PER_TILE
 from ._times import step_grid
 
 DEFAULT_CHUNK = 8  # suns per chunk: fixed, so chunking never depends on the cluster
@@ -32,7 +33,8 @@ class StudyPlan:
         up: (len(grid),) whether the sun is above the horizon at each step.
         directions: (T, 3) light directions (unit, sun → scene) at the daylight steps.
         chunks: [(a, b), ...] half-open ranges of daylight steps, in time order.
-        payload: the scene as sent to workers (with its areas and a geometry hash).
+        payload: the scene as sent to workers (with its areas, a geometry hash and its
+            receiver tiles); a task is one chunk of suns on one tile.
         names: ``"<object>:<index>"`` per polygon, flat polygon order.
     """
 
@@ -57,15 +59,18 @@ class StudyPlan:
         return {"scene": self.payload.token, "polygons": len(self.names),
                 "lat": self.lat, "lon": self.lon, "start": self.grid[0].isoformat(),
                 "steps": len(self.grid), "step_min": self.step_min,
-                "suns_sha256": h, "chunks": [list(c) for c in self.chunks]}
+                "suns_sha256": h, "chunks": [list(c) for c in self.chunks],
+                "tiles": [len(t) for t in self.payload.tiles]}
 
 
 def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
-               step_min: float, chunk_size: int = DEFAULT_CHUNK) -> StudyPlan:
-    """The study's plan; ``InputError`` for a bad site, period, step or scene."""
+               step_min: float, chunk_size: int = DEFAULT_CHUNK,
+               max_per_tile: int = MAX_RECEIVERS_PER_TILE) -> StudyPlan:
+    """The study's plan; ``InputError`` for a bad site, period, step or scene. Receivers are
+    cut into tiles of at most ``max_per_tile`` polygons (one tile below that)."""
     check_site(lat, lon)
     grid = step_grid(start, end, step_min)
-    payload = study_scene(scene)
+    payload = study_scene(scene, max_per_tile)
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"plan_study(chunk_size={chunk_size!r}): must be an int >= 1")
     dirs, up = sun_directions(grid, lat, lon)
@@ -103,28 +108,34 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
     ``resume`` (a folder) finished chunks are read from and written to a
     :class:`ResumeStore`, so a study that was killed computes only what is missing.
     ``progress``: draw a bar on stderr (default: when stderr is a terminal).
-    ``chunk_fn(payload, directions) -> (N, k)``: the per-chunk work (tests wrap it).
+    ``chunk_fn(payload, directions, tile) -> (n, k)``: the per-task work (tests wrap it).
     """
     engine = InProcess() if engine is None else engine
-    N = len(plan.names)
+    N, tiles = len(plan.names), plan.payload.tiles
     out = np.empty((len(plan.directions), N), dtype=np.float64)
     store = ResumeStore(resume, plan.fingerprint()) if resume is not None else None
-    todo = []
+    todo, where = [], {}
     for i, (a, b) in enumerate(plan.chunks):
-        got = store.load(i, N, b - a) if store is not None else None
-        if got is None:
-            todo.append((i, plan.directions[a:b]))
-        else:
-            out[a:b] = got.T
-    bar = Progress(len(plan.chunks), "chunks", enabled=progress)
-    bar.advance(len(plan.chunks) - len(todo))
+        for j, rec in enumerate(tiles):
+            got = store.load(i, j, len(rec), b - a) if store is not None else None
+            if got is None:
+                key = f"c{i}t{j}"
+                where[key] = (i, j)
+                todo.append((key, (plan.directions[a:b], j)))
+            else:
+                out[a:b, rec] = got.T
+    total = len(plan.chunks) * len(tiles)
+    bar = Progress(total, "tasks", enabled=progress)
+    bar.advance(total - len(todo))
     try:
-        for i, res in engine.map(chunk_fn, plan.payload, todo):
-            a, b = plan.chunks[i]
-            fr = check_fractions(res, N, b - a, f"chunk {i} (steps {a}..{b - 1})")
+        for key, res in engine.map(chunk_fn, plan.payload, todo):
+            i, j = where[key]
+            (a, b), rec = plan.chunks[i], tiles[j]
+            fr = check_fractions(res, len(rec), b - a,
+                                 f"chunk {i} (steps {a}..{b - 1}), tile {j}")
             if store is not None:
-                store.save(i, fr)
-            out[a:b] = fr.T
+                store.save(i, j, fr)
+            out[a:b, rec] = fr.T
             bar.advance()
     finally:
         bar.close()
@@ -133,8 +144,8 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
 
 def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
               step_min: float, engine: AbstractEngine | None = None,
-              chunk_size: int = DEFAULT_CHUNK, resume: str | None = None,
-              progress: bool | None = None) -> SunStudy:
+              chunk_size: int = DEFAULT_CHUNK, max_per_tile: int = MAX_RECEIVERS_PER_TILE,
+              resume: str | None = None, progress: bool | None = None) -> SunStudy:
     """Sunlit fraction of every polygon at every step in [start, end) with the sun up.
 
     Args:
@@ -146,11 +157,12 @@ def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: dat
         step_min: minutes between steps.
         engine: :class:`InProcess` (default) or :class:`DaskCluster`.
         chunk_size: suns per task; the output does not depend on it.
+        max_per_tile: receivers per task (big sites are cut into tiles of nearby polygons).
         resume: a folder for finished chunks (see :class:`ResumeStore`).
 
     Returns:
         A :class:`SunStudy`; ``fractions`` has shape (daylight steps, polygons).
     """
     plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end, step_min=step_min,
-                      chunk_size=chunk_size)
+                      chunk_size=chunk_size, max_per_tile=max_per_tile)
     return run_study(plan, engine=engine, resume=resume, progress=progress)
