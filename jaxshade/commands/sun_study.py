@@ -61,9 +61,9 @@ def run(args: argparse.Namespace) -> int:
     from ..sun import energyplus_csv, parse_time, plan_study, run_study, study_csv
 
     if args.output is not None and not str(args.output).strip():
-        raise InputError("sun-study: -o OUT.csv must be a file name, got ''")
+        raise InputError("-o OUT.csv must be a file name, got ''")
     if args.json and args.output is None:
-        raise InputError("sun-study: --json prints a summary on stdout; give -o OUT.csv for "
+        raise InputError("--json prints a summary on stdout; give -o OUT.csv for "
                          "the table")
     start, end = parse_time(args.start, "--start"), parse_time(args.end, "--end")
     engine = _engine(args)
