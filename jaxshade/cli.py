@@ -25,7 +25,9 @@ from .commands import HELP
 from .errors import InputError, SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
-COMMANDS: tuple[str, ...] = ("check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump")
+COMMANDS: tuple[str, ...] = (
+    "check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump", "sun_study",
+)
 
 
 def _chosen(argv: Sequence[str]) -> str | None:
