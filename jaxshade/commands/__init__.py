@@ -38,6 +38,7 @@ HELP: dict[str, str] = {
     "demo": "run the whole pipeline on the embedded demo scene (no files needed)",
     "fit_light": "recover a light's position or direction from a target image",
     "fit_bump": "fit a material's bump table to target images",
+    "sun_study": "sunlit fraction of every polygon at every daylight step (Dask)",
 }
 
 

@@ -8,14 +8,14 @@ import sys
 import time
 from typing import Any
 
-from . import InputError, add_json_flag, emit_json
+from . import InputError, add_json_flag, emit_json, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "sun-study",
-        help="sunlit fraction of every polygon at every daylight step (Dask)",
-        description="Sunlit fraction (lit area / area) of every polygon for each time step in "
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Sunlit fraction (lit area / area) of every polygon for each time step in "
         "[start, end) with the sun above the horizon; sun positions from pvlib; axes +x east, "
         "+y north, +z up. Runs on a local Dask cluster or on --scheduler. See "
         "docs/sun-study.md.",
