@@ -114,11 +114,13 @@ class Samples(eqx.Module):
     albedo: Float[Array, "S 3"]
 
 
+@eqx.filter_jit
 def primary_samples(
     polys: PolygonSet, params: RenderParams, width: int, height: int, n: int
 ) -> Samples:
     """Cast the primary rays of ``n × n`` stratified points per pixel of a ``width`` ×
-    ``height`` image of the camera in ``params`` (pixel units as ``shared/spec``)."""
+    ``height`` image of the camera in ``params`` (pixel units as ``shared/spec``); compiled
+    (the sizes are static)."""
     g = (np.arange(height * n) + 0.5) / n
     cols, rows = np.meshgrid((np.arange(width * n) + 0.5) / n, g)
     cam = params.camera
@@ -144,12 +146,13 @@ def light_term(
     :class:`~jaxshade.params.PointLightParams` or ``DirectionalLightParams`` with traced
     arrays); ``scale``: the scene's length scale (the shadow rays' offsets)."""
     if isinstance(light, DirectionalLightParams):
-        w = -light.direction / jnp.linalg.norm(light.direction)
-        to = jnp.broadcast_to(w, s.point.shape)
+        to = jnp.broadcast_to(-light.direction / jnp.linalg.norm(light.direction),
+                              s.point.shape)
+        w = to
         energy = jnp.ones(s.point.shape[0], s.point.dtype)
         t_max = jnp.inf
     else:
-        to = light.position - s.point
+        to = light.position[None, :] - s.point
         dist2 = jnp.sum(to**2, axis=1)
         energy = 1.0 / dist2
         w = to / jnp.sqrt(dist2)[:, None]

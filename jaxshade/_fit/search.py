@@ -32,8 +32,8 @@ only when the local verdict is not ``converged``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
 import jax.tree_util as jtu
 import numpy as np
@@ -41,109 +41,11 @@ from jaxtyping import ArrayLike
 
 from ..errors import FitError
 from ..params import RenderParams
-from ..scene import Scene
+from .feasible import selected_leaves
 from .parameterisations import default_parameterisation
 from .refresh import FitResult, fit
+from .search_stages import Minimum, refine_candidates, screen_candidates
 from .verdict import FitVerdict, fit_verdict
-
-
-@dataclass(frozen=True)
-class Leaf:
-    """One selected array: its index among ``params``' leaves, what it is (``"position"``,
-    ``"direction"`` or ``"linear"``), its light (``None`` for ambient) and, for linear
-    leaves, its index in :func:`jaxshade._fit.screen.strengths`."""
-
-    index: int
-    kind: Literal["position", "direction", "linear"]
-    light: int | None
-    coef: int | None
-
-
-class _Marker:
-    def __init__(self, i: int):
-        self.i = i
-
-
-def selected_leaves(select, params: RenderParams) -> tuple[Leaf, ...]:
-    """Classify what ``select`` picks from ``params`` (any selection function: the helpers of
-    :mod:`jaxshade._fit.select`, a tuple of them, or a ``lambda``). Raises ``ValueError`` for a
-    selected array the search cannot sample (a camera or bump-table entry)."""
-    paths_leaves, treedef = jtu.tree_flatten_with_path(params)
-    marked = jtu.tree_unflatten(treedef, [_Marker(i) for i in range(len(paths_leaves))])
-    picked = jtu.tree_leaves(select(marked), is_leaf=lambda x: isinstance(x, _Marker))
-    out = []
-    for m in picked:
-        if not isinstance(m, _Marker):
-            raise ValueError(f"search: the selection returned {m!r}, not a leaf of the params")
-        path = paths_leaves[m.i][0]
-        names = [getattr(k, "name", getattr(k, "idx", None)) for k in path]
-        if names[0] == "ambient":
-            out.append(Leaf(m.i, "linear", None, 0))
-        elif names[0] == "lights" and len(names) == 3:
-            k, what = int(names[1]), names[2]
-            if what in ("position", "direction"):
-                out.append(Leaf(m.i, what, k, None))
-            else:
-                out.append(Leaf(m.i, "linear", k, 2 + k))
-        else:
-            raise ValueError(f"search: cannot search over {jtu.keystr(path)} (lights' "
-                             f"positions, directions, strengths and the ambient only)")
-    return tuple(out)
-
-
-def receiver_normal(scene: Scene) -> np.ndarray:
-    """Unit area-weighted mean normal of the polygons facing the camera (each turned toward
-    the eye when two-sided): the receivers that a sun must light."""
-    from ..scene import newell_normal
-
-    eye = np.asarray(scene.camera.eye, dtype=np.float64)
-    total = np.zeros(3)
-    for _, _, poly, _ in scene.flat_polygons():
-        n2 = newell_normal(poly.vertices)  # |n2| = twice the area
-        toward = float(n2 @ (eye - poly.vertices.mean(axis=0)))
-        if toward > 0 or poly.two_sided:
-            total += n2 if toward > 0 else -n2
-    norm = np.linalg.norm(total)
-    return total / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
-
-
-def default_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """The scene's bounding box grown by its diagonal in every direction."""
-    lo, hi = scene.bounding_box()
-    d = scene.diagonal
-    return lo - d, hi + d
-
-
-def pyramid_factors(width: int, height: int, coarsest: int = 8, min_pixels: int = 8):
-    """Block factors of the pyramid, coarsest first, down to 1: powers of two ≤ ``coarsest``
-    dividing both sizes, with at least ``min_pixels`` on the short side."""
-    f = 1
-    while (2 * f <= coarsest and width % (2 * f) == 0 and height % (2 * f) == 0
-           and min(width, height) // (2 * f) >= min_pixels):
-        f *= 2
-    out = []
-    while f >= 1:
-        out.append(f)
-        f //= 2
-    return tuple(out)
-
-
-def target_pyramid(target: np.ndarray, factors) -> tuple[np.ndarray, ...]:
-    """``target`` (H, W, 3) block-averaged by each factor (exact area averages)."""
-    h, w = target.shape[:2]
-    return tuple(target.reshape(h // f, f, w // f, f, -1).mean(axis=(1, 3)) for f in factors)
-
-
-@dataclass(frozen=True)
-class Minimum:
-    """One refined answer: the selection's ``value`` (user space, numpy), its fit and
-    verdict (``fit`` is ``None`` and ``error`` says why when the refinement failed)."""
-
-    value: Any
-    loss: float
-    verdict: FitVerdict | None
-    fit: FitResult | None = field(repr=False, default=None)
-    error: str | None = None
 
 
 @dataclass(frozen=True)
@@ -153,7 +55,9 @@ class SearchResult:
     ``best``: the full-resolution :class:`FitResult` of the lowest loss; ``verdict``: its
     verdict; ``mode``: ``"local"``, ``"global"`` or ``"auto"``; ``ran_global``: whether the
     global stage ran; ``starts``: candidates screened; ``seconds``: wall time of the whole
-    search (local fit included); ``minima``: the refined answers, best first.
+    search (local fit included); ``minima``: the refined answers, best first;
+    ``screen_seconds`` / ``refine_seconds``: of ``seconds``, the global stage's screening
+    (its compile included) and exact refinement (its fits' compiles included).
     """
 
     best: FitResult
@@ -163,6 +67,8 @@ class SearchResult:
     starts: int
     seconds: float
     minima: tuple[Minimum, ...]
+    screen_seconds: float = 0.0
+    refine_seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -238,16 +144,16 @@ class GlobalSearch:
 
     def __call__(self, problem: Problem, _prior: tuple[Minimum, ...] = ()) -> SearchResult:
         t0 = time.perf_counter()
-        from .search_stages import refine_candidates, screen_candidates
-
         cands, n_screened = screen_candidates(self, problem)
+        t1 = time.perf_counter()
         minima = refine_candidates(self, problem, cands, _prior)
         ok = [m for m in minima if m.fit is not None]
         if not ok:
             raise FitError(f"GlobalSearch: every refinement failed: {minima[0].error}", None)
         best = ok[0]
-        return SearchResult(best.fit, best.verdict, self.mode, True, n_screened,
-                            time.perf_counter() - t0, minima)
+        t2 = time.perf_counter()
+        return SearchResult(best.fit, best.verdict, self.mode, True, n_screened, t2 - t0,
+                            minima, t1 - t0, t2 - t1)
 
 
 @dataclass(frozen=True)
@@ -266,7 +172,8 @@ class AutoSearch:
                                 time.perf_counter() - t0, local.minima)
         out = self.global_search(problem, local.minima)
         return SearchResult(out.best, out.verdict, self.mode, True, out.starts,
-                            time.perf_counter() - t0, out.minima)
+                            time.perf_counter() - t0, out.minima, out.screen_seconds,
+                            out.refine_seconds)
 
 
 def search_fit(
@@ -317,10 +224,5 @@ __all__ = [
     "Minimum",
     "Problem",
     "SearchResult",
-    "default_bounds",
-    "pyramid_factors",
-    "receiver_normal",
     "search_fit",
-    "selected_leaves",
-    "target_pyramid",
 ]

@@ -1,13 +1,15 @@
 """The two stages of :class:`~jaxshade._fit.search.GlobalSearch`: screening and refinement.
 
-Candidates are points of the *feasible set*, one block per selected position or direction
-(see :mod:`jaxshade._fit.search`); the strengths that the image is linear in are not drawn but
-solved per candidate during screening. Distances between candidates, for "distinct", are
-measured per block — radians for directions, scene diagonals for positions — and the largest
-block distance counts.
+Candidates are points of the feasible set (:class:`~jaxshade._fit.feasible.Space`), one block
+per selected position or direction; the strengths that the image is linear in are not drawn
+but solved per candidate during screening (:mod:`jaxshade._fit.screen`). Refinement fits the
+best few with the exact renderer and returns :class:`Minimum` records, best first.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
 
 import jax.numpy as jnp
 import jax.tree_util as jtu
@@ -17,116 +19,24 @@ from scipy.stats import qmc
 from ..errors import FitError, TopologyError
 from ..params import RenderParams
 from . import screen
-from .search import (
-    Leaf,
-    Minimum,
-    default_bounds,
-    pyramid_factors,
-    receiver_normal,
-    selected_leaves,
-    target_pyramid,
-)
+from .feasible import Space, pyramid_factors, target_pyramid
+from .refresh import FitResult
+from .verdict import FitVerdict
 
-CAP_DEG = 88.0  # sun directions at most this far from the receivers' (reversed) normal
-MAX_SAMPLES = 16384  # screening rays per image (the coarsest level's n × n per pixel)
+MAX_SAMPLES = 16384  # screening rays per image (the coarsest level's n × n per pixel) ...
+MAX_TESTS = 4_000_000  # ... and ray-edge tests per candidate and light (memory and time)
 
 
-def _frame(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    axis = np.eye(3)[int(np.argmin(np.abs(a)))]
-    e1 = np.cross(a, axis)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(a, e1)
+@dataclass(frozen=True)
+class Minimum:
+    """One refined answer: the selection's ``value`` (user space, numpy), its ``loss``, fit
+    and verdict (``fit`` is ``None`` and ``error`` says why when the refinement failed)."""
 
-
-class Space:
-    """The feasible set of one problem: maps unit-cube points to candidate blocks."""
-
-    def __init__(self, strategy, problem):
-        r = problem.renderer
-        self.scene = r.scene
-        self.leaves = selected_leaves(problem.select, problem.params0)
-        self.geo = [lf for lf in self.leaves if lf.kind != "linear"]
-        self.diag = self.scene.diagonal
-        if strategy.bounds is None:
-            self.lo, self.hi = default_bounds(self.scene)
-        else:
-            self.lo, self.hi = (np.asarray(b, dtype=np.float64).reshape(3)
-                                for b in strategy.bounds)
-            if not np.all(self.hi > self.lo):
-                raise ValueError(f"GlobalSearch(bounds=...): need lo < hi, got {strategy.bounds}")
-        self.axis = -receiver_normal(self.scene)
-        self.dims = sum(2 if lf.kind == "direction" else 3 for lf in self.geo)
-        self.params0 = problem.params0
-        self.flat0, self.treedef = jtu.tree_flatten(problem.params0)
-
-    def from_unit(self, u: np.ndarray) -> list[np.ndarray]:
-        """Candidate blocks (one per geometric leaf) for a unit-cube point ``u`` (dims,)."""
-        out, j = [], 0
-        c_max = np.cos(np.radians(CAP_DEG))
-        for lf in self.geo:
-            if lf.kind == "direction":
-                ct = 1.0 - u[j] * (1.0 - c_max)
-                st, ph = np.sqrt(max(0.0, 1.0 - ct * ct)), 2.0 * np.pi * u[j + 1]
-                e1, e2 = _frame(self.axis)
-                out.append(ct * self.axis + st * (np.cos(ph) * e1 + np.sin(ph) * e2))
-                j += 2
-            else:
-                out.append(self.lo + u[j:j + 3] * (self.hi - self.lo))
-                j += 3
-        return out
-
-    def spacing(self, n: int) -> float:
-        """Typical distance between ``n`` quasi-random candidates (block units)."""
-        sizes = [2.5 if lf.kind == "direction" else float(np.mean(self.hi - self.lo)) / self.diag
-                 for lf in self.geo]
-        return float(np.mean(sizes)) * n ** (-1.0 / max(self.dims, 1))
-
-    def perturb(self, blocks, radius: float, rng) -> list[np.ndarray]:
-        out = []
-        for lf, b in zip(self.geo, blocks, strict=True):
-            if lf.kind == "direction":
-                e1, e2 = _frame(b)
-                g = rng.normal(size=2) * radius
-                d = b + g[0] * e1 + g[1] * e2
-                out.append(d / np.linalg.norm(d))
-            else:
-                out.append(np.clip(b + rng.normal(size=3) * radius * self.diag, self.lo, self.hi))
-        return out
-
-    def distance(self, a, b) -> float:
-        d = 0.0
-        for lf, x, y in zip(self.geo, a, b, strict=True):
-            if lf.kind == "direction":
-                d = max(d, float(np.arccos(np.clip(x @ y / np.linalg.norm(x) / np.linalg.norm(y),
-                                                   -1.0, 1.0))))
-            else:
-                d = max(d, float(np.linalg.norm(x - y)) / self.diag)
-        return d
-
-    def params(self, blocks, coefs: np.ndarray | None = None) -> RenderParams:
-        """``params0`` with the blocks set and, given ``coefs`` (``screen.strengths`` order),
-        the selected linear leaves too."""
-        flat = list(self.flat0)
-        for lf, b in zip(self.geo, blocks, strict=True):
-            flat[lf.index] = jnp.asarray(b, dtype=flat[lf.index].dtype)
-        if coefs is not None:
-            for lf in self.leaves:
-                if lf.kind == "linear":
-                    v = max(float(coefs[lf.coef]), 1e-6 * abs(float(flat[lf.index])) + 1e-12)
-                    flat[lf.index] = jnp.asarray(v, dtype=flat[lf.index].dtype)
-        return jtu.tree_unflatten(self.treedef, flat)
-
-    def batch(self, cands: list[list[np.ndarray]]) -> RenderParams:
-        flat = [jnp.broadcast_to(x, (len(cands), *jnp.shape(x))) for x in self.flat0]
-        for i, lf in enumerate(self.geo):
-            flat[lf.index] = jnp.asarray(np.stack([c[i] for c in cands]),
-                                         dtype=self.flat0[lf.index].dtype)
-        return jtu.tree_unflatten(self.treedef, flat)
-
-    def free(self) -> tuple[bool, ...]:
-        m = 2 + len(self.params0.lights)
-        picked = {lf.coef for lf in self.leaves if lf.kind == "linear"}
-        return tuple(j in picked for j in range(m))
+    value: Any
+    loss: float
+    verdict: FitVerdict | None
+    fit: FitResult | None = field(repr=False, default=None)
+    error: str | None = None
 
 
 class Screener:
@@ -137,15 +47,17 @@ class Screener:
         h, w = target.shape[:2]
         factors = pyramid_factors(w, h)
         f0 = factors[0]
+        dtype = problem.renderer.dtype
+        self.polys = screen.PolygonSet.from_scene(space.scene, dtype)
+        n_p, n_e = self.polys.edges.shape[:2]
+        most = max(1024, min(MAX_SAMPLES, MAX_TESTS // (n_p * n_e)))
         n = f0
-        while n > 1 and (h // f0 * n) * (w // f0 * n) > MAX_SAMPLES:
+        while n > 1 and (h // f0 * n) * (w // f0 * n) > most:
             n //= 2
         self.levels = tuple(f for f in factors if f * n >= f0)
         self.blocks = tuple(f * n // f0 for f in self.levels)
         self.grid = (h // f0 * n, w // f0 * n)
-        dtype = problem.renderer.dtype
         self.targets = tuple(jnp.asarray(t, dtype) for t in target_pyramid(target, self.levels))
-        self.polys = screen.PolygonSet.from_scene(space.scene, dtype)
         self.samples = screen.primary_samples(self.polys, problem.params0, w // f0, h // f0, n)
         self.space, self.batch, self.free = space, batch, space.free()
 
@@ -270,5 +182,4 @@ def _same(a, b, tol: float = 1e-7) -> bool:
     return all(np.allclose(x, y, rtol=tol, atol=tol) for x, y in zip(la, lb, strict=True))
 
 
-__all__ = ["Leaf", "Screener", "Space", "common_renderers", "refine_candidates",
-           "screen_candidates"]
+__all__ = ["Minimum", "Screener", "common_renderers", "refine_candidates", "screen_candidates"]
