@@ -123,10 +123,14 @@ def _sizes(renderer) -> dict[str, int]:
             "slots": max(lay[2] for lay in layers)}
 
 
-def common_renderers(renderer, params_list: list[RenderParams]) -> list:
-    """Renderers of ``renderer``'s scene at each params (the clipper's topology there), all
-    with the same padded sizes (the largest any of them, or ``renderer``, needs): one size
-    bucket, so one compiled solver step for all their fits."""
+def common_renderers(renderer, params_list: list[RenderParams], *, reuse: bool = False) -> list:
+    """Renderers of ``renderer``'s scene at each params (the clipper's topology there) that
+    share as few size buckets as possible, so their fits share compiled solver steps.
+
+    With ``reuse`` (``renderer``'s own step is compiled already: ``AutoSearch``), those that
+    fall in ``renderer``'s bucket keep it; the others get the same padded sizes (the largest
+    any of them needs): one more bucket at most. Without, all get one common bucket.
+    """
     from .._render import Renderer
 
     kw = dict(coverage=renderer.coverage, interpolant=renderer.interpolant,
@@ -134,11 +138,16 @@ def common_renderers(renderer, params_list: list[RenderParams]) -> list:
               slot_margin=renderer.slot_margin)
     first = [Renderer(renderer.scene, params=p, min_sizes=renderer.min_sizes or None, **kw)
              for p in params_list]
-    least = _sizes(renderer)
-    for r in first:
+    key = renderer.split()[0]
+    same = [reuse and r.split()[0] == key for r in first]
+    rest = [r for r, ok in zip(first, same, strict=True) if not ok]
+    if not rest:
+        return first
+    least = _sizes(rest[0])
+    for r in rest[1:]:
         least = {k: max(v, _sizes(r)[k]) for k, v in least.items()}
-    return [Renderer(renderer.scene, r.topology, params=p, min_sizes=least, **kw)
-            for r, p in zip(first, params_list, strict=True)]
+    return [r if ok else Renderer(renderer.scene, r.topology, params=p, min_sizes=least, **kw)
+            for r, p, ok in zip(first, params_list, same, strict=True)]
 
 
 def refine_candidates(strategy, problem, cands, prior=()) -> tuple[Minimum, ...]:
@@ -146,7 +155,7 @@ def refine_candidates(strategy, problem, cands, prior=()) -> tuple[Minimum, ...]
     local attempt of ``AutoSearch``), all distinct answers, best first."""
     out = list(prior)
     try:
-        renderers = common_renderers(problem.renderer, cands)
+        renderers = common_renderers(problem.renderer, cands, reuse=bool(prior))
     except (TopologyError, ValueError) as e:
         renderers = [None] * len(cands)
         err = f"{type(e).__name__}: {e}"
