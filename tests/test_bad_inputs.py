@@ -25,6 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import make_bad_inputs as mk  # tests/bad_inputs/ is on pytest's pythonpath (pyproject.toml)
 import numpy as np
 import pytest
 
@@ -33,8 +34,6 @@ from jaxshade import cli
 HERE = Path(__file__).resolve().parent
 BAD = HERE / "bad_inputs"
 SCENE = str(BAD / "scene.json")
-sys.path.insert(0, str(BAD))
-import make_bad_inputs as mk  # noqa: E402
 
 CATALOGUE = json.loads((BAD / "catalogue.json").read_text())
 BAD_SCENES = json.loads((HERE / "bad_scenes" / "catalogue.json").read_text())
@@ -168,9 +167,9 @@ def test_bad_scene_render_and_fit_light(name, capsys, tmp_path, target_npy):
 
 def test_vertex_cap_through_every_verb(capsys, tmp_path, target_npy, monkeypatch):
     """The 10^6-vertex cap, exercised cheaply by lowering it (the real size: slow test)."""
-    import jaxshade.validate as validate
+    import jaxshade.validate.limits as limits
 
-    monkeypatch.setattr(validate, "MAX_VERTICES", 1000)
+    monkeypatch.setattr(limits, "MAX_VERTICES", 1000)
     for split in (False, True):
         scene = tmp_path / f"big{int(split)}.json"
         scene.write_text(mk.big_vertex_scene(1001, split=split))
