@@ -80,7 +80,13 @@ def strategy(mode: str, seed: int, global_starts: int):
     return {"local": LocalSearch(), "auto": AutoSearch(g), "global": g}[mode]
 
 
-def run_case(name: str, size: int, n_starts: int, modes, global_starts: int, seed: int):
+FIELDS = ("case", "mode", "start", "error", "success", "verdict", "residual_rms", "seconds",
+          "compile_seconds", "starts")
+
+
+def run_case(name: str, size: int, n_starts: int, modes, global_starts: int, seed: int,
+             write=lambda row: None):
+    """The fits of one case; each row is passed to ``write`` as soon as it is done."""
     truth = CASES[name](width=size)
     rt = Renderer(truth, dtype=jnp.float64)
     target = np.asarray(rt(rt.params0))
@@ -103,6 +109,7 @@ def run_case(name: str, size: int, n_starts: int, modes, global_starts: int, see
                                  success=False, verdict=f"error: {type(e).__name__}",
                                  residual_rms=float("nan"), seconds=time.perf_counter() - t0,
                                  compile_seconds=float("nan"), starts=0))
+                write(rows[-1])
                 continue
             err = error(truth, out.best.value, true_value)
             compile_s = sum(m.fit.compile_seconds for m in out.minima if m.fit is not None)
@@ -110,6 +117,7 @@ def run_case(name: str, size: int, n_starts: int, modes, global_starts: int, see
                              verdict=out.verdict.verdict, residual_rms=out.verdict.residual_rms,
                              seconds=time.perf_counter() - t0, compile_seconds=compile_s,
                              starts=out.starts))
+            write(rows[-1])
             print(f"{name} {mode:6s} start {i:3d}: error {err:.2e} {out.verdict.verdict:13s} "
                   f"{rows[-1]['seconds']:.1f} s ({compile_s:.1f} s compiling)", flush=True)
     return rows
@@ -178,14 +186,19 @@ def main(argv=None) -> list[dict]:
     if a.quick:
         a.cases, a.starts, a.size, a.global_starts = ["pergola"], 1, 32, 64
     a.out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for case in a.cases:
-        rows += run_case(case, a.size, a.starts, a.modes, a.global_starts, a.seed)
     stem = "global_search_quick" if a.quick else "global_search"
+    rows = []
+    # written row by row: a long run that is stopped keeps what it measured
     with open(a.out / f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
-        w.writerows(rows)
+
+        def write(row):
+            w.writerow(row)
+            f.flush()
+
+        for case in a.cases:
+            rows += run_case(case, a.size, a.starts, a.modes, a.global_starts, a.seed, write)
     summary = summarise(rows)
     for s in summary:
         print(f"{s['case']:8s} {s['mode']:6s} {s['success']}/{s['n']} recovered, "

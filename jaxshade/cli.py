@@ -56,6 +56,27 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+# options whose value is a comma list of numbers: "--init -1,2,3" is a value, not an option
+VECTOR_OPTIONS = ("--init", "--bounds")
+
+
+def _vector_values(argv: list[str]) -> list[str]:
+    """``argv`` with ``--init -1,2,3`` written ``--init=-1,2,3`` (argparse would read a value
+    that starts with a minus and is not a plain number as an option)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in VECTOR_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") and (
+                argv[i + 1][1:2].isdigit() or argv[i + 1][1:2] == "."):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def _debug() -> bool:
     return os.environ.get("JAXSHADE_DEBUG", "") not in ("", "0")
 
@@ -68,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (the console script exits with it)."""
     prog = "jaxshade"
     try:
-        argv = sys.argv[1:] if argv is None else list(argv)
+        argv = _vector_values(sys.argv[1:] if argv is None else list(argv))
         parser = build_parser(argv)
         args = parser.parse_args(argv)
         if getattr(args, "func", None) is None:

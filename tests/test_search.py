@@ -217,11 +217,7 @@ def test_joint_fit_of_position_intensity_and_ambient():
 
 @pytest.mark.slow
 def test_experiment_smoke(tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "experiments"))
-    import global_search
+    import global_search  # experiments/ is on pytest's pythonpath (pyproject.toml)
 
     summary = global_search.main(["--quick", "--out", str(tmp_path)])
     assert {s["mode"] for s in summary} == {"local", "auto", "global"}

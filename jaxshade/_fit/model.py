@@ -39,6 +39,11 @@ class RenderModel(Protocol):
     :func:`~jaxshade.fit` passes ``arrays`` as a traced argument and keys its compiled
     steps by ``static_key``, so models of equal keys (a new topology of the same padded
     sizes) share one compilation. :class:`jaxshade.Renderer` implements it.
+
+    Optional: ``widened(params) -> RenderModel``, the same topology with more room in its
+    fixed-size buffers (the rasterizer's slot buckets). When a solve's trial step raises
+    the slot-overflow error, :func:`~jaxshade.fit` re-buckets with it and solves again
+    from the solve's start instead of failing (``FitResult.rebuckets`` counts these).
     """
 
     def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...

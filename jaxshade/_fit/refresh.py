@@ -11,6 +11,7 @@ being extrapolated, so the loop restarts with the new one. See
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ from .solvers import (
     is_least_squares_solver,
     run_solve,
 )
+from .verdict import Verdict, fit_verdict
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,13 @@ class FitResult:
       compiling the solver steps (once per topology).
     - ``model``: the model for the topology at ``params`` (what ``refresh`` returned last);
       ``solver``: the solver used (the default one when none was given).
+    - ``verdict``: ``"converged"`` (``succeeded`` *and* the residual is what the noise
+      explains), ``"local_minimum"`` (``succeeded``, but it is not) or ``"not_converged"``;
+      ``residual_rms``: ``sqrt(2 loss / n)``; ``sigma``: the noise level it was compared
+      with (see :mod:`jaxshade._fit.verdict`: σ given to ``fit(noise_sigma=...)`` or
+      estimated from the target).
+    - ``rebuckets``: solves restarted with more slot head room (a trial step outgrew a
+      layer's slot bucket).
     """
 
     params: RenderParams
@@ -99,6 +108,10 @@ class FitResult:
     compile_seconds: float
     model: RenderModel
     solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser
+    verdict: Verdict = "not_converged"
+    residual_rms: float = float("nan")
+    sigma: float = float("nan")
+    rebuckets: int = 0
 
     @property
     def succeeded(self) -> bool:
@@ -148,6 +161,7 @@ class _Loop:
     compile_seconds: float = 0.0
     history: list[OuterStep] = field(default_factory=list)
     stable: bool = False
+    rebuckets: int = 0
 
 
 def _residual_problem(pb: _Problem, loop: _Loop):
@@ -175,6 +189,15 @@ def _residual_problem(pb: _Problem, loop: _Loop):
         id(model), pb.select, pb.parameterisation)
 
 
+MAX_WIDEN = 4  # re-buckets with doubled slot head room allowed per solve (16x at most)
+
+
+def outgrew_slots(error: BaseException) -> bool:
+    """Whether ``error`` is the rasterizer's slot overflow (a layer needed more slots than
+    its bucket at some trial point of a solve; ``jaxshade.raster``)."""
+    return "needs more slots than n_slots" in str(error)
+
+
 def _solve_once(pb: _Problem, loop: _Loop) -> OuterStep:
     """One fixed-topology solve from the current estimate; updates ``loop`` and returns it."""
     outer, done, anchor, unknowns = len(loop.history), loop.iterations, loop.anchor, pb.unknowns
@@ -186,18 +209,30 @@ def _solve_once(pb: _Problem, loop: _Loop) -> OuterStep:
             pb.callback(StepInfo("step", outer, n, done + n, pb.max_steps, loss,
                                  unknowns.to_user(z, anchor)))
 
-    out = run_solve(
-        residual_fn,
-        pb.solver,
-        unknowns.to_internal(anchor, anchor),
-        args,
-        max_steps=pb.max_steps,
-        options=pb.options,
-        on_step=on_step,
-        cache_key=cache_key,
-        keep_alive=loop.model,
-        cache=pb.cache,
-    )
+    for attempt in range(MAX_WIDEN + 1):
+        try:
+            out = run_solve(
+                residual_fn,
+                pb.solver,
+                unknowns.to_internal(anchor, anchor),
+                args,
+                max_steps=pb.max_steps,
+                options=pb.options,
+                on_step=on_step,
+                cache_key=cache_key,
+                keep_alive=loop.model,
+                cache=pb.cache,
+            )
+            break
+        except RuntimeError as e:  # raised by a compiled step (eqx.error_if)
+            widen = getattr(loop.model, "widened", None)
+            if attempt == MAX_WIDEN or widen is None or not outgrew_slots(e):
+                raise
+            # A trial step lengthened an edge past its layer's slot bucket: re-bucket with
+            # twice the head room at the solve's start and solve again from there.
+            loop.model = widen(loop.params)
+            loop.rebuckets += 1
+            residual_fn, args, cache_key = _residual_problem(pb, loop)
     loop.iterations += out.steps
     loop.compile_seconds += out.compile_seconds
     loop.params = unknowns.params(out.y, loop.params, anchor)
@@ -258,6 +293,7 @@ def fit(
     callback: Callable[[StepInfo], None] | None = None,
     options: dict[str, Any] | None = None,
     cache: CompiledSteps | None = None,
+    noise_sigma: float | None = None,
 ) -> FitResult:
     """Fit the parameters chosen by ``select`` so that ``model.image`` matches ``target``.
 
@@ -282,6 +318,8 @@ def fit(
     - ``options``: passed to the solver (e.g. ``{"jac": "bwd"}`` for Gauss-Newton types).
     - ``cache``: the :class:`~jaxshade._fit.solvers.CompiledSteps` that keeps compiled steps
       between fits; ``None``: the process-wide one (cleared by ``jaxshade.clear_caches()``).
+    - ``noise_sigma``: the target's pixel noise σ for the verdict; ``None``: estimated from
+      the target (:func:`~jaxshade._fit.verdict.estimate_noise_sigma`).
 
     ``model.check`` is called on the result whenever the topology settled; whatever it
     raises propagates, ``throw`` or not (it means the renderer, not the fit, is wrong).
@@ -322,7 +360,12 @@ def fit(
         compile_seconds=loop.compile_seconds,
         model=loop.model,
         solver=solver,
+        rebuckets=loop.rebuckets,
     )
+    judged = fit_verdict(result, target, noise_sigma=noise_sigma, mask=mask, weights=weights,
+                         dtype=pb.data.target.dtype)
+    result = dataclasses.replace(result, verdict=judged.verdict,
+                                 residual_rms=judged.residual_rms, sigma=judged.sigma)
     if throw and not result.succeeded:
         raise FitError(_failure(pb, loop), result)
     return result

@@ -92,7 +92,8 @@ class Problem:
     def fit_from(self, renderer, params: RenderParams) -> tuple[FitResult, FitVerdict]:
         """The exact local fit from ``params`` with ``renderer``, and its verdict."""
         res = fit(renderer, params, self.target, select=self.select,
-                  parameterisation=self.parameterisation, throw=False, **self.fit_options)
+                  parameterisation=self.parameterisation, throw=False,
+                  noise_sigma=self.noise_sigma, **self.fit_options)
         v = fit_verdict(res, self.target, noise_sigma=self.noise_sigma,
                         mask=self.fit_options.get("mask"),
                         weights=self.fit_options.get("weights"), dtype=renderer.dtype)

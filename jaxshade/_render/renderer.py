@@ -222,6 +222,18 @@ class Renderer:
         xyz = np.asarray(self.vertices(params), dtype=np.float64)
         return self._fitting(xyz, params)
 
+    def widened(self, params: RenderParams, factor: float = 2.0) -> Renderer:
+        """This topology with ``factor`` × the slot head room (``slot_margin``), its buckets
+        counted at concrete ``params``: for a fit whose *trial* step outgrew a slot bucket
+        mid-solve (the overflow shows only at the trial point, so :meth:`rebucketed` at the
+        accepted estimate would find the old buckets sufficient). Same :attr:`signature`, a
+        new :meth:`split` key (one compilation); later refreshes keep the wider margin."""
+        if not factor > 1:
+            raise ValueError(f"Renderer.widened(factor=...) must be > 1, got {factor!r}")
+        new = self._copy(slot_margin=self.slot_margin * factor)
+        new._build(np.asarray(self.vertices(params), dtype=np.float64), params)
+        return new
+
     def refresh(self, params: RenderParams) -> Renderer:
         """Re-run the exact clipper at ``params``: a renderer for the topology there — ``self``
         if it is unchanged and its slots suffice, a re-bucketed copy (same signature) if it is

@@ -36,7 +36,8 @@ HELP: dict[str, str] = {
     "areas": "polygon areas and lit areas per light",
     "render": "render the scene's camera view (PNG or .npy), optionally the hidden-line SVG",
     "demo": "run the whole pipeline on the embedded demo scene (no files needed)",
-    "fit_light": "recover a light's position or direction from a target image",
+    "fit_light": "recover lights (position or direction, intensity, ambient) from a target "
+    "image, searching globally when the local fit does not converge",
     "fit_bump": "fit a material's bump table to target images",
 }
 
