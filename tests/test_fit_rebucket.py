@@ -1,0 +1,73 @@
+"""A solve whose trial step outgrows a fixed-size buffer re-buckets and goes on (issue 14).
+
+The real case is the rasterizer's slot buckets (a far start lengthens shadow edges past the
+slots counted at the start: "exact_coverage: the layer needs more slots than n_slots"); the
+toy model here raises the same error from inside the compiled step whenever the light moves
+more than ``room`` from where the model was built, and ``widened`` doubles the room. The
+far-start fit of the real renderer is in ``tests/test_cli_fit_light_search.py`` (slow).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxshade._fit import fit, select_light_position
+from jaxshade.params import CameraParams, PointLightParams, RenderParams
+
+N = 16
+
+
+def _params(x: float) -> RenderParams:
+    cam = CameraParams(jnp.array([0.0, -5, 5]), jnp.zeros(3), jnp.array([0.0, 0, 1]),
+                       jnp.asarray(40.0))
+    light = PointLightParams(jnp.array([x, 0.5, 1.5]), jnp.asarray(4.0))
+    return RenderParams((light,), cam, jnp.asarray(0.05), jnp.asarray(0.0))
+
+
+class Buffered:
+    """A smooth blob whose centre follows the light; ``room``: how far the light may move
+    from ``x0`` before the (pretend) buffer overflows inside the compiled step."""
+
+    signature = "toy-buffered"
+
+    def __init__(self, x0: float, room: float):
+        self.x0, self.room, self.widenings = x0, room, 0
+
+    def image(self, params):
+        lx, ly, _ = params.lights[0].position
+        g = (jnp.arange(N) + 0.5) / N
+        r2 = (g[None, :] - lx) ** 2 + (g[:, None] - ly) ** 2
+        img = jnp.broadcast_to(jnp.exp(-r2 / 0.02)[..., None], (N, N, 3)) + params.ambient
+        return eqx.error_if(img, jnp.abs(lx - self.x0) > self.room,
+                            "toy: the layer needs more slots than n_slots")
+
+    def refresh(self, params):
+        return self
+
+    def check(self, params):
+        pass
+
+    def widened(self, params):
+        new = Buffered(float(params.lights[0].position[0]), 2 * self.room)
+        new.widenings = self.widenings + 1
+        return new
+
+
+def test_a_long_move_re_buckets_and_converges():
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.8)))
+    res = fit(Buffered(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
+    assert res.rebuckets >= 1 and res.model.widenings == res.rebuckets
+    assert float(res.value[0]) == pytest.approx(0.8, abs=1e-9)
+    assert res.verdict == "converged" and res.residual_rms < 1e-10
+
+
+def test_without_widened_the_overflow_propagates():
+    class Fixed(Buffered):
+        widened = None
+
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.8)))
+    with pytest.raises(RuntimeError, match="needs more slots"):
+        fit(Fixed(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
