@@ -89,6 +89,14 @@ _LAZY: dict[str, str] = {
     "build_problem": "._fit",
     "null_modes": "._fit",
     "remove_null": "._fit",
+    "select_lights": "._fit.select_joint",
+    "select_many": "._fit.select_joint",
+    "estimate_noise_sigma": "._fit.verdict",
+    "search_fit": "._fit.search",
+    "AutoSearch": "._fit.search",
+    "GlobalSearch": "._fit.search",
+    "LocalSearch": "._fit.search",
+    "SearchResult": "._fit.search",
     "Progress": ".progress",
     # reference path and outputs
     "render_reference": ".reference",
@@ -134,6 +142,15 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         select_light_intensity as select_light_intensity,
         select_light_position as select_light_position,
     )
+    from ._fit.search import (
+        AutoSearch as AutoSearch,
+        GlobalSearch as GlobalSearch,
+        LocalSearch as LocalSearch,
+        SearchResult as SearchResult,
+        search_fit as search_fit,
+    )
+    from ._fit.select_joint import select_lights as select_lights, select_many as select_many
+    from ._fit.verdict import estimate_noise_sigma as estimate_noise_sigma
     from ._render import Renderer as Renderer, render as render
     from .bump import (
         bump_normal as bump_normal,

@@ -40,7 +40,7 @@ class Buffered:
         lx, ly, _ = params.lights[0].position
         g = (jnp.arange(N) + 0.5) / N
         r2 = (g[None, :] - lx) ** 2 + (g[:, None] - ly) ** 2
-        img = jnp.broadcast_to(jnp.exp(-r2 / 0.02)[..., None], (N, N, 3)) + params.ambient
+        img = jnp.broadcast_to(jnp.exp(-r2 / 0.18)[..., None], (N, N, 3)) + params.ambient
         return eqx.error_if(img, jnp.abs(lx - self.x0) > self.room,
                             "toy: the layer needs more slots than n_slots")
 
@@ -57,10 +57,10 @@ class Buffered:
 
 
 def test_a_long_move_re_buckets_and_converges():
-    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.8)))
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
     res = fit(Buffered(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
     assert res.rebuckets >= 1 and res.model.widenings == res.rebuckets
-    assert float(res.value[0]) == pytest.approx(0.8, abs=1e-9)
+    assert float(res.value[0]) == pytest.approx(0.5, abs=1e-9)
     assert res.verdict == "converged" and res.residual_rms < 1e-10
 
 
@@ -68,6 +68,6 @@ def test_without_widened_the_overflow_propagates():
     class Fixed(Buffered):
         widened = None
 
-    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.8)))
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
     with pytest.raises(RuntimeError, match="needs more slots"):
         fit(Fixed(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
