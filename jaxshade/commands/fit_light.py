@@ -57,7 +57,7 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("scene", metavar="SCENE", help="scene JSON file")
     p.add_argument("target", metavar="TARGET", help="target image (.png or .npy)")
-    p.add_argument("--light", default="0", metavar="K|all",
+    p.add_argument("--light", type=_light_choice, default=0, metavar="K|all",
                    help="light index, or 'all' to fit every light jointly (default 0)")
     p.add_argument("--fit", default=None, metavar="WHAT",
                    help="comma list of position|direction (the default), intensity, ambient")
@@ -75,14 +75,21 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _lights_arg(scene: Scene, text: str) -> list[int] | str:
-    n = len(scene.lights)
+def _light_choice(text: str) -> int | str:
+    """``--light``'s value: ``"all"`` or an int (range-checked against the scene later)."""
     if text == "all":
-        return "all"
+        return text
     try:
-        k = int(text)
+        return int(text)
     except ValueError:
-        raise InputError(f"--light {text!r}: expected an index or 'all'") from None
+        raise argparse.ArgumentTypeError(
+            f"invalid int value: {text!r} (expected a light index or 'all')") from None
+
+
+def _lights_arg(scene: Scene, k: int | str) -> list[int] | str:
+    n = len(scene.lights)
+    if k == "all":
+        return "all"
     if not 0 <= k < n:
         raise InputError(f"--light {k}: the scene has {n} light(s), indices 0..{n - 1}")
     return [k]
