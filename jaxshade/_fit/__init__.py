@@ -5,6 +5,12 @@ A flat namespace over small modules: ``model`` (the RenderModel protocol), ``res
 per topology, and the :class:`CompiledSteps` cache), ``refresh`` (``fit``: the
 topology-refresh outer loop), ``cramer_rao``; problems built on them: ``stacked`` (several
 renders as one model) and ``bump_problem`` (the bump-table fit and its null modes).
+Light fits that find the global answer: ``verdict`` (converged / local_minimum /
+not_converged, against the noise), ``feasible``, ``screen`` and ``search_stages`` under
+``search`` (``search_fit`` with ``LocalSearch``, ``GlobalSearch``, ``AutoSearch``), and
+``select_joint`` (several lights and strengths at once). They are imported from their own
+modules (or as ``jaxshade.search_fit`` etc.), not from here, so a plain fit does not load
+scipy's quasi-random sequences.
 """
 
 from .bump_problem import BumpProblem as BumpProblem
