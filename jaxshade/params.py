@@ -46,7 +46,7 @@ class RenderParams(eqx.Module):
     """All continuous inputs of :func:`jaxshade.render`.
 
     ``bump_tables[m]`` is the table of the m-th bump-mapped material, in the order of
-    ``scene.materials`` restricted to materials with a bump (see ``bump_material_names``).
+    ``scene.materials`` restricted to materials with a bump (see ``Scene.bump_material_names``).
     """
 
     lights: tuple[LightParams, ...]
@@ -63,8 +63,9 @@ def default_float(dtype=None) -> np.dtype:
 
 
 def bump_material_names(scene: Scene) -> tuple[str, ...]:
-    """Names of the materials with a bump table, in the order used by ``bump_tables``."""
-    return tuple(name for name, m in scene.materials.items() if m.bump is not None)
+    """Names of the materials with a bump table, in the order used by ``bump_tables``
+    (delegates to :meth:`jaxshade.scene.Scene.bump_material_names`)."""
+    return scene.bump_material_names()
 
 
 def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
@@ -87,7 +88,7 @@ def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
             raise TypeError(f"params_from_scene: unknown light type {type(light).__name__}")
     cam = scene.camera
     camera = CameraParams(arr(cam.eye), arr(cam.target), arr(cam.up), arr(cam.fov_y_deg))
-    tables = tuple(arr(scene.materials[n].bump.table) for n in bump_material_names(scene))
+    tables = tuple(arr(scene.materials[n].bump.table) for n in scene.bump_material_names())
     return RenderParams(
         lights=tuple(lights),
         camera=camera,
