@@ -22,8 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from builders import box, make_scene, poly, quad
 from helpers import assert_allclose_with_report
-from oracle_raycast_visibility import box, make_scene, poly, quad
 
 from jaxshade import Renderer
 from jaxshade.reference import render_reference

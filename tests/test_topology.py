@@ -9,20 +9,10 @@ import os
 import numpy as np
 import pytest
 import shapely
-from oracle_raycast_visibility import (
-    blocked,
-    box,
-    covered_by_lower_coplanar,
-    flats,
-    in_rings,
-    make_scene,
-    quad,
-    sample_on,
-    source_side,
-)
+from builders import box, make_scene, quad
 
 from jaxshade.io import load_scene
-from jaxshade.scene import DirectionalLight
+from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import (
     LIT,
     VISIBLE,
@@ -44,65 +34,6 @@ SMALL = [s for s in SCENES if s not in ("site.json", "bump-sphere.json")]
 def _scene_topo(name: str):
     s = load_scene(os.path.join(DATA, name))
     return s, compute_topology(s)
-
-
-def oracle_check(scene, topo, n_points: int, seed: int = 0, camera: bool = True):
-    """Compare LIT (and VISIBLE) fragments with ray casting at random points.
-
-    Returns (points checked, points skipped); asserts agreement.
-    """
-    rng = np.random.default_rng(seed)
-    fls = flats(scene)
-    tol = 1e-9 * scene.diagonal
-    areas = np.array([abs(shapely.Polygon(f.rings[0], f.rings[1:]).area) for f in fls])
-    per = np.maximum(1, np.round(n_points * areas / areas.sum()).astype(int))
-    per = np.maximum(per, 4)
-    checked = skipped = 0
-    for i, fl in enumerate(fls):
-        x = sample_on(fl, int(per[i]), rng)
-        for k, lt in enumerate(scene.lights):
-            frs = topo.select(LIT, k)
-            rings = [fragment_polygons(topo, int(f)) for f in frs if topo.frag_polygon[f] == i]
-            ins, near = in_rings(fl, rings, x, tol)
-            if isinstance(lt, DirectionalLight):
-                blk, amb = blocked(fls, x, i, direction=lt.direction, tol=tol)
-                side = source_side(fl, direction=lt.direction)
-            else:
-                blk, amb = blocked(fls, x, i, point=lt.position, tol=tol)
-                side = source_side(fl, point=lt.position)
-            two = scene.flat_polygons()[i][2].two_sided
-            facing = side != 0 if two else side > 0
-            expect = facing & ~blk
-            keep = ~(near | amb)
-            bad = np.nonzero(keep & (ins != expect))[0]
-            assert bad.size == 0, (
-                f"polygon {i} light {k}: {bad.size} disagreements, e.g. x={x[bad[0]].tolist()} "
-                f"lit-fragment={bool(ins[bad[0]])} oracle-lit={bool(expect[bad[0]])}"
-            )
-            checked += int(keep.sum())
-            skipped += int((~keep).sum())
-        if camera:
-            cam = scene.camera
-            f = (cam.target - cam.eye) / np.linalg.norm(cam.target - cam.eye)
-            p0 = cam.eye + topo.near * f
-            rings = [
-                fragment_polygons(topo, int(q))
-                for q in topo.select(VISIBLE)
-                if topo.frag_polygon[q] == i
-            ]
-            ins, near = in_rings(fl, rings, x, tol)
-            blk, amb = blocked(fls, x, i, point=cam.eye, tol=tol, near=(f, p0))
-            z = (x - p0) @ f
-            cov, cnear = covered_by_lower_coplanar(fls, i, x, tol)
-            expect = ~blk & ~cov & (z >= 0) & (source_side(fl, point=cam.eye) != 0)
-            keep = ~(near | amb | cnear | (np.abs(z) <= tol))
-            bad = np.nonzero(keep & (ins != expect))[0]
-            assert bad.size == 0, (
-                f"polygon {i} camera: {bad.size} disagreements, e.g. x={x[bad[0]].tolist()} "
-                f"visible-fragment={bool(ins[bad[0]])} oracle-seen={bool(expect[bad[0]])}"
-            )
-            checked += int(keep.sum())
-    return checked, skipped
 
 
 @pytest.mark.parametrize("name", SMALL)

@@ -11,11 +11,11 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from builders import box, make_scene, quad
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-from oracle_raycast_visibility import box, make_scene, quad
-from test_topology import oracle_check
 
+from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import compute_topology, lit_areas, polygon_areas
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)

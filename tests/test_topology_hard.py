@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from oracle_raycast_visibility import box, make_scene, poly, quad
-from test_topology import oracle_check
+from builders import box, make_scene, poly, quad
 
+from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import compute_shadows, compute_topology, lit_areas, polygon_areas
 
 FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))

@@ -14,8 +14,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from builders import box, make_scene, poly, quad
 from harness import Case
-from oracle_raycast_visibility import box, make_scene, poly, quad
 
 from jaxshade.scene import Bump, Material, Polygon, Scene
 from jaxshade.topology import lit_areas, polygon_areas

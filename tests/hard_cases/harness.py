@@ -4,8 +4,9 @@ A :class:`Case` is a named scene builder plus what the scene is expected to do. 
 checks, in order (``README.md`` in this folder has the why of every tolerance):
 
 (a) **topology**: the exact clipper's fragments agree with an independent ray-casting oracle
-    at random points (``test_topology.oracle_check``), lit areas lie in [0, polygon area], the
-    vertices recomputed from their plane labels agree with the clipper's snapped ones, and the
+    at random points (``jaxshade.testing.visibility_oracle.oracle_check``), lit areas lie in
+    [0, polygon area], the vertices recomputed from their plane labels agree with the clipper's
+    snapped ones, and the
     case's own closed-form invariants hold (``Case.invariants``);
 (b) **values**: the float64 JAX image equals ``render_reference`` to ``VALUE_ATOL`` per pixel;
 (c) **float32**: the float32 JAX image is finite and within ``Case.f32_atol`` of float64 —
@@ -55,12 +56,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from helpers import assert_allclose_with_report
-from test_topology import oracle_check
 
 from jaxshade import Renderer
 from jaxshade.params import RenderParams
 from jaxshade.reference import render_reference
 from jaxshade.scene import DirectionalLight, PointLight, Scene
+from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import Topology, compute_topology, lit_areas, polygon_areas
 from jaxshade.topology.types import VISIBLE
 

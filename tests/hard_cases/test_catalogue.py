@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from builders import make_scene, quad
 from catalogue import BY_NAME, CASES, FLOOR, shadow_edge_through_vertex
 from harness import (
     Case,
@@ -29,7 +30,6 @@ from harness import (
     trace_count,
     with_light,
 )
-from oracle_raycast_visibility import make_scene, quad
 
 from jaxshade import Renderer
 from jaxshade._fit import fit, select_light_position
