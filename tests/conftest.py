@@ -47,6 +47,14 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
         "test_generators_make_valid_scenes_of_each_kind",
         "test_support_package_does_not_need_hypothesis",
     ),
+    "tests/test_bump.py": (  # JAX vs reference per mode x interpolant, one gradient, errors
+        "test_bump_normal_matches_reference[shape0-blinn-bilinear]",
+        "test_bump_normal_matches_reference[shape0-blinn-bicubic]",
+        "test_bump_normal_matches_reference[shape0-scale_invariant-bilinear]",
+        "test_bump_normal_matches_reference[shape0-scale_invariant-bicubic]",
+        "test_table_gradient_matches_reference_finite_differences[blinn-bicubic-1.2]",
+        "test_bad_arguments_raise",
+    ),
     "tests/hard_cases/test_catalogue.py": (
         "test_harness_rejects_a_wrong_closed_form",
         "test_harness_refuses_a_central_fd_across_a_topology_event",
