@@ -34,16 +34,6 @@ def _no_persistent_cache(monkeypatch):
     monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
 
 
-def small(scene, size=SIZE):
-    return scene.with_size(size)
-
-
-def with_light(scene, k, light):
-    return dataclasses.replace(
-        scene, lights=tuple(light if i == k else lt for i, lt in enumerate(scene.lights))
-    )
-
-
 def render(scene) -> np.ndarray:
     r = Renderer(scene)
     return np.asarray(r(r.params0), dtype=np.float64)
@@ -59,11 +49,11 @@ def run_cli(capsys, *argv):
 def cube(tmp_path_factory, data_dir):
     """cube-on-floor at SIZE², its file, and a .npy target with the light moved by ~12 %."""
     d = tmp_path_factory.mktemp("cube")
-    scene = small(load_scene(data_dir / "cube-on-floor.json"))
+    scene = load_scene(data_dir / "cube-on-floor.json").with_size(SIZE)
     save_scene(scene, d / "scene.json")
     light = scene.lights[0]
     truth = light.position + np.array([0.45, -0.35, 0.3])
-    target = render(with_light(scene, 0, dataclasses.replace(light, position=truth)))
+    target = render(scene.with_light(0, position=truth))
     np.save(d / "target.npy", target)
     write_image(d / "target.png", target)
     return scene, d, truth, target
@@ -100,14 +90,13 @@ def test_fit_light_noise_sigma_reports_cramer_rao(cube, capsys):
     assert std.shape == (3,) and np.all(std > 0)
     # the bound is σ times a fixed matrix: independently, a central finite-difference
     # Jacobian of the render w.r.t. the position gives the same bound (5 % for FD error)
-    light = scene.lights[0]
     h = 1e-4 * scene.diagonal
     cols = []
     for i in range(3):
         e = np.zeros(3)
         e[i] = h
-        plus = render(with_light(scene, 0, dataclasses.replace(light, position=truth + e)))
-        minus = render(with_light(scene, 0, dataclasses.replace(light, position=truth - e)))
+        plus = render(scene.with_light(0, position=truth + e))
+        minus = render(scene.with_light(0, position=truth - e))
         cols.append(((plus - minus) / (2 * h)).ravel())
     jac = np.stack(cols, axis=1)
     fd_std = 0.01 * np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)))
@@ -116,7 +105,7 @@ def test_fit_light_noise_sigma_reports_cramer_rao(cube, capsys):
 
 @pytest.mark.slow
 def test_fit_light_directional_recovers_direction(tmp_path, data_dir, capsys):
-    scene = small(load_scene(data_dir / "two-lights.json"))
+    scene = load_scene(data_dir / "two-lights.json").with_size(SIZE)
     save_scene(scene, tmp_path / "scene.json")
     light = scene.lights[1]
     d0 = light.direction / np.linalg.norm(light.direction)
@@ -124,7 +113,7 @@ def test_fit_light_directional_recovers_direction(tmp_path, data_dir, capsys):
     axis = np.array([1.0, -1.0, 0.0]) / np.sqrt(2.0)
     a = 0.2
     truth = d0 * np.cos(a) + np.cross(axis, d0) * np.sin(a) + axis * (axis @ d0) * (1 - np.cos(a))
-    target = render(with_light(scene, 1, dataclasses.replace(light, direction=truth * 1.7)))
+    target = render(scene.with_light(1, direction=truth * 1.7))
     np.save(tmp_path / "target.npy", target)
     rc, out, err = run_cli(
         capsys, "fit-light", str(tmp_path / "scene.json"), str(tmp_path / "target.npy"),
@@ -214,7 +203,7 @@ def smooth_table(rng, shape) -> np.ndarray:
 def bump_scene(tmp_path_factory, data_dir):
     """bump-plane with three point lights and a coarse 8×8 table (zeros in the file)."""
     d = tmp_path_factory.mktemp("bump")
-    scene = small(load_scene(data_dir / "bump-plane.json"), BUMP_SIZE)
+    scene = load_scene(data_dir / "bump-plane.json").with_size(BUMP_SIZE)
     truth = smooth_table(np.random.default_rng(3), (TABLE, TABLE))
     mats = dict(scene.materials)
     b = mats["bricks"].bump

@@ -49,14 +49,9 @@ DATA_SCENES = (
 )
 
 
-def small(scene, size=SMALL):
-    cam = dataclasses.replace(scene.camera, width=size, height=size)
-    return dataclasses.replace(scene, camera=cam)
-
-
 @pytest.fixture(scope="module")
 def scenes(data_dir):
-    return {name: small(load_scene(data_dir / f"{name}.json")) for name in DATA_SCENES}
+    return {name: load_scene(data_dir / f"{name}.json").with_size(SMALL) for name in DATA_SCENES}
 
 
 @pytest.mark.parametrize("name", DATA_SCENES)
@@ -123,9 +118,7 @@ def _light_case(scene, k, field):
         return {"lights": {k: x}}
 
     def make_scene(x):
-        lights = list(scene.lights)
-        lights[k] = dataclasses.replace(lights[k], **{field: np.asarray(x)})
-        return dataclasses.replace(scene, lights=tuple(lights))
+        return scene.with_light(k, **{field: x})
 
     return sel_jax, sel_ref, make_scene, np.asarray(getattr(scene.lights[k], field))
 
@@ -138,7 +131,7 @@ def _eye_case(scene):
         return {"eye": x}
 
     def make_scene(x):
-        return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=x))
+        return scene.with_eye(x)
 
     return sel_jax, sel_ref, make_scene, np.asarray(scene.camera.eye)
 
@@ -164,7 +157,7 @@ def _case(scene, what):
 
 @pytest.mark.parametrize(("name", "what", "h"), DISCONTINUOUS)
 def test_gradient_matches_reference_fd_discontinuous(scenes, name, what, h):
-    scene = small(scenes[name], 32)
+    scene = scenes[name].with_size(32)
     topo = compute_topology(scene)
     sel_jax, sel_ref, make_scene, x0 = _case(scene, what)
     assert _same_topology(scene, topo, make_scene, x0, h), "FD step crosses a topology event"
@@ -180,7 +173,7 @@ def test_gradient_matches_reference_fd_discontinuous(scenes, name, what, h):
 
 def test_gradient_continuous_intensity_and_ambient(scenes):
     """Intensity and ambient enter linearly: no edge moves; FD is exact up to roundoff."""
-    scene = small(scenes["two-lights"], 32)
+    scene = scenes["two-lights"].with_size(32)
     topo = compute_topology(scene)
     r = Renderer(scene, topo)
     k = next(i for i, lt in enumerate(scene.lights) if hasattr(lt, "intensity"))
@@ -194,9 +187,7 @@ def test_gradient_continuous_intensity_and_ambient(scenes):
     jac = np.asarray(jax.jacfwd(img_of)(jnp.asarray(x0)))
 
     def ref_of(x):
-        lights = list(scene.lights)
-        lights[k] = dataclasses.replace(lights[k], intensity=float(x[0]))
-        s = dataclasses.replace(scene, lights=tuple(lights), ambient=float(x[1]))
+        s = dataclasses.replace(scene.with_light(k, intensity=x[0]), ambient=float(x[1]))
         return render_reference(s, topo)
 
     fd = central_fd(ref_of, x0, 1e-4)
@@ -243,7 +234,7 @@ def test_min_sizes_let_different_scenes_share_one_compilation(scenes):
     """Two different scenes (different polygon counts and topologies) padded to common
     ``min_sizes`` trace ``_render`` once between them, and both still equal the reference."""
     import jaxshade._render as render_mod
-    holes, cube = small(scenes["holes"], 16), small(scenes["cube-on-floor"], 16)
+    holes, cube = scenes["holes"].with_size(16), scenes["cube-on-floor"].with_size(16)
     assert len(holes.flat_polygons()) != len(cube.flat_polygons())
     sizes = dict(polygons=32, planes=128, vertices=256, edges=256, fragments=64, slots=1024)
     before = render_mod.TRACE_COUNT[0]
@@ -318,7 +309,7 @@ def test_first_render_is_one_compiled_program(scenes):
     the bucket is cold."""
     import jaxshade._render as render_mod
 
-    scene = small(scenes["two-lights"], 18)
+    scene = scenes["two-lights"].with_size(18)
     compiles = []
 
     def on(name, secs, **kwargs):
@@ -346,7 +337,7 @@ def _moved_light(r, delta):
 def test_stale_topology_raises_in_eager_calls_only(scenes):
     """issue 14: a light moved by 1.1 units changes the topology; an eager call says so
     (TopologyError) instead of returning a wrong image; traced calls are not checked."""
-    scene = small(scenes["cube-on-floor"], 20)
+    scene = scenes["cube-on-floor"].with_size(20)
     r = Renderer(scene)
     far = _moved_light(r, [1.1, 1.1, 1.1])
     assert not r.holds(far)
@@ -375,7 +366,7 @@ def test_slot_overflow_is_a_value_and_rebucketing_fixes_it(scenes):
     slots suffice; an eager call re-buckets by itself and stays exact."""
     from jaxshade.raster import ExactCoverage
 
-    scene = small(scenes["cube-on-floor"], 20)
+    scene = scenes["cube-on-floor"].with_size(20)
     r = Renderer(scene, coverage=ExactCoverage(throw=False), slot_margin=1.0)
     assert bool(r.validity(r.params0).ok)
     assert r.rebucketed(r.params0) is r

@@ -95,11 +95,6 @@ CASES = {
 }
 
 
-def _small(scene):
-    cam = dataclasses.replace(scene.camera, width=SIZE, height=SIZE)
-    return dataclasses.replace(scene, camera=cam)
-
-
 def _light_leaf(p):
     lt = p.lights[0]
     return lt.position if hasattr(lt, "position") else lt.direction
@@ -111,7 +106,7 @@ def _set_light(p, x):
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_hard_case_values_and_finite_gradients(name):
-    scene = _small(CASES[name]())
+    scene = CASES[name]().with_size(SIZE)
     topo = compute_topology(scene)
     ref = render_reference(scene, topo)
     results = {}

@@ -13,8 +13,6 @@ The JAX renderer interpolates vertex normals with mean value coordinates
 
 from __future__ import annotations
 
-import dataclasses
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -172,9 +170,7 @@ def test_smooth_ngons_gradient_matches_reference_fd(scene, what, h):
             return render_reference(scene, topo, lights={0: x})
 
         def moved(x):
-            return dataclasses.replace(
-                scene, lights=(dataclasses.replace(scene.lights[0], position=x),
-                               scene.lights[1]))
+            return scene.with_light(0, position=x)
     else:
         x0 = np.asarray(scene.camera.eye)
 
@@ -185,7 +181,7 @@ def test_smooth_ngons_gradient_matches_reference_fd(scene, what, h):
             return render_reference(scene, topo, eye=x)
 
         def moved(x):
-            return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=x))
+            return scene.with_eye(x)
     for i in range(3):
         for s in (-h, h):
             e = np.zeros(3)

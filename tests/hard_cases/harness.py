@@ -60,7 +60,7 @@ from helpers import assert_allclose_with_report
 from jaxshade import Renderer
 from jaxshade.params import RenderParams
 from jaxshade.reference import render_reference
-from jaxshade.scene import DirectionalLight, PointLight, Scene
+from jaxshade.scene import PointLight, Scene
 from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import Topology, compute_topology, lit_areas, polygon_areas
 from jaxshade.topology.types import VISIBLE
@@ -145,12 +145,6 @@ class Case:
 # ----------------------------------------------------------------------------- small utilities
 
 
-def small(scene: Scene, size: int = SIZE) -> Scene:
-    """The scene with its camera resized to size x size pixels (same field of view)."""
-    cam = dataclasses.replace(scene.camera, width=size, height=size)
-    return dataclasses.replace(scene, camera=cam)
-
-
 def light_value(scene: Scene, k: int) -> np.ndarray:
     """The differentiated parameter of light k: a point light's position, else its direction."""
     lt = scene.lights[k]
@@ -159,28 +153,14 @@ def light_value(scene: Scene, k: int) -> np.ndarray:
 
 def with_light(scene: Scene, k: int, x) -> Scene:
     """The scene with light k's position (point) or travel direction (directional) set to x."""
-    x = np.asarray(x, dtype=np.float64)
-    lt = scene.lights[k]
-    new = (
-        PointLight(x, lt.intensity)
-        if isinstance(lt, PointLight)
-        else DirectionalLight(x, lt.irradiance)
-    )
-    return dataclasses.replace(
-        scene, lights=tuple(new if i == k else o for i, o in enumerate(scene.lights))
-    )
-
-
-def with_eye(scene: Scene, eye) -> Scene:
-    cam = dataclasses.replace(scene.camera, eye=np.asarray(eye, dtype=np.float64))
-    return dataclasses.replace(scene, camera=cam)
+    field = "position" if isinstance(scene.lights[k], PointLight) else "direction"
+    return scene.with_light(k, **{field: x})
 
 
 def with_tables(scene: Scene, tables) -> Scene:
     """The scene with the bump tables of its bump materials (in ``bump_tables`` order) replaced."""
     mats = dict(scene.materials)
-    names = [n for n, m in scene.materials.items() if m.bump is not None]
-    for name, t in zip(names, tables, strict=True):
+    for name, t in zip(scene.bump_material_names(), tables, strict=True):
         b = dataclasses.replace(mats[name].bump, table=np.asarray(t, dtype=np.float64))
         mats[name] = dataclasses.replace(mats[name], bump=b)
     return dataclasses.replace(scene, materials=mats)
@@ -200,7 +180,7 @@ def topology_key(topo: Topology) -> tuple:
 def topology_key_at(scene: Scene, k: int, light=None, eye=None) -> tuple:
     """:func:`topology_key` of the clipper's topology with light k and/or the eye moved."""
     s = scene if light is None else with_light(scene, k, light)
-    s = s if eye is None else with_eye(s, eye)
+    s = s if eye is None else s.with_eye(eye)
     return topology_key(compute_topology(s))
 
 
@@ -589,7 +569,7 @@ def check_case(
         A dict of measured numbers (errors, timings, the padded sizes) for reports.
     """
     t0 = time.perf_counter()
-    scene = small(case.build(), size)
+    scene = case.build().with_size(size)
     topo = compute_topology(scene)
     report: dict[str, Any] = {"name": case.name}
     report.update(check_topology(case, scene, topo))

@@ -18,6 +18,7 @@ import pytest
 from builders import make_scene, quad
 from catalogue import BY_NAME, CASES, FLOOR, shadow_edge_through_vertex
 from harness import (
+    SIZE,
     Case,
     _compare_leaf,
     check_case,
@@ -26,7 +27,6 @@ from harness import (
     compile_count,
     compiled_keys,
     reference_loss,
-    small,
     trace_count,
     with_light,
 )
@@ -93,7 +93,7 @@ def test_harness_rejects_a_wrong_closed_form():
         raise AssertionError("closed form violated")  # stands for any false invariant
 
     case = dataclasses.replace(BY_NAME["sliver"], invariants=(wrong,))
-    scene = small(case.build())
+    scene = case.build().with_size(SIZE)
     with pytest.raises(AssertionError, match="closed form violated"):
         check_topology(case, scene, compute_topology(scene))
 
@@ -102,7 +102,7 @@ def test_harness_refuses_a_central_fd_across_a_topology_event():
     # the light in the wall's plane: any move of the light changes the topology, so a case
     # claiming smoothness there must be told so (not silently pass or skip)
     case = dataclasses.replace(BY_NAME["light-in-plane"], fd="smooth")
-    scene = small(case.build())
+    scene = case.build().with_size(SIZE)
     topo = compute_topology(scene)
     zero = (np.zeros(3), np.zeros(3), ())
     with pytest.raises(AssertionError, match="topology changes within the light FD stencil"):
@@ -125,7 +125,7 @@ def _sticks_meeting_on_the_symmetry_plane():
 
 def test_harness_reports_a_kink_instead_of_a_gradient_mismatch():
     case = Case("kink", _sticks_meeting_on_the_symmetry_plane, "edge on a pixel boundary")
-    scene = small(case.build())
+    scene = case.build().with_size(SIZE)
     topo = compute_topology(scene)
     x0, e0 = scene.lights[0].position, np.array(scene.camera.eye)
     f0 = reference_loss(scene, topo, 0, x0, e0)
@@ -157,7 +157,7 @@ def test_every_case_is_named_and_described():
 def test_fit_light_across_the_topology_event():
     # start on one side of the event of "shadow-edge-through-vertex", target on the other:
     # the fit must refresh the topology at least once and still recover the light
-    base = small(shadow_edge_through_vertex())
+    base = shadow_edge_through_vertex().with_size(SIZE)
     x_event = base.lights[0].position
     truth, start = x_event + [0.12, 0.03, 0.05], x_event + [-0.12, -0.02, -0.04]
     target_r = Renderer(with_light(base, 0, truth), dtype=jnp.float64)
