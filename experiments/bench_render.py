@@ -92,9 +92,9 @@ def load_bench_scene(name: str):
 
 
 def resized(scene, size: int):
-    """The scene with a size x size camera (same view)."""
-    cam = dataclasses.replace(scene.camera, width=int(size), height=int(size))
-    return dataclasses.replace(scene, camera=cam)
+    """The scene with a size x size camera (same view): ``scene.with_size(size)``, kept for the
+    experiments that import it."""
+    return scene.with_size(size)
 
 
 def _light0_leaf(p):
@@ -178,7 +178,7 @@ def bench_case(scene, name: str, size: int, dtype, repeat: int, ref_repeat: int,
     from jaxshade.reference import render_reference
     from jaxshade.topology import compute_topology
 
-    scene = resized(scene, size)
+    scene = scene.with_size(size)
     t0 = time.perf_counter()
     topo = compute_topology(scene)
     t_topo = time.perf_counter() - t0
@@ -293,7 +293,7 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     from jaxshade.geometry import project
     from jaxshade.topology import compute_topology
 
-    scene = resized(scene, size)
+    scene = scene.with_size(size)
     topo = compute_topology(scene)
     r = Renderer(scene, topo, dtype=dtype)
     p0 = r.params0
