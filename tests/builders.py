@@ -52,29 +52,60 @@ def box(lo, hi, *, inward=False) -> list[Polygon]:
     return faces
 
 
-def make_scene(groups, lights, *, eye=(0.0, -8.0, 5.0), target=(0.0, 0.0, 0.0)) -> Scene:
+def rect(x0, y0, x1, y1, z=0.0) -> np.ndarray:
+    """(4, 3) vertices of an axis-aligned rectangle at height z, counter-clockwise seen from
+    above (+z front)."""
+    return np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], dtype=float)
+
+
+def make_scene(
+    groups,
+    lights,
+    *,
+    eye=(0.0, -8.0, 5.0),
+    target=(0.0, 0.0, 0.0),
+    size: int = 64,
+    fov: float = 40.0,
+    ambient: float = 0.1,
+    background: float = 0.0,
+    materials: dict[str, Material] | None = None,
+    object_materials=None,
+    name: str = "t",
+) -> Scene:
     """groups: list of lists of polygons (one object each); lights: ("point", xyz, I) or
-    ("dir", d, E) tuples."""
+    ("dir", d, E) tuples, or :class:`PointLight` / :class:`DirectionalLight` objects.
+
+    ``materials`` defaults to one grey material "m"; ``object_materials`` (one name per group)
+    defaults to "m" for every object. The camera looks from ``eye`` at ``target`` (+z up) with a
+    ``fov`` degree vertical field of view, ``size`` x ``size`` pixels.
+    """
+    mats = materials or {"m": Material(albedo=np.array([0.8, 0.8, 0.8]))}
+    names = ["m"] * len(groups) if object_materials is None else list(object_materials)
     objs = tuple(
-        SceneObject(name=f"o{k}", material="m", polygons=tuple(g)) for k, g in enumerate(groups)
+        SceneObject(name=f"o{k}", material=m, polygons=tuple(g))
+        for k, (g, m) in enumerate(zip(groups, names, strict=True))
     )
     ls = []
-    for kind, v, s in lights:
+    for light in lights:
+        if isinstance(light, (PointLight, DirectionalLight)):
+            ls.append(light)
+            continue
+        kind, v, s = light
         v = np.asarray(v, dtype=np.float64)
         ls.append(PointLight(v, s) if kind == "point" else DirectionalLight(v, s))
     cam = Camera(
         eye=np.asarray(eye, float),
         target=np.asarray(target, float),
         up=np.array([0.0, 0.0, 1.0]),
-        fov_y_deg=40.0,
-        width=64,
-        height=64,
+        fov_y_deg=fov,
+        width=size,
+        height=size,
     )
     return Scene(
-        name="t",
-        ambient=0.1,
-        background=0.0,
-        materials={"m": Material(albedo=np.array([0.8, 0.8, 0.8]))},
+        name=name,
+        ambient=ambient,
+        background=background,
+        materials=mats,
         objects=objs,
         lights=tuple(ls),
         camera=cam,

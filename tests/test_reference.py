@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from builders import make_scene as build_scene
+from builders import rect as quad
 from oracle_raycast_image import project_points, raycast_image
 
 from jaxshade.io import load_scene
@@ -46,11 +48,6 @@ from jaxshade.topology import compute_topology
 # --- scene building helpers -------------------------------------------------------------------
 
 
-def quad(x0, y0, x1, y1, z=0.0):
-    """An axis-aligned rectangle at height z, counter-clockwise seen from above (+z front)."""
-    return np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], dtype=float)
-
-
 def make_scene(
     polys,
     lights,
@@ -63,20 +60,21 @@ def make_scene(
     background=0.05,
     materials=None,
 ):
-    """``polys``: list of (Polygon, material name); materials default to a grey 'm'."""
-    materials = materials or {"m": Material(albedo=np.array([0.8, 0.6, 0.4]))}
-    objects = tuple(
-        SceneObject(name=f"o{i}", material=mat, polygons=(p,)) for i, (p, mat) in enumerate(polys)
+    """``polys``: list of (Polygon, material name), one object each; materials default to a
+    grey 'm'. :func:`builders.make_scene` with this file's camera and shading defaults."""
+    return build_scene(
+        [[p] for p, _ in polys],
+        lights,
+        object_materials=[m for _, m in polys],
+        eye=eye,
+        target=target,
+        size=size,
+        fov=fov,
+        ambient=ambient,
+        background=background,
+        materials=materials or {"m": Material(albedo=np.array([0.8, 0.6, 0.4]))},
+        name="test",
     )
-    cam = Camera(
-        eye=np.array(eye, dtype=float),
-        target=np.array(target, dtype=float),
-        up=np.array([0.0, 0.0, 1.0]),
-        fov_y_deg=fov,
-        width=size,
-        height=size,
-    )
-    return Scene("test", ambient, background, materials, objects, tuple(lights), cam)
 
 
 def polygon_fragments(scene):
@@ -221,28 +219,12 @@ def test_light_below_floor_and_back_face_give_ambient():
     # the floor flipped (seen from its back), the light above: one-sided, so ambient only
     flipped = Polygon(quad(-10, -10, 10, 10)[::-1])
     s2 = one_pixel_scene([PointLight(np.array([0.0, 0.0, 2.0]), 10.0)], Material(albedo=rho))
-    s2 = Scene(
-        s2.name,
-        s2.ambient,
-        0.0,
-        s2.materials,
-        (SceneObject("floor", "m", (flipped,)),),
-        s2.lights,
-        s2.camera,
-    )
+    s2 = replace(s2, objects=(SceneObject("floor", "m", (flipped,)),))
     img = render_fragments(s2, polygon_fragments(s2))
     np.testing.assert_allclose(img[0, 0], rho * 0.1, rtol=1e-14)
     # two-sided: the seen (back) side is lit by the light on the eye's side, E = 10/4, cos = 1
     two = Polygon(quad(-10, -10, 10, 10)[::-1], two_sided=True)
-    s3 = Scene(
-        s2.name,
-        s2.ambient,
-        0.0,
-        s2.materials,
-        (SceneObject("floor", "m", (two,)),),
-        s2.lights,
-        s2.camera,
-    )
+    s3 = replace(s2, objects=(SceneObject("floor", "m", (two,)),))
     img = render_fragments(s3, polygon_fragments(s3))
     np.testing.assert_allclose(img[0, 0], rho * (0.1 + 2.5), rtol=1e-14)
 
@@ -437,16 +419,11 @@ def test_reference_matches_raycast_with_shadows_and_occlusion(lights):
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
-def small(scene, size=32):
-    cam = scene.camera
-    return replace(scene, camera=replace(cam, width=size, height=size))
-
-
 @pytest.mark.parametrize(
     "name", ["cube-on-floor", "two-lights", "four-lights", "holes", "interpenetrating", "cyclic"]
 )
 def test_reference_matches_raycast_end_to_end(name):
-    scene = small(load_scene(DATA / f"{name}.json"))
+    scene = load_scene(DATA / f"{name}.json").with_size(32)
     topo = compute_topology(scene)
     frags = fragments_from_topology(topo, topo.vertex_xyz)
     compare_with_oracle(scene, frags)
@@ -477,7 +454,7 @@ def test_reference_matches_raycast_end_to_end_built(build):
 def test_overrides_at_fixed_topology_match_a_fresh_topology():
     # move the light and the eye a little: the topology stays the same, so rendering the old
     # topology with overrides must equal rendering the moved scene from scratch
-    scene = small(load_scene(DATA / "cube-on-floor.json"))
+    scene = load_scene(DATA / "cube-on-floor.json").with_size(32)
     topo = compute_topology(scene)
     base = render_reference(scene, topo)
     light = scene.lights[0]
@@ -485,11 +462,7 @@ def test_overrides_at_fixed_topology_match_a_fresh_topology():
 
     new_pos = light.position + np.array([0.03, -0.02, 0.05])
     new_eye = scene.camera.eye + np.array([0.02, 0.01, -0.03])
-    moved = replace(
-        scene,
-        lights=(PointLight(new_pos, light.intensity),),
-        camera=replace(scene.camera, eye=new_eye),
-    )
+    moved = scene.with_light(0, position=new_pos).with_eye(new_eye)
     fresh_topo = compute_topology(moved)
     assert fresh_topo.signature()[5:] == topo.signature()[5:]  # same fragments and labels
     fresh = render_reference(moved, fresh_topo)
@@ -499,7 +472,7 @@ def test_overrides_at_fixed_topology_match_a_fresh_topology():
 
 
 def test_lights_override_errors():
-    scene = small(load_scene(DATA / "cube-on-floor.json"))
+    scene = load_scene(DATA / "cube-on-floor.json").with_size(32)
     topo = compute_topology(scene)
     with pytest.raises(ValueError, match="no light 3"):
         render_reference(scene, topo, lights={3: np.zeros(3)})
@@ -536,7 +509,7 @@ def test_bump_normal_single_pixel_hand_value():
 
 @pytest.mark.parametrize("size", [64, pytest.param(256, marks=pytest.mark.slow)])
 def test_reference_render_time_cube(size, capsys):
-    scene = small(load_scene(DATA / "cube-on-floor.json"), size)
+    scene = load_scene(DATA / "cube-on-floor.json").with_size(size)
     topo = compute_topology(scene)
     t0 = time.perf_counter()
     img = render_reference(scene, topo)
