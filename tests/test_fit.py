@@ -180,6 +180,13 @@ def point_target(position=TRUE_POSITION, intensity=4.0):
     return ToyPointModel.for_cell(cell_of(p)).image(p)
 
 
+def fit_position(cell, p0, **kw):
+    """``fit`` of light 0's position on the toy model of ``cell`` against ``point_target()``."""
+    return fit(
+        ToyPointModel.for_cell(cell), p0, point_target(), select=select_light_position(0), **kw
+    )
+
+
 def angle_between(a, b):
     a, b = np.asarray(a), np.asarray(b)
     return float(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
@@ -370,26 +377,11 @@ def test_start_two_topology_changes_away_converges():
 
 def test_max_refresh_exhausted_is_reported():
     p0 = point([0.12, 0.5, 1.8])
-    res = fit(
-        ToyPointModel.for_cell(0),
-        p0,
-        point_target(),
-        select=select_light_position(0),
-        solver=LM,
-        max_refresh=0,
-        throw=False,
-    )
+    res = fit_position(0, p0, solver=LM, max_refresh=0, throw=False)
     assert not res.topology_stable and not res.succeeded and res.topology_updates == 0
     assert res.model.signature != ("toy-point", 0)  # the topology at the returned estimate
     with pytest.raises(FitError, match="max_refresh=0"):
-        fit(
-            ToyPointModel.for_cell(0),
-            p0,
-            point_target(),
-            select=select_light_position(0),
-            solver=LM,
-            max_refresh=0,
-        )
+        fit_position(0, p0, solver=LM, max_refresh=0)
 
 
 # --- solver outcomes ----------------------------------------------------------------------------
@@ -397,35 +389,22 @@ def test_max_refresh_exhausted_is_reported():
 
 def test_throw_false_reports_failure_and_throw_true_raises():
     p0 = point([0.37, 0.5, 1.8])
-    kw = dict(select=select_light_position(0), solver=LM, max_steps=1)
-    res = fit(ToyPointModel.for_cell(2), p0, point_target(), throw=False, **kw)
+    kw = dict(solver=LM, max_steps=1)
+    res = fit_position(2, p0, throw=False, **kw)
     assert res.result == optx.RESULTS.nonlinear_max_steps_reached
     assert res.iterations == 1 and not res.succeeded
     with pytest.raises(FitError, match="maximum number of steps") as info:
-        fit(ToyPointModel.for_cell(2), p0, point_target(), **kw)
+        fit_position(2, p0, **kw)
     assert info.value.result.result == optx.RESULTS.nonlinear_max_steps_reached
 
 
 def test_solver_api_chosen_from_type_and_bad_solver_rejected():
     p0 = point([0.37, 0.5, 1.8])
     for solver in (optx.GaussNewton(rtol=1e-12, atol=1e-12), optx.NonlinearCG(1e-10, 1e-10)):
-        res = fit(
-            ToyPointModel.for_cell(2),
-            p0,
-            point_target(),
-            select=select_light_position(0),
-            solver=solver,
-            max_steps=2000,
-        )
+        res = fit_position(2, p0, solver=solver, max_steps=2000)
         np.testing.assert_allclose(res.value, TRUE_POSITION, atol=1e-6)
     with pytest.raises(TypeError, match="Bisection"):
-        fit(
-            ToyPointModel.for_cell(2),
-            p0,
-            point_target(),
-            select=select_light_position(0),
-            solver=optx.Bisection(rtol=1e-3, atol=1e-3),
-        )
+        fit_position(2, p0, solver=optx.Bisection(rtol=1e-3, atol=1e-3))
 
 
 def test_bad_arguments_raise_with_the_bad_value():

@@ -15,6 +15,7 @@ must contain besides the file's name, written by hand from the readers' document
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import struct
 import zlib
@@ -25,34 +26,20 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 WIDTH, HEIGHT = 16, 12  # the base scene's camera: not square, so a swapped size is caught
 
-BASE = {
-    "format": "jaxshade.scene/1",
-    "name": "bad-inputs-base",
-    "ambient": 0.1,
-    "background": 0.0,
-    "materials": {
-        "floor": {"albedo": [0.8, 0.8, 0.8]},
-        "bumpy": {
-            "albedo": [0.7, 0.6, 0.5],
-            "bump": {"table": [[0.0, 1.0], [1.0, 0.0]], "repeat": [2, 2], "scale": 0.05,
-                     "mode": "blinn"},
-        },
-    },
-    "objects": [
-        {"name": "floor", "material": "floor",
-         "polygons": [{"vertices": [[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]]}]},
-        {"name": "tile", "material": "bumpy",
-         "polygons": [{"vertices": [[-0.5, -0.5, 1], [0.5, -0.5, 1], [0.5, 0.5, 1],
-                                    [-0.5, 0.5, 1]],
-                       "uv": [[0, 0], [1, 0], [1, 1], [0, 1]]}]},
-    ],
-    "lights": [
-        {"type": "point", "position": [1, 1, 4], "intensity": 10},
-        {"type": "directional", "direction": [0, 0, -1], "irradiance": 0.5},
-    ],
-    "camera": {"eye": [0, -6, 4], "target": [0, 0, 0.5], "up": [0, 0, 1], "fov_y_deg": 40,
-               "width": WIDTH, "height": HEIGHT},
-}
+def _bad_scenes_base() -> dict:
+    """A copy of ``tests/bad_scenes/make_bad_scenes.py``'s valid base scene (the same two
+    objects, two lights and camera), loaded by file: both scripts also run on their own."""
+    spec = importlib.util.spec_from_file_location(
+        "_make_bad_scenes", HERE.parent / "bad_scenes" / "make_bad_scenes.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return copy.deepcopy(module.BASE)
+
+
+BASE = _bad_scenes_base()
+BASE["name"] = "bad-inputs-base"
+BASE["camera"]["width"], BASE["camera"]["height"] = WIDTH, HEIGHT
 
 
 # ----------------------------------------------------------------------------- PNG by hand
