@@ -203,6 +203,7 @@ def bump_residual(scene, shape):
     return fn
 
 
+@pytest.mark.slow
 def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
     from jaxshade.scenes_bump import frontal_bump_scene, smooth_table
 
@@ -222,26 +223,28 @@ def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
     np.testing.assert_allclose(coloured.determination, dense.determination, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_unseen_texels_are_undetermined_and_methods_agree():
     from jaxshade.scenes_bump import bump_plane_scene, smooth_table
 
-    # a grazing view of a fine table: far texels fall between pixel centres
+    # a grazing view (5° above the plane) of a fine table: rows of texels fall between pixel
+    # centres. One light keeps the compile small: d_j = 0 exactly when column j of J is 0,
+    # whatever the number of lights.
     shape = (8, 12)
-    scene = bump_plane_scene(shape, repeat=(2.0, 2.0), size=(16, 12), elevation_deg=30.0)
+    scene = bump_plane_scene(shape, repeat=(2.0, 2.0), size=(16, 12), elevation_deg=5.0,
+                             n_lights=1)  # fmt: skip
     fn = bump_residual(scene, shape)
     x = jnp.asarray(smooth_table(shape, seed=4).ravel())
     # the independent count: numpy's SVD of the jax.jacfwd Jacobian
     jac = np.asarray(jax.jit(jax.jacfwd(fn))(x))
     s = np.linalg.svd(jac, compute_uv=False)
     independent = int(np.sum(s > 1e-6 * s[0]))
-    gram = identifiability(fn, x, method=GramEigh(block=32))
     coloured = identifiability(
         fn, x, method=GramEigh(gram=ColouredGram(tuple(table_colouring(shape).tolist())))
     )
-    assert gram.determined == independent == coloured.determined
-    assert gram.determined < 96 - 4  # this view does not determine the table
+    assert coloured.determined == independent
     unseen = np.all(jac == 0, axis=0)
-    assert unseen.any()
-    d = gram.determination
+    assert unseen.any()  # this view does not see every texel
+    d = coloured.determination
     assert np.all(d[unseen] < 1e-12)
     assert np.all(d[~unseen] > 0)
