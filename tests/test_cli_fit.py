@@ -16,9 +16,8 @@ import jax
 import numpy as np
 import pytest
 
-from jaxshade import Renderer
+from jaxshade import Renderer, null_modes
 from jaxshade.cli import main
-from jaxshade.commands.fit_bump import null_modes
 from jaxshade.imagefile import write_image
 from jaxshade.io import load_scene, save_scene
 from jaxshade.scene import Bump, PointLight
@@ -28,10 +27,15 @@ jax.config.update("jax_enable_x64", True)
 SIZE = 32
 
 
+@pytest.fixture(autouse=True)
+def _no_persistent_cache(monkeypatch):
+    # the fit verbs run in this process turn the compilation cache on: keep it off, so the
+    # suite writes nothing into the user's cache folder (and compiles as it always did)
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
+
+
 def small(scene, size=SIZE):
-    return dataclasses.replace(
-        scene, camera=dataclasses.replace(scene.camera, width=size, height=size)
-    )
+    return scene.with_size(size)
 
 
 def with_light(scene, k, light):
@@ -285,8 +289,8 @@ def test_fit_bump_bad_inputs(bump_scene, capsys):
 def test_progress_only_on_a_terminal():
     import io
 
+    from jaxshade import Progress
     from jaxshade._fit import StepInfo
-    from jaxshade.commands.fit_light import Progress
 
     class Tty(io.StringIO):
         def isatty(self):
