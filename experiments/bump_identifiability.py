@@ -119,8 +119,6 @@ def fit_case(shape, repeat, size, elevation, truth, dense_block=96):
     err = res.x - truth.ravel()
     rng_t = np.ptp(truth)
     det_err = dense.project(err)
-    from jaxshade._fit.identifiability import Identifiability  # noqa: F401
-
     row = dict(elevation_deg=elevation, width=size[0], height=size[1],
                table=f"{shape[0]}x{shape[1]}", unknowns=truth.size,
                independent_determined=dense.determined, determined=res.identifiability.determined,
@@ -134,7 +132,7 @@ def fit_case(shape, repeat, size, elevation, truth, dense_block=96):
 
 
 def _null_part(v, shape):
-    from jaxshade.commands.fit_bump import null_modes
+    from jaxshade._fit import null_modes
 
     m = null_modes(shape).reshape(-1, v.size)
     return m.T @ (m @ v)

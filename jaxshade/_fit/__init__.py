@@ -4,16 +4,29 @@ A flat namespace over small modules: ``model`` (the RenderModel protocol), ``res
 ``parameterisations`` and ``select`` (what to fit and how), ``solvers`` (one optimistix solve
 per topology, and the :class:`CompiledSteps` cache), ``refresh`` (``fit``: the
 topology-refresh outer loop), ``cramer_rao``; problems built on them: ``stacked`` (several
-renders as one model) and ``bump_problem`` (the bump-table fit and its null modes).
+renders as one model) and ``bump_problem`` (the bump-table fit and its null modes); for
+tables the images only partly determine: ``identifiability`` (rank, determined subspace,
+determination map; dense SVD or JᵀJ without a dense Jacobian), ``coloured`` (a sparse J from a
+few JVPs), ``min_norm`` (minimum-norm LM), ``bump_min_norm`` (the ``fit-bump`` fit) and
+``bump_verdict``.
 """
 
+from .bump_min_norm import BumpFit as BumpFit
+from .bump_min_norm import fit_bump_table as fit_bump_table
 from .bump_problem import BumpProblem as BumpProblem
 from .bump_problem import build_problem as build_problem
 from .bump_problem import null_modes as null_modes
 from .bump_problem import remove_null as remove_null
+from .coloured import ColouredGram as ColouredGram
 from .cramer_rao import CramerRaoBound as CramerRaoBound
 from .cramer_rao import cramer_rao as cramer_rao
 from .cramer_rao import cramer_rao_bound as cramer_rao_bound
+from .identifiability import BlockGram as BlockGram
+from .identifiability import DenseSVD as DenseSVD
+from .identifiability import GramEigh as GramEigh
+from .identifiability import Identifiability as Identifiability
+from .min_norm import MinNormResult as MinNormResult
+from .min_norm import min_norm_least_squares as min_norm_least_squares
 from .model import RenderModel as RenderModel
 from .parameterisations import AbstractParameterisation as AbstractParameterisation
 from .parameterisations import Identity as Identity

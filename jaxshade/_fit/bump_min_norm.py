@@ -29,9 +29,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Float
 
+from .bump_problem import build_problem, null_modes
 from .coloured import ColouredGram, table_colouring
-from .identifiability import DEFAULT_TOLERANCE, Identifiability, GramEigh
+from .identifiability import DEFAULT_TOLERANCE, GramEigh, Identifiability
 from .min_norm import MinNormResult, min_norm_least_squares
+from .stacked import StackedModel
 
 
 @dataclass(frozen=True)
@@ -56,9 +58,7 @@ class BumpFit:
 
 
 def _residuals(scene, table_index, targets, smoothness):
-    """(image residual fn, fit residual fn, shape, n image entries) on flat tables."""
-    from ..commands.fit_bump import StackedModel, build_problem
-
+    """(image residual fn, fit residual fn, shape, n image entries, (model, params_at))."""
     model, params0, _, _ = build_problem(scene, table_index, targets, 0.0)
     images = StackedModel(model.parts)  # the images only: no pinning rows
     shape = tuple(int(s) for s in params0.bump_tables[table_index].shape)
@@ -103,8 +103,6 @@ def fit_bump_table(
     ambient). ``tolerance``: τ, relative rank tolerance on the Jacobian's singular values.
     ``max_steps``: accepted LM steps at most. ``callback(step, loss, x)`` after each step.
     """
-    from ..commands.fit_bump import null_modes
-
     image_fn, fit_fn, shape, n_img, (model, params_at) = _residuals(
         scene, table_index, targets, smoothness
     )

@@ -6,20 +6,23 @@ the scene has lights means TARGET k is the scene lit by light k alone (plus ambi
 photometric stereo. The fit starts from a flat table (zeros) of the material's table shape;
 everything but the table is held fixed.
 
-What the images determine, and how the fit pins the rest (the table's constant and, for
-even sizes, alternating patterns, which are removed from the answer): see
-:mod:`jaxshade._fit.bump_problem`, which builds the problem (:func:`jaxshade.build_problem`).
-``--smoothness W`` adds finite-difference residuals for noisy targets.
-
-Solver: :func:`jaxshade._fit.default_solver` for the table's size: dense Levenberg–Marquardt
-up to 64 unknowns, matrix-free (CG on the normal equations, JVPs and VJPs only) above, as
-for a 64 × 64 table's 4,096 unknowns. Computation is in float64.
+What the images determine: :mod:`jaxshade._fit.bump_min_norm` (the fit) and
+:mod:`jaxshade._fit.identifiability` (the rank). The fit takes minimum-norm
+Levenberg–Marquardt steps on JᵀJ (no inner iterative solve whose limit could end it), so the
+table directions the targets do not determine — the lookup's null modes (constant and, for
+even sizes, alternating patterns) and any texel no pixel sees — stay at the start (zero).
+The JSON reports ``unknowns``, ``determined`` (numerical rank of the image Jacobian at the
+solution, relative tolerance ``rank_tolerance``), ``undetermined`` and a ``verdict``
+(:mod:`jaxshade._fit.bump_verdict`); ``--uncertainty OUT.npy`` writes the (h, w) map of
+each texel's determination. ``--smoothness W`` adds finite-difference residuals for noisy
+targets. Computation is in float64.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -33,7 +36,6 @@ from . import (
     emit_json,
     finite_or_none,
     read_targets,
-    run_fit,
     use_jax,
     verb_parser,
 )
@@ -46,8 +48,8 @@ def add_parser(subparsers: Any) -> None:
         "Fit the bump table of material NAME so that renders of SCENE match the "
         "TARGETs: one TARGET = the scene lit by all its lights; one TARGET per light = TARGET k "
         "lit by light k alone plus ambient (photometric stereo). Starts from a flat table; the "
-        "table is determined only up to a constant (and, for even sizes, alternating "
-        "patterns), which are removed from the result.",
+        "components the targets do not determine (the constant, alternating patterns for "
+        "even sizes, texels no pixel sees) stay at zero; --uncertainty writes which.",
     )
     p.add_argument("scene", metavar="SCENE", help="scene JSON file")
     p.add_argument("targets", metavar="TARGET", nargs="+", help="target images (.png or .npy)")
@@ -63,6 +65,12 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--max-steps", type=int, default=256, metavar="N", help="solver steps (default 256)"
     )
+    p.add_argument("--uncertainty", default=None, metavar="OUT.npy",
+                   help="write the (h, w) determination map: 1 determined, 0 unseen")
+    p.add_argument("--rank-tolerance", type=float, default=1e-6, metavar="TAU",
+                   help="relative tolerance on the Jacobian's singular values (default 1e-6)")
+    p.add_argument("--noise-sigma", type=float, default=None, metavar="S",
+                   help="target noise standard deviation for the verdict (default: estimated)")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -87,13 +95,65 @@ def _check_args(scene: Scene, args: argparse.Namespace) -> int:
         raise InputError(f"--smoothness {w}: must be a finite number >= 0")
     if args.max_steps < 1:
         raise InputError(f"--max-steps {args.max_steps}: must be >= 1")
+    tau = args.rank_tolerance
+    if not (math.isfinite(tau) and 1e-7 <= tau < 1):
+        raise InputError(f"--rank-tolerance {tau}: must be in [1e-7, 1)")
+    s = args.noise_sigma
+    if s is not None and not (math.isfinite(s) and s > 0):
+        raise InputError(f"--noise-sigma {s}: must be a positive finite number")
     return names.index(args.material)
 
 
-def _write_table(path: str, table: np.ndarray) -> None:
+def _write_npy(path: str, array: np.ndarray) -> None:
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as f:
-            np.save(f, table)
+            np.save(f, array)
+
+
+def _fit(scene: Scene, m: int, targets: list, args: argparse.Namespace):
+    """The min-norm fit with a progress line; a one-line warning when it did not converge."""
+    from .._fit import StepInfo, fit_bump_table
+    from ..progress import Progress
+
+    with Progress(f"fit-bump {args.material}") as progress:
+        def callback(step, loss, x):
+            progress(StepInfo("step", 0, step, step, args.max_steps, loss, x))
+
+        res = fit_bump_table(scene, m, targets, smoothness=args.smoothness,
+                             tolerance=args.rank_tolerance, max_steps=args.max_steps,
+                             callback=callback)  # fmt: skip
+    if not res.solve.converged:
+        print(f"jaxshade fit-bump: warning: the fit did not converge ({res.solve.message})",
+              file=sys.stderr)
+    return res
+
+
+def _report(args, shape, res, verdict, n_targets) -> dict:
+    ident = res.images
+    out = {
+        "material": args.material,
+        "table_shape": list(shape),
+        "loss": finite_or_none(res.solve.loss),
+        "iterations": int(res.solve.iterations),
+        "seconds": float(res.solve.seconds),
+        "unknowns": ident.unknowns,
+        "determined": ident.determined,
+        "undetermined": ident.undetermined,
+        "rank_tolerance": ident.rank_tolerance,
+        "verdict": verdict.verdict,
+        # extra keys (not in the spec's list)
+        "residual_rms": finite_or_none(verdict.residual_rms),
+        "noise_sigma": verdict.sigma,
+        "converged": bool(res.solve.converged),
+        "stop": res.solve.message,
+        "targets": n_targets,
+        "smoothness": float(args.smoothness),
+        "null_modes_removed": res.null_modes,
+    }
+    for key in ("output", "uncertainty"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,38 +162,29 @@ def run(args: argparse.Namespace) -> int:
     targets = read_targets(scene, args.targets)
 
     use_jax()
-    from .._fit import build_problem, default_solver, remove_null, select_bump_table
+    from .._fit.bump_verdict import bump_verdict
 
-    model, params0, target, modes = build_problem(scene, m, targets, args.smoothness)
-    shape = tuple(int(s) for s in params0.bump_tables[m].shape)
-    solver = default_solver(shape[0] * shape[1], int(target.size))
-    result = run_fit("fit-bump", args.material, model, params0, target,
-                     select=select_bump_table(m), solver=solver, max_steps=args.max_steps)
-    table = np.asarray(remove_null(result.value, modes), dtype=np.float64)
+    res = _fit(scene, m, targets, args)
+    shape = res.table.shape
     if args.output is not None:
-        _write_table(args.output, table)
-    out = {
-        "material": args.material,
-        "table_shape": list(shape),
-        "loss": finite_or_none(result.loss),
-        "iterations": int(result.iterations),
-        "seconds": float(result.seconds),
-        # extra keys (not in the spec's list)
-        "converged": bool(result.succeeded),
-        "targets": len(targets),
-        "smoothness": float(args.smoothness),
-        "null_modes_removed": int(modes.shape[0]),
-    }
-    if args.output is not None:
-        out["output"] = args.output
+        _write_npy(args.output, np.asarray(res.table, dtype=np.float64))
+    if args.uncertainty is not None:
+        _write_npy(args.uncertainty, np.asarray(res.uncertainty, dtype=np.float64))
+    verdict = bump_verdict(res.solve.converged, res.image_loss, targets, args.noise_sigma)
+    out = _report(args, shape, res, verdict, len(targets))
     if args.json:
         emit_json(out)
         return 0
+    table = res.table
     print(f"{args.scene}: bump table of {args.material!r} ({shape[0]}x{shape[1]}) fitted to "
           f"{len(targets)} target(s)")
-    print(f"  loss {result.loss:.6g}, {out['iterations']} iterations, {out['seconds']:.2f} s")
-    print(f"  range {table.min():.6g} .. {table.max():.6g} (mean and {modes.shape[0] - 1} "
-          "alternating patterns removed)")
-    if args.output is not None:
-        print(f"  table written to {args.output}")
+    print(f"  loss {res.solve.loss:.6g}, {out['iterations']} iterations, {out['seconds']:.2f} s")
+    print(f"  {verdict.describe()}")
+    print(f"  the targets determine {out['determined']} of the table's {out['unknowns']} "
+          f"directions (rank tolerance {out['rank_tolerance']:g}); the other "
+          f"{out['undetermined']} (the {res.null_modes} null modes among them) stay at zero")
+    print(f"  range {table.min():.6g} .. {table.max():.6g}")
+    for key, what in (("output", "table"), ("uncertainty", "determination map")):
+        if key in out:
+            print(f"  {what} written to {out[key]}")
     return 0
