@@ -155,8 +155,8 @@ def plot(rows, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    by_angle = [r for r in rows if r["study"] == "angle"]
-    by_size = [r for r in rows if r["study"] == "size"]
+    by_angle = sorted((r for r in rows if r["study"] == "angle"), key=lambda r: r["elevation_deg"])
+    by_size = sorted((r for r in rows if r["study"] == "size"), key=lambda r: r["texels_per_pixel"])
     ax[0].plot([r["elevation_deg"] for r in by_angle], [r["fraction"] for r in by_angle], "o-")
     ax[0].set_xlabel("camera elevation above the plane (deg)")
     ax[0].set_ylabel("determined / unknowns")
@@ -175,6 +175,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny smoke test")
     ap.add_argument("--fit-only", action="store_true")
+    ap.add_argument("--sweep-only", action="store_true", help="skip the fit case")
+    ap.add_argument("--angles", default="90,35,15,10,8,7,5",
+                    help="camera elevations of the sweep (deg, comma-separated)")
+    ap.add_argument("--scales", default="0.5,2", help="image size factors of the sweep at 35°")
+    ap.add_argument("--fit-elevation", type=float, default=8.0,
+                    help="camera elevation (deg) of the fit case (default 8)")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
     a = ap.parse_args(argv)
     out = Path(a.out)
@@ -184,7 +190,8 @@ def main(argv=None):
         angles, scales = (90.0, 30.0), (1.0,)
     else:
         shape, repeat, base = (24, 40), (2.0, 3.0), (96, 80)
-        angles, scales = (90.0, 60.0, 35.0, 15.0, 8.0), (0.5, 1.0, 2.0)
+        angles = tuple(float(v) for v in a.angles.split(","))
+        scales = tuple(float(v) for v in a.scales.split(",") if v)
     truth = smooth_table(shape, seed=1)
     t0 = time.perf_counter()
     if not a.fit_only:
@@ -194,9 +201,14 @@ def main(argv=None):
         for s in scales:
             size = (int(base[0] * s), int(base[1] * s))
             rows.append(dict(study="size", **view_row(shape, repeat, size, 35.0, truth)))
+        if 35.0 in angles:  # the base size at 35°, on the size curve too
+            rows.append({**next(r for r in rows if r["elevation_deg"] == 35.0), "study": "size"})
         write_csv(rows, out / "bump_identifiability.csv")
         plot(rows, out / "bump_identifiability.png")
-    fit = fit_case(shape, repeat, base, 35.0, truth, dense_block=16 if a.quick else 96)
+    if a.sweep_only:
+        return
+    fit = fit_case(shape, repeat, base, 5.0 if a.quick else a.fit_elevation, truth,
+                   dense_block=16 if a.quick else 96)
     write_csv([fit], out / "bump_identifiability_fit.csv")
     print(f"wrote {out}/bump_identifiability*.csv in {time.perf_counter() - t0:.0f} s")
 
