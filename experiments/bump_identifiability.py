@@ -24,8 +24,16 @@ Command::
 Writes ``experiments/out/bump_identifiability.csv`` (one row per view) and
 ``bump_identifiability.png``; the fit case ``bump_identifiability_fit.csv``.
 
-Last result: see ``experiments/README.md`` (filled in from the run recorded in the closing
-report of this change).
+Last result (2026-12-16; jax 0.10.2, numpy 2.4.6; shared 2-core x86_64 at load 16-24, so
+times are upper bounds). Fit case, ``--fit-only`` (8° above the plane, 96 × 80, 24 × 40 table,
+repeat (2, 3)): independent count 820 of 960, ours 820; 5 LM steps, converged (step criterion),
+loss 2.7e-28, determined-part error 1.8e-15 of the range, whole error 0.11 (the undetermined
+part of the truth, which no fit can see); fit 304 s of which 73 s compiling; the dense
+independent count 636 s. Sweep (``--sweep-only --angles 90,35,10,8,7,5 --scales 0.5,2``, and
+the same counts from scratch runs of :func:`view_row`'s computation): determined of 960 at
+90° 956 (only the null modes undetermined), 35° 956, 12° 944, 10° 938 (900 at τ = 1e-5: the
+only view with singular values between 1e-6 and 1e-5 of the largest), 8° 820, 7° 704, 5° 546.
+Tables in ``experiments/README.md``.
 """
 
 from __future__ import annotations
@@ -186,8 +194,8 @@ def main(argv=None):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if a.quick:
-        shape, repeat, base = (8, 12), (2.0, 2.0), (16, 12)
-        angles, scales = (90.0, 30.0), (1.0,)
+        shape, repeat, base = (8, 12), (2.0, 2.0), (24, 20)
+        angles, scales = (90.0, 5.0), (0.5,)
     else:
         shape, repeat, base = (24, 40), (2.0, 3.0), (96, 80)
         angles = tuple(float(v) for v in a.angles.split(","))
