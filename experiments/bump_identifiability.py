@@ -29,8 +29,9 @@ times are upper bounds). Fit case, ``--fit-only`` (8° above the plane, 96 × 80
 repeat (2, 3)): independent count 820 of 960, ours 820; 5 LM steps, converged (step criterion),
 loss 2.7e-28, determined-part error 1.8e-15 of the range, whole error 0.11 (the undetermined
 part of the truth, which no fit can see); fit 304 s of which 73 s compiling; the dense
-independent count 636 s. Sweep (``--sweep-only --angles 90,35,10,8,7,5 --scales 0.5,2``, and
-the same counts from scratch runs of :func:`view_row`'s computation): determined of 960 at
+independent count 636 s. Sweep (90° from ``--sweep-only``, stopped after its first row for
+lack of machine time; the rest from scratch runs of :func:`view_row`'s computation; the
+``--scales`` sweep not run yet): determined of 960 at
 90° 956 (only the null modes undetermined), 35° 956, 12° 944, 10° 938 (900 at τ = 1e-5: the
 only view with singular values between 1e-6 and 1e-5 of the largest), 8° 820, 7° 704, 5° 546.
 Tables in ``experiments/README.md``.
