@@ -26,8 +26,11 @@ Two strategies (:class:`DenseSVD`, :class:`GramEigh`) compute the same thing:
 
 The default τ = 1e-6 (:data:`DEFAULT_TOLERANCE`) sits far above both methods' rounding
 floors and far below the singular values of anything a pixel sees in float64 renders; in the
-bump cases measured (``experiments/bump_identifiability.py``) the spectrum has a gap of many
-decades around it, so the count does not depend on its exact value.
+bump views measured (``experiments/bump_identifiability.py``) the spectrum mostly has a gap
+of many decades around it, so the count does not depend on its exact value — but not always:
+seen 10° above the plane, 38 of 960 singular values lie between 1e-6 and 1e-5 of the largest
+(weakly seen directions), and the count is 938 at τ = 1e-6, 900 at 1e-5. Compare counts at
+the same τ (``fit-bump`` reports it as ``rank_tolerance``).
 """
 
 from __future__ import annotations
