@@ -7,8 +7,7 @@ topology-refresh outer loop), ``cramer_rao``; problems built on them: ``stacked`
 renders as one model) and ``bump_problem`` (the bump-table fit and its null modes); for
 tables the images only partly determine: ``identifiability`` (rank, determined subspace,
 determination map; dense SVD or JᵀJ without a dense Jacobian), ``coloured`` (a sparse J from a
-few JVPs), ``min_norm`` (minimum-norm LM), ``bump_min_norm`` (the ``fit-bump`` fit) and
-``bump_verdict``.
+few JVPs), ``min_norm`` (minimum-norm LM) and ``bump_min_norm`` (the ``fit-bump`` fit).
 Light fits that find the global answer: ``verdict`` (converged / local_minimum /
 not_converged, against the noise), ``feasible``, ``screen`` and ``search_stages`` under
 ``search`` (``search_fit`` with ``LocalSearch``, ``GlobalSearch``, ``AutoSearch``), and

@@ -224,6 +224,35 @@ def fit_verdict(
     return judge(bool(result.succeeded), residual_rms(result.loss, n), noise)
 
 
+def images_verdict(
+    solver_ok: bool,
+    loss: float,
+    targets,
+    *,
+    noise_sigma: float | None = None,
+    dtype=np.float64,
+) -> FitVerdict:
+    """The verdict of a fit to several target images at once (``fit-bump``'s photometric
+    stereo): ``loss = 0.5 * sum((image - target)**2)`` over every entry of every target.
+
+    Each target's :func:`noise_level` is computed on its own (an estimate never mixes two
+    images); the levels are pooled as root mean squares, the quantisation step and the floor
+    as their largest, then :func:`judge` applies the one rule of this module.
+    """
+    ts = [np.asarray(t, dtype=np.float64) for t in targets]
+    if not ts:
+        raise ValueError("images_verdict: no target images")
+    levels = [noise_level(t, noise_sigma, dtype=dtype) for t in ts]
+
+    def rms(values):
+        return float(np.sqrt(np.mean(np.square(values))))
+
+    pooled = NoiseLevel(rms([lv.sigma for lv in levels]), rms([lv.noise for lv in levels]),
+                        levels[0].source, max(lv.quantisation for lv in levels),
+                        max(lv.floor for lv in levels))  # fmt: skip
+    return judge(bool(solver_ok), residual_rms(loss, sum(t.size for t in ts)), pooled)
+
+
 __all__ = [
     "KAPPA",
     "FitVerdict",
@@ -231,6 +260,7 @@ __all__ = [
     "Verdict",
     "estimate_noise_sigma",
     "fit_verdict",
+    "images_verdict",
     "judge",
     "noise_level",
     "quantisation_step",

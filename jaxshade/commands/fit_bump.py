@@ -13,9 +13,9 @@ table directions the targets do not determine — the lookup's null modes (const
 even sizes, alternating patterns) and any texel no pixel sees — stay at the start (zero).
 The JSON reports ``unknowns``, ``determined`` (numerical rank of the image Jacobian at the
 solution, relative tolerance ``rank_tolerance``), ``undetermined`` and a ``verdict``
-(:mod:`jaxshade._fit.bump_verdict`); ``--uncertainty OUT.npy`` writes the (h, w) map of
-each texel's determination. ``--smoothness W`` adds finite-difference residuals for noisy
-targets. Computation is in float64.
+(:func:`jaxshade._fit.verdict.images_verdict`, the rule of every fit); ``--uncertainty
+OUT.npy`` writes the (h, w) map of each texel's determination. ``--smoothness W`` adds
+finite-difference residuals for noisy targets. Computation is in float64.
 """
 
 from __future__ import annotations
@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     targets = read_targets(scene, args.targets)
 
     use_jax()
-    from .._fit.bump_verdict import bump_verdict
+    from .._fit.verdict import images_verdict
 
     res = _fit(scene, m, targets, args)
     shape = res.table.shape
@@ -170,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
         _write_npy(args.output, np.asarray(res.table, dtype=np.float64))
     if args.uncertainty is not None:
         _write_npy(args.uncertainty, np.asarray(res.uncertainty, dtype=np.float64))
-    verdict = bump_verdict(res.solve.converged, res.image_loss, targets, args.noise_sigma)
+    verdict = images_verdict(res.solve.converged, res.image_loss, targets,
+                             noise_sigma=args.noise_sigma)
     out = _report(args, shape, res, verdict, len(targets))
     if args.json:
         emit_json(out)

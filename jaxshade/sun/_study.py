@@ -11,10 +11,10 @@ import numpy as np
 import pandas as pd
 from jaxtyping import Float
 
+from ..progress import ProgressBar
 from ..scene import Scene
 from ._chunk import StudyScene, check_fractions, chunk_fractions, study_scene
 from ._engine import AbstractEngine, InProcess
-from ._progress import Progress
 from ._solar import check_site, sun_directions
 from ._store import ResumeStore
 from ._tiles import MAX_RECEIVERS_PER_TILE
@@ -125,7 +125,7 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
             else:
                 out[a:b, rec] = got.T
     total = len(plan.chunks) * len(tiles)
-    bar = Progress(total, "tasks", enabled=progress)
+    bar = ProgressBar(total, "tasks", enabled=progress)
     bar.advance(total - len(todo))
     try:
         for key, res in engine.map(chunk_fn, plan.payload, todo):
