@@ -44,6 +44,26 @@ def _positive(x: float, what: str) -> float:
     return x
 
 
+def _row(builder: str, n: object, n_name: str, period: float, part: float, part_name: str):
+    """(n, period, part width) of a row of ``n`` parts ``part`` wide, ``period`` apart,
+    checked: n ≥ 2, both lengths positive, parts narrower than the period (else they touch)."""
+    n = _count(n, f"{builder}({n_name}=...)")
+    p, w = _positive(period, "period"), _positive(part, part_name)
+    if not w < p:
+        raise ValueError(f"{builder}: {part_name} {w} must be less than period {p}")
+    return n, p, w
+
+
+def _row_of_quads(n: int, period: float, part: float, yz: tuple[float, float], b: Vec3):
+    """``n`` quads ``part`` wide along x, centred on x = 0 and ``period`` apart, each from
+    (x0, y, z) spanned by (part, 0, 0) and ``b`` (their front follows the right-hand rule)."""
+    quads = []
+    for i in range(n):
+        x0 = (i - (n - 1) / 2) * period - part / 2
+        quads += quad((x0, *yz), (part, 0, 0), b)
+    return tuple(quads)
+
+
 def pergola_scene(
     n_slats: int = 7,
     *,
@@ -61,18 +81,11 @@ def pergola_scene(
     at height ``height``, their centres ``period`` apart along x, over a square floor of side
     ``floor_size``. Default light: a sun travelling along (0.35, 0.15, -1) (normalised by the
     renderer). Image ``width`` × ``height_px`` (default square)."""
-    n = _count(n_slats, "pergola_scene(n_slats=...)")
-    p, w = _positive(period, "period"), _positive(slat_width, "slat_width")
-    if not w < p:
-        raise ValueError(f"pergola_scene: slat_width {w} must be less than period {p}")
+    n, p, w = _row("pergola_scene", n_slats, "n_slats", period, slat_width, "slat_width")
     ln, h = _positive(length, "length"), _positive(height, "height")
-    slats = []
-    for i in range(n):
-        x0 = (i - (n - 1) / 2) * p - w / 2
-        slats += quad((x0, -ln / 2, h), (w, 0, 0), (0, ln, 0))
     objects = [
         floor(floor_size, name="floor", material="floor"),
-        SceneObject("slats", "wood", tuple(slats)),
+        SceneObject("slats", "wood", _row_of_quads(n, p, w, (-ln / 2, h), (0, ln, 0))),
     ]
     sun = _light(light, DirectionalLight(np.array([0.35, 0.15, -1.0]), 1.0))
     return _assemble("pergola", objects, sun, width, height_px, view_from)
@@ -95,18 +108,12 @@ def picket_fence_scene(
     plane y = 0, ``picket_width`` wide, from z = ``gap_below`` to ``gap_below +
     picket_height``, their centres ``period`` apart along x, on a square floor. Default light:
     a point light behind and above the fence at (0.4, 1.6, 2.6), intensity 8."""
-    n = _count(n_pickets, "picket_fence_scene(n_pickets=...)")
-    p, w = _positive(period, "period"), _positive(picket_width, "picket_width")
-    if not w < p:
-        raise ValueError(f"picket_fence_scene: picket_width {w} must be less than period {p}")
+    n, p, w = _row("picket_fence_scene", n_pickets, "n_pickets", period, picket_width,
+                   "picket_width")  # fmt: skip
     ph, g = _positive(picket_height, "picket_height"), float(gap_below)
-    pickets = []
-    for i in range(n):
-        x0 = (i - (n - 1) / 2) * p - w / 2
-        pickets += quad((x0, 0.0, g), (w, 0, 0), (0, 0, ph))
     objects = [
         floor(floor_size, name="floor", material="floor"),
-        SceneObject("pickets", "paint", tuple(pickets)),
+        SceneObject("pickets", "paint", _row_of_quads(n, p, w, (0.0, g), (0, 0, ph))),
     ]
     lamp = _light(light, PointLight(np.array([0.4, 1.6, 2.6]), 8.0))
     return _assemble("picket-fence", objects, lamp, width, height_px, view_from)

@@ -26,15 +26,21 @@ def _check_table(table) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- FVAL, bilinear
-def fval_bilinear(table: Float[np.ndarray, "h w"], s, t) -> np.ndarray:
-    """Bilinear F at table coordinates (s, t) (one period = [0, 1)), wrapping with ``%``."""
+def _cell(table: Float[np.ndarray, "h w"], s, t):
+    """(iu, iv, du, dv): the table cell holding table coordinates (s, t) — x = s·w and
+    y = t·h in cells, iu = ⌊x⌋, iv = ⌊y⌋ (not wrapped) — and the position in it."""
     h, w = table.shape
     x = np.asarray(s, dtype=np.float64) * w
     y = np.asarray(t, dtype=np.float64) * h
     iu = np.floor(x).astype(np.int64)
     iv = np.floor(y).astype(np.int64)
-    du = x - iu
-    dv = y - iv
+    return iu, iv, x - iu, y - iv
+
+
+def fval_bilinear(table: Float[np.ndarray, "h w"], s, t) -> np.ndarray:
+    """Bilinear F at table coordinates (s, t) (one period = [0, 1)), wrapping with ``%``."""
+    h, w = table.shape
+    iu, iv, du, dv = _cell(table, s, t)
     f00 = table[iv % h, iu % w]
     f10 = table[iv % h, (iu + 1) % w]
     f01 = table[(iv + 1) % h, iu % w]
@@ -71,12 +77,7 @@ def _hermite_slope(p0, p1, p2, p3, t):
 def _catmull_rom(table, s, t):
     """(F, dF/dx, dF/dy) of the Catmull–Rom surface, x = s·w and y = t·h in table cells."""
     h, w = table.shape
-    x = np.asarray(s, dtype=np.float64) * w
-    y = np.asarray(t, dtype=np.float64) * h
-    iu = np.floor(x).astype(np.int64)
-    iv = np.floor(y).astype(np.int64)
-    du = x - iu
-    dv = y - iv
+    iu, iv, du, dv = _cell(table, s, t)
     along_u = []  # per row iv-1 .. iv+2: (value, slope) of the spline along u
     for k in (-1, 0, 1, 2):
         row = (iv + k) % h
