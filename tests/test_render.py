@@ -18,6 +18,7 @@ Tolerances and why:
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import equinox as eqx
 import jax
@@ -384,3 +385,37 @@ def test_slot_overflow_is_a_value_and_rebucketing_fixes_it(scenes):
     assert_allclose_with_report(jax.jit(r2)(zoom), truth, rtol=0, atol=1e-9, what="rebucketed")
     assert_allclose_with_report(r(zoom), truth, rtol=0, atol=1e-9, what="eager re-bucket")
     assert r.refresh(zoom).split()[0] == r2.split()[0]  # refresh re-buckets too
+
+
+_CACHED_RENDER = """
+import sys, jax
+import jaxshade as js
+js.enable_compilation_cache(sys.argv[1])
+jax.config.update("jax_enable_x64", True)
+compiles = []
+def on(name, secs, **kwargs):
+    if name == "/jax/core/compile/backend_compile_duration":
+        compiles.append(secs)
+jax.monitoring.register_event_duration_secs_listener(on)
+r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
+r(r.params0).block_until_ready()
+print(len(compiles))
+"""
+
+
+def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
+    """An eager render's program holds no host callback, so JAX writes it to the persistent
+    compilation cache, and a second process renders without compiling (issue 15: "a second
+    run of the same kind of work compiles nothing")."""
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-c", _CACHED_RENDER, str(tmp_path), str(data_dir / "two-lights.json")]
+    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
+    first = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert int(first.stdout.split()[-1]) >= 1
+    assert any(p.name.startswith("jit_render_image_flagged") for p in tmp_path.iterdir())
+    second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
+    assert second.returncode == 0, second.stderr
+    assert int(second.stdout.split()[-1]) == 0

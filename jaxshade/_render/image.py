@@ -44,6 +44,25 @@ def render_image(
     spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
 ) -> Float[Array, "H W 3"]:
     """The image (H, W, 3), linear, at ``params``: the whole render as one program."""
+    return _image(spec, arrays, surf, params)[0]
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def render_image_flagged(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
+) -> tuple[Float[Array, "H W 3"], Bool[Array, ""]]:
+    """(image, overflow): :func:`render_image` with the slot overflow as a returned flag.
+
+    Meant for a ``spec`` whose coverage does not throw: a program without ``eqx.error_if``
+    holds no host callback, and only such programs go into JAX's persistent compilation cache
+    (``jaxshade.compile_cache``); the caller acts on ``overflow`` (any layer needed more slots
+    than it has, so its coverage was dropped).
+    """
+    return _image(spec, arrays, surf, params)
+
+
+def _image(spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams):
+    """(image, overflow of any layer): the body of both jitted functions."""
     TRACE_COUNT[0] += 1  # a Python side effect: runs at trace time only
     xy = image_xy(spec, arrays, params)
     dtype = xy.dtype
@@ -56,13 +75,17 @@ def render_image(
     cov = spec.coverage.layer_coverage(layer, xy)
     fpoly = vis.frag_polygon[0]
     image, covered = cov.shade(lambda f, c, r: ambient(fpoly[f], c, r), dtype)
+    overflow = cov.overflow
     if arrays.lit is not None:
-        image = image + _light_images(spec, arrays.lit, surf, params, xy).sum(axis=0)
-    return image + (1.0 - covered)[..., None] * params.background
+        lit, lit_overflow = _light_images(spec, arrays.lit, surf, params, xy)
+        image = image + lit.sum(axis=0)
+        overflow = overflow | jnp.any(lit_overflow)
+    return image + (1.0 - covered)[..., None] * params.background, overflow
 
 
 def _light_images(spec, lit: LayerGroup, surf: Surface, params: RenderParams, xy):
-    """The diffuse + specular image (L, H, W, 3) of every light, one ``lax.map`` body."""
+    """The diffuse + specular image (L, H, W, 3) of every light, one ``lax.map`` body, and
+    each light layer's slot overflow (L,)."""
     h, w = spec.height, spec.width
     tables = tuple(filter_table(t, b.filter) if b.filter > 0 else t
                    for t, b in zip(params.bump_tables, spec.bumps, strict=True))  # fmt: skip
@@ -83,7 +106,7 @@ def _light_images(spec, lit: LayerGroup, surf: Surface, params: RenderParams, xy
 
         values = _supersampled(at, spec.shading_samples, xy.dtype)
         cov = spec.coverage.layer_coverage(lit.layer(edges, edge_frag), xy)
-        return cov.shade(lambda f, c, r: values(fpoly[f], c, r), xy.dtype)[0]
+        return cov.shade(lambda f, c, r: values(fpoly[f], c, r), xy.dtype)[0], cov.overflow
 
     ks = jnp.arange(src.shape[0])
     return jax.lax.map(one_light, (ks, lit.edges, lit.edge_frag, lit.frag_polygon))

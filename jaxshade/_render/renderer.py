@@ -12,6 +12,7 @@ to bucketed sizes, the jit key); ``renderer(params)`` is one compiled program pe
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -31,7 +32,7 @@ from ..raster import AbstractCoverage, ExactCoverage, Layer, parse_coverage
 from ..scene import Scene
 from ..shading import SurfaceTable
 from ..topology.types import Topology
-from .image import Validity, render_image, validity, vertices
+from .image import Validity, render_image, render_image_flagged, validity, vertices
 from .prepare import check_min_sizes, prepare
 
 SLOT_MARGIN = 1.5  # room for edges to lengthen during a fit before a re-bucket is needed
@@ -138,10 +139,26 @@ class Renderer:
     # -- the differentiable function ---------------------------------------------------------
     def __call__(self, params: RenderParams) -> Float[Array, "H W 3"]:
         """The image at ``params``; eager calls check the topology first (see the class)."""
-        r = self
         if self.stale_check and not _is_traced(params):
-            r = self._verified(params)
-        return render_image(r._spec, r._arrays, r._surface, params)
+            return self._verified(params)._eager_image(params)
+        return render_image(self._spec, self._arrays, self._surface, params)
+
+    def _eager_image(self, params: RenderParams) -> Float[Array, "H W 3"]:
+        """The image of a verified eager call. Its program returns the slot overflow as a
+        flag instead of raising inside (``eqx.error_if`` is a host callback, and JAX keeps no
+        program with one in the persistent compilation cache); an overflow — an edge whose
+        slot count differs from the clipper's by rounding — re-buckets at the JAX vertices."""
+        quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
+        image, overflow = render_image_flagged(quiet, self._arrays, self._surface, params)
+        if not bool(overflow):
+            return image
+        r = self.rebucketed(params)
+        quiet = dataclasses.replace(r._spec, coverage=r.coverage.quiet())
+        image, overflow = render_image_flagged(quiet, r._arrays, r._surface, params)
+        if bool(overflow):
+            raise TopologyError("Renderer: a layer needs more slots than its bucket even after "
+                                "re-bucketing at these parameters (a bug: please report it)")
+        return image
 
     image = __call__
 

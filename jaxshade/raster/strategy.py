@@ -44,10 +44,13 @@ class AbstractCoverage(eqx.Module):
         need = self.slots_needed(layer, xy)
         return layer.with_slots(bucket_size(math.ceil(need * margin), minimum))
 
+    def quiet(self) -> AbstractCoverage:
+        """This strategy with ``throw=False``: an overflow comes back as the result's flag."""
+        return dataclasses.replace(self, throw=False)
+
     def needed(self, layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, ""]:
         """Slots the layer needs at ``xy``, traced (never raises): compare with n_slots."""
-        quiet = dataclasses.replace(self, throw=False)
-        return quiet.layer_coverage(layer, xy).needed
+        return self.quiet().layer_coverage(layer, xy).needed
 
 
 class ExactCoverage(AbstractCoverage):
