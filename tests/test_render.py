@@ -392,21 +392,19 @@ import sys, jax
 import jaxshade as js
 js.enable_compilation_cache(sys.argv[1])
 jax.config.update("jax_enable_x64", True)
-compiles = []
-def on(name, secs, **kwargs):
-    if name == "/jax/core/compile/backend_compile_duration":
-        compiles.append(secs)
-jax.monitoring.register_event_duration_secs_listener(on)
+events = []
+jax.monitoring.register_event_listener(lambda name, **kwargs: events.append(name))
 r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
 r(r.params0).block_until_ready()
-print(len(compiles))
+print(events.count("/jax/compilation_cache/cache_misses"),
+      events.count("/jax/compilation_cache/cache_hits"))
 """
 
 
 def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     """An eager render's program holds no host callback, so JAX writes it to the persistent
-    compilation cache, and a second process renders without compiling (issue 15: "a second
-    run of the same kind of work compiles nothing")."""
+    compilation cache, and a second process takes it from there instead of compiling (issue
+    15: "a second run of the same kind of work compiles nothing")."""
     import subprocess
     import sys
 
@@ -414,8 +412,10 @@ def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
     first = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert first.returncode == 0, first.stderr
-    assert int(first.stdout.split()[-1]) >= 1
+    misses, hits = map(int, first.stdout.split()[-2:])
+    assert misses >= 1 and hits == 0
     assert any(p.name.startswith("jit_render_image_flagged") for p in tmp_path.iterdir())
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert second.returncode == 0, second.stderr
-    assert int(second.stdout.split()[-1]) == 0
+    misses, hits = map(int, second.stdout.split()[-2:])
+    assert misses == 0 and hits >= 1
