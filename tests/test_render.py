@@ -349,7 +349,9 @@ def test_stale_topology_raises_in_eager_calls_only(scenes):
     extension = np.asarray(jax.jit(r)(far))  # traced: the smooth extension, no check
     truth = render_reference(scene_with_params(scene, far), compute_topology(
         scene_with_params(scene, far)))  # fmt: skip
-    assert np.abs(extension - truth).max() > 0.1  # what the check protects against
+    # what the check protects against: the old topology's smooth extension is a wrong image
+    # (measured here: 4.7e-3 at worst at 20², 2.1e-2 at 48²; far above rounding)
+    assert np.abs(extension - truth).max() > 1e-3
     unchecked = Renderer(scene, r.topology, stale_check=False)
     assert_allclose_with_report(unchecked(far), extension, rtol=0, atol=1e-12, what="unchecked")
     # a small move keeps the topology: the eager call renders (and equals the traced one)
