@@ -24,7 +24,6 @@ import pandas as pd
 import pytest
 
 from jaxshade.cli import main
-from jaxshade.commands.areas import areas_document
 from jaxshade.errors import InputError
 from jaxshade.io import load_scene
 from jaxshade.scene import DirectionalLight
@@ -36,6 +35,8 @@ from jaxshade.sun import (
     run_study,
     study_csv,
 )
+from jaxshade.topology import compute_shadows
+from jaxshade.topology.measure import areas_document
 
 ROOT = Path(__file__).resolve().parent.parent
 # a day's morning in Paris in June, hourly and with a step that is not a divisor of the hour
@@ -90,7 +91,7 @@ def test_fractions_are_lit_over_area_under_pvlibs_sun(scene_file):
         zen, az = np.radians(pos.loc[t, "apparent_zenith"]), np.radians(pos.loc[t, "azimuth"])
         toward_sun = [np.sin(zen) * np.sin(az), np.sin(zen) * np.cos(az), np.cos(zen)]
         lit = replace(scene, lights=(DirectionalLight(-np.asarray(toward_sun), 1.0),))
-        doc = areas_document(lit)["polygons"]
+        doc = areas_document(lit, compute_shadows(lit))["polygons"]
         want = np.array([p["lit"][0] / p["area"] for p in doc])
         assert np.max(np.abs(row - want)) <= 1e-9
     assert study.names == tuple(f"{p['object']}:{p['index']}" for p in doc)
