@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
@@ -109,5 +110,18 @@ def edge_endpoints(layer: Layer, xy: Float[Array, "V 2"]) -> Endpoints:
     return Endpoints(p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1])
 
 
-def overflow_flag(needed: Int[Array, ""], n_slots: int) -> Bool[Array, ""]:
-    return needed > n_slots
+def checked_overflow(
+    value: Array, needed: Int[Array, ""], n_slots: int, *, throw: bool, where: str, sizer: str
+) -> tuple[Array, Bool[Array, ""]]:
+    """``(value, overflow)`` with ``overflow = needed > n_slots``; with ``throw``, ``value``
+    raises (``eqx.error_if``) where the layer overflows, naming ``where`` and the strategy
+    whose ``sized`` recounts the slots (``sizer``, e.g. ``"ExactCoverage()"``)."""
+    overflow = needed > n_slots
+    if throw:
+        value = eqx.error_if(
+            value,
+            overflow,
+            f"{where}: the layer needs more slots than n_slots; "
+            f"recompute n_slots with {sizer}.sized(layer, xy)",
+        )
+    return value, overflow

@@ -23,22 +23,20 @@ the parts left of the image: never edges x pixels. Conventions: ``docs/conventio
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import NamedTuple
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import exact_layout, roundoff_eps, strip, tiny_for
-from ._winding import Endpoints, centre_ids, edge_endpoints, fragment_orientation, overflow_flag
+from ._winding import Endpoints, centre_ids, checked_overflow, edge_endpoints, fragment_orientation
 from .layer import (
     AbstractLayerCoverage,
+    CellValuesAt,
     Layer,
     ValuesAt,
-    check_layer_shapes,
-    check_xy,
+    check_layer_and_xy,
     pixel_centres,
 )
 
@@ -73,9 +71,7 @@ class LayerCoverage(AbstractLayerCoverage):
     def shape(self) -> tuple[int, int]:
         return self.interior.shape
 
-    def weighted(
-        self, s_at: Callable[[Int[Array, "..."], Int[Array, "..."], Int[Array, "..."]], Array]
-    ) -> Float[Array, "H W"]:
+    def weighted(self, s_at: CellValuesAt) -> Float[Array, "H W"]:
         """Σ_f c_fp S_f(p) for S given as a vectorised function ``s_at(frag, row, col)``.
 
         ``s_at`` receives integer arrays of equal shape (always valid fragment indices; masked
@@ -91,10 +87,6 @@ class LayerCoverage(AbstractLayerCoverage):
         inside = self.interior >= 0
         s_int = s_at(jnp.where(inside, self.interior, 0), rows, cols)
         return img + jnp.where(inside, s_int, 0)
-
-    def weighted_dense(self, s: Float[Array, "F H W"]) -> Float[Array, "H W"]:
-        """Σ_f c_fp s[f, p] for a dense per-fragment image ``s`` (tests, small layers)."""
-        return self.weighted(lambda f, r, c: s[f, r, c])
 
     def image(self) -> Float[Array, "H W"]:
         """Σ_f c_fp: the layer's total coverage per pixel (1 minus the background weight)."""
@@ -169,8 +161,7 @@ def exact_coverage(layer: Layer, xy: Float[Array, "V 2"], *, throw: bool = True)
         throw: raise (``eqx.error_if``) when the layer needs more than ``n_slots`` slots;
             with ``throw=False`` the result's ``overflow`` flag says so instead.
     """
-    check_layer_shapes(layer, "exact_coverage")
-    check_xy(xy, "exact_coverage")
+    check_layer_and_xy(layer, xy, "exact_coverage")
     ends = edge_endpoints(layer, xy)
     orient = fragment_orientation(layer, xy)
     slots = _slot_cells(layer, ends)
@@ -184,14 +175,8 @@ def exact_coverage(layer: Layer, xy: Float[Array, "V 2"], *, throw: bool = True)
     has = jnp.zeros((h, w), bool).at[jnp.where(live, cell_row, h), cell_col].max(hit, mode="drop")
     interior = jnp.where(has, -1, ids)
     needed = jnp.maximum(slots.needed, needed_c)
-    overflow = overflow_flag(needed, layer.n_slots)
-    if throw:
-        cov = eqx.error_if(
-            cov,
-            overflow,
-            "exact_coverage: the layer needs more slots than n_slots; "
-            "recompute n_slots with ExactCoverage().sized(layer, xy)",
-        )
+    cov, overflow = checked_overflow(cov, needed, layer.n_slots, throw=throw,
+                                     where="exact_coverage", sizer="ExactCoverage()")
     return LayerCoverage(cell_frag=cell_frag, cell_row=cell_row, cell_col=cell_col,
                          cell_cov=cov, interior=interior, needed=needed, overflow=overflow)
 

@@ -95,6 +95,12 @@ def check_layer_shapes(layer: Layer, where: str) -> None:
             raise ValueError(f"{where}: {name} must be a static int >= {lo}, got {v!r}")
 
 
+def check_layer_and_xy(layer: Layer, xy, where: str) -> None:
+    """The checks of every rasterizer entry point: :func:`check_layer_shapes` and ``xy``."""
+    check_layer_shapes(layer, where)
+    check_xy(xy, where)
+
+
 def check_xy(xy, where: str) -> None:
     """``xy`` must be a floating (V, 2) array."""
     if getattr(xy, "ndim", None) != 2 or xy.shape[-1] != 2:
@@ -168,6 +174,9 @@ def pixel_centres(
 
 # (fragment, pixel column, pixel row) -> RGB value of a fragment at float pixel coordinates
 ValuesAt = Callable[[Int[Array, "..."], Float[Array, "..."], Float[Array, "..."]], Array]
+# (fragment, pixel row, pixel column), integer arrays of one shape -> S there: what
+# AbstractLayerCoverage.weighted sums
+CellValuesAt = Callable[[Int[Array, "..."], Int[Array, "..."], Int[Array, "..."]], Array]
 
 
 class AbstractLayerCoverage(eqx.Module):
@@ -179,6 +188,15 @@ class AbstractLayerCoverage(eqx.Module):
 
     needed: eqx.AbstractVar[Int[Array, ""]]
     overflow: eqx.AbstractVar[Bool[Array, ""]]
+
+    @abc.abstractmethod
+    def weighted(self, s_at: CellValuesAt) -> Float[Array, "H W"]:
+        """Σ_f c_fp S_f(p) for S given as a vectorised function ``s_at(frag, row, col)``
+        (valid fragment indices; masked entries are passed fragment 0 and discarded)."""
+
+    def weighted_dense(self, s: Float[Array, "F H W"]) -> Float[Array, "H W"]:
+        """Σ_f c_fp s[f, p] for a dense per-fragment image ``s`` (tests, small layers)."""
+        return self.weighted(lambda f, r, c: s[f, r, c])
 
     @abc.abstractmethod
     def image(self) -> Float[Array, "H W"]:

@@ -9,21 +9,19 @@ respect to the vertices is identically zero: that is what comparing it with ``ex
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import check_k
-from ._winding import centre_ids, edge_endpoints, fragment_orientation, overflow_flag
+from ._winding import centre_ids, checked_overflow, edge_endpoints, fragment_orientation
 from .layer import (
     AbstractLayerCoverage,
+    CellValuesAt,
     Layer,
     ValuesAt,
-    check_layer_shapes,
-    check_xy,
+    check_layer_and_xy,
     pixel_centres,
 )
 
@@ -40,9 +38,7 @@ class SampledCoverage(AbstractLayerCoverage):
     def shape(self) -> tuple[int, int]:
         return self.ids.shape[0] // self.k, self.ids.shape[1] // self.k
 
-    def weighted(
-        self, s_at: Callable[[Int[Array, "..."], Int[Array, "..."], Int[Array, "..."]], Array]
-    ) -> Float[Array, "H W"]:
+    def weighted(self, s_at: CellValuesAt) -> Float[Array, "H W"]:
         """Mean over each pixel's samples of S(fragment of the sample, pixel); 0 where none.
 
         ``s_at(frag, row, col)`` gets integer arrays of shape (H K, W K) with pixel rows/cols.
@@ -54,9 +50,6 @@ class SampledCoverage(AbstractLayerCoverage):
         inside = self.ids >= 0
         vals = jnp.where(inside, s_at(jnp.where(inside, self.ids, 0), rows, cols), 0)
         return vals.reshape(h, k, w, k).mean(axis=(1, 3))
-
-    def weighted_dense(self, s: Float[Array, "F H W"]) -> Float[Array, "H W"]:
-        return self.weighted(lambda f, r, c: s[f, r, c])
 
     def image(self) -> Float[Array, "H W"]:
         """Fraction of each pixel's samples that lie in some fragment of the layer."""
@@ -91,8 +84,7 @@ def supersampled_coverage(
     :meth:`~jaxshade.raster.SupersampledCoverage.sized`; a layer without a counted size
     (``n_slots == 1``, the :class:`Layer` default) gets the static worst case E x H x K
     (always enough, but proportionally more work)."""
-    check_layer_shapes(layer, "supersampled_coverage")
-    check_xy(xy, "supersampled_coverage")
+    check_layer_and_xy(layer, xy, "supersampled_coverage")
     k = check_k(k, "supersampled_coverage")
     if layer.n_slots == 1:
         # no data-dependent count available under tracing: the static worst case, every edge
@@ -100,14 +92,8 @@ def supersampled_coverage(
         layer = layer.with_slots(int(layer.edges.shape[0]) * layer.height * k)
     orient = fragment_orientation(layer, xy)
     ids, needed = centre_ids(layer, edge_endpoints(layer, xy).scaled(k), orient, k)
-    overflow = overflow_flag(needed, layer.n_slots)
-    if throw:
-        ids = eqx.error_if(
-            ids,
-            overflow,
-            "supersampled_coverage: the layer needs more slots than n_slots; "
-            "recompute n_slots with SupersampledCoverage(k).sized(layer, xy)",
-        )
+    ids, overflow = checked_overflow(ids, needed, layer.n_slots, throw=throw,
+                                     where="supersampled_coverage", sizer="SupersampledCoverage(k)")
     return SampledCoverage(ids=ids, k=k, needed=needed, overflow=overflow)
 
 
