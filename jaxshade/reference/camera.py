@@ -19,19 +19,28 @@ from ..scene import Camera
 
 @dataclass(frozen=True, eq=False)
 class PinholeFrame:
-    """The camera's orthonormal frame and focal length.
+    """The orthonormal frame and focal length of ``camera``, seen from ``eye``.
 
-    ``forward``, ``right``, ``up`` are unit vectors (world units); ``focal`` is the focal length
-    in pixels, ``F = (height / 2) / tan(fov_y / 2)``.
+    ``eye`` is the camera's eye or the point it was moved to (world units); ``forward``,
+    ``right``, ``up`` are unit vectors; ``focal`` is the focal length in pixels,
+    ``F = (height / 2) / tan(fov_y / 2)``. The image size is the camera's (``width``,
+    ``height``, pixels).
     """
 
+    camera: Camera
     eye: Float[np.ndarray, " 3"]
     forward: Float[np.ndarray, " 3"]
     right: Float[np.ndarray, " 3"]
     up: Float[np.ndarray, " 3"]
     focal: float
-    width: int
-    height: int
+
+    @property
+    def width(self) -> int:
+        return int(self.camera.width)
+
+    @property
+    def height(self) -> int:
+        return int(self.camera.height)
 
 
 def pinhole_frame(camera: Camera, eye: Float[np.ndarray, " 3"] | None = None) -> PinholeFrame:
@@ -54,7 +63,7 @@ def pinhole_frame(camera: Camera, eye: Float[np.ndarray, " 3"] | None = None) ->
     r = r / nr
     u = np.cross(r, f)
     focal = (camera.height / 2.0) / np.tan(np.radians(camera.fov_y_deg) / 2.0)
-    return PinholeFrame(e, f, r, u, float(focal), int(camera.width), int(camera.height))
+    return PinholeFrame(camera, e, f, r, u, float(focal))
 
 
 def camera_coords(
