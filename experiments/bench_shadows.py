@@ -1,27 +1,24 @@
-"""How does the exact shadow clipper scale with scene size?
+"""How does the exact shadow clipper scale with scene size, with 1 and 2 worker processes?
 
-Question: wall time of ``compute_shadows`` on a generated site (``site_scene_with_polygons``)
-under one sun at ~100, 1,000 and 10,000 polygons, and the fitted growth exponent
-(time ∝ n^p). Target: ≤ 10 s at 10,000 polygons on the 2-core dev machine, p < 2.
+Question: wall time of ``compute_shadows`` (one sun) and of the camera view
+(``compute_topology``: shadows and hidden-surface removal) on a generated site
+(``site_scene_with_polygons``) at ~100, 1,000 and 10,000 polygons, for each ``--workers``
+count, and the fitted growth exponent (time ∝ n^p) of each. Targets (issue 15): the
+10,001-polygon site under one sun ≤ 2 s, its camera view ≤ 5 s, on the 2-core dev machine.
 
 Run:  .venv/bin/python experiments/bench_shadows.py [--sizes 100 1000 10000] [--repeat 3]
-Prints a markdown table (copy it into experiments/README.md) with the GEOS version.
-
-Last result (2026-12-14 18:49, GEOS 3.14.1, shapely 2.2.0, numpy 2.4.6, 2-core x86_64 dev
-machine, quiet (load 0.04); median of 3 wall times):
-
-| polygons | seconds (median) | fragments | vertices |
-| ---: | ---: | ---: | ---: |
-| 101 | 0.10 | 62 | 362 |
-| 1001 | 0.85 | 474 | 2149 |
-| 10001 | 8.09 | 4087 | 16702 |
-
-p = 0.97. Under load from other jobs the same sizes took 0.33 / 2.13 / 20.3 s.
+      [--workers 1 2] [--what sun camera]
+Prints a markdown table (copy it into experiments/README.md) with the GEOS version and the load
+average. Run it against older code with ``PYTHONPATH=<old checkout>``: without a ``workers``
+argument in that code only ``--workers 1`` is measured. Results: experiments/README.md,
+"Shadows: speed".
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import os
 import platform
 import time
 
@@ -30,39 +27,56 @@ import shapely
 
 from jaxshade.generators import site_scene_with_polygons
 from jaxshade.scene import DirectionalLight
-from jaxshade.topology import compute_shadows
+from jaxshade.topology import compute_topology
+
+
+def _timed(scene, camera: bool, workers: int, repeat: int, has_workers: bool):
+    kw = {"workers": workers} if has_workers else {}
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        topo = compute_topology(scene, camera=camera, **kw)
+        times.append(time.perf_counter() - t)
+    # the median: the dev machine's 2 cores are shared, so single timings are noisy
+    return float(np.median(times)), topo
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--what", nargs="+", choices=("sun", "camera"), default=["sun", "camera"])
     args = ap.parse_args()
-    rows = []
+    has_workers = "workers" in inspect.signature(compute_topology).parameters
+    workers = args.workers if has_workers else [1]
+    rows = {}
     for n in args.sizes:
         scene = site_scene_with_polygons(n, seed=0)
         suns = [lt for lt in scene.lights if isinstance(lt, DirectionalLight)]
         if len(scene.lights) != 1 or not suns:
             raise SystemExit(f"expected a site under one sun, got {scene.lights}")
-        times = []
-        for _ in range(args.repeat):
-            t = time.perf_counter()
-            topo = compute_shadows(scene)
-            times.append(time.perf_counter() - t)
-        # the median: the dev machine's 2 cores are shared, so single timings are noisy
-        rows.append((len(scene.flat_polygons()), float(np.median(times)), topo.n_fragments,
-                     topo.vertex_planes.shape[0]))
+        for what in args.what:
+            for w in workers:
+                t, topo = _timed(scene, what == "camera", w, args.repeat, has_workers)
+                rows[(what, w, len(scene.flat_polygons()))] = (t, topo.n_fragments,
+                                                               topo.vertex_planes.shape[0])
+                print(f"# {what} n={len(scene.flat_polygons())} workers={w}: {t:.2f} s",
+                      flush=True)
     print(f"GEOS {shapely.geos_version_string}, shapely {shapely.__version__}, "
-          f"numpy {np.__version__}, {platform.processor() or platform.machine()}")
-    print("| polygons | seconds (median) | fragments | vertices |")
-    print("| ---: | ---: | ---: | ---: |")
-    for n, t, f, v in rows:
-        print(f"| {n} | {t:.2f} | {f} | {v} |")
-    if len(rows) >= 2:
-        x = np.log([r[0] for r in rows])
-        y = np.log([r[1] for r in rows])
-        p = np.polyfit(x, y, 1)[0]
-        print(f"fitted growth exponent p = {p:.2f} (time ∝ n^p)")
+          f"numpy {np.__version__}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end, "
+          f"medians of {args.repeat}")
+    print("| view | workers | polygons | seconds (median) | fragments | vertices |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    for (what, w, n), (t, f, v) in rows.items():
+        print(f"| {what} | {w} | {n} | {t:.2f} | {f} | {v} |")
+    for what in args.what:
+        for w in workers:
+            pts = [(n, r[0]) for (wh, ww, n), r in rows.items() if wh == what and ww == w]
+            if len(pts) >= 2:
+                p = np.polyfit(np.log([a for a, _ in pts]), np.log([b for _, b in pts]), 1)[0]
+                print(f"{what}, {w} worker(s): fitted growth exponent p = {p:.2f} (time ∝ n^p)")
 
 
 if __name__ == "__main__":

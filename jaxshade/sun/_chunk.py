@@ -1,9 +1,11 @@
 """One chunk of a study: the sunlit fractions of every receiver under a few suns.
 
 This is what a worker runs. The scene arrives once per worker (scattered by the engine) with a
-token; what does not change between suns -- the parsed scene without its lights and the
-polygons' areas -- is kept in :data:`_WORKER_CACHE` under that token, so each chunk costs only
-the clipper's work for its suns. All the chunk's suns go to the clipper in one call (one
+token; what does not change between suns -- the parsed scene without its lights, the
+polygons' areas and, for a one-tile scene, the clipper's prepared polygons (frames, planes,
+rings, each receiver's edge lines: :func:`~jaxshade.topology.prepared.prepare_polygons`) -- is
+kept in :data:`_WORKER_CACHE` under that token, so each chunk costs only the clipper's work
+for its suns. All the chunk's suns go to the clipper in one call (one
 directional light per sun), which shares the per-scene set-up (polygon frames, planes) among
 them; the lit areas per light are the same, bit for bit, as one sun per call. A big site is
 also cut into receiver tiles (:mod:`._tiles`); a task is then one tile under one chunk of suns.
@@ -37,14 +39,26 @@ class StudyScene:
 
 
 _WORKER_CACHE: dict[str, StudyScene] = {}
+_POLYGONS: dict[str, object] = {}  # token -> the one-tile scene's prepared Polygons
 
 
 def _cached(payload: StudyScene) -> StudyScene:
     hit = _WORKER_CACHE.get(payload.token)
     if hit is None:
         _WORKER_CACHE.clear()  # one study at a time per worker
+        _POLYGONS.clear()
         _WORKER_CACHE[payload.token] = hit = payload
     return hit
+
+
+def _polygons(st: StudyScene):
+    """The prepared polygons of a one-tile study's scene, made once per worker."""
+    from ..topology.prepared import prepare_polygons
+
+    got = _POLYGONS.get(st.token)
+    if got is None:
+        _POLYGONS[st.token] = got = prepare_polygons(st.scene)
+    return got
 
 
 def chunk_fractions(
@@ -61,14 +75,15 @@ def chunk_fractions(
     st = _cached(payload)
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     rec = st.tiles[tile]
+    polygons = None
     if len(st.tiles) == 1:
-        scene, rows = st.scene, slice(None)
+        scene, rows, polygons = st.scene, slice(None), _polygons(st)
     else:
         keep = casters_of(st.scene, rec, d)
         scene, rows = sub_scene(st.scene, keep), np.searchsorted(keep, rec)
     lights = tuple(DirectionalLight(direction=v, irradiance=st.irradiance) for v in d)
     scene = replace(scene, lights=lights)
-    lit = lit_areas(scene, compute_shadows(scene))[rows]
+    lit = lit_areas(scene, compute_shadows(scene, polygons=polygons))[rows]
     return lit / st.areas[rec][:, None]
 
 

@@ -14,18 +14,20 @@ import shapely
 
 from ..scene import Scene
 from .assemble import Fragment, assemble
-from .broad_phase import occluder_candidates
-from .candidate_lines import LineSet, PolygonPlane, RawPlane, edge_plane_lines, joined, line_in_box
+from .broad_phase import eye_candidates, occluder_candidates
+from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
 from .coplanar import coplanar_below
 from .labels import label_parts, polygon_parts
 from .plane_table import PlaneTable
-from .polygon_data import PolyData, poly_data
+from .polygon_data import PolyData
+from .prepared import Polygons, prepare_polygons
 from .reused_shadows import ReusedLit, reuse_lit
 from .shadow_polygons import shadows_on
 from .snap import grid_of, subtract_on_grid
 from .sources import Source, eye_source, light_sources, sides
 from .types import LIT, NEAR, VISIBLE, VISLIT, Topology
+from .workers import map_receivers
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,7 +45,7 @@ class _Clipper:
     """Everything every receiver needs: the polygons, the sources, their sides and candidate
     occluders per receiver (or the LIT fragments reused from ``shadows``), the eye."""
 
-    pd: PolyData
+    polys: Polygons
     tol_h: float
     srcs: list[Source]
     side: list[np.ndarray]  # per light: sides()
@@ -54,8 +56,13 @@ class _Clipper:
     eye_cands: list[np.ndarray] | None
     near: float
 
+    @property
+    def pd(self) -> PolyData:
+        return self.polys.pd
 
-def _clipper(scene: Scene, pd: PolyData, camera: bool, shadows: Topology | None) -> _Clipper:
+
+def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | None) -> _Clipper:
+    pd = polys.pd
     srcs = light_sources(scene)
     # a polygon that a source grazes casts nothing for it (see sides())
     side = [sides(pd, s) for s in srcs]
@@ -69,13 +76,18 @@ def _clipper(scene: Scene, pd: PolyData, camera: bool, shadows: Topology | None)
     if camera:
         eye, near = eye_source(scene, pd)
         eye_side = sides(pd, eye)
-        eye_cands = occluder_candidates(pd, eye, eye_side)
-    return _Clipper(pd, 1e-9 * pd.diag, srcs, side, cands, reused, eye, eye_side, eye_cands,
+        eye_cands = eye_candidates(pd, eye, near, eye_side)
+    return _Clipper(polys, 1e-9 * pd.diag, srcs, side, cands, reused, eye, eye_side, eye_cands,
                     near)
 
 
 def compute_topology(
-    scene: Scene, *, camera: bool = True, shadows: Topology | None = None
+    scene: Scene,
+    *,
+    camera: bool = True,
+    shadows: Topology | None = None,
+    workers: int = 1,
+    polygons: Polygons | None = None,
 ) -> Topology:
     """LIT fragments for every light and, with ``camera``, VISIBLE and VISLIT fragments.
 
@@ -87,6 +99,10 @@ def compute_topology(
             lights (any camera): its LIT fragments are reused instead of recomputed (the
             paper's one shadow computation for many views). The result equals the one computed
             from scratch (same signature, same vertices).
+        workers: processes to share the receivers among (:mod:`.workers`); 1 (the default)
+            computes them in this process. The result is the same, bit for bit, for any count.
+        polygons: the scene's polygons from :func:`.prepared.prepare_polygons` (to share them
+            between computations under other lights); built here when not given.
 
     Returns:
         A :class:`~jaxshade.topology.types.Topology`; ``vertex_xyz`` holds the exact vertices
@@ -94,38 +110,49 @@ def compute_topology(
 
     Raises:
         TopologyError: the snapped output could not be explained by the candidate planes (a bug).
-        ValueError: ``shadows`` does not belong to this scene's geometry and lights.
+        ValueError: ``shadows`` does not belong to this scene's geometry and lights, or
+            ``polygons`` are not this scene's, or ``workers`` < 1.
         TypeError: ``shadows`` is not a Topology.
     """
-    pd = poly_data(scene)
-    cl = _clipper(scene, pd, camera, shadows)
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f"compute_topology(workers=...) must be an integer >= 1, got {workers!r}")
+    if polygons is None:
+        polygons = prepare_polygons(scene)
+    elif not polygons.matches(scene):
+        raise ValueError("compute_topology(polygons=...): not this scene's polygons")
+    pd = polygons.pd
+    cl = _clipper(scene, polygons, camera, shadows)
     planes = PlaneTable(pd)
     receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
                               dtype=np.int64)
-    frags: list[Fragment] = []
-    for i in range(pd.n_polygons):
-        R = pd.own2d[i]
-        g = grid_of(R.bounds)
-        rlines = LineSet()
-        edge_plane_lines(pd, i, i, rlines)
-        lit = _lit_fragments(cl, i, g, rlines, frags)
-        if cl.eye is not None:
-            _camera_fragments(cl, i, g, rlines, lit, frags)
+    frags = map_receivers(receiver_fragments, cl, pd.n_polygons, int(workers))
     return assemble(scene, pd, planes, receiver_plane, frags, cl.near)
 
 
-def compute_shadows(scene: Scene) -> Topology:
-    """LIT fragments only (camera independent), for every light of the scene."""
-    return compute_topology(scene, camera=False)
+def compute_shadows(scene: Scene, *, workers: int = 1,
+                    polygons: Polygons | None = None) -> Topology:
+    """LIT fragments only (camera independent), for every light of the scene (``workers``,
+    ``polygons``: as :func:`compute_topology`)."""
+    return compute_topology(scene, camera=False, workers=workers, polygons=polygons)
 
 
-def compute_view(scene: Scene, shadows: Topology) -> Topology:
+def compute_view(scene: Scene, shadows: Topology, *, workers: int = 1) -> Topology:
     """``compute_topology(scene, shadows=shadows)``: one view (the scene's camera) of a shadow
     computation shared by many views."""
-    return compute_topology(scene, shadows=shadows)
+    return compute_topology(scene, shadows=shadows, workers=workers)
 
 
-def _lit_fragments(cl: _Clipper, i: int, g: float, rlines: LineSet,
+def receiver_fragments(cl: _Clipper, i: int) -> list[Fragment]:
+    """Receiver i's fragments: LIT for every light, then (camera) VISIBLE and VISLIT."""
+    frags: list[Fragment] = []
+    g = grid_of(cl.pd.own2d[i].bounds)
+    lit = _lit_fragments(cl, i, g, frags)
+    if cl.eye is not None:
+        _camera_fragments(cl, i, g, lit, frags)
+    return frags
+
+
+def _lit_fragments(cl: _Clipper, i: int, g: float,
                    frags: list[Fragment]) -> dict[int, LitRegion]:
     """Append receiver i's LIT fragments of every light to ``frags``; per light that lights
     some of it, its :class:`LitRegion`."""
@@ -144,10 +171,12 @@ def _lit_fragments(cl: _Clipper, i: int, g: float, rlines: LineSet,
             continue
         polys, lines = shadows_on(pd, i, sgn, src, cl.cands[k][i], cl.tol_h)
         parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
-        labelled = label_parts(parts, joined(rlines, lines), g, f"polygon {i}, light {k}")
+        if not parts:
+            continue
+        labelled = label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
+                               f"polygon {i}, light {k}")
         frags.extend(Fragment(i, LIT, k, part, g) for part in labelled)
-        if parts:
-            lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines)
+        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines)
     return lit
 
 
@@ -176,8 +205,8 @@ def _near_clip(cl: _Clipper, i: int, z: np.ndarray):
     return Rn, nlines
 
 
-def _camera_fragments(cl: _Clipper, i: int, g: float, rlines: LineSet,
-                      lit: dict[int, LitRegion], frags: list[Fragment]) -> None:
+def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
+                      frags: list[Fragment]) -> None:
     """Append receiver i's VISIBLE fragments, and VISLIT for every light in ``lit`` on the
     eye's side of it, to ``frags``."""
     pd, eye = cl.pd, cl.eye
@@ -192,7 +221,7 @@ def _camera_fragments(cl: _Clipper, i: int, g: float, rlines: LineSet,
     # coincident polygons: the lower global index is the visible one (no z-fighting)
     cpolys, clines = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
     vparts = polygon_parts(subtract_on_grid(Rn, polys + cpolys, g), g)
-    vl = joined(rlines, nlines, slines, clines)
+    vl = joined(cl.polys.receiver_lines(i), nlines, slines, clines)
     for part in label_parts(vparts, vl, g, f"polygon {i}, camera"):
         frags.append(Fragment(i, VISIBLE, -1, part, g))
     if not vparts:

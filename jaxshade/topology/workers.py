@@ -1,0 +1,65 @@
+"""Receivers shared among worker processes: the clipper's one parallel loop.
+
+Every receiver's fragments depend only on the clipper's set-up (polygons, sources, candidate
+lists), never on another receiver's, so :func:`map_receivers` may compute them in any process
+and in any order; it returns them in receiver order, so the topology (planes interned in
+fragment order) is the same, bit for bit, for any number of workers.
+
+Processes start with ``fork`` where the platform has it and JAX is not imported (JAX's threads
+do not survive a fork), else ``spawn`` (the set-up is then pickled to each worker). The pool
+lives for one call: starting it costs ~0.05 s with ``fork`` and ~1 s with ``spawn``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import sys
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+CHUNKS_PER_WORKER = 8  # contiguous receiver ranges per worker (balances uneven receivers)
+MIN_RECEIVERS_PER_CHUNK = 16
+
+_STATE: dict[str, Any] = {}  # in a worker: the function and set-up of the current pool
+
+
+def _init(fn: Callable, setup: Any) -> None:
+    _STATE["fn"], _STATE["setup"] = fn, setup
+
+
+def _run(bounds: tuple[int, int]) -> list:
+    fn, setup = _STATE["fn"], _STATE["setup"]
+    return [f for i in range(*bounds) for f in fn(setup, i)]
+
+
+def _context():
+    methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and "jax" not in sys.modules:
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("spawn")
+
+
+def chunk_bounds(n: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous ranges [lo, hi) covering 0..n, about ``CHUNKS_PER_WORKER`` per worker."""
+    k = max(1, min(workers * CHUNKS_PER_WORKER, n // MIN_RECEIVERS_PER_CHUNK))
+    cuts = np.linspace(0, n, k + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+
+
+def map_receivers(fn: Callable[[Any, int], list], setup: Any, n: int, workers: int) -> list:
+    """``fn(setup, i)`` (a list) for every receiver i in 0..n, concatenated in receiver order.
+
+    ``workers`` > 1 runs the ranges of :func:`chunk_bounds` in that many processes (``fn``
+    must be a module-level function and ``setup`` picklable for ``spawn``); an exception in a
+    worker is raised here.
+    """
+    bounds = chunk_bounds(n, workers)
+    if workers <= 1 or len(bounds) < 2:
+        return [f for i in range(n) for f in fn(setup, i)]
+    with ProcessPoolExecutor(min(workers, len(bounds)), mp_context=_context(),
+                             initializer=_init, initargs=(fn, setup)) as ex:
+        parts = list(ex.map(_run, bounds))
+    return [f for p in parts for f in p]

@@ -1,0 +1,166 @@
+"""The clipper's speed-ups change nothing: the culled camera candidates, the shared polygons
+and the worker pool give the topology of the plain computation, bit for bit.
+
+The reference here is the same pipeline with the plain bounding-box candidate list for the eye
+(:func:`~jaxshade.topology.broad_phase.occluder_candidates`, the code before the culling), so
+every scene compares the new path against the old one in one process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from builders import box, make_scene, quad
+
+from jaxshade.generators import site_scene_with_polygons
+from jaxshade.io import load_scene, scene_from_dict
+from jaxshade.scene import DirectionalLight
+from jaxshade.testing.fuzz import GENERATORS, gen_piercing
+from jaxshade.testing.fuzz.draw import RngDraw
+from jaxshade.topology import compute_shadows, compute_topology, compute_view, lit_areas
+from jaxshade.topology import pipeline as pipeline_mod
+from jaxshade.topology.broad_phase import eye_candidates, occluder_candidates
+from jaxshade.topology.polygon_data import poly_data
+from jaxshade.topology.prepared import prepare_polygons
+from jaxshade.topology.sources import eye_source, sides
+from jaxshade.topology.workers import chunk_bounds
+
+
+def assert_same_topology(a, b):
+    """Every array of the two topologies equal, bit for bit (shapes, dtypes, values)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if dataclasses.is_dataclass(x):
+            assert_same_topology(x, y)
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, f.name
+            assert np.array_equal(x, y), f"{f.name} differs"
+        else:
+            assert x == y, f.name
+
+
+def _plain_eye(monkeypatch):
+    """The pipeline with the eye's plain candidate list (the code before the culling)."""
+    monkeypatch.setattr(pipeline_mod, "eye_candidates",
+                        lambda pd, eye, near, side: occluder_candidates(pd, eye, side))
+
+
+def _fuzz_scenes(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        d = RngDraw(rng)
+        doc = gen_piercing(d) if k % 3 == 2 else GENERATORS[sorted(GENERATORS)[k % 2]](d)
+        out.append(scene_from_dict(doc, source=f"<fuzz {seed}/{k}>"))
+    return out
+
+
+FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))
+
+
+def _hard_scenes():
+    """Where the culling could go wrong: the eye inside a closed box (receivers across the near
+    plane), coincident polygons, and a subdivided face piercing a wall (coplanar straddlers
+    whose shadows miss the wall but whose traces are candidate lines)."""
+    inside = make_scene([box((-1, -1, 0), (1, 1, 2), inward=True)],
+                        [("point", (0.2, -0.1, 1.3), 2.0)], eye=(0.1, 0.2, 1.0), target=(0, 0, 0))
+    q = quad((-1, -1, 1), (2, 0, 0), (0, 2, 0))
+    coincident = make_scene([[FLOOR], [q], [q]], [("point", (0.3, 0.2, 4.0), 9.0)])
+    wall = quad((0, -2, 0), (0, 4, 0), (0, 0, 3))
+    pieces = [quad((-1.5 + 0.5 * a, -1 + 0.5 * b, 1.2), (0.5, 0, 0.2), (0, 0.5, 0))
+              for a in range(6) for b in range(4)]
+    pierce = make_scene([[FLOOR], [wall], pieces], [("dir", (0.5, 0.3, -0.8), 1.0)],
+                        eye=(4.0, -6.0, 4.0))
+    near_wall = make_scene([[FLOOR], [wall], pieces], [("point", (2.0, 1.0, 4.0), 9.0)],
+                           eye=(0.3, -1.0, 1.0), target=(-1.0, 0.5, 0.5))
+    return [("eye-inside-box", inside), ("coincident", coincident),
+            ("subdivided-piercing", pierce), ("eye-among-polygons", near_wall)]
+
+
+def _scenes(data_dir):
+    named = _hard_scenes()
+    named += [(p, load_scene(data_dir / f"{p}.json")) for p in
+              ("cube-on-floor", "interpenetrating", "cyclic", "holes", "four-lights")]
+    named += [("site-101", site_scene_with_polygons(100, seed=3))]
+    named += [(s.source_path or s.name, s) for s in _fuzz_scenes(9, seed=1517)]
+    return named
+
+
+def test_culled_eye_candidates_give_the_plain_topology(data_dir, monkeypatch):
+    """Hard cases (eye inside a box, piercing, coincident, grazing...), data scenes, a site and
+    fuzz scenes: the culled eye candidates give the same topology as the plain list."""
+    scenes = _scenes(data_dir)
+    new = [compute_topology(s) for _, s in scenes]
+    _plain_eye(monkeypatch)
+    for (name, s), t in zip(scenes, new, strict=True):
+        try:
+            assert_same_topology(t, compute_topology(s))
+        except AssertionError as e:
+            raise AssertionError(f"{name}: {e}") from None
+
+
+def test_eye_candidates_are_a_subsequence_of_the_plain_list():
+    """Same candidates in the same (STRtree) order, only fewer; and fewer on a site."""
+    scene = site_scene_with_polygons(1000, seed=0)
+    pd = poly_data(scene)
+    eye, near = eye_source(scene, pd)
+    side = sides(pd, eye)
+    plain = occluder_candidates(pd, eye, side)
+    culled = eye_candidates(pd, eye, near, side)
+    total_plain = total_culled = 0
+    for i, (p, c) in enumerate(zip(plain, culled, strict=True)):
+        z = (pd.rings[i][0] - eye.p) @ eye.near_f
+        if side[i] == 0 or np.all(z < near):
+            continue  # the clipper does not look at these receivers' lists
+        pos = {int(j): k for k, j in enumerate(p)}
+        idx = [pos.get(int(j), -1) for j in c]
+        assert min(idx, default=0) >= 0 and idx == sorted(idx), i
+        total_plain += p.size
+        total_culled += c.size
+    assert total_culled < 0.2 * total_plain, (total_culled, total_plain)
+
+
+@pytest.mark.parametrize("camera", [False, True])
+def test_two_workers_give_the_one_worker_topology(camera):
+    scene = site_scene_with_polygons(100, seed=5)
+    assert_same_topology(compute_topology(scene, camera=camera),
+                         compute_topology(scene, camera=camera, workers=2))
+
+
+def test_view_from_shadows_with_workers(data_dir):
+    scene = load_scene(data_dir / "cube-on-floor.json")
+    shadows = compute_shadows(scene, workers=2)
+    assert_same_topology(shadows, compute_shadows(scene))
+    assert_same_topology(compute_view(scene, shadows, workers=2), compute_topology(scene))
+
+
+def test_shared_polygons_across_light_sets():
+    """One prepared set of polygons under other suns: the same topology as from scratch, and
+    its lit areas; polygons of another scene are refused."""
+    scene = site_scene_with_polygons(100, seed=2)
+    polys = prepare_polygons(scene)
+    for d in ([0.3, -0.5, -0.8], [-0.6, 0.2, -0.4]):
+        sun = dataclasses.replace(scene, lights=(DirectionalLight(np.array(d), 1.0),))
+        got = compute_shadows(sun, polygons=polys)
+        ref = compute_shadows(sun)
+        assert_same_topology(got, ref)
+        assert np.array_equal(lit_areas(sun, got), lit_areas(sun, ref))
+    other = site_scene_with_polygons(100, seed=3)
+    with pytest.raises(ValueError, match="not this scene's polygons"):
+        compute_shadows(other, polygons=polys)
+
+
+def test_workers_argument_checked():
+    scene = site_scene_with_polygons(100, seed=0)
+    for bad in (0, -1, 1.5):
+        with pytest.raises(ValueError, match="workers"):
+            compute_shadows(scene, workers=bad)
+
+
+def test_chunk_bounds_cover_every_receiver_once():
+    for n, w in ((1, 2), (17, 2), (1000, 3), (10001, 2)):
+        b = chunk_bounds(n, w)
+        assert b[0][0] == 0 and b[-1][1] == n
+        assert all(x[1] == y[0] for x, y in zip(b, b[1:], strict=False))
