@@ -8,6 +8,7 @@ from typing import Any
 from ..io import load_scene
 from ..topology import compute_shadows
 from ..topology.measure import areas_document
+from ..topology.workers import auto_workers
 from . import add_json_flag, emit_json, verb_parser
 
 
@@ -25,7 +26,8 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    doc = areas_document(scene, compute_shadows(scene))
+    workers = auto_workers(len(scene.flat_polygons()))
+    doc = areas_document(scene, compute_shadows(scene, workers=workers))
     if args.json:
         emit_json(doc)
         return 0

@@ -17,6 +17,7 @@ from ..reference import render_reference
 from ..scene import PointLight, Scene
 from ..svg import hidden_line_svg
 from ..topology import Topology, compute_topology
+from ..topology.workers import auto_workers
 from . import InputError, add_json_flag, emit_json, parse_vector, use_jax, verb_parser
 
 
@@ -81,7 +82,7 @@ def _jax_image(scene: Scene, topo: Topology, coverage: str) -> np.ndarray:
 def render_image(scene: Scene, path: str, coverage: str) -> tuple[np.ndarray, Topology, float]:
     """(image (H, W, 3) float64, topology, seconds) on the chosen path."""
     t0 = time.perf_counter()
-    topo = compute_topology(scene)
+    topo = compute_topology(scene, workers=auto_workers(len(scene.flat_polygons())))
     if path == "reference":
         if coverage != "exact":
             raise InputError("--coverage: the reference path computes exact coverage only")

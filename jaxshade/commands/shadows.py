@@ -8,6 +8,7 @@ from typing import Any
 
 from ..io import load_scene, save_scene
 from ..topology import compute_shadows, shadowed_scene
+from ..topology.workers import auto_workers
 from . import InputError, verb_parser
 
 
@@ -29,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     if not str(args.output).strip():
         raise InputError("shadows: -o OUT.json must be a file name, got ''")
     scene = load_scene(args.scene)
-    out = shadowed_scene(scene, compute_shadows(scene))
+    workers = auto_workers(len(scene.flat_polygons()))
+    out = shadowed_scene(scene, compute_shadows(scene, workers=workers))
     save_scene(out, args.output)  # io.save_scene writes atomically
     n = sum(len(r.polygons) for o in out.objects for p in o.polygons for r in p.lit or ())
     print(f"{args.output}: {n} lit polygons for {len(scene.lights)} light(s)", file=sys.stderr)

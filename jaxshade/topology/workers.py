@@ -13,6 +13,7 @@ lives for one call: starting it costs ~0.05 s with ``fork`` and ~1 s with ``spaw
 from __future__ import annotations
 
 import multiprocessing
+import os
 import sys
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -22,6 +23,8 @@ import numpy as np
 
 CHUNKS_PER_WORKER = 8  # contiguous receiver ranges per worker (balances uneven receivers)
 MIN_RECEIVERS_PER_CHUNK = 16
+AUTO_MIN_POLYGONS = 2000  # below this a pool's start-up costs more than it saves
+AUTO_MAX_WORKERS = 4
 
 _STATE: dict[str, Any] = {}  # in a worker: the function and set-up of the current pool
 
@@ -40,6 +43,19 @@ def _context():
     if "fork" in methods and "jax" not in sys.modules:
         return multiprocessing.get_context("fork")
     return multiprocessing.get_context("spawn")
+
+
+def auto_workers(n_polygons: int) -> int:
+    """The worker count the command line uses: 1 below :data:`AUTO_MIN_POLYGONS` polygons,
+    else the cores this process may use, at most :data:`AUTO_MAX_WORKERS`. (Any count gives
+    the same topology; this only chooses the speed.)"""
+    if n_polygons < AUTO_MIN_POLYGONS:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, AUTO_MAX_WORKERS))
 
 
 def chunk_bounds(n: int, workers: int) -> list[tuple[int, int]]:
