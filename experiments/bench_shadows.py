@@ -8,9 +8,10 @@ count, and the fitted growth exponent (time ∝ n^p) of each. Targets (issue 15)
 
 Run:  .venv/bin/python experiments/bench_shadows.py [--sizes 100 1000 10000] [--repeat 3]
       [--workers 1 2] [--what sun camera]
-Prints a markdown table (copy it into experiments/README.md) with the GEOS version and the load
-average. Run it against older code with ``PYTHONPATH=<old checkout>``: without a ``workers``
-argument in that code only ``--workers 1`` is measured. Results: experiments/README.md,
+Prints a markdown table (copy it into experiments/README.md): wall and CPU seconds (the
+worker processes' CPU included), with the GEOS version and the load average.
+Run it against older code with ``PYTHONPATH=<old checkout>``: without a ``workers`` argument in
+that code only ``--workers 1`` is measured. Results: experiments/README.md,
 "Shadows: speed".
 """
 
@@ -20,6 +21,7 @@ import argparse
 import inspect
 import os
 import platform
+import resource
 import time
 
 import numpy as np
@@ -32,13 +34,20 @@ from jaxshade.topology import compute_topology
 
 def _timed(scene, camera: bool, workers: int, repeat: int, has_workers: bool):
     kw = {"workers": workers} if has_workers else {}
-    times = []
+    times, cpus = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu()
         topo = compute_topology(scene, camera=camera, **kw)
         times.append(time.perf_counter() - t)
+        cpus.append(_cpu() - c)
     # the median: the dev machine's 2 cores are shared, so single timings are noisy
-    return float(np.median(times)), topo
+    return float(np.median(times)), float(np.median(cpus)), topo
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the worker processes)."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ch.ru_utime + ch.ru_stime
 
 
 def main() -> None:
@@ -58,19 +67,19 @@ def main() -> None:
             raise SystemExit(f"expected a site under one sun, got {scene.lights}")
         for what in args.what:
             for w in workers:
-                t, topo = _timed(scene, what == "camera", w, args.repeat, has_workers)
-                rows[(what, w, len(scene.flat_polygons()))] = (t, topo.n_fragments,
+                t, c, topo = _timed(scene, what == "camera", w, args.repeat, has_workers)
+                rows[(what, w, len(scene.flat_polygons()))] = (t, c, topo.n_fragments,
                                                                topo.vertex_planes.shape[0])
-                print(f"# {what} n={len(scene.flat_polygons())} workers={w}: {t:.2f} s",
-                      flush=True)
+                print(f"# {what} n={len(scene.flat_polygons())} workers={w}: {t:.2f} s wall, "
+                      f"{c:.2f} s cpu, load {os.getloadavg()[0]:.1f}", flush=True)
     print(f"GEOS {shapely.geos_version_string}, shapely {shapely.__version__}, "
           f"numpy {np.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end, "
           f"medians of {args.repeat}")
-    print("| view | workers | polygons | seconds (median) | fragments | vertices |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
-    for (what, w, n), (t, f, v) in rows.items():
-        print(f"| {what} | {w} | {n} | {t:.2f} | {f} | {v} |")
+    print("| view | workers | polygons | wall s (median) | cpu s (median) | fragments | vertices |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for (what, w, n), (t, c, f, v) in rows.items():
+        print(f"| {what} | {w} | {n} | {t:.2f} | {c:.2f} | {f} | {v} |")
     for what in args.what:
         for w in workers:
             pts = [(n, r[0]) for (wh, ww, n), r in rows.items() if wh == what and ww == w]

@@ -25,12 +25,16 @@ def coplanar_below(pd: PolyData, i: int, cand: np.ndarray, tol_h: float):
         return [], lines
     c, u, v, n = pd.c[i], pd.u[i], pd.v[i], pd.n[i]
     R = pd.own2d[i]
+    x0, y0, x1, y1 = R.bounds
     polys = []
     for j in cand.tolist():
         P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
         if np.max(np.abs(P @ n)) > tol_h:
             continue
         rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
+        lo, hi = rings[0].min(axis=0), rings[0].max(axis=0)
+        if lo[0] >= x1 or hi[0] <= x0 or lo[1] >= y1 or hi[1] <= y0:
+            continue  # bounding boxes meet in a line at most: no overlap of positive area
         fp = shapely.Polygon(rings[0], rings[1:])
         if not fp.is_valid:
             fp = shapely.make_valid(fp)
