@@ -164,3 +164,11 @@ def test_chunk_bounds_cover_every_receiver_once():
         b = chunk_bounds(n, w)
         assert b[0][0] == 0 and b[-1][1] == n
         assert all(x[1] == y[0] for x, y in zip(b, b[1:], strict=False))
+
+
+def test_auto_workers_rule():
+    """The command line's choice: one process for small scenes, at most AUTO_MAX_WORKERS."""
+    from jaxshade.topology.workers import AUTO_MAX_WORKERS, AUTO_MIN_POLYGONS, auto_workers
+
+    assert auto_workers(AUTO_MIN_POLYGONS - 1) == 1
+    assert 1 <= auto_workers(10 * AUTO_MIN_POLYGONS) <= AUTO_MAX_WORKERS
