@@ -293,3 +293,49 @@ def test_progress_only_on_a_terminal():
         p.close()
     assert pipe.getvalue() == ""
     assert "fit-light 0" in tty.getvalue() and "step 3" in tty.getvalue()
+
+
+_CACHED_FIT = """
+import sys, jax
+events = []
+jax.monitoring.register_event_listener(lambda name, **kwargs: events.append(name))
+from jaxshade.cli import main
+rc = main(["fit-light", sys.argv[1], sys.argv[2], "--json"])
+print(rc, events.count("/jax/compilation_cache/cache_misses"),
+      events.count("/jax/compilation_cache/cache_hits"))
+"""
+
+
+@pytest.mark.slow
+def test_fit_light_steps_are_kept_in_the_persistent_cache(tmp_path, data_dir, capsys):
+    """The compiled fit steps return the slot overflow as a value (no ``eqx.error_if`` host
+    callback), so JAX writes them to the persistent compilation cache and a second
+    ``fit-light`` process compiles nothing (issue 15: "a second run of the same kind of work
+    compiles nothing"). The target comes from the reference path (no JAX)."""
+    import os
+    import subprocess
+    import sys
+
+    scene = load_scene(data_dir / "cube-on-floor.json").with_size(12)
+    save_scene(scene, tmp_path / "scene.json")
+    truth = scene.lights[0].position + np.array([0.3, -0.2, 0.25])
+    rc, _, err = run_cli(capsys, "render", str(tmp_path / "scene.json"), "-o",
+                         str(tmp_path / "target.npy"), "--path", "reference",
+                         "--light-position", "0=" + ",".join(map(repr, truth.tolist())))
+    assert rc == 0, err
+    cache = tmp_path / "cache"
+    run = [sys.executable, "-c", _CACHED_FIT, str(tmp_path / "scene.json"),
+           str(tmp_path / "target.npy")]
+    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(cache)}
+    first = subprocess.run(run, capture_output=True, text=True, env=env, timeout=1800)
+    assert first.returncode == 0, first.stderr
+    rc, misses, hits = map(int, first.stdout.split()[-3:])
+    assert rc == 0 and misses >= 2  # at least the solver's init and step
+    assert any(p.name.startswith("jit_step") for p in cache.iterdir())
+    res = json.loads(first.stdout.strip().splitlines()[0])
+    assert res["converged"] is True
+    assert np.max(np.abs(np.asarray(res["position"]) - truth)) <= 1e-6 * scene.diagonal
+    second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=1800)
+    assert second.returncode == 0, second.stderr
+    rc, misses, hits = map(int, second.stdout.split()[-3:])
+    assert rc == 0 and misses == 0 and hits >= 2

@@ -27,6 +27,13 @@ def _params(x: float) -> RenderParams:
     return RenderParams((light,), cam, jnp.asarray(0.05), jnp.asarray(0.0))
 
 
+def _blob(params):
+    lx, ly, _ = params.lights[0].position
+    g = (jnp.arange(N) + 0.5) / N
+    r2 = (g[None, :] - lx) ** 2 + (g[:, None] - ly) ** 2
+    return jnp.broadcast_to(jnp.exp(-r2 / 0.18)[..., None], (N, N, 3)) + params.ambient
+
+
 class Buffered:
     """A smooth blob whose centre follows the light; ``room``: how far the light may move
     from ``x0`` before the (pretend) buffer overflows inside the compiled step."""
@@ -37,11 +44,8 @@ class Buffered:
         self.x0, self.room, self.widenings = x0, room, 0
 
     def image(self, params):
-        lx, ly, _ = params.lights[0].position
-        g = (jnp.arange(N) + 0.5) / N
-        r2 = (g[None, :] - lx) ** 2 + (g[:, None] - ly) ** 2
-        img = jnp.broadcast_to(jnp.exp(-r2 / 0.18)[..., None], (N, N, 3)) + params.ambient
-        return eqx.error_if(img, jnp.abs(lx - self.x0) > self.room,
+        lx = params.lights[0].position[0]
+        return eqx.error_if(_blob(params), jnp.abs(lx - self.x0) > self.room,
                             "toy: the layer needs more slots than n_slots")
 
     def refresh(self, params):
@@ -66,6 +70,49 @@ def test_a_long_move_re_buckets_and_converges():
 
 def test_without_widened_the_overflow_propagates():
     class Fixed(Buffered):
+        widened = None
+
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
+    with pytest.raises(RuntimeError, match="needs more slots"):
+        fit(Fixed(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
+
+
+class Flagged(Buffered):
+    """:class:`Buffered` with the overflow as a value (``split_flagged``), as the real
+    renderer hands it to the fits: the compiled step returns the flag, nothing raises."""
+
+    def split_flagged(self):
+        def apply(dyn, params):
+            return _blob(params)
+
+        def overflow(dyn, params):
+            x0, room = dyn
+            return jnp.abs(params.lights[0].position[0] - x0) > room
+
+        return "toy-flagged", (jnp.asarray(self.x0), jnp.asarray(self.room)), apply, overflow
+
+    def widened(self, params):
+        new = Flagged(float(params.lights[0].position[0]), 2 * self.room)
+        new.widenings = self.widenings + 1
+        return new
+
+
+def test_a_flagged_overflow_re_buckets_without_recompiling():
+    from jaxshade._fit import CompiledSteps
+
+    cache = CompiledSteps()
+    target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
+    res = fit(Flagged(0.2, 0.05), _params(0.2), target, select=select_light_position(0),
+              cache=cache)
+    assert res.rebuckets >= 1 and res.model.widenings == res.rebuckets
+    assert float(res.value[0]) == pytest.approx(0.5, abs=1e-9)
+    assert res.verdict == "converged" and res.residual_rms < 1e-10
+    # the widened models have the same static key: their buffers are traced arguments
+    assert len(cache.solves) == 1
+
+
+def test_a_flagged_overflow_without_widened_is_an_error():
+    class Fixed(Flagged):
         widened = None
 
     target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))

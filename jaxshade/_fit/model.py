@@ -40,10 +40,16 @@ class RenderModel(Protocol):
     steps by ``static_key``, so models of equal keys (a new topology of the same padded
     sizes) share one compilation. :class:`jaxshade.Renderer` implements it.
 
+    Optional: ``split_flagged() -> (static_key, arrays, apply, overflow)``, preferred to
+    ``split``: ``apply`` renders without raising and ``overflow(arrays, params)`` (traced,
+    a bool scalar) says where its fixed-size buffers overflowed; the compiled steps then
+    return that flag instead of raising (no host callback: JAX's persistent compilation
+    cache keeps them) and :func:`~jaxshade.fit` re-buckets as below.
+
     Optional: ``widened(params) -> RenderModel``, the same topology with more room in its
     fixed-size buffers (the rasterizer's slot buckets). When a solve's trial step raises
-    the slot-overflow error, :func:`~jaxshade.fit` re-buckets with it and solves again
-    from the solve's start instead of failing (``FitResult.rebuckets`` counts these).
+    the slot-overflow error (or flags it, with ``split_flagged``), :func:`~jaxshade.fit`
+    re-buckets with it and solves again from the solve's start instead of failing (``FitResult.rebuckets`` counts these).
     """
 
     def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...

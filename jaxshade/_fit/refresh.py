@@ -165,8 +165,25 @@ class _Loop:
 
 
 def _residual_problem(pb: _Problem, loop: _Loop):
-    """``(residual_fn, args, cache_key)`` for one fixed-topology solve of ``loop.model``."""
+    """``(residual_fn, args, cache_key, overflow_fn)`` for one fixed-topology solve of
+    ``loop.model`` (``overflow_fn`` is ``None`` unless the model has ``split_flagged``)."""
     model, unknowns = loop.model, pb.unknowns
+    flagged = getattr(model, "split_flagged", None)
+    if flagged is not None:
+        # As below, and the slot overflow comes back as a value (no host callback in the
+        # compiled step, so the persistent compilation cache keeps it).
+        static_key, dynamic, apply, overflow = flagged()
+
+        def residual_fn(z, args):
+            d, base, anc, dyn = args
+            return d(apply(dyn, unknowns.params(z, base, anc)))
+
+        def overflow_fn(z, args):
+            _, base, anc, dyn = args
+            return overflow(dyn, unknowns.params(z, base, anc))
+
+        return residual_fn, (pb.data, loop.params, loop.anchor, dynamic), (
+            static_key, pb.select, pb.parameterisation), overflow_fn
     split = getattr(model, "split", None)
     if split is not None:
         # The model can hand over its arrays: compiled steps are keyed by its static part
@@ -178,7 +195,7 @@ def _residual_problem(pb: _Problem, loop: _Loop):
             return d(apply(dyn, unknowns.params(z, base, anc)))
 
         return residual_fn, (pb.data, loop.params, loop.anchor, dynamic), (
-            static_key, pb.select, pb.parameterisation)
+            static_key, pb.select, pb.parameterisation), None
 
     def residual_fn(z, args):
         d, base, anc = args
@@ -186,22 +203,25 @@ def _residual_problem(pb: _Problem, loop: _Loop):
 
     # Same model object and selection => same computation: reuse its compiled steps.
     return residual_fn, (pb.data, loop.params, loop.anchor), (
-        id(model), pb.select, pb.parameterisation)
+        id(model), pb.select, pb.parameterisation), None
 
 
 MAX_WIDEN = 4  # re-buckets with doubled slot head room allowed per solve (16x at most)
 
 
+SLOT_OVERFLOW = "needs more slots than n_slots"
+
+
 def outgrew_slots(error: BaseException) -> bool:
     """Whether ``error`` is the rasterizer's slot overflow (a layer needed more slots than
     its bucket at some trial point of a solve; ``jaxshade.raster``)."""
-    return "needs more slots than n_slots" in str(error)
+    return SLOT_OVERFLOW in str(error)
 
 
 def _solve_once(pb: _Problem, loop: _Loop) -> OuterStep:
     """One fixed-topology solve from the current estimate; updates ``loop`` and returns it."""
     outer, done, anchor, unknowns = len(loop.history), loop.iterations, loop.anchor, pb.unknowns
-    residual_fn, args, cache_key = _residual_problem(pb, loop)
+    problem = _residual_problem(pb, loop)
     on_step = None
     if pb.callback is not None:
 
@@ -210,29 +230,27 @@ def _solve_once(pb: _Problem, loop: _Loop) -> OuterStep:
                                  unknowns.to_user(z, anchor)))
 
     for attempt in range(MAX_WIDEN + 1):
+        residual_fn, args, cache_key, overflow_fn = problem
+        widen = getattr(loop.model, "widened", None)
         try:
-            out = run_solve(
-                residual_fn,
-                pb.solver,
-                unknowns.to_internal(anchor, anchor),
-                args,
-                max_steps=pb.max_steps,
-                options=pb.options,
-                on_step=on_step,
-                cache_key=cache_key,
-                keep_alive=loop.model,
-                cache=pb.cache,
-            )
-            break
-        except RuntimeError as e:  # raised by a compiled step (eqx.error_if)
-            widen = getattr(loop.model, "widened", None)
+            out = run_solve(residual_fn, pb.solver, unknowns.to_internal(anchor, anchor), args,
+                            max_steps=pb.max_steps, options=pb.options, on_step=on_step,
+                            cache_key=cache_key, keep_alive=loop.model, cache=pb.cache,
+                            overflow_fn=overflow_fn)  # fmt: skip
+        except RuntimeError as e:  # raised by a compiled step (a model's eqx.error_if)
             if attempt == MAX_WIDEN or widen is None or not outgrew_slots(e):
                 raise
-            # A trial step lengthened an edge past its layer's slot bucket: re-bucket with
-            # twice the head room at the solve's start and solve again from there.
-            loop.model = widen(loop.params)
-            loop.rebuckets += 1
-            residual_fn, args, cache_key = _residual_problem(pb, loop)
+        else:
+            if not out.overflowed:
+                break
+            if attempt == MAX_WIDEN or widen is None:
+                raise RuntimeError(f"fit: a layer {SLOT_OVERFLOW} after {attempt} re-buckets "
+                                   "with doubled slot head room")
+        # A trial step lengthened an edge past its layer's slot bucket: re-bucket with
+        # twice the head room at the solve's start and solve again from there.
+        loop.model = widen(loop.params)
+        loop.rebuckets += 1
+        problem = _residual_problem(pb, loop)
     loop.iterations += out.steps
     loop.compile_seconds += out.compile_seconds
     loop.params = unknowns.params(out.y, loop.params, anchor)

@@ -86,13 +86,19 @@ def is_least_squares_solver(solver: object, where: str) -> bool:
 
 @dataclass(frozen=True)
 class SolveOutcome:
-    """The end of one fixed-topology solve. ``losses[i]`` is the loss after step ``i + 1``."""
+    """The end of one fixed-topology solve. ``losses[i]`` is the loss after step ``i + 1``.
+
+    ``overflowed``: the solve stopped because a step's evaluation point failed the
+    ``overflow_fn`` test of :func:`run_solve` (that step's outcome is dropped: ``y`` is the
+    estimate before it); the caller re-buckets and solves again.
+    """
 
     y: PyTree[Array]
     result: optx.RESULTS
     steps: int
     losses: tuple[float, ...]
     compile_seconds: float
+    overflowed: bool = False
 
 
 def _state_loss(state: Any) -> Array | None:
@@ -113,7 +119,7 @@ class _Compiled:
     problem.
     """
 
-    def __init__(self, fn, residual_fn, solver, y0, args, options):
+    def __init__(self, fn, residual_fn, solver, y0, args, options, overflow_fn=None):
         self.fn, self.solver, self.options = fn, solver, options
         f_struct, aux_struct = jax.eval_shape(fn, y0, args)
 
@@ -125,14 +131,19 @@ class _Compiled:
             return (leaves, *self.terminate(y, state, a))
 
         def step(y, leaves, a):
-            new_y, new_state, _ = solver.step(fn, y, a, options, self.state(leaves), _TAGS)
+            state = self.state(leaves)
+            new_y, new_state, _ = solver.step(fn, y, a, options, state, _TAGS)
             # As optx's own loop does: terminate is judged on the state after the step.
             terminate, result = self.terminate(y, new_state, a)
             loss = _state_loss(new_state)
             if loss is None:
                 loss = 0.5 * jnp.sum(residual_fn(new_y, a) ** 2)
             new_leaves = jtu.tree_leaves(eqx.filter(new_state, eqx.is_array))
-            return new_y, new_leaves, terminate, result, loss
+            # The optimistix solvers evaluate fn at state.y_eval in a step (the trial point):
+            # that is where a fixed-size buffer of the model can overflow.
+            overflow = (jnp.asarray(False) if overflow_fn is None
+                        else overflow_fn(getattr(state, "y_eval", y), a))  # fmt: skip
+            return new_y, new_leaves, terminate, result, loss, overflow
 
         t0 = time.perf_counter()
         self.init = jax.jit(init).lower(y0, args).compile()
@@ -235,6 +246,7 @@ def run_solve(
     cache_key: Hashable | None = None,
     keep_alive: Any = None,
     cache: CompiledSteps | None = None,
+    overflow_fn: Callable[[PyTree[Array], Any], Array] | None = None,
 ) -> SolveOutcome:
     """Minimise ``0.5 * sum(residual_fn(y, args)**2)`` from ``y0`` with ``solver``.
 
@@ -245,6 +257,13 @@ def run_solve(
     structure of ``y0`` and ``args``); compiled steps are then reused across calls.
     ``keep_alive`` is held with the cache entry (e.g. the model whose ``id`` is in the key).
     ``cache``: where compiled steps are kept (default :data:`COMPILED_STEPS`).
+    ``overflow_fn(y, args)``: traced, a bool scalar, True where ``residual_fn`` is not to be
+    trusted because a fixed-size buffer of the model overflowed (the renderer's slot buckets,
+    ``Renderer.split_flagged``). Each compiled step evaluates it at the point the solver
+    evaluates; the first step that flags stops the solve, its outcome dropped
+    (``SolveOutcome.overflowed``). This is the value-returning form of an ``eqx.error_if``
+    in the model: the compiled steps hold no host callback, so JAX's persistent compilation
+    cache keeps them and a second process compiles nothing.
     """
     least_squares = is_least_squares_solver(solver, "fit")
     options = {} if options is None else dict(options)
@@ -268,6 +287,11 @@ def run_solve(
     def solver_residual(y, a):
         return residual_fn(to_model(y), a).astype(solve_dtype)
 
+    solver_overflow = None
+    if overflow_fn is not None:
+        def solver_overflow(y, a):
+            return overflow_fn(to_model(y), a)
+
     if least_squares:
         def fn(y, a):
             return solver_residual(y, a), None
@@ -279,7 +303,8 @@ def run_solve(
     key = None
     if cache_key is not None:
         # the model's dtypes (y0 before the cast) are part of the compiled computation
-        key = (cache_key, solver, tuple(sorted(options.items())), _structure_key((y0, args)))
+        key = (cache_key, solver, tuple(sorted(options.items())), _structure_key((y0, args)),
+               overflow_fn is not None)
     y0 = to_solver(y0)
     if key is not None:
         try:
@@ -290,7 +315,7 @@ def run_solve(
     compiled = None if key is None else cache.solves.get(key)
     compile_seconds = 0.0
     if compiled is None:
-        compiled = _Compiled(fn, solver_residual, solver, y0, args, options)
+        compiled = _Compiled(fn, solver_residual, solver, y0, args, options, solver_overflow)
         compile_seconds = compiled.compile_seconds
         if key is not None:
             cache.solves.put(key, compiled, keep_alive)
@@ -298,7 +323,11 @@ def run_solve(
     leaves, terminate, result = compiled.init(y0, args)
     y, losses, n = y0, [], 0
     while not bool(terminate) and bool(result == optx.RESULTS.successful) and n < max_steps:
-        y, leaves, terminate, result, loss = compiled.step(y, leaves, args)
+        new = compiled.step(y, leaves, args)
+        if bool(new[5]):
+            return SolveOutcome(y=to_model(y), result=result, steps=n, losses=tuple(losses),
+                                compile_seconds=compile_seconds, overflowed=True)
+        y, leaves, terminate, result, loss = new[:5]
         n += 1
         losses.append(float(loss))
         if on_step is not None:

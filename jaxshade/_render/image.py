@@ -147,6 +147,23 @@ def _make_bump_fn(bumps: tuple[BumpSpec, ...], tables):
     return bump_fn
 
 
+def slot_overflow(spec: RenderSpec, arrays: RenderArrays, params: RenderParams) -> Bool[Array, ""]:
+    """Whether any layer needs more slots than its bucket at ``params`` (traceable, never
+    raises): what a compiled fit step returns beside its result instead of an ``eqx.error_if``
+    inside the render (a host callback, which keeps the step out of the persistent
+    compilation cache). One ``lax.map`` body per layer group, like the image; the coverage
+    work that ``needed`` does not use is dead code to XLA."""
+    xy = image_xy(spec, arrays, params)
+    quiet = spec.coverage.quiet()
+    flag = jnp.asarray(False)
+    for g in (arrays.visible, arrays.lit):
+        if g is None:
+            continue
+        need = jax.lax.map(lambda ef, g=g: quiet.needed(g.layer(*ef), xy), (g.edges, g.edge_frag))
+        flag = flag | jnp.any(need > g.n_slots)
+    return flag
+
+
 class Validity(eqx.Module):
     """What traced code can know, cheaply, about whether a renderer holds at ``params``.
 

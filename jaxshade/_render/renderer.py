@@ -32,7 +32,14 @@ from ..raster import AbstractCoverage, ExactCoverage, Layer, parse_coverage
 from ..scene import Scene
 from ..shading import SurfaceTable
 from ..topology.types import Topology
-from .image import Validity, render_image, render_image_flagged, validity, vertices
+from .image import (
+    Validity,
+    render_image,
+    render_image_flagged,
+    slot_overflow,
+    validity,
+    vertices,
+)
 from .prepare import check_min_sizes, prepare
 
 SLOT_MARGIN = 1.5  # room for edges to lengthen during a fit before a re-bucket is needed
@@ -171,6 +178,17 @@ class Renderer:
         """
         return self._spec, (self._arrays, self._surface), functools.partial(_apply, self._spec)
 
+    def split_flagged(self):
+        """(static key, dynamic arrays, apply, overflow): :meth:`split` for a compiled step
+        that must hold no host callback (JAX's persistent compilation cache keeps no program
+        with one, ``jaxshade.compile_cache``). ``apply(arrays, params)`` renders with the
+        quiet coverage (a layer that outgrew its slots drops coverage instead of raising);
+        ``overflow(arrays, params)`` (traced, a bool scalar) says whether any layer did, for
+        the caller to act on (the fits re-bucket with :meth:`widened` and solve again)."""
+        quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
+        return (quiet, (self._arrays, self._surface), functools.partial(_apply, quiet),
+                functools.partial(_overflow, quiet))  # fmt: skip
+
     def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
         """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
         n_v = self.topology.vertex_planes.shape[0]
@@ -293,6 +311,10 @@ class Renderer:
 def _apply(spec, dynamic, params: RenderParams):
     arrays, surf = dynamic
     return render_image(spec, arrays, surf, params)
+
+
+def _overflow(spec, dynamic, params: RenderParams):
+    return slot_overflow(spec, dynamic[0], params)
 
 
 def _is_traced(tree) -> bool:
