@@ -17,6 +17,7 @@ The persistent cache is off (``jax_compilation_cache_dir`` unset), so every comp
 
     nice .venv/bin/python experiments/compile_stages.py                  # demo and site, 64²
     nice .venv/bin/python experiments/compile_stages.py --scenes demo --size 128
+    nice .venv/bin/python experiments/compile_stages.py --quick           # a smoke run
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def _with(params, select, z):
     return eqx.tree_at(select, params, z)
 
 
-def stages(name: str, size: int) -> list[tuple[str, dict]]:
+def stages(name: str, size: int, quick: bool = False) -> tuple[str, list[tuple[str, dict]]]:
     scene = load_scene(DATA / f"{name}.json").with_size(size)
     t = time.perf_counter()
     r = Renderer(scene, dtype=jnp.float64)
@@ -121,10 +122,12 @@ def stages(name: str, size: int) -> list[tuple[str, dict]]:
     spec, (arrays, surf), _ = r.split()
     quiet = dataclasses.replace(spec, coverage=spec.coverage.quiet())
     p = r.params0
-    target = np.asarray(jax.jit(r)(p))
     rows = [("geometry", measure(image_xy, spec, arrays, p, static=(0,))),
-            ("coverage", measure(_coverage, quiet, arrays, p, static=(0,))),
             ("slot overflow test", measure(slot_overflow, quiet, arrays, p, static=(0,)))]
+    if quick:
+        return name, rows
+    rows.insert(1, ("coverage", measure(_coverage, quiet, arrays, p, static=(0,))))
+    target = np.asarray(jax.jit(r)(p))
     if spec.bumps:
         nobump = dataclasses.replace(quiet, bumps=())
         q = RenderParams(p.lights, p.camera, p.ambient, p.background, ())
@@ -151,11 +154,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", default="demo,site")
     ap.add_argument("--size", type=int, default=64)
+    ap.add_argument("--quick", action="store_true",
+                    help="a smoke run: cube-on-floor at 16², geometry and the overflow test only")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.scenes, args.size = "cube-on-floor", 16
     print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average "
           f"{os.getloadavg()[0]:.2f}; `experiments/compile_stages.py {' '.join(sys.argv[1:])}`")
     for name in args.scenes.split(","):
-        info, rows = stages(name, args.size)
+        info, rows = stages(name, args.size, args.quick)
         print(f"\n{info}\n\n| stage | trace s | lower s | compile s | wall s |\n"
               "| --- | ---: | ---: | ---: | ---: |")
         for label, m in rows:

@@ -28,6 +28,7 @@ the fit is judged against an independent renderer.
     nice .venv/bin/python experiments/time_to_answer.py                   # the default set
     nice .venv/bin/python experiments/time_to_answer.py --scenes two-lights --verbs fit-light
     nice .venv/bin/python experiments/time_to_answer.py --out experiments/out/time_to_answer.md
+    nice .venv/bin/python experiments/time_to_answer.py --quick           # no JAX, seconds
 
 The table is printed (markdown) and, with ``--out``, written; the load average (``uptime``)
 before and after is part of it: the numbers are only comparable at similar load.
@@ -204,7 +205,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma list of: " + ", ".join(NO_JAX_VERBS + JAX_VERBS))
     ap.add_argument("--size", type=int, default=128, help="camera size of the scene cases")
     ap.add_argument("--out", help="also write the markdown table here")
+    ap.add_argument("--quick", action="store_true",
+                    help="a smoke run: --help, check and the reference render of cube-on-floor "
+                    "at 32², no JAX")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.scenes, args.verbs, args.size = "cube-on-floor", "--help,check,render-ref", 32
     verbs = args.verbs.split(",")
     scenes = [s for s in args.scenes.split(",") if s]
     load0 = os.getloadavg()
