@@ -114,26 +114,36 @@ def _with(params, select, z):
     return eqx.tree_at(select, params, z)
 
 
-def stages(name: str, size: int, quick: bool = False) -> tuple[str, list[tuple[str, dict]]]:
+def _print(label: str, m: dict) -> tuple[str, dict]:
+    print(f"| {label} | {m['trace']:.2f} | {m['lower']:.2f} | {m['compile']:.2f} "
+          f"| {m['wall']:.2f} |", flush=True)
+    return label, m
+
+
+def stages(name: str, size: int, quick: bool = False) -> list[tuple[str, dict]]:
     scene = load_scene(DATA / f"{name}.json").with_size(size)
     t = time.perf_counter()
     r = Renderer(scene, dtype=jnp.float64)
     prep = time.perf_counter() - t
     spec, (arrays, surf), _ = r.split()
+    print(f"\n{name} {size}², {len(scene.lights)} lights, spec layers {spec.layers}, "
+          f"{spec.n_planes} planes, {spec.n_vertices} vertices, {len(spec.bumps)} bumps; "
+          f"Renderer() {prep:.2f} s\n\n| stage | trace s | lower s | compile s | wall s |\n"
+          "| --- | ---: | ---: | ---: | ---: |", flush=True)
     quiet = dataclasses.replace(spec, coverage=spec.coverage.quiet())
     p = r.params0
-    rows = [("geometry", measure(image_xy, spec, arrays, p, static=(0,))),
-            ("slot overflow test", measure(slot_overflow, quiet, arrays, p, static=(0,)))]
+    rows = [_print("geometry", measure(image_xy, spec, arrays, p, static=(0,))),
+            _print("slot overflow test", measure(slot_overflow, quiet, arrays, p, static=(0,)))]
     if quick:
-        return name, rows
-    rows.insert(1, ("coverage", measure(_coverage, quiet, arrays, p, static=(0,))))
+        return rows
+    rows.append(_print("coverage", measure(_coverage, quiet, arrays, p, static=(0,))))
     target = np.asarray(jax.jit(r)(p))
     if spec.bumps:
         nobump = dataclasses.replace(quiet, bumps=())
         q = RenderParams(p.lights, p.camera, p.ambient, p.background, ())
-        rows.append(("image, no bump", measure(render_image, nobump, arrays, surf, q,
-                                               static=(0,))))  # fmt: skip
-    rows.append(("image", measure(render_image, quiet, arrays, surf, p, static=(0,))))
+        rows.append(_print("image, no bump", measure(render_image, nobump, arrays, surf, q,
+                                                     static=(0,))))  # fmt: skip
+    rows.append(_print("image", measure(render_image, quiet, arrays, surf, p, static=(0,))))
 
     select = select_light_position(0)
 
@@ -141,13 +151,10 @@ def stages(name: str, size: int, quick: bool = False) -> tuple[str, list[tuple[s
         img = render_image(quiet, arrays, surf, _with(params, select, pos))
         return jnp.sum((img - target) ** 2)
 
-    rows.append(("loss+grad", measure(jax.value_and_grad(loss), p.lights[0].position, arrays,
-                                      surf, p)))  # fmt: skip
-    rows.append(("solver init+step", _solver(r, target)))
-    info = (f"{name} {size}², {len(scene.lights)} lights, spec layers {spec.layers}, "
-            f"{spec.n_planes} planes, {spec.n_vertices} vertices, {len(spec.bumps)} bumps; "
-            f"Renderer() {prep:.2f} s")
-    return info, rows
+    rows.append(_print("loss+grad", measure(jax.value_and_grad(loss), p.lights[0].position,
+                                            arrays, surf, p)))  # fmt: skip
+    rows.append(_print("solver init+step", _solver(r, target)))
+    return rows
 
 
 def main(argv=None) -> int:
@@ -162,12 +169,7 @@ def main(argv=None) -> int:
     print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average "
           f"{os.getloadavg()[0]:.2f}; `experiments/compile_stages.py {' '.join(sys.argv[1:])}`")
     for name in args.scenes.split(","):
-        info, rows = stages(name, args.size, args.quick)
-        print(f"\n{info}\n\n| stage | trace s | lower s | compile s | wall s |\n"
-              "| --- | ---: | ---: | ---: | ---: |")
-        for label, m in rows:
-            print(f"| {label} | {m['trace']:.2f} | {m['lower']:.2f} | {m['compile']:.2f} "
-                  f"| {m['wall']:.2f} |", flush=True)
+        stages(name, args.size, args.quick)
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
     return 0
 

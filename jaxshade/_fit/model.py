@@ -49,7 +49,11 @@ class RenderModel(Protocol):
     Optional: ``widened(params) -> RenderModel``, the same topology with more room in its
     fixed-size buffers (the rasterizer's slot buckets). When a solve's trial step raises
     the slot-overflow error (or flags it, with ``split_flagged``), :func:`~jaxshade.fit`
-    re-buckets with it and solves again from the solve's start instead of failing (``FitResult.rebuckets`` counts these).
+    re-buckets with it and solves again from the solve's start instead of failing
+    (``FitResult.rebuckets`` counts these).
+
+    Optional: ``image_shape``, the tuple ``(rows, cols, 3)``: spares :func:`~jaxshade.fit`
+    tracing the image once just to learn its shape (seconds per process).
     """
 
     def image(self, params: RenderParams) -> Float[Array, "rows cols 3"]: ...

@@ -207,7 +207,12 @@ class CompiledSteps:
         self.image_shapes = _Lru(size)
 
     def image_shape(self, model: Any, params: Any) -> tuple[int, ...]:
-        """``model.image(params).shape``, traced once per model (``jax.eval_shape``)."""
+        """``model.image(params).shape``: the model's ``image_shape`` when it has one (the
+        Renderer knows it without tracing its image, which costs seconds per process), else
+        traced once per model (``jax.eval_shape``)."""
+        known = getattr(model, "image_shape", None)
+        if isinstance(known, tuple):
+            return known
         shape = self.image_shapes.get(id(model), keep_alive=model)
         if shape is None:
             shape = tuple(jax.eval_shape(model.image, params).shape)

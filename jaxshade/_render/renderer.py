@@ -189,6 +189,11 @@ class Renderer:
         return (quiet, (self._arrays, self._surface), functools.partial(_apply, quiet),
                 functools.partial(_overflow, quiet))  # fmt: skip
 
+    @property
+    def image_shape(self) -> tuple[int, int, int]:
+        """(height, width, 3): the shape of every image this renderer makes (no tracing)."""
+        return (self._spec.height, self._spec.width, 3)
+
     def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
         """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
         n_v = self.topology.vertex_planes.shape[0]
