@@ -118,3 +118,20 @@ def test_a_flagged_overflow_without_widened_is_an_error():
     target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
     with pytest.raises(RuntimeError, match="needs more slots"):
         fit(Fixed(0.2, 0.05), _params(0.2), target, select=select_light_position(0))
+
+
+def test_the_image_shape_comes_from_the_model_without_tracing(data_dir):
+    """``fit`` asks a model's ``image_shape`` before tracing its image (seconds per process)."""
+    from jaxshade import Renderer
+    from jaxshade._fit import CompiledSteps
+    from jaxshade.io import load_scene
+
+    class Untraceable(Flagged):
+        image_shape = (N, N, 3)
+
+        def image(self, params):
+            raise AssertionError("traced")
+
+    assert CompiledSteps().image_shape(Untraceable(0.0, 1.0), _params(0.5)) == (N, N, 3)
+    r = Renderer(load_scene(data_dir / "two-lights.json").with_size(12, 9))
+    assert r.image_shape == (9, 12, 3)  # rows, cols
