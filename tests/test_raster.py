@@ -506,6 +506,11 @@ def test_overflow_is_reported_never_silent():
     quiet = ExactCoverage(throw=False).layer_coverage(lay, jnp.asarray(xy))
     assert bool(quiet.overflow)
     assert int(ExactCoverage().needed(lay, jnp.asarray(xy))) == int(cov.needed)
+    # needed traces only the slot count (exact_needed): the same number with room to spare
+    roomy = L(jnp.asarray(edges), jnp.asarray(edge_frag), n=2 * need)
+    full = f(roomy, jnp.asarray(xy), throw=False)
+    assert not bool(full.overflow)
+    assert int(ExactCoverage().needed(roomy, jnp.asarray(xy))) == int(full.needed)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -19,7 +19,7 @@ import equinox as eqx
 from jaxtyping import Array, Float, Int
 
 from ._layout import check_k, count_slots, count_supersample_slots
-from .exact import LayerCoverage, exact_coverage
+from .exact import LayerCoverage, exact_coverage, exact_needed
 from .layer import AbstractLayerCoverage, Layer, bucket_size
 from .supersample import SampledCoverage, supersampled_coverage
 
@@ -63,6 +63,10 @@ class ExactCoverage(AbstractCoverage):
 
     def layer_coverage(self, layer: Layer, xy: Float[Array, "V 2"]) -> LayerCoverage:
         return exact_coverage(layer, xy, throw=self.throw)
+
+    def needed(self, layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, ""]:
+        """As the base class, tracing only the slot count (:func:`.exact.exact_needed`)."""
+        return exact_needed(layer, xy)
 
 
 class SupersampledCoverage(AbstractCoverage):
