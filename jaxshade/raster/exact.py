@@ -185,8 +185,7 @@ def exact_needed(layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, ""]:
     """The slots :func:`exact_coverage` needs for ``layer`` at ``xy`` (its ``needed``), without
     tracing the coverage itself: the slot layout and the centre-winding pass only (what the
     fits' compiled steps test at every trial point)."""
-    check_layer_shapes(layer, "exact_needed")
-    check_xy(xy, "exact_needed")
+    check_layer_and_xy(layer, xy, "exact_needed")
     ends = edge_endpoints(layer, xy)
     _, needed_c = centre_ids(layer, ends, fragment_orientation(layer, xy))
     return jnp.maximum(_slot_cells(layer, ends).needed, needed_c)
