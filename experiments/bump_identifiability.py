@@ -165,12 +165,15 @@ def plot(rows, path):
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
     by_angle = sorted((r for r in rows if r["study"] == "angle"), key=lambda r: r["elevation_deg"])
-    by_size = sorted((r for r in rows if r["study"] == "size"), key=lambda r: r["texels_per_pixel"])
     ax[0].plot([r["elevation_deg"] for r in by_angle], [r["fraction"] for r in by_angle], "o-")
     ax[0].set_xlabel("camera elevation above the plane (deg)")
     ax[0].set_ylabel("determined / unknowns")
-    ax[1].semilogx([r["texels_per_pixel"] for r in by_size], [r["fraction"] for r in by_size],
-                   "o-")  # fmt: skip
+    for e in dict.fromkeys(r["elevation_deg"] for r in rows if r["study"] == "size"):
+        by_size = sorted((r for r in rows if r["study"] == "size" and r["elevation_deg"] == e),
+                         key=lambda r: r["texels_per_pixel"])
+        ax[1].semilogx([r["texels_per_pixel"] for r in by_size],
+                       [r["fraction"] for r in by_size], "o-", label=f"{e:g}°")
+    ax[1].legend()
     ax[1].set_xlabel("texels per covered pixel")
     ax[1].set_ylabel("determined / unknowns")
     for a in ax:
@@ -187,7 +190,13 @@ def main(argv=None):
     ap.add_argument("--sweep-only", action="store_true", help="skip the fit case")
     ap.add_argument("--angles", default="90,35,15,10,8,7,5",
                     help="camera elevations of the sweep (deg, comma-separated)")
-    ap.add_argument("--scales", default="0.5,2", help="image size factors of the sweep at 35°")
+    ap.add_argument("--scales", default="0.5,2",
+                    help="image size factors of the texels-per-pixel sweep (comma-separated)")
+    ap.add_argument("--scale-elevations", default="35",
+                    help="camera elevations (deg) at which the texels-per-pixel sweep runs")
+    ap.add_argument("--table", default="24,40", help="table rows,columns (default 24,40)")
+    ap.add_argument("--repeat", default="2,3", help="table repeats u,v (default 2,3)")
+    ap.add_argument("--size", default="96,80", help="base image width,height (default 96,80)")
     ap.add_argument("--fit-elevation", type=float, default=8.0,
                     help="camera elevation (deg) of the fit case (default 8)")
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
@@ -197,8 +206,11 @@ def main(argv=None):
     if a.quick:
         shape, repeat, base = (8, 12), (2.0, 2.0), (24, 20)
         angles, scales = (90.0, 5.0), (0.5,)
+        a.scale_elevations = "35"
     else:
-        shape, repeat, base = (24, 40), (2.0, 3.0), (96, 80)
+        shape = tuple(int(v) for v in a.table.split(","))
+        repeat = tuple(float(v) for v in a.repeat.split(","))
+        base = tuple(int(v) for v in a.size.split(","))
         angles = tuple(float(v) for v in a.angles.split(","))
         scales = tuple(float(v) for v in a.scales.split(",") if v)
     truth = smooth_table(shape, seed=1)
@@ -207,11 +219,14 @@ def main(argv=None):
         rows = []
         for e in angles:
             rows.append(dict(study="angle", **view_row(shape, repeat, base, e, truth)))
-        for s in scales:
-            size = (int(base[0] * s), int(base[1] * s))
-            rows.append(dict(study="size", **view_row(shape, repeat, size, 35.0, truth)))
-        if 35.0 in angles:  # the base size at 35°, on the size curve too
-            rows.append({**next(r for r in rows if r["elevation_deg"] == 35.0), "study": "size"})
+            write_csv(rows, out / "bump_identifiability.csv")  # row by row: a stopped run keeps
+        for e in (float(v) for v in a.scale_elevations.split(",") if v):  # ... what it did
+            for s in scales:
+                size = (int(base[0] * s), int(base[1] * s))
+                rows.append(dict(study="size", **view_row(shape, repeat, size, e, truth)))
+                write_csv(rows, out / "bump_identifiability.csv")
+            if e in angles:  # the base size at this elevation, on the size curve too
+                rows.append({**next(r for r in rows if r["elevation_deg"] == e), "study": "size"})
         write_csv(rows, out / "bump_identifiability.csv")
         plot(rows, out / "bump_identifiability.png")
     if a.sweep_only:

@@ -19,7 +19,14 @@ valid perturbations of the light data scenes (rigid object motions, moved lights
 camera), 25 % corruptions (of any data scene, site and bump-sphere included, or of a random
 one) which must raise exactly ``SceneError``. The ray-cast oracle runs on every
 ``--oracle-every``-th valid case, JAX on every ``--jax-every``-th, limited to
-``--jax-buckets`` compiled size buckets (a case in another bucket is counted as skipped).
+``--jax-buckets`` size buckets per chunk of ``--chunk`` cases (a case in another bucket is
+counted as skipped; compiled functions are shared by the chunks a process runs, and each
+chunk's budget is its own, so what a chunk checks does not depend on what ran before it).
+
+``--scheduler ADDRESS`` sends the chunks to a running ``dask.distributed`` scheduler
+(``jaxshade.sun.DaskCluster``, the engine of ``sun-study``) instead of running them here one
+after another; the table is the same either way (chunks are checked, then counted in case
+order; ``cpu_seconds`` then counts this process only).
 The generators, the case runner and the checks are :mod:`jaxshade.testing.fuzz` (those of
 ``tests/test_pipeline_fuzz.py``).
 
@@ -41,6 +48,7 @@ import json
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +83,112 @@ def one(i: int, seed: int, args, jax_checker, fuzz):
     return family, what, res, oracle > 0
 
 
+@dataclass(frozen=True)
+class Campaign:
+    """The settings every chunk needs (sent once to every worker)."""
+
+    seed: int
+    family: str | None
+    jax_every: int
+    jax_buckets: int
+    oracle_every: int
+    oracle_points: int
+
+
+_COMPILED: dict = {}  # per process: the JAX stage's compiled functions, shared by all chunks
+
+
+def run_chunk(campaign: Campaign, first: int, stop: int) -> dict:
+    """The unit of the campaign: cases ``first`` .. ``stop - 1``, one record each, and the
+    JAX buckets this chunk admitted. Each case draws from ``default_rng([seed, i])`` and each
+    chunk gets its own bucket budget (``jax_buckets``), so a chunk's records do not depend on
+    where or after what it ran (compiled functions are shared within a process)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # a fresh worker process has not set it
+    from jaxshade.testing import fuzz
+
+    checker = (fuzz.JaxChecker(campaign.jax_buckets, store=_COMPILED)
+               if campaign.jax_buckets > 0 else None)
+    records = []
+    for i in range(first, stop):
+        family, what, res, oracle = one(i, campaign.seed, campaign, checker, fuzz)
+        rec = {"case": i, "family": family, "what": what, "oracle": bool(oracle)}
+        if isinstance(res, fuzz.CaseFailure):
+            rec.update(failure=res.kind, message=str(res)[:500])
+        else:
+            rec.update(outcome=res.outcome, jax=res.jax, fragments=int(res.fragments))
+        records.append(rec)
+    return {"first": first, "stop": stop, "records": records,
+            "jax_buckets": checker.compiled if checker is not None else 0}
+
+
+def check_chunk(got, first: int, stop: int) -> dict:
+    """A chunk's result as it must be before it is counted: one record per case, in order,
+    each a failure or an outcome. ``ValueError`` if not."""
+    recs = got.get("records") if isinstance(got, dict) else None
+    ok = (isinstance(recs, list) and got.get("first") == first and got.get("stop") == stop
+          and [r.get("case") for r in recs] == list(range(first, stop))
+          and all(("failure" in r) != ("outcome" in r) for r in recs))
+    if not ok:
+        raise ValueError(f"fuzz_campaign: a malformed result for cases {first}..{stop - 1}")
+    return got
+
+
+def fold(state: dict, got: dict) -> None:
+    """Add one chunk's records to the campaign's table ``state``."""
+    for rec in got["records"]:
+        state["cases_run"] += 1
+        fam = state["by_family"].setdefault(rec["family"], {"cases": 0, "failures": 0})
+        fam["cases"] += 1
+        if "failure" in rec:
+            fam["failures"] += 1
+            kind = rec["failure"]
+            state["failures_by_kind"][kind] = state["failures_by_kind"].get(kind, 0) + 1
+            if len(state["failures"]) < 500:
+                state["failures"].append({"case": rec["case"], "kind": kind, "what": rec["what"],
+                                          "message": rec["message"]})
+            print(f"case {rec['case']}: FAIL {rec['what']}: {rec['message']}"[:400],
+                  file=sys.stderr)
+            continue
+        state["oracle_cases"] += int(rec["oracle"])
+        if rec["outcome"] == "scene_error":
+            state["scene_errors"] += 1
+        else:
+            state["valid_ok"] += 1
+            state["fragments"] += rec["fragments"]
+        if rec["jax"] == "ok":
+            state["jax_ok"] += 1
+        elif rec["jax"] == "skipped_bucket":
+            state["jax_skipped_bucket"] += 1
+    state["jax_buckets"] = max(state["jax_buckets"], got["jax_buckets"])
+
+
+def chunks_of(first: int, stop: int, chunk: int) -> list[tuple[int, int]]:
+    """Half-open ranges of case indices, cut at multiples of ``chunk``."""
+    out, a = [], first
+    while a < stop:
+        b = min((a // chunk + 1) * chunk, stop)
+        out.append((a, b))
+        a = b
+    return out
+
+
+def run_chunks(campaign: Campaign, chunks, scheduler, on_chunk) -> None:
+    """Every chunk, in this process or (``scheduler``: an address) on a running
+    ``dask.distributed`` scheduler; ``on_chunk(result)`` in case order, each checked first."""
+    from jaxshade.sun import DaskCluster, InProcess
+
+    engine = DaskCluster(address=scheduler, label="fuzz-campaign") if scheduler else InProcess()
+    tasks = [(k, c) for k, c in enumerate(chunks)]
+    waiting, nxt = {}, 0
+    for k, got in engine.map(run_chunk, campaign, tasks):
+        waiting[k] = check_chunk(got, *chunks[k])
+        while nxt in waiting:  # chunks finish in any order; they are counted in order
+            on_chunk(waiting.pop(nxt))
+            nxt += 1
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", type=int, default=2000)
@@ -85,6 +199,9 @@ def main(argv=None) -> int:
                     help="first case index: a shard runs cases FIRST .. CASES-1 (run shards "
                          "in parallel processes, each with its own --out)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the chunks of --chunk cases on this running dask.distributed "
+                         "scheduler (tcp://host:port); default: in this process")
     ap.add_argument("--jax-every", type=int, default=50)
     ap.add_argument("--jax-buckets", type=int, default=60, help="distinct JAX compilations")
     ap.add_argument("--oracle-every", type=int, default=10)
@@ -148,35 +265,17 @@ def main(argv=None) -> int:
         tmp.replace(out)
 
     state["first_case"] = args.first
-    for i in range(args.first + start, args.cases):
-        family, what, res, oracle = one(i, args.seed, args, jax_checker, fuzz)
-        state["cases_run"] += 1
-        fam = state["by_family"].setdefault(family, {"cases": 0, "failures": 0})
-        fam["cases"] += 1
-        if isinstance(res, fuzz.CaseFailure):
-            fam["failures"] += 1
-            state["failures_by_kind"][res.kind] = state["failures_by_kind"].get(res.kind, 0) + 1
-            if len(state["failures"]) < 500:
-                state["failures"].append({"case": i, "kind": res.kind, "what": what,
-                                          "message": str(res)[:500]})
-            print(f"case {i}: FAIL {what}: {res}"[:400], file=sys.stderr)
-        else:
-            state["oracle_cases"] += int(oracle)
-            if res.outcome == "scene_error":
-                state["scene_errors"] += 1
-            else:
-                state["valid_ok"] += 1
-                state["fragments"] += res.fragments
-            if res.jax == "ok":
-                state["jax_ok"] += 1
-            elif res.jax == "skipped_bucket":
-                state["jax_skipped_bucket"] += 1
-        if jax_checker is not None:
-            state["jax_buckets"] = jax_checker.compiled
-        if (i + 1) % args.chunk == 0:
-            save()
-            print(f"{i + 1} cases, {len(state['failures'])} failures, "
-                  f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    campaign = Campaign(args.seed, args.family, args.jax_every, args.jax_buckets,
+                        args.oracle_every, args.oracle_points)
+
+    def on_chunk(got):
+        fold(state, got)
+        save()
+        print(f"{got['stop']} cases, {len(state['failures'])} failures, "
+              f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+    run_chunks(campaign, chunks_of(args.first + start, args.cases, args.chunk), args.scheduler,
+               on_chunk)
     save()
     s = state
     fams = ", ".join(f"{k} {v['cases']}" for k, v in sorted(s["by_family"].items()))
@@ -184,7 +283,7 @@ def main(argv=None) -> int:
     print(f"valid cases passed: {s['valid_ok']} (ray-cast oracle on {s['oracle_cases']})")
     print(f"SceneErrors (expected, from corruption): {s['scene_errors']}")
     print(f"JAX checked: {s['jax_ok']} (skipped, bucket not compiled: {s['jax_skipped_bucket']};"
-          f" compiled buckets this process: {s['jax_buckets']})")
+          f" most buckets admitted by one chunk: {s['jax_buckets']})")
     print(f"failures: {s['failures_total']} {json.dumps(s['failures_by_kind'])}")
     print(f"seconds: {s['seconds']:.1f} wall ({1000 * s['seconds_per_case']:.1f} ms per case), "
           f"{s['cpu_seconds']:.1f} CPU ({1000 * s['cpu_seconds'] / max(s['cases_run'], 1):.1f} ms "

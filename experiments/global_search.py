@@ -32,7 +32,9 @@ from __future__ import annotations
 import argparse
 import csv
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import jax
 
@@ -43,15 +45,20 @@ import numpy as np  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
 from jaxshade._fit.feasible import default_bounds, receiver_normal  # noqa: E402
-from jaxshade._fit.search import AutoSearch, GlobalSearch, LocalSearch, search_fit  # noqa: E402
+from jaxshade._fit.parameterisations import default_parameterisation  # noqa: E402
+from jaxshade._fit.search import GlobalSearch, LocalSearch, Problem  # noqa: E402
+from jaxshade._fit.search_stages import _sizes  # noqa: E402
 from jaxshade._fit.select_joint import select_lights  # noqa: E402
 from jaxshade.scene import DirectionalLight  # noqa: E402
 from jaxshade.scenes_periodic import louvre_scene, pergola_scene, picket_fence_scene  # noqa: E402
+from jaxshade.sun import DaskCluster, InProcess  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"
 CASES = {"pergola": pergola_scene, "fence": picket_fence_scene, "louvres": louvre_scene}
+CASE_IDS = {name: k for k, name in enumerate(CASES)}  # part of every start's seed
 MODES = ("local", "auto", "global")
 TOL = 1e-6
+TIME_FIELDS = ("seconds", "compile_seconds", "screen_seconds", "refine_seconds")
 
 
 def random_start(scene, rng) -> np.ndarray:
@@ -75,72 +82,220 @@ def error(scene, value, truth) -> float:
     return float(np.linalg.norm(v - t) / scene.diagonal)
 
 
-def strategy(mode: str, seed: int, global_starts: int):
-    g = GlobalSearch(starts=global_starts, seed=seed)
-    return {"local": LocalSearch(), "auto": AutoSearch(g), "global": g}[mode]
-
-
 FIELDS = ("case", "mode", "start", "error", "success", "verdict", "residual_rms", "seconds",
-          "compile_seconds", "starts")
+          "compile_seconds", "screen_seconds", "refine_seconds", "starts", "start_error",
+          "iterations")
 
 
-def run_case(name: str, size: int, n_starts: int, modes, global_starts: int, seed: int,
-             write=lambda row: None):
-    """The fits of one case; each row is passed to ``write`` as soon as it is done."""
-    truth = CASES[name](width=size)
-    rt = Renderer(truth, dtype=jnp.float64)
-    target = np.asarray(rt(rt.params0))
-    sel = select_lights(truth, 0, ("geometry",))
-    true_value = np.asarray(sel(rt.params0))
-    rng = np.random.default_rng(seed)
-    rows = []
-    for i in range(n_starts):
-        start = random_start(truth, rng)
+@dataclass(frozen=True)
+class Study:
+    """What every unit of the study needs (sent once to every worker): image ``size`` (width
+    = height, pixels), the ``modes``, the global search's ``global_starts``, the ``seed`` and
+    the number of clipper ``probes`` that fix each case's padded sizes."""
+
+    size: int
+    modes: tuple[str, ...]
+    global_starts: int
+    seed: int
+    probes: int = 32
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case, prepared once per process: the true scene, its target image, the selection
+    (light 0's position or direction), the true value and the padded sizes every renderer
+    of the case uses (``min_sizes``: one size bucket, so one compiled solver step)."""
+
+    truth: Any
+    target: np.ndarray
+    select: Any
+    true_value: np.ndarray
+    key: str
+    min_sizes: dict
+
+
+_PREPARED: dict = {}  # per process: (case, study) -> Case
+
+
+def _sizes_max(a: dict, b: dict) -> dict:
+    return {k: max(a[k], b[k]) for k in a}
+
+
+def prepare_case(name: str, study: Study) -> Case:
+    """The case ``name`` at ``study``'s size (cached per process). ``min_sizes``: the largest
+    padded sizes over the truth and ``study.probes`` feasible starts drawn from their own
+    seed, ``[seed, case id, 0]`` (so a worker anywhere finds the same ones): nearly every
+    start, and the fits' refreshes, then share one size bucket and one compilation."""
+    k = (name, study)
+    if k not in _PREPARED:
+        truth = CASES[name](width=study.size)
+        rt = Renderer(truth, dtype=jnp.float64)
+        target = np.asarray(rt(rt.params0))
+        sel = select_lights(truth, 0, ("geometry",))
         key = "direction" if isinstance(truth.lights[0], DirectionalLight) else "position"
-        scene0 = truth.with_light(0, **{key: start})
-        for mode in modes:
-            r = Renderer(scene0, dtype=jnp.float64)
+        sizes = _sizes(rt)
+        rng = np.random.default_rng([study.seed, CASE_IDS[name], 0])
+        for _ in range(study.probes):
+            probe = truth.with_light(0, **{key: random_start(truth, rng)})
+            sizes = _sizes_max(sizes, _sizes(Renderer(probe, dtype=jnp.float64)))
+        _PREPARED[k] = Case(truth, target, sel, np.asarray(sel(rt.params0)), key, sizes)
+    return _PREPARED[k]
+
+
+def start_of(name: str, study: Study, i: int) -> np.ndarray:
+    """Start ``i`` of case ``name``: from its own seed ``[seed, case id, 1, i]``, so it does
+    not depend on which process runs it or in what order."""
+    truth = CASES[name](width=study.size)
+    return random_start(truth, np.random.default_rng([study.seed, CASE_IDS[name], 1, i]))
+
+
+def _row(case: Case, name: str, mode: str, i: int, start_error: float, out, seconds: float,
+         compile_s: float) -> dict:
+    """The CSV row of one search result ``out`` (a ``SearchResult``)."""
+    err = error(case.truth, out.best.value, case.true_value)
+    return dict(case=name, mode=mode, start=i, start_error=start_error, error=err,
+                success=err <= TOL, verdict=out.verdict.verdict,
+                residual_rms=float(out.verdict.residual_rms), seconds=seconds,
+                compile_seconds=compile_s, screen_seconds=out.screen_seconds,
+                refine_seconds=out.refine_seconds, starts=out.starts,
+                iterations=int(out.best.iterations))
+
+
+def _compiles(out) -> float:
+    return sum(m.fit.compile_seconds for m in out.minima if m.fit is not None)
+
+
+def _crash_row(name: str, mode: str, i: int, start_error: float, e: Exception, t0: float):
+    # a crash is a result here: it is counted, not hidden
+    return dict(case=name, mode=mode, start=i, start_error=start_error, error=float("nan"),
+                success=False, verdict=f"error: {type(e).__name__}", residual_rms=float("nan"),
+                seconds=time.perf_counter() - t0, compile_seconds=float("nan"),
+                screen_seconds=float("nan"), refine_seconds=float("nan"), starts=0,
+                iterations=0)
+
+
+def run_start(study: Study, name: str, i: int) -> list[dict]:
+    """The unit of the study: start ``i`` of case ``name`` fitted in every mode of ``study``;
+    one row per mode. Deterministic given its arguments (only the time columns depend on
+    where it runs), so it can run in this process or on any Dask worker.
+
+    ``auto`` is :class:`AutoSearch` taken apart so that its local stage is the ``local``
+    row's fit, not a second identical one: its row is that fit when it says ``converged``,
+    else the global stage from the local minima (``GlobalSearch(problem, local.minima)``, as
+    ``AutoSearch`` does); its seconds and compiles are the local fit's plus its global
+    stage's — what ``--search auto`` costs."""
+    jax.config.update("jax_enable_x64", True)  # a fresh worker process has not set it
+    case = prepare_case(name, study)
+    start = start_of(name, study, i)
+    start_error = error(case.truth, start, case.true_value)
+    r = Renderer(case.truth.with_light(0, **{case.key: start}), dtype=jnp.float64,
+                 min_sizes=case.min_sizes)
+    problem = Problem(r, r.params0, case.target, case.select,
+                      default_parameterisation(case.select), None, {})
+    g = GlobalSearch(starts=study.global_starts, seed=study.seed + i)
+    rows, local = {}, None
+    if "local" in study.modes or "auto" in study.modes:
+        t0 = time.perf_counter()
+        try:
+            local = LocalSearch()(problem)
+            rows["local"] = _row(case, name, "local", i, start_error, local, local.seconds,
+                                 _compiles(local))
+        except Exception as e:  # noqa: BLE001
+            rows["local"] = rows["auto"] = _crash_row(name, "local", i, start_error, e, t0)
+            rows["auto"] = dict(rows["auto"], mode="auto")
+    if "auto" in study.modes and local is not None:
+        if local.verdict.verdict == "converged":
+            rows["auto"] = dict(rows["local"], mode="auto")
+        else:
             t0 = time.perf_counter()
             try:
-                out = search_fit(r, r.params0, target, select=sel,
-                                 search=strategy(mode, seed + i, global_starts))
-            except Exception as e:  # a crash is a result here: it is counted, not hidden
-                rows.append(dict(case=name, mode=mode, start=i, error=float("nan"),
-                                 success=False, verdict=f"error: {type(e).__name__}",
-                                 residual_rms=float("nan"), seconds=time.perf_counter() - t0,
-                                 compile_seconds=float("nan"), starts=0))
-                write(rows[-1])
-                continue
-            err = error(truth, out.best.value, true_value)
-            compile_s = sum(m.fit.compile_seconds for m in out.minima if m.fit is not None)
-            rows.append(dict(case=name, mode=mode, start=i, error=err, success=err <= TOL,
-                             verdict=out.verdict.verdict, residual_rms=out.verdict.residual_rms,
-                             seconds=time.perf_counter() - t0, compile_seconds=compile_s,
-                             starts=out.starts))
-            write(rows[-1])
-            print(f"{name} {mode:6s} start {i:3d}: error {err:.2e} {out.verdict.verdict:13s} "
-                  f"{rows[-1]['seconds']:.1f} s ({compile_s:.1f} s compiling)", flush=True)
+                out = g(problem, local.minima)
+                fresh = [m for m in out.minima if m.fit is not None
+                         and all(m.fit is not k.fit for k in local.minima)]
+                rows["auto"] = _row(case, name, "auto", i, start_error, out,
+                                    local.seconds + out.seconds, _compiles(local)
+                                    + sum(m.fit.compile_seconds for m in fresh))
+            except Exception as e:  # noqa: BLE001
+                rows["auto"] = _crash_row(name, "auto", i, start_error, e, t0)
+    if "global" in study.modes:
+        t0 = time.perf_counter()
+        try:
+            out = g(problem)
+            rows["global"] = _row(case, name, "global", i, start_error, out, out.seconds,
+                                  _compiles(out))
+        except Exception as e:  # noqa: BLE001
+            rows["global"] = _crash_row(name, "global", i, start_error, e, t0)
+    return [rows[m] for m in study.modes]
+
+
+def check_rows(rows, name: str, i: int, modes) -> list[dict]:
+    """A unit's result as it must be before it is written: one complete row per mode, for
+    this case and start, with a finite error unless the fit raised. ``ValueError`` if not."""
+    ok = (isinstance(rows, list) and len(rows) == len(modes)
+          and all(isinstance(r, dict) and set(r) == set(FIELDS) for r in rows))
+    ok = ok and all(r["case"] == name and r["start"] == i and r["mode"] == m
+                    and (np.isfinite(r["error"]) or str(r["verdict"]).startswith("error"))
+                    for r, m in zip(rows, modes, strict=True))
+    if not ok:
+        raise ValueError(f"global_search: a malformed result for {name} start {i}: {rows!r}")
     return rows
 
 
+def run_study(study: Study, cases, n_starts: int, *, first: int = 0, scheduler=None,
+              write=lambda row: None) -> list[dict]:
+    """Every (case, start) unit, in this process or (``scheduler``: an address) on a running
+    ``dask.distributed`` scheduler; rows are checked, passed to ``write`` as units finish and
+    returned in (case, start, mode) order."""
+    engine = DaskCluster(address=scheduler, label="global-search") if scheduler else InProcess()
+    units = [(name, i) for name in cases for i in range(first, first + n_starts)]
+    tasks = [(f"{name}-{i}", (name, i)) for name, i in units]
+    done = {}
+    for tid, rows in engine.map(run_start, study, tasks):
+        name, i = units[[t for t, _ in tasks].index(tid)]
+        done[name, i] = check_rows(rows, name, i, study.modes)
+        for row in rows:
+            write(row)
+            print(f"{name} {row['mode']:6s} start {i:3d}: error {row['error']:.2e} "
+                  f"{row['verdict']:13s} {row['seconds']:.1f} s "
+                  f"({row['compile_seconds']:.1f} s compiling)", flush=True)
+    return [row for u in units for row in done[u]]
+
+
 def summarise(rows) -> list[dict]:
+    """Per (case, mode): successes, wrong answers that say ``converged``, median seconds per
+    fit with and without the fits' solver compiles, the total of those compiles and how many
+    fits compiled at all, and the slowest screening (the first one in a process compiles the
+    screening program: its excess over the median screening is that compile)."""
     out = []
     for case in dict.fromkeys(r["case"] for r in rows):
         for mode in dict.fromkeys(r["mode"] for r in rows):
             sel = [r for r in rows if r["case"] == case and r["mode"] == mode]
             if not sel:
                 continue
-            warm = [r["seconds"] - r["compile_seconds"] for r in sel
-                    if np.isfinite(r["compile_seconds"])]
+            comp = [float(r["compile_seconds"]) for r in sel
+                    if np.isfinite(float(r["compile_seconds"]))]
+            warm = [float(r["seconds"]) - float(r["compile_seconds"]) for r in sel
+                    if np.isfinite(float(r["compile_seconds"]))]
+            scr = [float(r["screen_seconds"]) for r in sel if float(r["screen_seconds"]) > 0]
             out.append(dict(
                 case=case, mode=mode, n=len(sel),
-                success=sum(r["success"] for r in sel),
-                wrong_but_converged=sum((not r["success"]) and r["verdict"] == "converged"
+                success=sum(_true(r["success"]) for r in sel),
+                wrong_but_converged=sum((not _true(r["success"])) and r["verdict"] == "converged"
                                         for r in sel),
-                median_seconds=float(np.median([r["seconds"] for r in sel])),
+                crashed=sum(str(r["verdict"]).startswith("error") for r in sel),
+                median_seconds=float(np.median([float(r["seconds"]) for r in sel])),
                 median_seconds_without_compile=float(np.median(warm)) if warm else float("nan"),
+                compile_seconds_total=float(np.sum(comp)),
+                fits_that_compiled=sum(c > 0 for c in comp),
+                ran_global=len(scr),
+                median_screen_seconds=float(np.median(scr)) if scr else float("nan"),
+                max_screen_seconds=float(np.max(scr)) if scr else float("nan"),
             ))
     return out
+
+
+def _true(x) -> bool:
+    return x is True or str(x) == "True"
 
 
 def plot(summary, path: Path) -> None:
@@ -176,19 +331,29 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     ap.add_argument("--starts", type=int, default=100, help="random starts per case")
-    ap.add_argument("--size", type=int, default=128, help="image width = height (pixels)")
+    ap.add_argument("--first", type=int, default=0,
+                    help="index of the first start (a later run continues a study)")
+    ap.add_argument("--size", type=int, default=32, help="image width = height (pixels)")
     ap.add_argument("--global-starts", type=int, default=256,
                     help="candidates screened by the global search")
+    ap.add_argument("--probes", type=int, default=32,
+                    help="clipper probes per case that fix its padded sizes (one bucket)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the starts on this running dask.distributed scheduler "
+                         "(tcp://host:port); default: one after another in this process")
+    ap.add_argument("--stem", default=None, help="output file stem (default global_search)")
     ap.add_argument("--quick", action="store_true", help="smoke test: 1 case, 1 start, 32²")
     ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args(argv)
     if a.quick:
         a.cases, a.starts, a.size, a.global_starts = ["pergola"], 1, 32, 64
     a.out.mkdir(parents=True, exist_ok=True)
-    stem = "global_search_quick" if a.quick else "global_search"
-    rows = []
-    # written row by row: a long run that is stopped keeps what it measured
+    stem = a.stem or ("global_search_quick" if a.quick else "global_search")
+    study = Study(a.size, tuple(a.modes), a.global_starts, a.seed, a.probes)
+    t0 = time.perf_counter()
+    # written row by row as units finish (a long run that is stopped keeps what it
+    # measured), then rewritten in (case, start, mode) order: the same file wherever it ran
     with open(a.out / f"{stem}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
@@ -197,13 +362,20 @@ def main(argv=None) -> list[dict]:
             w.writerow(row)
             f.flush()
 
-        for case in a.cases:
-            rows += run_case(case, a.size, a.starts, a.modes, a.global_starts, a.seed, write)
+        rows = run_study(study, a.cases, a.starts, first=a.first, scheduler=a.scheduler,
+                         write=write)
+    with open(a.out / f"{stem}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        w.writerows(rows)
     summary = summarise(rows)
     for s in summary:
         print(f"{s['case']:8s} {s['mode']:6s} {s['success']}/{s['n']} recovered, "
-              f"{s['wrong_but_converged']} wrong-but-converged, median {s['median_seconds']:.1f} s "
-              f"({s['median_seconds_without_compile']:.1f} s without compiling)")
+              f"{s['wrong_but_converged']} wrong-but-converged, {s['crashed']} crashed, "
+              f"median {s['median_seconds']:.1f} s "
+              f"({s['median_seconds_without_compile']:.1f} s without compiling; "
+              f"{s['compile_seconds_total']:.0f} s compiling in {s['fits_that_compiled']} fits)")
+    print(f"{len(rows)} fits in {time.perf_counter() - t0:.0f} s wall")
     plot(summary, a.out / f"{stem}.png")
     return summary
 

@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import csv
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -56,6 +57,7 @@ from jaxshade._fit import (  # noqa: E402
 from jaxshade.io import load_scene  # noqa: E402
 from jaxshade.params import params_from_scene  # noqa: E402
 from jaxshade.scene import DirectionalLight  # noqa: E402
+from jaxshade.sun import DaskCluster  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = (
@@ -100,8 +102,12 @@ def error(value, truth, directional, diag):
     return float(np.linalg.norm(v - truth) / diag)
 
 
-def run_case(name, k, size, starts, draws, rng, basin_seconds, starts_log=None):
-    """One case's row; each basin start is appended to ``starts_log`` (a list) if given."""
+def run_case(name, k, size, starts, draws, rng, basin_seconds, starts_log=None,
+             scheduler=None):
+    """One case's row; each basin start is appended to ``starts_log`` (a list) if given.
+    All ``starts`` basin starts are drawn from ``rng`` before any runs (so the next case's
+    draws do not depend on how many fitted in the time cap); with ``scheduler`` they run as
+    tasks on that ``dask.distributed`` scheduler."""
     scene = load_scene(ROOT / "data" / f"{name}.json")
     scene = scene.with_size(size)
     diag = scene.diagonal
@@ -158,56 +164,103 @@ def run_case(name, k, size, starts, draws, rng, basin_seconds, starts_log=None):
                noise_seconds=round(time.perf_counter() - t_noise, 2))
 
     # (3) basin of convergence from random starts; (4) the largest topology-update count
-    ok = n = compiles = 0
+    starts_at = [basin_start_value(truth, directional, diag, hi, rng) for _ in range(starts)]
+    basin = BasinCase(name, k, size, np.asarray(truth, dtype=np.float64), target)
+    t_basin = time.perf_counter()
+    entries = run_basin(basin, starts_at, basin_seconds, scheduler)
+    ok = compiles = 0
     basin_compile = 0.0
     max_updates = res.topology_updates
-    deadline = time.perf_counter() + basin_seconds
-    t_basin = time.perf_counter()
-    for _ in range(starts):
-        if time.perf_counter() > deadline:
-            break
-        if directional:
-            s = rotate(truth, rng.normal(size=3), rng.uniform(0.0, 0.5))
-        else:
-            while True:
-                u = rng.normal(size=3)
-                s = truth + 0.3 * diag * rng.uniform() ** (1 / 3) * u / np.linalg.norm(u)
-                if s[2] > hi[2] + 0.05 * diag:
-                    break
-        entry = {"scene": name, "light": k, "start": n,
-                 "start_error": error(s, truth, directional, diag)}
-        try:
-            t_start = time.perf_counter()
-            ms, ps = model_at(set_light(scene, k, s))
-            r = fit(ms, ps, target, select=select, throw=False)
-        except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
-            print(f"  start {n}: {type(e).__name__}: {e}")
-            if starts_log is not None:
-                starts_log.append({**entry, "success": False,
-                                   "outcome": f"{type(e).__name__}: {e}"[:300]})
-            n += 1
-            continue
-        n += 1
-        compiles += int(r.compile_seconds > 0)
-        basin_compile += r.compile_seconds
-        err = error(r.value, truth, directional, diag)
-        good = bool(r.succeeded and err <= 1e-6)
-        ok += int(good)
-        max_updates = max(max_updates, r.topology_updates)
+    for entry in entries:
         if starts_log is not None:
-            outcome = ("ok" if r.succeeded else
-                       f"{r.result}, topology stable: {r.topology_stable}")
-            starts_log.append({**entry, "success": good, "outcome": outcome[:300],
-                               "final_error": err, "iterations": r.iterations,
-                               "topology_updates": r.topology_updates,
-                               "final_loss": float(r.loss), "start_value": list(map(float, s)),
-                               "final_value": list(map(float, np.asarray(r.value))),
-                               "seconds": round(time.perf_counter() - t_start, 2)})
+            starts_log.append({k_: v for k_, v in entry.items() if k_ != "compile_seconds"})
+        if "final_error" not in entry:
+            print(f"  start {entry['start']}: {entry['outcome']}")
+            continue
+        compiles += int(entry["compile_seconds"] > 0)
+        basin_compile += entry["compile_seconds"]
+        ok += int(entry["success"])
+        max_updates = max(max_updates, entry["topology_updates"])
+    n = len(entries)
     row.update(basin_starts=n, basin_success=ok / n if n else float("nan"),
                max_topology_updates=max_updates, basin_compiles=compiles,
                basin_compile_seconds=round(basin_compile, 1),
                basin_seconds=round(time.perf_counter() - t_basin, 1))
     return row
+
+
+def basin_start_value(truth, directional, diag, hi, rng) -> np.ndarray:
+    """One basin start: a direction within 0.5 rad of the truth, or a position in the ball of
+    radius 0.3 × diagonal around it, kept above the scene."""
+    if directional:
+        return rotate(truth, rng.normal(size=3), rng.uniform(0.0, 0.5))
+    while True:
+        u = rng.normal(size=3)
+        s = truth + 0.3 * diag * rng.uniform() ** (1 / 3) * u / np.linalg.norm(u)
+        if s[2] > hi[2] + 0.05 * diag:
+            return s
+
+
+@dataclass(frozen=True)
+class BasinCase:
+    """What a basin start needs (sent once to every worker): the data scene ``name`` at
+    ``size``, light ``k``, its true value and the target image (H, W, 3)."""
+
+    name: str
+    k: int
+    size: int
+    truth: np.ndarray
+    target: np.ndarray
+
+
+def basin_fit(case: BasinCase, n: int, s) -> dict:
+    """The unit of the basin study: the fit from start ``s`` (start number ``n``), as one
+    ``_starts.csv`` entry plus its ``compile_seconds``. Deterministic given its arguments
+    (only the times depend on where it runs): in this process or on any Dask worker."""
+    jax.config.update("jax_enable_x64", True)  # a fresh worker process has not set it
+    scene = load_scene(ROOT / "data" / f"{case.name}.json").with_size(case.size)
+    directional = isinstance(scene.lights[case.k], DirectionalLight)
+    select = select_light_direction(case.k) if directional else select_light_position(case.k)
+    s = np.asarray(s, dtype=np.float64)
+    entry = {"scene": case.name, "light": case.k, "start": n,
+             "start_error": error(s, case.truth, directional, scene.diagonal)}
+    try:
+        t_start = time.perf_counter()
+        ms, ps = model_at(set_light(scene, case.k, s))
+        r = fit(ms, ps, case.target, select=select, throw=False)
+    except Exception as e:  # noqa: BLE001 -- a failed start counts as a failure, reported
+        return {**entry, "success": False, "outcome": f"{type(e).__name__}: {e}"[:300]}
+    err = error(r.value, case.truth, directional, scene.diagonal)
+    outcome = "ok" if r.succeeded else f"{r.result}, topology stable: {r.topology_stable}"
+    return {**entry, "success": bool(r.succeeded and err <= 1e-6), "outcome": outcome[:300],
+            "final_error": err, "iterations": r.iterations,
+            "topology_updates": r.topology_updates, "final_loss": float(r.loss),
+            "start_value": list(map(float, s)),
+            "final_value": list(map(float, np.asarray(r.value))),
+            "seconds": round(time.perf_counter() - t_start, 2),
+            "compile_seconds": float(r.compile_seconds)}
+
+
+def run_basin(case: BasinCase, starts, basin_seconds: float, scheduler=None) -> list[dict]:
+    """The fits from ``starts``, in start order. In this process: one after another until
+    ``basin_seconds`` have passed; with ``scheduler`` (an address) every start is a task on
+    that ``dask.distributed`` scheduler (no time cap: the cluster's size decides the cost).
+    Each entry is checked before it is kept."""
+    if scheduler:
+        engine = DaskCluster(address=scheduler, label="recover-light")
+        got = dict(engine.map(basin_fit, case, [(n, (n, s)) for n, s in enumerate(starts)]))
+        entries = [got[n] for n in range(len(starts))]
+    else:
+        entries, deadline = [], time.perf_counter() + basin_seconds
+        for n, s in enumerate(starts):
+            if time.perf_counter() > deadline:
+                break
+            entries.append(basin_fit(case, n, s))
+    for n, e in enumerate(entries):
+        if e.get("start") != n or not isinstance(e.get("success"), bool) or (
+                "final_error" in e and not np.isfinite(e["final_error"])):
+            raise ValueError(f"recover_light: a malformed basin result for start {n}: {e!r}")
+    return entries
 
 
 def crossing_case(size, truth=(1.5, -1.0, 1.6)):
@@ -249,7 +302,7 @@ def plot(rows, path):
     fig.savefig(path, dpi=120)
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smoke test: one scene, tiny")
     ap.add_argument("--size", type=int, default=128)
@@ -262,9 +315,12 @@ def main():
     ap.add_argument("--out", default=str(ROOT / "experiments" / "out"))
     ap.add_argument("--stem", default="recover_light",
                     help="output file stem: <out>/<stem>.csv and .png")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the basin starts on this running dask.distributed scheduler "
+                         "(tcp://host:port; no --budget-min cap); default: in this process")
     ap.add_argument("--crossing", action="store_true",
                     help="only the case whose solution lies across several topology changes")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     if a.crossing:
         row = crossing_case(64 if a.quick else a.size)
         print(row, flush=True)
@@ -291,7 +347,8 @@ def main():
         basin_seconds = max(left, 0) / (len(cases) - i) * 0.5
         if a.basin_seconds is not None:
             basin_seconds = a.basin_seconds
-        row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds, starts_log)
+        row = run_case(name, k, a.size, a.starts, a.draws, rng, basin_seconds, starts_log,
+                       a.scheduler)
         rows.append(row)
         print(row, flush=True)
     with open(out / f"{a.stem}.csv", "w", newline="") as f:

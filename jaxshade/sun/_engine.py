@@ -52,6 +52,8 @@ class DaskCluster(AbstractEngine):
             the study ends.
         workers: local worker processes (default: the cores); ignored with ``address``.
         connect_timeout: seconds to wait for the scheduler at ``address``.
+        label: the prefix of the task keys (what the scheduler's dashboard shows); the
+            research scripts (``experiments/``) that run on this engine name theirs.
 
     The scene is scattered once to every worker (``broadcast=True``); each task carries only
     its suns. A worker that dies mid-task is replaced (the local cluster's nannies restart it)
@@ -61,6 +63,7 @@ class DaskCluster(AbstractEngine):
     address: str | None = None
     workers: int | None = None
     connect_timeout: float = 30.0
+    label: str = "sun-study"
 
     def n_local_workers(self) -> int:
         return int(self.workers) if self.workers else (os.cpu_count() or 1)
@@ -92,7 +95,7 @@ class DaskCluster(AbstractEngine):
         try:
             [shared] = client.scatter([payload], broadcast=True, hash=False)
             run = uuid.uuid4().hex[:12]
-            futures = {client.submit(fn, shared, *a, key=f"sun-study-{run}-{i}", pure=False): i
+            futures = {client.submit(fn, shared, *a, key=f"{self.label}-{run}-{i}", pure=False): i
                        for i, a in tasks}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()

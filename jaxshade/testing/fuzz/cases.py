@@ -62,11 +62,19 @@ FUZZ_MIN_SIZES = dict(polygons=64, planes=256, vertices=1024, edges=512, fragmen
 
 
 class JaxChecker:
-    """The JAX stage, one compiled function per renderer size bucket, at most ``budget``."""
+    """The JAX stage, one compiled function per renderer size bucket, at most ``budget``.
 
-    def __init__(self, budget: int):
+    ``store``: where the compiled functions are kept (default: this checker's own dict). A
+    campaign that gives each chunk of cases its own checker, so that which cases a chunk
+    checks does not depend on what ran before it in the process, passes one store for the
+    process: the budget still counts the buckets *this* checker admitted (``compiled``), but
+    a bucket another checker compiled costs no compilation again.
+    """
+
+    def __init__(self, budget: int, store: dict | None = None):
         self.budget = budget
-        self.fns: dict[Any, Any] = {}
+        self.fns: dict[Any, Any] = {} if store is None else store
+        self.admitted: set = set()
         self.compiled = 0
         self.tally = {"ok": 0, "skipped_bucket": 0}
 
@@ -91,11 +99,13 @@ class JaxChecker:
         leaves = jax.tree_util.tree_leaves((dynamic, r.params0))
         key = (key, point, jax.tree_util.tree_structure((dynamic, r.params0)),
                tuple((a.shape, str(a.dtype)) for a in leaves))
-        fn = self.fns.get(key)
-        if fn is None:
+        if key not in self.admitted:
             if self.compiled >= self.budget:
                 return "skipped_bucket"
+            self.admitted.add(key)
             self.compiled += 1
+        fn = self.fns.get(key)
+        if fn is None:
 
             def where(p):
                 return p.lights[0].position if point else p.lights[0].direction
