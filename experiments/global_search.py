@@ -16,12 +16,28 @@ wrong answer say ``converged`` (it must never)?
 
 Command::
 
-    .venv/bin/python experiments/global_search.py                  # 3 cases, 100 starts, 128²
-    .venv/bin/python experiments/global_search.py --starts 20 --size 64 --cases pergola
+    .venv/bin/python experiments/global_search.py                  # 3 cases, 100 starts, 32²
+    .venv/bin/python experiments/global_search.py --starts 20 --size 24 --cases pergola
     .venv/bin/python experiments/global_search.py --quick          # smoke test: tiny
+    .venv/bin/python experiments/global_search.py --scheduler tcp://host:8786   # on Dask
+    .venv/bin/python experiments/global_search.py --summarise out/global_search_*.csv
 
-Writes ``experiments/out/global_search.csv`` (one row per case, mode and start) and
-``global_search.png`` (success rate and median seconds per fit, per case and mode).
+Units: one start of one case, fitted in every mode (``run_start``). Start ``i`` of a case is
+drawn from its own seed ``[seed, case id, 1, i]`` and its global search gets the Sobol seed
+``seed + i``, so a unit's result does not depend on where or after what it runs: in this
+process one after another (default), or, with ``--scheduler ADDRESS``, as tasks on a running
+``dask.distributed`` scheduler (``jaxshade.sun.DaskCluster``, the engine of ``sun-study``);
+each unit's rows are checked (``check_rows``) before they are written, and the CSV is
+rewritten in (case, start, mode) order at the end: the same file either way, but for the
+time columns. ``auto`` reuses the unit's ``local`` fit as its local stage (see
+``run_start``). Compiles: every renderer of a case gets the same padded sizes
+(``prepare_case``: the largest over the truth and 32 probe starts), so its solver step, the
+screening program and the refinement compile once per process (a start that outgrows them
+compiles once more); ``compile_seconds`` counts the fits' solver compiles, and the first
+screening in a process includes the screening program's compile (``screen_seconds``).
+
+Writes ``experiments/out/<stem>.csv`` (one row per case, mode and start; default stem
+``global_search``) and ``<stem>.png`` (success rate and median seconds per fit).
 
 Last result: see ``experiments/README.md`` ("Global light search") — the numbers there are
 the ones this script printed, with the command and the machine's load.
@@ -298,6 +314,31 @@ def _true(x) -> bool:
     return x is True or str(x) == "True"
 
 
+def markdown(summary) -> str:
+    """The summary as the table of ``experiments/README.md`` ("Global light search")."""
+    lines = ["| case | mode | fits | recovered (≤ 1e-6) | wrong but `converged` | crashed | "
+             "median s per fit | median s without fit compiles | fit compiles (fits, s) | "
+             "global stage ran | screening median / max s |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for r in summary:
+        lines.append(
+            f"| {r['case']} | {r['mode']} | {r['n']} | {r['success']} | "
+            f"{r['wrong_but_converged']} | {r['crashed']} | {r['median_seconds']:.1f} | "
+            f"{r['median_seconds_without_compile']:.1f} | {r['fits_that_compiled']}, "
+            f"{r['compile_seconds_total']:.0f} | {r['ran_global']} | "
+            f"{r['median_screen_seconds']:.1f} / {r['max_screen_seconds']:.1f} |")
+    return "\n".join(lines)
+
+
+def read_rows(paths) -> list[dict]:
+    """Rows of earlier runs' CSV files (``--summarise``)."""
+    rows = []
+    for p in paths:
+        with open(p, newline="") as f:
+            rows += list(csv.DictReader(f))
+    return rows
+
+
 def plot(summary, path: Path) -> None:
     import matplotlib
 
@@ -345,7 +386,13 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--stem", default=None, help="output file stem (default global_search)")
     ap.add_argument("--quick", action="store_true", help="smoke test: 1 case, 1 start, 32²")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--summarise", nargs="+", type=Path, default=None, metavar="CSV",
+                    help="only summarise these CSV files of earlier runs (a table to stdout)")
     a = ap.parse_args(argv)
+    if a.summarise:
+        summary = summarise(read_rows(a.summarise))
+        print(markdown(summary))
+        return summary
     if a.quick:
         a.cases, a.starts, a.size, a.global_starts = ["pergola"], 1, 32, 64
     a.out.mkdir(parents=True, exist_ok=True)

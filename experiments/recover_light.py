@@ -19,6 +19,13 @@ Command::
 
 Writes ``experiments/out/recover_light.csv`` and ``recover_light.png``.
 
+``--scheduler ADDRESS``: the basin starts (the units: :func:`basin_fit`, one fit each) run as
+tasks on a running ``dask.distributed`` scheduler (``jaxshade.sun.DaskCluster``, the engine
+of ``sun-study``) instead of one after another here; every start is run (no time cap). A
+case's starts are all drawn from the script's generator before any is fitted (the same draws
+as a sequential run that is not cut short by the cap), so the results do not depend on where
+they ran; each is checked before it is counted.
+
 Compiled solver steps are shared between all fits whose renderers fall in one size bucket
 (``Renderer.split``: the topology travels as arrays); only a start that needs larger buckets
 costs a compile (10-60 s on the shared 2-core CPU). A 100-start basin takes 2-45 minutes per
