@@ -59,7 +59,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshade import Renderer  # noqa: E402
+from jaxshade import Renderer, enable_compilation_cache  # noqa: E402
 from jaxshade._fit.feasible import default_bounds, receiver_normal  # noqa: E402
 from jaxshade._fit.parameterisations import default_parameterisation  # noqa: E402
 from jaxshade._fit.search import GlobalSearch, LocalSearch, Problem  # noqa: E402
@@ -201,6 +201,7 @@ def run_start(study: Study, name: str, i: int) -> list[dict]:
     ``AutoSearch`` does); its seconds and compiles are the local fit's plus its global
     stage's — what ``--search auto`` costs."""
     jax.config.update("jax_enable_x64", True)  # a fresh worker process has not set it
+    enable_compilation_cache()  # a worker's first unit: programs on disk (no-op afterwards)
     case = prepare_case(name, study)
     start = start_of(name, study, i)
     start_error = error(case.truth, start, case.true_value)
@@ -389,6 +390,7 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--summarise", nargs="+", type=Path, default=None, metavar="CSV",
                     help="only summarise these CSV files of earlier runs (a table to stdout)")
     a = ap.parse_args(argv)
+    enable_compilation_cache()  # the renders' programs persist between runs
     if a.summarise:
         summary = summarise(read_rows(a.summarise))
         print(markdown(summary))
