@@ -388,12 +388,15 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--quick", action="store_true", help="smoke test: 1 case, 1 start, 32²")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--summarise", nargs="+", type=Path, default=None, metavar="CSV",
-                    help="only summarise these CSV files of earlier runs (a table to stdout)")
+                    help="only summarise these CSV files of earlier runs (a table to stdout, "
+                         "the plot to <out>/<stem>.png)")
     a = ap.parse_args(argv)
     enable_compilation_cache()  # the renders' programs persist between runs
     if a.summarise:
         summary = summarise(read_rows(a.summarise))
         print(markdown(summary))
+        a.out.mkdir(parents=True, exist_ok=True)
+        plot(summary, a.out / f"{a.stem or 'global_search'}.png")
         return summary
     if a.quick:
         a.cases, a.starts, a.size, a.global_starts = ["pergola"], 1, 32, 64
