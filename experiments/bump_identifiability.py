@@ -34,7 +34,10 @@ lack of machine time; the rest from scratch runs of :func:`view_row`'s computati
 ``--scales`` sweep not run yet): determined of 960 at
 90° 956 (only the null modes undetermined), 35° 956, 12° 944, 10° 938 (900 at τ = 1e-5: the
 only view with singular values between 1e-6 and 1e-5 of the largest), 8° 820, 7° 704, 5° 546.
-Tables in ``experiments/README.md``.
+Small-size sweep of both (2026-12-16, ``--sweep-only --table 12,20 --size 48,40 --scales
+0.25,0.5,2 --scale-elevations 90,35``, load 8–23): of 240, 236 at 90°–35° (only the null
+modes) down to 152 at 5°; against texels per pixel 236 from 0.23 to 5.8 and 144–165 at
+14–19 (12 × 10 images). Tables in ``experiments/README.md``.
 """
 
 from __future__ import annotations
