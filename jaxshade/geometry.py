@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .params import CameraParams, DirectionalLightParams, LightParams
+from .params import CameraParams, DirectionalLightParams, LightParams, ObjectMotion
 from .topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
 
 _TINY = 1e-30
@@ -63,11 +63,13 @@ def safe_divide(num, den, fallback=0.0):
 class PlaneTable:
     """The topology's plane table as arrays ready for JAX, with fixed planes made relative.
 
-    ``fixed_rel[p] = (n, o − n·origin)`` so the solve happens near the origin.
+    ``fixed_rel[p] = (n, o − n·origin)`` so the solve happens near the origin; ``obj`` is each
+    plane's provenance (``Planes.obj``; -1 where unknown).
     """
 
     kind: Int[np.ndarray, " P"]
     light: Int[np.ndarray, " P"]
+    obj: Int[np.ndarray, " P"]
     fixed_rel: Float[np.ndarray, "P 4"]
     a_rel: Float[np.ndarray, "P 3"]
     b_rel: Float[np.ndarray, "P 3"]
@@ -84,6 +86,8 @@ class PlaneTable:
         return PlaneTable(
             kind=np.asarray(p.kind, dtype=np.int32),
             light=np.asarray(p.light, dtype=np.int32),
+            obj=(np.full(len(p), -1, np.int32) if p.obj is None
+                 else np.asarray(p.obj, dtype=np.int32)),
             fixed_rel=fixed,
             a_rel=np.asarray(p.a, dtype=np.float64) - origin,
             b_rel=np.asarray(p.b, dtype=np.float64) - origin,
@@ -115,14 +119,25 @@ def plane_equations(
     camera: CameraParams,
     origin: Float[Array, "3"],
     near: Float[Array, ""],
+    obj: Int[Array, " P"] | None = None,
+    motions: tuple[ObjectMotion, ...] = (),
 ) -> tuple[Float[Array, "P 3"], Float[Array, " P"]]:
     """Unit normals and offsets (relative to ``origin``) of every plane of a :class:`PlaneTable`.
 
     The array arguments are the table's arrays (passed separately so that they can be traced
     arguments of a jitted function rather than baked-in constants), and so are ``origin``
-    (3,) and ``near`` (scalar).
+    (3,) and ``near`` (scalar). With ``motions`` (one per object) and the table's provenance
+    ``obj`` (P,), every plane first moves with its object (:func:`jaxshade.motion.
+    move_plane_table`); without, the table is used as it is.
     """
     origin = jnp.asarray(origin, dtype=a_rel.dtype)
+    if motions:
+        from .motion import move_plane_table
+
+        if obj is None:
+            raise ValueError("plane_equations: motions need the planes' provenance (obj)")
+        fixed_rel, a_rel, b_rel = move_plane_table(kind, obj, fixed_rel, a_rel, b_rel, motions,
+                                                   origin)  # fmt: skip
     src, is_point_np = light_sources(lights)
     is_point = jnp.asarray(is_point_np)
     li = jnp.clip(light, 0, src.shape[0] - 1)

@@ -42,11 +42,30 @@ class CameraParams(eqx.Module):
     fov_y_deg: Float[Array, ""]
 
 
+class ObjectMotion(eqx.Module):
+    """A rigid motion with uniform scale of one object, about its vertex centroid ``centre``:
+    x' = centre + translation + exp(log_scale) · R(rotation) (x − centre), ``rotation`` an
+    axis-angle vector in radians (``jaxshade.motion.rotation_matrix``). The identity is
+    zeros. ``centre`` (scene units) is the scene's, fixed: it is a leaf so that one compiled
+    program serves every scene, not a parameter to fit."""
+
+    translation: Float[Array, "3"]
+    rotation: Float[Array, "3"]
+    log_scale: Float[Array, ""]
+    centre: Float[Array, "3"]
+
+    @property
+    def scale(self) -> Float[Array, ""]:
+        return jnp.exp(self.log_scale)
+
+
 class RenderParams(eqx.Module):
     """All continuous inputs of :func:`jaxshade.render`.
 
     ``bump_tables[m]`` is the table of the m-th bump-mapped material, in the order of
     ``scene.materials`` restricted to materials with a bump (see ``Scene.bump_material_names``).
+    ``motions``: empty (the scene's polygons as they are), or one :class:`ObjectMotion` per
+    object in scene order (``params_from_scene(scene, motions=True)``).
     """
 
     lights: tuple[LightParams, ...]
@@ -54,6 +73,7 @@ class RenderParams(eqx.Module):
     ambient: Float[Array, ""]
     background: Float[Array, ""]
     bump_tables: tuple[Float[Array, "h w"], ...] = ()
+    motions: tuple[ObjectMotion, ...] = ()
 
 
 def default_float(dtype=None) -> np.dtype:
@@ -68,10 +88,12 @@ def bump_material_names(scene: Scene) -> tuple[str, ...]:
     return scene.bump_material_names()
 
 
-def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
+def params_from_scene(scene: Scene, dtype=None, *, motions: bool = False) -> RenderParams:
     """The scene's own parameter values as a :class:`RenderParams` pytree.
 
     ``dtype`` defaults to JAX's default float (float64 when x64 is enabled, else float32).
+    ``motions``: also one identity :class:`ObjectMotion` per object (to differentiate or fit
+    the objects' poses); without, ``motions`` is empty.
     """
     dtype = default_float(dtype)
 
@@ -95,14 +117,57 @@ def params_from_scene(scene: Scene, dtype=None) -> RenderParams:
         ambient=arr(scene.ambient),
         background=arr(scene.background),
         bump_tables=tables,
+        motions=identity_motions(scene, dtype) if motions else (),
     )
+
+
+def identity_motions(scene: Scene, dtype=None) -> tuple[ObjectMotion, ...]:
+    """One identity :class:`ObjectMotion` per object of ``scene`` (centres: vertex
+    centroids, :func:`jaxshade.rigid.object_centroid`)."""
+    from .rigid import object_centroid
+
+    dtype = default_float(dtype)
+
+    def arr(x):
+        return jax.device_put(np.asarray(x, dtype=np.float64).astype(dtype))
+
+    return tuple(ObjectMotion(arr(np.zeros(3)), arr(np.zeros(3)), arr(0.0),
+                              arr(object_centroid(o))) for o in scene.objects)  # fmt: skip
+
+
+def with_motions(params: RenderParams, scene: Scene) -> RenderParams:
+    """``params`` with identity motions for every object of ``scene`` when it has none."""
+    if params.motions:
+        return params
+    return eqx.tree_at(lambda p: p.motions, params, identity_motions(scene, _leaf_dtype(params)))
+
+
+def _leaf_dtype(params: RenderParams):
+    return np.asarray(params.ambient).dtype
+
+
+def moved_by_params(scene: Scene, params: RenderParams) -> Scene:
+    """``scene`` with every object moved by ``params.motions`` (numpy; itself when empty).
+
+    Raises ``ValueError`` when the number of motions is not the number of objects."""
+    if not params.motions:
+        return scene
+    if len(params.motions) != len(scene.objects):
+        raise ValueError(f"RenderParams.motions has {len(params.motions)} entries; the scene "
+                         f"has {len(scene.objects)} objects")  # fmt: skip
+    for i, m in enumerate(params.motions):
+        scene = scene.with_motion(i, translation=np.asarray(m.translation, np.float64),
+                                  rotation=np.asarray(m.rotation, np.float64),
+                                  scale=float(np.exp(np.float64(m.log_scale))))  # fmt: skip
+    return scene
 
 
 def scene_with_params(scene: Scene, params: RenderParams) -> Scene:
     """A copy of ``scene`` whose lights, camera, ambient and background take ``params``' values.
 
     Used to re-run the (numpy) clipper at a fitted estimate; bump tables are not copied back
-    (they do not change the topology).
+    (they do not change the topology). Object motions (``params.motions``) are applied to the
+    polygons (:func:`moved_by_params`).
     """
     import dataclasses
 
@@ -129,4 +194,5 @@ def scene_with_params(scene: Scene, params: RenderParams) -> Scene:
         camera=camera,
         ambient=float(params.ambient),
         background=float(params.background),
+        objects=moved_by_params(scene, params).objects,
     )

@@ -200,6 +200,18 @@ class Scene:
         """A copy with the camera's eye moved to ``eye`` (target, up and size kept)."""
         return self.with_camera(eye=eye)
 
+    def with_motion(
+        self, name: str | int, *, translation=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0),
+        scale: float = 1.0,
+    ) -> Scene:
+        """A copy with object ``name`` (or index) moved rigidly about its vertex centroid c:
+        x' = c + translation + scale · R(rotation)(x − c), rotation an axis-angle vector in
+        radians (:func:`jaxshade.rigid.moved_scene`, numpy). ``ValueError`` for an unknown
+        object or bad values."""
+        from .rigid import moved_scene
+
+        return moved_scene(self, name, translation=translation, rotation=rotation, scale=scale)
+
     def with_size(self, width: int, height: int | None = None) -> Scene:
         """A copy rendered at ``width`` × ``height`` pixels (``height`` defaults to ``width``)."""
         return self.with_camera(width=int(width), height=int(height if height else width))

@@ -44,6 +44,7 @@ class Surface(eqx.Module):
     pu: Float[Array, "N 3"]
     pv: Float[Array, "N 3"]
     bump: Int[Array, " N"]
+    obj: Int[Array, " N"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,6 +80,7 @@ class SurfaceTable:
     pu: Float[np.ndarray, "N 3"]  # ∂P/∂u
     pv: Float[np.ndarray, "N 3"]  # ∂P/∂v
     bump: Int[np.ndarray, " N"]  # index into RenderParams.bump_tables, -1 for none
+    obj: Int[np.ndarray, " N"]  # the polygon's object (scene order): what moves it
 
     def padded(self, n: int) -> SurfaceTable:
         """The table with rows appended (copies of row 0, never indexed by a fragment) up to
@@ -132,6 +134,7 @@ class SurfaceTable:
             "pu": np.zeros((n, 3)),
             "pv": np.zeros((n, 3)),
             "bump": -np.ones(n, np.int32),
+            "obj": np.array([oi for oi, _, _, _ in rows], dtype=np.int32).reshape(n),
         }
         for g, (oi, _pi, poly, mat) in enumerate(rows):
             nrm, off = polygon_plane(poly)

@@ -53,6 +53,7 @@ class PlaneArrays(eqx.Module):
 
     kind: Int[Array, " P"]
     light: Int[Array, " P"]
+    obj: Int[Array, " P"]  # provenance: the object moving each plane (-1: none)
     fixed: Float[Array, "P 4"]
     a: Float[Array, "P 3"]
     b: Float[Array, "P 3"]

@@ -19,6 +19,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ..bump import bump_normal, filter_table
 from ..geometry import light_sources, plane_equations, project, solve_vertices
+from ..motion import moved_surface
 from ..params import PointLightParams, RenderParams
 from ..raster import signed_areas
 from ..shading import Surface, pixel_points, shade_light, shading_normal
@@ -30,7 +31,8 @@ TRACE_COUNT = [0]  # how many times render_image was traced (compiled): observed
 def vertices(planes: PlaneArrays, params: RenderParams) -> Float[Array, "V 3"]:
     """World positions of all (padded) vertices at ``params``."""
     n, o = plane_equations(planes.kind, planes.light, planes.fixed, planes.a, planes.b,
-                           params.lights, params.camera, planes.origin, planes.near)  # fmt: skip
+                           params.lights, params.camera, planes.origin, planes.near,
+                           planes.obj, params.motions)  # fmt: skip
     return solve_vertices(n, o, planes.vertex_planes, planes.origin)
 
 
@@ -64,6 +66,8 @@ def render_image_flagged(
 def _image(spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams):
     """(image, overflow of any layer): the body of both jitted functions."""
     TRACE_COUNT[0] += 1  # a Python side effect: runs at trace time only
+    if params.motions:  # static: the objects move (planes in image_xy, shading data here)
+        surf = moved_surface(surf, params.motions)
     xy = image_xy(spec, arrays, params)
     dtype = xy.dtype
     vis = arrays.visible

@@ -69,6 +69,7 @@ def plane_arrays(scene: Scene, topo: Topology, least: dict[str, int]) -> PlaneAr
     return PlaneArrays(
         kind=_pad(table.kind, n_planes, 0),
         light=_pad(table.light, n_planes, -1),
+        obj=_pad(table.obj, n_planes, -1),
         fixed=_pad(table.fixed_rel, n_planes, 0.0),
         a=_pad(table.a_rel, n_planes, 0.0),
         b=_pad(table.b_rel, n_planes, 0.0),

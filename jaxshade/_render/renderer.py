@@ -96,13 +96,12 @@ class Renderer:
         min_sizes: dict[str, int] | None = None,
         stale_check: bool = True,
     ):
-        from ..topology import compute_topology
 
         self.scene = scene
         self.dtype = default_float(dtype)
         self.params0 = params if params is not None else params_from_scene(scene, self.dtype)
         if topology is None:
-            topology = compute_topology(scene_with_params(scene, self.params0))
+            topology = clip_at(scene, self.params0)
         self.topology = topology
         if isinstance(coverage, str):
             coverage = parse_coverage(coverage)
@@ -198,9 +197,7 @@ class Renderer:
         return self._clip(params).signature() == self.signature
 
     def _clip(self, params: RenderParams) -> Topology:
-        from ..topology import compute_topology
-
-        return compute_topology(scene_with_params(self.scene, params))
+        return clip_at(self.scene, params)
 
     def _verified(self, params: RenderParams) -> Renderer:
         """``self`` (or a re-bucketed copy) after checking the topology holds at ``params``."""
@@ -290,6 +287,16 @@ class Renderer:
             )
 
 
+def clip_at(scene: Scene, params: RenderParams, *, camera: bool = True) -> Topology:
+    """The exact clipper's topology of ``scene`` at ``params``: lights and camera from
+    ``params``, objects moved by ``params.motions`` (the plane table then in the unmoved
+    scene's coordinates, which the motions act on: ``compute_topology(base=...)``)."""
+    from ..topology import compute_topology
+
+    moved = scene_with_params(scene, params)
+    return compute_topology(moved, camera=camera, base=scene if params.motions else None)
+
+
 def _apply(spec, dynamic, params: RenderParams):
     arrays, surf = dynamic
     return render_image(spec, arrays, surf, params)
@@ -300,11 +307,13 @@ def _is_traced(tree) -> bool:
 
 
 def _leaf_key(params: RenderParams) -> tuple:
-    """The values the topology and the slot counts depend on: light positions / directions
-    and the camera (intensities, ambient, background and bump tables change neither)."""
+    """The values the topology and the slot counts depend on: light positions / directions,
+    the camera and the object motions (intensities, ambient, background and bump tables
+    change neither)."""
     where = [lt.direction if isinstance(lt, DirectionalLightParams) else lt.position
              for lt in params.lights]  # fmt: skip
-    return tuple(np.asarray(x) for x in jax.tree.leaves((where, params.camera)))
+    moves = [(m.translation, m.rotation, m.log_scale) for m in params.motions]
+    return tuple(np.asarray(x) for x in jax.tree.leaves((where, params.camera, moves)))
 
 
 def _same(a: tuple, b: tuple) -> bool:

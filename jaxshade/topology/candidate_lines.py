@@ -16,7 +16,7 @@ to build its plane for the planes table (see :mod:`jaxshade.topology.types` and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from jaxtyping import Float
@@ -57,6 +57,9 @@ class RawPlane:
     fixed: tuple[float, float, float, float]
     a: tuple[float, float, float]
     b: tuple[float, float, float]
+    # provenance: the object whose motion moves this plane (-1: none). Not part of the row's
+    # identity (equality, hash), so equal rows are still one plane.
+    obj: int = field(default=-1, compare=False)
 
 
 LineSpec = EdgePlane | SourceEdgePlane | PolygonPlane | RawPlane

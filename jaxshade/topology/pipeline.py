@@ -7,6 +7,7 @@ the near plane, coincident polygons) and VISLIT = VISIBLE ∩ LIT(k). See ``docs
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,7 +76,8 @@ def _clipper(scene: Scene, pd: PolyData, camera: bool, shadows: Topology | None)
 
 
 def compute_topology(
-    scene: Scene, *, camera: bool = True, shadows: Topology | None = None
+    scene: Scene, *, camera: bool = True, shadows: Topology | None = None,
+    base: Scene | None = None,
 ) -> Topology:
     """LIT fragments for every light and, with ``camera``, VISIBLE and VISLIT fragments.
 
@@ -87,6 +89,11 @@ def compute_topology(
             lights (any camera): its LIT fragments are reused instead of recomputed (the
             paper's one shadow computation for many views). The result equals the one computed
             from scratch (same signature, same vertices).
+        base: ``scene`` before object motions (the same polygons, unmoved): the plane table
+            is then written in ``base``'s coordinates (``PlaneTable.table(base)``), the ones
+            the motion parameters of :class:`~jaxshade.params.RenderParams` act on, while the
+            structure and ``vertex_xyz`` are ``scene``'s. With the structure unchanged the
+            table equals ``base``'s own, bit for bit (so signatures compare).
 
     Returns:
         A :class:`~jaxshade.topology.types.Topology`; ``vertex_xyz`` holds the exact vertices
@@ -111,7 +118,10 @@ def compute_topology(
         lit = _lit_fragments(cl, i, g, rlines, frags)
         if cl.eye is not None:
             _camera_fragments(cl, i, g, rlines, lit, frags)
-    return assemble(scene, pd, planes, receiver_plane, frags, cl.near)
+    topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
+    if base is None:
+        return topo
+    return dataclasses.replace(topo, planes=planes.table(poly_data(base)))
 
 
 def compute_shadows(scene: Scene) -> Topology:

@@ -1,4 +1,13 @@
-"""The planes table under construction: line specs interned in creation order, deduplicated."""
+"""The planes table under construction: line specs interned in creation order, deduplicated.
+
+Each row also records its provenance (``Planes.obj``): the index of the object whose motion
+moves the plane — a FIXED plane's polygon (receiver plane, receiver edge plane, occluder
+plane), a SHADOW/SIGHT plane's occluder edge (or the occluder a clip cut crosses); -1 for the
+near plane and clip-cut lines (SHADOW/SIGHT through two computed points, which no
+rigid motion moves exactly: their derivative with respect to a motion is not taken);
+:data:`~.types.SHARED_OBJ` for a row that specs of two objects share (coincident
+planes), which no single object's motion moves.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +15,7 @@ import numpy as np
 
 from .candidate_lines import EdgePlane, LineSpec, PolygonPlane, RawPlane, SourceEdgePlane
 from .polygon_data import PolyData, cross
-from .types import FIXED, SHADOW, Planes
+from .types import FIXED, SHADOW, SHARED_OBJ, Planes
 
 _Z3, _Z4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
 
@@ -32,12 +41,30 @@ def plane_row(spec: LineSpec, pd: PolyData) -> RawPlane:
     raise TypeError(f"not a line spec: {spec!r}")
 
 
+def polygon_object(pd: PolyData, polygon: int) -> int:
+    """The object index of polygon ``polygon`` (-1 when ``pd`` does not know its objects)."""
+    return -1 if pd.poly_obj is None else int(pd.poly_obj[polygon])
+
+
+def spec_object(spec: LineSpec, pd: PolyData) -> int:
+    """The provenance of the plane ``spec`` names: the object whose motion moves it."""
+    if isinstance(spec, EdgePlane):
+        return polygon_object(pd, spec.receiver)
+    if isinstance(spec, PolygonPlane):
+        return polygon_object(pd, spec.polygon)
+    if isinstance(spec, SourceEdgePlane):
+        return polygon_object(pd, int(pd.edge_poly[spec.edge]))
+    return int(spec.obj)
+
+
 class PlaneTable:
     """Rows in creation order; a spec naming an existing row gets that row's index."""
 
     def __init__(self, pd: PolyData) -> None:
         self.pd = pd
         self.rows: list[RawPlane] = []
+        self.obj: list[int] = []
+        self.specs: list[LineSpec] = []  # the first spec of each row
         self.by_row: dict[RawPlane, int] = {}
         self.by_spec: dict[LineSpec, int] = {}
 
@@ -47,24 +74,46 @@ class PlaneTable:
         if hit is not None:
             return hit
         row = plane_row(spec, self.pd)
+        obj = spec_object(spec, self.pd)
         idx = self.by_row.get(row)
         if idx is None:
             idx = len(self.rows)
             self.rows.append(row)
+            self.obj.append(obj)
+            self.specs.append(spec)
             self.by_row[row] = idx
+        elif self.obj[idx] != obj:
+            self.obj[idx] = SHARED_OBJ
         self.by_spec[spec] = idx
         return idx
 
-    def table(self) -> Planes:
-        """The rows as a :class:`~jaxshade.topology.types.Planes`."""
-        if not self.rows:
-            z = np.zeros((0,))
-            return Planes(z.astype(int), z.astype(int), np.zeros((0, 4)), np.zeros((0, 3)),
-                          np.zeros((0, 3)))
-        return Planes(
-            kind=np.array([r.kind for r in self.rows], dtype=np.int64),
-            light=np.array([r.light for r in self.rows], dtype=np.int64),
-            fixed=np.array([r.fixed for r in self.rows], dtype=np.float64),
-            a=np.array([r.a for r in self.rows], dtype=np.float64),
-            b=np.array([r.b for r in self.rows], dtype=np.float64),
-        )
+    def table(self, base: PolyData | None = None) -> Planes:
+        """The rows as a :class:`~jaxshade.topology.types.Planes`.
+
+        ``base``: the same polygons before an object motion; rows a spec names through the
+        polygons (edge, polygon and source-edge planes) take ``base``'s numbers, so the table
+        of a moved scene is in the unmoved coordinates that the motion parameters act on
+        (and equals the unmoved scene's table, bit for bit, when the structure is the same).
+        Explicit rows (near plane, clip cuts) are kept as they are.
+        """
+        if base is not None:
+            rows = [r if isinstance(s, RawPlane) else plane_row(s, base)
+                    for r, s in zip(self.rows, self.specs, strict=True)]
+            return _planes(rows, self.obj)
+        return _planes(self.rows, self.obj)
+
+
+def _planes(rows: list[RawPlane], obj: list[int]) -> Planes:
+    """Rows and their provenance as a :class:`~jaxshade.topology.types.Planes`."""
+    if not rows:
+        z = np.zeros((0,))
+        return Planes(z.astype(int), z.astype(int), np.zeros((0, 4)), np.zeros((0, 3)),
+                      np.zeros((0, 3)), z.astype(int))
+    return Planes(
+        kind=np.array([r.kind for r in rows], dtype=np.int64),
+        light=np.array([r.light for r in rows], dtype=np.int64),
+        fixed=np.array([r.fixed for r in rows], dtype=np.float64),
+        a=np.array([r.a for r in rows], dtype=np.float64),
+        b=np.array([r.b for r in rows], dtype=np.float64),
+        obj=np.array(obj, dtype=np.int64),
+    )

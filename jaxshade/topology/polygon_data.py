@@ -57,6 +57,8 @@ class PolyData:
     diag: float
     bbox_center: Float[np.ndarray, "3"]
     own2d: list  # per polygon: shapely Polygon in its own (u, v) frame about c
+    # object index of each polygon (the planes' provenance, see plane_table.py)
+    poly_obj: Int[np.ndarray, " N"] | None = None
 
     @property
     def n_polygons(self) -> int:
@@ -126,4 +128,5 @@ def poly_data(scene: Scene) -> PolyData:
         diag=float(np.linalg.norm(ghi - glo)),
         bbox_center=0.5 * (glo + ghi),
         own2d=own2d,
+        poly_obj=np.asarray([oi for oi, _, _, _ in flat], dtype=np.int64),
     )

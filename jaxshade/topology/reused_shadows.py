@@ -123,8 +123,10 @@ def reuse_lit(scene: Scene, pd: PolyData, shadows: Topology,
     check_shadows(scene, pd, shadows)
     pl = shadows.planes
     # a spec that interns to exactly the stored row (same floats -> same key, same index)
+    obj = pl.obj if pl.obj is not None else np.full(len(pl), -1)
     specs = [RawPlane(int(pl.kind[p]), int(pl.light[p]), tuple(pl.fixed[p].tolist()),
-                      tuple(pl.a[p].tolist()), tuple(pl.b[p].tolist())) for p in range(len(pl))]
+                      tuple(pl.a[p].tolist()), tuple(pl.b[p].tolist()), int(obj[p]))
+             for p in range(len(pl))]
     res = {}
     for key, got in _gather(scene, pd, shadows, specs).items():
         polys = got.polys

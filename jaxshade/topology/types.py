@@ -52,6 +52,7 @@ from jaxtyping import Float, Int
 from ..errors import TopologyError as TopologyError  # re-exported
 
 FIXED, SHADOW, SIGHT, NEAR = 0, 1, 2, 3
+SHARED_OBJ = -2  # Planes.obj of a row that planes of two objects share (coincident planes)
 LIT, VISIBLE, VISLIT = 0, 1, 2
 
 PLANE_KIND_NAMES = {FIXED: "fixed", SHADOW: "shadow", SIGHT: "sight", NEAR: "near"}
@@ -65,6 +66,10 @@ class Planes:
     fixed: Float[np.ndarray, "P 4"]  # (n, o) for FIXED; fixed[:, 3] = near distance for NEAR
     a: Float[np.ndarray, "P 3"]  # edge start for SHADOW / SIGHT (zeros otherwise)
     b: Float[np.ndarray, "P 3"]  # edge end for SHADOW / SIGHT
+    # provenance: index of the object whose motion moves the plane (FIXED: the polygon's
+    # object; SHADOW/SIGHT: the occluder edge's), -1 for none (NEAR), SHARED_OBJ for a row
+    # two objects share; None when unknown (a table built by hand). Not in the signature.
+    obj: Int[np.ndarray, " P"] | None = None
 
     def __len__(self) -> int:
         return int(self.kind.shape[0])
