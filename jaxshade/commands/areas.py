@@ -1,4 +1,6 @@
-"""``jaxshade areas SCENE [--json]``: every polygon's area and lit area per light."""
+"""``jaxshade areas SCENE [--json] [--gradient]``: every polygon's area and lit area per
+light, and with ``--gradient`` the lit areas' derivatives with respect to each light (JAX,
+imported only then)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from typing import Any
 from ..io import load_scene
 from ..topology import compute_shadows
 from ..topology.measure import areas_document
-from . import add_json_flag, emit_json, verb_parser
+from . import add_json_flag, emit_json, use_jax, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -19,13 +21,25 @@ def add_parser(subparsers: Any) -> None:
         "area - lit area), in scene units^2, from the exact shadow topology.",
     )
     p.add_argument("scene", metavar="SCENE", help="scene JSON file")
+    p.add_argument(
+        "--gradient", action="store_true",
+        help="also d_lit: each lit area's derivative with respect to its light's position "
+        "(point) or direction vector as written in the scene (directional); uses JAX",
+    )  # fmt: skip
     add_json_flag(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    doc = areas_document(scene, compute_shadows(scene))
+    shadows = compute_shadows(scene)
+    d_lit = None
+    if args.gradient:
+        use_jax()
+        from ..lit_area import lit_area_gradients
+
+        d_lit = lit_area_gradients(scene, shadows)[1]
+    doc = areas_document(scene, shadows, d_lit)
     if args.json:
         emit_json(doc)
         return 0
@@ -37,4 +51,6 @@ def run(args: argparse.Namespace) -> int:
     for r in doc["polygons"]:
         lit = "".join(f" {x:12.6g}" for x in r["lit"])
         print(f"  {r['object'][:20]:20s} {r['index']:5d} {r['area']:12.6g}{lit}")
+        for j, d in enumerate(r.get("d_lit", ())):
+            print(f"      d lit[{j}] / d light {j}: " + ", ".join(f"{v:.6g}" for v in d))
     return 0

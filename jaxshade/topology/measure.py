@@ -78,17 +78,24 @@ def shadowed_scene(scene: Scene, topo: Topology) -> Scene:
     return replace(scene, objects=tuple(objs))
 
 
-def areas_document(scene: Scene, shadows: Topology) -> dict[str, Any]:
+def areas_document(
+    scene: Scene, shadows: Topology, d_lit: Float[np.ndarray, "N K 3"] | None = None
+) -> dict[str, Any]:
     """Every polygon's area and lit area per light, as ``jaxshade areas --json`` prints it.
 
     ``shadows`` is :func:`jaxshade.compute_shadows` ``(scene)``. Returns
     ``{"polygons": [{"object": name, "index": i, "area": A, "lit": [A_0, A_1, ...]}, ...]}``
-    (``shared/spec/cli.md``), areas in scene units², polygons in scene order.
+    (``shared/spec/cli.md``), areas in scene units², polygons in scene order. With ``d_lit``
+    (N, K, 3) (:func:`jaxshade.lit_area.lit_area_gradients`) each row also has
+    ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``.
     """
     la = lit_areas(scene, shadows)
     pa = polygon_areas(scene)
     rows = []
     for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
-        rows.append({"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
-                     "lit": [float(x) for x in la[g]]})
+        row = {"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
+               "lit": [float(x) for x in la[g]]}
+        if d_lit is not None:
+            row["d_lit"] = [[float(v) for v in d_lit[g, k]] for k in range(la.shape[1])]
+        rows.append(row)
     return {"polygons": rows}
