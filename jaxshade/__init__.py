@@ -61,6 +61,12 @@ _LAZY: dict[str, str] = {
     "RenderParams": ".params",
     "params_from_scene": ".params",
     "scene_with_params": ".params",
+    "ObjectMotion": ".params",
+    "moved_scene": ".rigid",
+    # differentiable lit areas (JAX): derivatives w.r.t. lights and object motions
+    "LitAreas": ".lit_area",
+    "differentiable_lit_areas": ".lit_area",
+    "lit_area_gradients": ".lit_area",
     "AbstractCoverage": ".raster",
     "ExactCoverage": ".raster",
     "SupersampledCoverage": ".raster",
@@ -179,9 +185,15 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         scene_from_dict as scene_from_dict,
         scene_to_dict as scene_to_dict,
     )
+    from .lit_area import (
+        LitAreas as LitAreas,
+        differentiable_lit_areas as differentiable_lit_areas,
+        lit_area_gradients as lit_area_gradients,
+    )
     from .params import (
         CameraParams as CameraParams,
         DirectionalLightParams as DirectionalLightParams,
+        ObjectMotion as ObjectMotion,
         PointLightParams as PointLightParams,
         RenderParams as RenderParams,
         params_from_scene as params_from_scene,
@@ -195,6 +207,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         parse_coverage as parse_coverage,
     )
     from .reference import render_reference as render_reference
+    from .rigid import moved_scene as moved_scene
     from .scene import (
         Bump as Bump,
         Camera as Camera,
