@@ -26,7 +26,8 @@ from .errors import InputError, SceneError
 
 # module names under jaxshade.commands, in the order `jaxshade --help` lists them
 COMMANDS: tuple[str, ...] = (
-    "check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump", "sun_study",
+    "check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump", "fit_object",
+    "sun_study",
 )
 
 

@@ -1,0 +1,103 @@
+"""``jaxshade fit-object`` (issue 16, deliverable 3): an object's pose from its image.
+
+Targets are reference renders (numpy, ``render_reference``) of the numpy-moved scene
+(``Scene.with_motion``); the fit starts at the identity and must put every vertex of the object
+within 1e-6 of the scene diagonal of where the target has it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+from builders import box, make_scene, poly, quad
+
+from jaxshade.cli import main
+from jaxshade.io import load_scene, save_scene
+from jaxshade.reference import render_reference
+
+FLOOR = [quad((-3.0, -3.0, 0.0), (6.0, 0.0, 0.0), (0.0, 6.0, 0.0))]
+LIGHTS = [("point", (1.3, 0.7, 5.0), 20.0), ("dir", (0.3, 0.2, -1.0), 1.0)]
+
+
+def box_scene(size):
+    return make_scene([FLOOR, box((-0.5, -0.5, 0.3), (0.5, 0.5, 1.3))], LIGHTS, size=size,
+                      eye=(0.5, -6.0, 5.0))  # fmt: skip
+
+
+def holed_scene(size):
+    sq = [[-1.0, -1.0, 1.2], [1.0, -1.0, 1.2], [1.0, 1.0, 1.2], [-1.0, 1.0, 1.2]]
+    hole = [[-0.3, -0.4, 1.2], [-0.3, 0.4, 1.2], [0.5, 0.4, 1.2], [0.5, -0.4, 1.2]]
+    return make_scene([FLOOR, [poly(sq, [hole], two_sided=True)]], LIGHTS, size=size,
+                      eye=(0.5, -6.0, 5.0))  # fmt: skip
+
+
+def run_cli(argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def vertex_error(a, b, name) -> float:
+    oa = next(o for o in a.objects if o.name == name)
+    ob = next(o for o in b.objects if o.name == name)
+    return max(float(np.max(np.abs(ra - rb))) for pa, pb in zip(oa.polygons, ob.polygons)
+               for ra, rb in zip(pa.rings, pb.rings))  # fmt: skip
+
+
+def _fit_case(tmp_path, scene, motion, fit):
+    moved = scene.with_motion("o1", **motion)
+    save_scene(scene, tmp_path / "scene.json")
+    np.save(tmp_path / "target.npy", render_reference(moved))
+    argv = ["fit-object", str(tmp_path / "scene.json"), str(tmp_path / "target.npy"),
+            "--object", "o1", "-o", str(tmp_path / "fitted.json"), "--json"]  # fmt: skip
+    if fit:
+        argv += ["--fit", fit]
+    rc, out, err = run_cli(argv)
+    assert rc == 0, err
+    doc = json.loads(out)
+    for key in ("object", "translation", "rotation", "scale", "loss", "residual_rms",
+                "verdict", "iterations", "topology_updates", "seconds"):  # fmt: skip
+        assert key in doc, key
+    assert doc["object"] == "o1" and doc["verdict"] == "converged", doc
+    fitted = load_scene(tmp_path / "fitted.json")
+    assert vertex_error(fitted, moved, "o1") <= 1e-6 * scene.diagonal
+    assert vertex_error(scene, moved, "o1") > 1e-2  # the start was really elsewhere
+    return doc
+
+
+# each recovery compiles the fit's solver step once (minutes on a loaded 2-core machine)
+@pytest.mark.slow
+def test_fit_object_recovers_a_moved_box(tmp_path):
+    t, w = (0.05, -0.04, 0.03), (0.04, -0.03, 0.06)
+    doc = _fit_case(tmp_path, box_scene(48), dict(translation=t, rotation=w), None)
+    np.testing.assert_allclose(doc["translation"], t, atol=1e-6)
+    np.testing.assert_allclose(doc["rotation"], w, atol=1e-6)
+    assert doc["scale"] == 1.0
+
+
+@pytest.mark.slow
+def test_fit_object_recovers_a_moved_occluder_with_a_hole(tmp_path):
+    t = (0.06, 0.05, -0.04)
+    doc = _fit_case(tmp_path, holed_scene(48), dict(translation=t), "translation")
+    np.testing.assert_allclose(doc["translation"], t, atol=1e-6)
+    assert doc["rotation"] == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--object", "nope"], "no object 'nope'"),
+    (["--object", "o1", "--fit", "translation,spin"], "--fit"),
+    (["--object", "o1", "--noise-sigma", "-1"], "--noise-sigma"),
+])  # fmt: skip
+def test_fit_object_bad_input_exits_2_with_one_line(tmp_path, argv, words):
+    scene = box_scene(16)
+    save_scene(scene, tmp_path / "scene.json")
+    np.save(tmp_path / "target.npy", np.zeros((16, 16, 3)))
+    rc, out, err = run_cli(["fit-object", str(tmp_path / "scene.json"),
+                            str(tmp_path / "target.npy"), *argv])  # fmt: skip
+    assert rc == 2
+    assert words in err and len(err.strip().splitlines()) == 1, err
