@@ -33,12 +33,14 @@ from ..errors import InputError as InputError  # re-exported
 HELP: dict[str, str] = {
     "check": "validate a scene file and print a summary",
     "shadows": "compute exact shadows and write the shadowed scene",
-    "areas": "polygon areas and lit areas per light",
+    "areas": "polygon areas and lit areas per light (--gradient: their derivatives)",
     "render": "render the scene's camera view (PNG or .npy), optionally the hidden-line SVG",
     "demo": "run the whole pipeline on the embedded demo scene (no files needed)",
     "fit_light": "recover lights (position or direction, intensity, ambient) from a target "
     "image, searching globally when the local fit does not converge",
     "fit_bump": "fit a material's bump table to target images",
+    "fit_object": "recover an object's rigid motion (translation, rotation, scale) from a "
+    "target image",
     "sun_study": "sunlit fraction of every polygon at every daylight step (Dask)",
 }
 
