@@ -1,0 +1,121 @@
+"""From how far can an object's pose be recovered from one image (``jaxshade fit-object``)?
+
+Question: a box on a floor, lit by a point and a directional light, is moved by a rigid motion
+of growing size k × (a fixed direction: translation (0.6, −0.5, 0.3)·k × the box's size,
+rotation (0.5, −0.4, 0.7)·k rad); the target is the reference render (numpy) of the moved
+scene. ``fit_object`` (the engine of ``fit-object``) starts at the identity with the local
+search only. Per k: the largest vertex error over the box (× scene diagonal), the verdict,
+iterations, topology restarts and wall time. The basin is the range of k that converges to
+the truth (vertex error ≤ 1e-6 × diagonal).
+
+Command::
+
+    .venv/bin/python experiments/recover_object.py            # k = 0.02 … 0.64, 48²
+    .venv/bin/python experiments/recover_object.py --quick    # k = 0.05, 0.2 at 32²
+
+Writes ``experiments/out/recover_object.csv`` (the table printed). The first fit pays the
+solver step's compilation (minutes on the shared 2-core CPU); later fits in the same size
+bucket reuse it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+from jaxshade._fit.object_fit import fit_object  # noqa: E402
+from jaxshade.reference import render_reference  # noqa: E402
+from jaxshade.scene import (  # noqa: E402
+    Camera,
+    DirectionalLight,
+    Material,
+    PointLight,
+    Polygon,
+    Scene,
+    SceneObject,
+)
+
+OUT = Path(__file__).resolve().parent / "out"
+T_DIR, W_DIR = np.array([0.6, -0.5, 0.3]), np.array([0.5, -0.4, 0.7])
+
+
+def _quad(o, a, b):
+    o, a, b = (np.asarray(x, dtype=np.float64) for x in (o, a, b))
+    return Polygon(vertices=np.array([o, o + a, o + a + b, o + b]))
+
+
+def scene(size: int) -> Scene:
+    x0, y0, z0, x1, y1, z1 = -0.5, -0.5, 0.3, 0.5, 0.5, 1.3
+    d = (x1 - x0, y1 - y0, z1 - z0)
+    faces = (
+        _quad((x0, y0, z0), (0, d[1], 0), (d[0], 0, 0)),
+        _quad((x0, y0, z1), (d[0], 0, 0), (0, d[1], 0)),
+        _quad((x0, y0, z0), (d[0], 0, 0), (0, 0, d[2])),
+        _quad((x0, y1, z0), (0, 0, d[2]), (d[0], 0, 0)),
+        _quad((x0, y0, z0), (0, 0, d[2]), (0, d[1], 0)),
+        _quad((x1, y0, z0), (0, d[1], 0), (0, 0, d[2])),
+    )
+    floor = (_quad((-3, -3, 0), (6, 0, 0), (0, 6, 0)),)
+    cam = Camera(eye=np.array([0.5, -6.0, 5.0]), target=np.zeros(3), up=np.array([0.0, 0, 1]),
+                 fov_y_deg=40.0, width=size, height=size)
+    return Scene("pose", 0.1, 0.0, {"m": Material(albedo=np.array([0.8, 0.8, 0.8]))},
+                 (SceneObject("floor", "m", floor), SceneObject("box", "m", faces)),
+                 (PointLight(np.array([1.3, 0.7, 5.0]), 20.0),
+                  DirectionalLight(np.array([0.3, 0.2, -1.0]), 1.0)), cam)  # fmt: skip
+
+
+def vertex_error(a: Scene, b: Scene) -> float:
+    return max(float(np.max(np.abs(pa.vertices - pb.vertices)))
+               for pa, pb in zip(a.objects[1].polygons, b.objects[1].polygons))  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--size", type=int, default=None)
+    ap.add_argument("--k", type=float, nargs="*", default=None)
+    args = ap.parse_args()
+    size = args.size or (32 if args.quick else 48)
+    ks = args.k or ([0.05, 0.2] if args.quick else [0.02, 0.04, 0.08, 0.16, 0.32, 0.64])
+    base = scene(size)
+    box_size = float(np.sqrt(3.0))
+    rows = []
+    for k in ks:
+        t, w = T_DIR * k * box_size, W_DIR * k
+        truth = base.with_motion("box", translation=t, rotation=w)
+        target = render_reference(truth)
+        t0 = time.perf_counter()
+        try:
+            got = fit_object(base, target, "box", search="local")
+            err = vertex_error(got.scene, truth) / base.diagonal
+            res = got.search.best
+            row = (k, float(np.linalg.norm(t)), float(np.linalg.norm(w)), err,
+                   got.search.verdict.verdict, res.iterations, res.topology_updates,
+                   time.perf_counter() - t0)  # fmt: skip
+        except Exception as e:  # noqa: BLE001 - a failed fit is a row of the table
+            row = (k, float(np.linalg.norm(t)), float(np.linalg.norm(w)), float("nan"),
+                   f"error: {type(e).__name__}", 0, 0, time.perf_counter() - t0)
+        rows.append(row)
+        print(f"| {row[0]:.2f} | {row[1]:.3f} | {row[2]:.3f} | {row[3]:.2e} | {row[4]} | "
+              f"{row[5]} | {row[6]} | {row[7]:.1f} |", flush=True)
+    OUT.mkdir(exist_ok=True)
+    with open(OUT / "recover_object.csv", "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["k", "translation", "rotation_rad", "vertex_error_over_diag", "verdict",
+                     "iterations", "topology_updates", "seconds"])
+        wr.writerows(rows)
+
+
+if __name__ == "__main__":
+    print("| k | |t| | |w| (rad) | vertex error / diag | verdict | iterations | topology "
+          "updates | seconds |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    main()
