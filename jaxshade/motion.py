@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
 from .params import ObjectMotion
 from .shading import Surface
+from .topology.types import FIXED
 
 _SMALL = 1e-4  # θ below which the series (error ~θ⁴/120) replaces sin θ/θ etc.
 
@@ -39,15 +41,23 @@ def rotation_matrix(w: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
-class Stacked:
-    """The motions of M objects as arrays: R (M, 3, 3), t (M, 3), s (M,), c (M, 3)."""
+class Stacked(eqx.Module):
+    """The motions of M objects as arrays: R (M, 3, 3), t (M, 3), s (M,), centres c (M, 3)
+    (relative to the origin they were stacked about)."""
 
-    def __init__(self, motions: tuple[ObjectMotion, ...], origin: Float[Array, "3"] | None = None):
-        self.rot = rotation_matrix(jnp.stack([m.rotation for m in motions]))
-        self.t = jnp.stack([m.translation for m in motions])
-        self.s = jnp.exp(jnp.stack([m.log_scale for m in motions]))
+    rot: Float[Array, "M 3 3"]
+    t: Float[Array, "M 3"]
+    s: Float[Array, " M"]
+    c: Float[Array, "M 3"]
+
+    @staticmethod
+    def of(motions: tuple[ObjectMotion, ...], origin: Float[Array, "3"] | None = None) -> Stacked:
+        """Stack ``motions``; centres relative to ``origin`` when given."""
         c = jnp.stack([m.centre for m in motions])
-        self.c = c if origin is None else c - origin[None, :]
+        return Stacked(rotation_matrix(jnp.stack([m.rotation for m in motions])),
+                       jnp.stack([m.translation for m in motions]),
+                       jnp.exp(jnp.stack([m.log_scale for m in motions])),
+                       c if origin is None else c - origin[None, :])  # fmt: skip
 
     def gather(self, obj: Int[Array, " P"]):
         """(R, t, s, c, moves) per row: the motion of each row's object, and whether it has
@@ -82,9 +92,7 @@ def move_plane_table(
 ) -> tuple[Float[Array, "P 4"], Float[Array, "P 3"], Float[Array, "P 3"]]:
     """A plane table (relative to ``origin``, ``geometry.PlaneTable``) with every row moved
     by its object's motion: FIXED rows' (n, o), other rows' edge endpoints a, b."""
-    from .topology.types import FIXED
-
-    st = Stacked(motions, origin)
+    st = Stacked.of(motions, origin)
     is_fixed = kind == FIXED
     n, o = st.planes(jnp.where(is_fixed, obj, -1), fixed_rel[:, :3], fixed_rel[:, 3])
     fixed = jnp.concatenate([n, o[:, None]], axis=-1)
@@ -96,7 +104,7 @@ def moved_surface(surf: Surface, motions: tuple[ObjectMotion, ...]) -> Surface:
     """The per-polygon shading constants (world coordinates) after every polygon's object
     moved: normals and frames rotate, points move, in-plane gradients (barycentric, uv) rotate
     and scale by 1/s, in-plane lengths (``ring2``, ∂P/∂u, ∂P/∂v) by s; uv values stay."""
-    st = Stacked(motions)
+    st = Stacked.of(motions)
     rot, t, s, c, _ = st.gather(surf.obj)
 
     def rotate(v):  # (N, ..., 3)
