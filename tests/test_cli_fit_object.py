@@ -101,3 +101,20 @@ def test_fit_object_bad_input_exits_2_with_one_line(tmp_path, argv, words):
                             str(tmp_path / "target.npy"), *argv])  # fmt: skip
     assert rc == 2
     assert words in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_fit_parts_and_pose_starts():
+    from jaxshade._fit.object_fit import fit_parts, pose_starts
+
+    assert fit_parts(None) == ("translation", "rotation")
+    assert fit_parts("scale,translation") == ("translation", "scale")
+    for bad in ("", "translation,translation", "spin"):
+        with pytest.raises(ValueError):
+            fit_parts(bad)
+    scene = box_scene(16)
+    starts = pose_starts(scene, 1, ("translation",), 5)
+    assert len(starts) == 5
+    for s in starts:
+        assert np.all(s["rotation"] == 0) and s["scale"] == 0
+        assert 0 < np.max(np.abs(s["translation"])) <= 0.5 * np.sqrt(3.0)
+    assert len({tuple(s["translation"]) for s in starts}) == 5
