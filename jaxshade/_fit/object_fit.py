@@ -81,7 +81,8 @@ def pose_starts(scene: Scene, i: int, parts: tuple[str, ...], n: int, reach: flo
     ± 0.2; components not in ``parts`` stay at the identity."""
     pts = np.concatenate([r for p in scene.objects[i].polygons for r in p.rings])
     size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
-    u = qmc.Sobol(7, scramble=True, seed=seed).random(max(n, 1))[:n] * 2.0 - 1.0
+    m = max(int(np.ceil(np.log2(max(n, 1)))), 0)  # a power of 2 keeps Sobol's balance
+    u = qmc.Sobol(7, scramble=True, seed=seed).random_base2(m)[:n] * 2.0 - 1.0
     out = []
     for row in u:
         out.append({
