@@ -7,6 +7,7 @@ the near plane, coincident polygons) and VISLIT = VISIBLE ∩ LIT(k). See ``docs
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,7 @@ from .clip import grown_box, halfplane_poly
 from .coplanar import coplanar_below
 from .labels import label_parts, polygon_parts
 from .plane_table import PlaneTable
-from .polygon_data import PolyData
+from .polygon_data import PolyData, poly_data
 from .prepared import Polygons, prepare_polygons
 from .reused_shadows import ReusedLit, reuse_lit
 from .shadow_polygons import shadows_on
@@ -88,6 +89,7 @@ def compute_topology(
     shadows: Topology | None = None,
     workers: int = 1,
     polygons: Polygons | None = None,
+    base: Scene | None = None,
 ) -> Topology:
     """LIT fragments for every light and, with ``camera``, VISIBLE and VISLIT fragments.
 
@@ -103,6 +105,11 @@ def compute_topology(
             computes them in this process. The result is the same, bit for bit, for any count.
         polygons: the scene's polygons from :func:`.prepared.prepare_polygons` (to share them
             between computations under other lights); built here when not given.
+        base: ``scene`` before object motions (the same polygons, unmoved): the plane table
+            is then written in ``base``'s coordinates (``PlaneTable.table(base)``), the ones
+            the motion parameters of :class:`~jaxshade.params.RenderParams` act on, while the
+            structure and ``vertex_xyz`` are ``scene``'s. With the structure unchanged the
+            table equals ``base``'s own, bit for bit (so signatures compare).
 
     Returns:
         A :class:`~jaxshade.topology.types.Topology`; ``vertex_xyz`` holds the exact vertices
@@ -126,7 +133,10 @@ def compute_topology(
     receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
                               dtype=np.int64)
     frags = map_receivers(receiver_fragments, cl, pd.n_polygons, int(workers))
-    return assemble(scene, pd, planes, receiver_plane, frags, cl.near)
+    topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
+    if base is None:
+        return topo
+    return dataclasses.replace(topo, planes=planes.table(poly_data(base)))
 
 
 def compute_shadows(scene: Scene, *, workers: int = 1,
