@@ -1,9 +1,12 @@
 # Two commands do everything on a fresh machine:
 #   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
-#   make test   -- runs the test suite (bootstraps .venv on first use; about 14 min on 2 cores)
+#   make test   -- runs the test suite (bootstraps .venv on first use), in TEST_WORKERS processes
 #   make test-fast -- the quick tier: every module lightly, fewer fuzz examples (aimed at a few minutes)
 PYTHON ?= python3
 VENV   ?= .venv
+# pytest-xdist processes; whole test files go to one process (--dist loadfile), so module
+# fixtures compile once and each file's tests run in order, as in a serial run
+TEST_WORKERS ?= 2
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
@@ -23,11 +26,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	@# pytest exits 5 when it selects no test: that is not a failure of the suite.
-	$(BIN)/python -m pytest -q --durations=25; rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25; rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
 
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
-	JAXSHADE_FUZZ_EXAMPLES=10 $(BIN)/python -m pytest -q -m "not slow and not heavy"; \
+	JAXSHADE_FUZZ_EXAMPLES=10 $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile \
+	  -m "not slow and not heavy"; \
 	  rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
 
 lint: $(STAMP)
