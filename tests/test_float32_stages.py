@@ -23,6 +23,7 @@ def cube_rows():
     return {r["stage"]: r for r in fs.stage_table("cube-on-floor", 16)}
 
 
+@pytest.mark.slow  # one ~3 min fixture; float32 renders stay checked in test_render.py
 @pytest.mark.parametrize("stage", STAGES)
 def test_stage_finite_and_within_bound(cube_rows, stage):
     row = cube_rows[stage]

@@ -143,7 +143,7 @@ DISCONTINUOUS = (
     ("cube-on-floor", "light0.position", 1e-5),
     ("two-lights", "light1.direction", 1e-6),
     ("holes", "light0.position", 1e-5),
-    ("interpenetrating", "light0.position", 1e-5),
+    pytest.param("interpenetrating", "light0.position", 1e-5, marks=pytest.mark.slow),
     ("cube-on-floor", "eye", 1e-5),
 )
 

@@ -148,6 +148,7 @@ def auto_from_aliasing_start(pergola):
                       search=AutoSearch(GlobalSearch(starts=128, refine=2)))
 
 
+@pytest.mark.slow  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
 def test_auto_search_keeps_the_trapped_local_answer_as_a_local_minimum(auto_from_aliasing_start):
     out = auto_from_aliasing_start
     assert out.ran_global and out.mode == "auto"
@@ -158,6 +159,7 @@ def test_auto_search_keeps_the_trapped_local_answer_as_a_local_minimum(auto_from
         assert m.verdict.residual_rms > 100 * m.verdict.sigma
 
 
+@pytest.mark.slow  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
 def test_global_search_recovers_the_sun(auto_from_aliasing_start):
     out = auto_from_aliasing_start
     assert _angle(out.best.value, SUN) <= 1e-6

@@ -154,7 +154,9 @@ def test_smooth_ngons_render_matches_reference_float64_and_float32(scene):
     assert_allclose_with_report(img32, ref, rtol=0.0, atol=1e-4, what="float32 vs reference")
 
 
-@pytest.mark.parametrize("what,h", [("light", 1e-5), ("eye", 1e-5)])
+@pytest.mark.parametrize(
+    "what,h", [("light", 1e-5), pytest.param("eye", 1e-5, marks=pytest.mark.slow)]
+)
 def test_smooth_ngons_gradient_matches_reference_fd(scene, what, h):
     topo = compute_topology(scene)
     r = Renderer(scene, topo)
