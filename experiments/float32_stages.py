@@ -128,13 +128,10 @@ def float64_ops(fn, *args) -> list[str]:
 # ---- a float32-tolerant fit model -------------------------------------------------------------
 # ---- the pieces of one render, in either dtype ----------------------------------------------
 def _planes(table, params, dt):
+    from jaxshade._render.prepare import to_jax
     from jaxshade.geometry import plane_equations
 
-    return plane_equations(
-        jnp.asarray(table.kind), jnp.asarray(table.light), jnp.asarray(table.fixed_rel, dt),
-        jnp.asarray(table.a_rel, dt), jnp.asarray(table.b_rel, dt), params.lights,
-        params.camera, jnp.asarray(table.origin, dt), jnp.asarray(table.near, dt),
-    )  # fmt: skip
+    return plane_equations(to_jax(table, dt), params.lights, params.camera)
 
 
 def _dense_coverage(lc, n_frag: int, h: int, w: int) -> np.ndarray:
@@ -290,7 +287,7 @@ def _finite(*xs) -> bool:
 def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     """All stage rows of one scene at ``size``² (with the fit row when ``with_fit``)."""
     from jaxshade import Renderer, raster
-    from jaxshade.geometry import PlaneTable, project
+    from jaxshade.geometry import PlaneArrays, project
     from jaxshade.params import bump_material_names
     from jaxshade.shading import SurfaceTable
     from jaxshade.topology import compute_topology
@@ -302,7 +299,7 @@ def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     h, w, diag = cam.height, cam.width, scene.diagonal
     lo, hi = scene.bounding_box()
     origin = 0.5 * (lo + hi)
-    table = PlaneTable.from_topology(topo, origin)
+    table = PlaneArrays.from_topology(topo, origin)
     dts = (jnp.float64, jnp.float32)
     rend = {dt: Renderer(scene, topo, dtype=dt) for dt in dts}
     par = {dt: rend[dt].params0 for dt in dts}

@@ -32,42 +32,20 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from jaxshade._fit.object_fit import fit_object  # noqa: E402
+from jaxshade.generators import box, floor  # noqa: E402
 from jaxshade.reference import render_reference  # noqa: E402
-from jaxshade.scene import (  # noqa: E402
-    Camera,
-    DirectionalLight,
-    Material,
-    PointLight,
-    Polygon,
-    Scene,
-    SceneObject,
-)
+from jaxshade.scene import Camera, DirectionalLight, Material, PointLight, Scene  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"
 T_DIR, W_DIR = np.array([0.6, -0.5, 0.3]), np.array([0.5, -0.4, 0.7])
 
 
-def _quad(o, a, b):
-    o, a, b = (np.asarray(x, dtype=np.float64) for x in (o, a, b))
-    return Polygon(vertices=np.array([o, o + a, o + a + b, o + b]))
-
-
 def scene(size: int) -> Scene:
-    x0, y0, z0, x1, y1, z1 = -0.5, -0.5, 0.3, 0.5, 0.5, 1.3
-    d = (x1 - x0, y1 - y0, z1 - z0)
-    faces = (
-        _quad((x0, y0, z0), (0, d[1], 0), (d[0], 0, 0)),
-        _quad((x0, y0, z1), (d[0], 0, 0), (0, d[1], 0)),
-        _quad((x0, y0, z0), (d[0], 0, 0), (0, 0, d[2])),
-        _quad((x0, y1, z0), (0, 0, d[2]), (d[0], 0, 0)),
-        _quad((x0, y0, z0), (0, 0, d[2]), (0, d[1], 0)),
-        _quad((x1, y0, z0), (0, d[1], 0), (0, 0, d[2])),
-    )
-    floor = (_quad((-3, -3, 0), (6, 0, 0), (0, 6, 0)),)
+    """A closed unit box (centre (0, 0, 0.8)) over a 6 × 6 floor, two lights, ``size``²."""
     cam = Camera(eye=np.array([0.5, -6.0, 5.0]), target=np.zeros(3), up=np.array([0.0, 0, 1]),
                  fov_y_deg=40.0, width=size, height=size)
     return Scene("pose", 0.1, 0.0, {"m": Material(albedo=np.array([0.8, 0.8, 0.8]))},
-                 (SceneObject("floor", "m", floor), SceneObject("box", "m", faces)),
+                 (floor(6.0, material="m"), box((0.0, 0.0, 0.8), 1.0, material="m")),
                  (PointLight(np.array([1.3, 0.7, 5.0]), 20.0),
                   DirectionalLight(np.array([0.3, 0.2, -1.0]), 1.0)), cam)  # fmt: skip
 

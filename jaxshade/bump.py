@@ -299,9 +299,7 @@ def _bicubic_lookup(table, x0, y0, fx, fy, su, sv):
 
 @functools.partial(jax.jit, static_argnames=("mode",))
 def perturbed_normal(
-    n: Float[ArrayLike, "... 3"],
-    pu: Float[ArrayLike, "... 3"],
-    pv: Float[ArrayLike, "... 3"],
+    n: Float[ArrayLike, "... 3"], pu: Float[ArrayLike, "... 3"], pv: Float[ArrayLike, "... 3"],
     fu: Float[ArrayLike, " ..."],
     fv: Float[ArrayLike, " ..."],
     *,
@@ -339,9 +337,7 @@ def perturbed_normal(
 def bump_normal(
     table: Float[ArrayLike, "h w"],
     uv: Float[ArrayLike, "... 2"],
-    n: Float[ArrayLike, "... 3"],
-    pu: Float[ArrayLike, "... 3"],
-    pv: Float[ArrayLike, "... 3"],
+    n: Float[ArrayLike, "... 3"], pu: Float[ArrayLike, "... 3"], pv: Float[ArrayLike, "... 3"],
     *,
     repeat=(1.0, 1.0),
     scale=1.0,

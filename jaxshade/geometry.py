@@ -13,13 +13,18 @@ degenerate rows give finite values *and* finite gradients.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .params import CameraParams, DirectionalLightParams, LightParams, ObjectMotion
+from .params import (
+    CameraParams,
+    DirectionalLightParams,
+    LightParams,
+    ObjectMotion,
+    RenderParams,
+)
 from .topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
 
 _TINY = 1e-30
@@ -59,40 +64,45 @@ def safe_divide(num, den, fallback=0.0):
 # Static plane table (numpy, from the topology) -- the part of the topology the geometry needs.
 
 
-@dataclass(frozen=True, eq=False)
-class PlaneTable:
-    """The topology's plane table as arrays ready for JAX, with fixed planes made relative.
+class PlaneArrays(eqx.Module):
+    """The topology's plane table and vertex labels, ready for JAX, fixed planes made relative.
 
-    ``fixed_rel[p] = (n, o − n·origin)`` so the solve happens near the origin; ``obj`` is each
-    plane's provenance (``Planes.obj``; -1 where unknown).
+    Plane kind and light (P,); ``obj``, each plane's provenance (``Planes.obj``: the object
+    moving it, -1 where none); fixed planes as ``(n, o − n·origin)`` (P, 4) and edge endpoints
+    ``a``, ``b`` relative to ``origin`` (P, 3), so that the solve happens near the origin; the
+    near distance; each vertex's three planes (V, 3). The renderer pads the rows
+    (``_render.prepare.plane_arrays``); the leaves are traced arguments, not constants.
     """
 
-    kind: Int[np.ndarray, " P"]
-    light: Int[np.ndarray, " P"]
-    obj: Int[np.ndarray, " P"]
-    fixed_rel: Float[np.ndarray, "P 4"]
-    a_rel: Float[np.ndarray, "P 3"]
-    b_rel: Float[np.ndarray, "P 3"]
-    near: float
-    origin: Float[np.ndarray, "3"]
+    kind: Int[Array, " P"]
+    light: Int[Array, " P"]
+    obj: Int[Array, " P"]
+    fixed: Float[Array, "P 4"]
+    a: Float[Array, "P 3"]
+    b: Float[Array, "P 3"]
+    origin: Float[Array, "3"]
+    near: Float[Array, ""]
+    vertex_planes: Int[Array, "V 3"]
 
     @staticmethod
-    def from_topology(topo: Topology, origin: Float[np.ndarray, "3"]) -> PlaneTable:
+    def from_topology(topo: Topology, origin: Float[np.ndarray, "3"]) -> PlaneArrays:
+        """The unpadded table of ``topo`` relative to ``origin`` (numpy leaves)."""
         p = topo.planes
         origin = np.asarray(origin, dtype=np.float64)
         fixed = np.array(p.fixed, dtype=np.float64, copy=True)
         is_fixed = p.kind == FIXED
         fixed[is_fixed, 3] = fixed[is_fixed, 3] - fixed[is_fixed, :3] @ origin
-        return PlaneTable(
+        return PlaneArrays(
             kind=np.asarray(p.kind, dtype=np.int32),
             light=np.asarray(p.light, dtype=np.int32),
             obj=(np.full(len(p), -1, np.int32) if p.obj is None
                  else np.asarray(p.obj, dtype=np.int32)),
-            fixed_rel=fixed,
-            a_rel=np.asarray(p.a, dtype=np.float64) - origin,
-            b_rel=np.asarray(p.b, dtype=np.float64) - origin,
-            near=float(topo.near),
+            fixed=fixed,
+            a=np.asarray(p.a, dtype=np.float64) - origin,
+            b=np.asarray(p.b, dtype=np.float64) - origin,
             origin=origin,
+            near=np.asarray(topo.near, dtype=np.float64),
+            vertex_planes=np.asarray(topo.vertex_planes, dtype=np.int32),
         )
 
 
@@ -110,34 +120,24 @@ def light_sources(
 
 
 def plane_equations(
-    kind: Int[Array, " P"],
-    light: Int[Array, " P"],
-    fixed_rel: Float[Array, "P 4"],
-    a_rel: Float[Array, "P 3"],
-    b_rel: Float[Array, "P 3"],
+    planes: PlaneArrays,
     lights: tuple[LightParams, ...],
     camera: CameraParams,
-    origin: Float[Array, "3"],
-    near: Float[Array, ""],
-    obj: Int[Array, " P"] | None = None,
     motions: tuple[ObjectMotion, ...] = (),
 ) -> tuple[Float[Array, "P 3"], Float[Array, " P"]]:
-    """Unit normals and offsets (relative to ``origin``) of every plane of a :class:`PlaneTable`.
+    """Unit normals and offsets (relative to ``planes.origin``) of every plane of the table.
 
-    The array arguments are the table's arrays (passed separately so that they can be traced
-    arguments of a jitted function rather than baked-in constants), and so are ``origin``
-    (3,) and ``near`` (scalar). With ``motions`` (one per object) and the table's provenance
-    ``obj`` (P,), every plane first moves with its object (:func:`jaxshade.motion.
-    move_plane_table`); without, the table is used as it is.
+    With ``motions`` (one per object), every plane first moves with its object
+    (:func:`jaxshade.motion.move_plane_table`, by the table's provenance ``obj``); without,
+    the table is used as it is.
     """
-    origin = jnp.asarray(origin, dtype=a_rel.dtype)
     if motions:
         from .motion import move_plane_table
 
-        if obj is None:
-            raise ValueError("plane_equations: motions need the planes' provenance (obj)")
-        fixed_rel, a_rel, b_rel = move_plane_table(kind, obj, fixed_rel, a_rel, b_rel, motions,
-                                                   origin)  # fmt: skip
+        planes = move_plane_table(planes, motions)
+    kind, light, fixed_rel = planes.kind, planes.light, planes.fixed
+    a_rel, b_rel = planes.a, planes.b
+    origin = jnp.asarray(planes.origin, dtype=a_rel.dtype)
     src, is_point_np = light_sources(lights)
     is_point = jnp.asarray(is_point_np)
     li = jnp.clip(light, 0, src.shape[0] - 1)
@@ -162,7 +162,7 @@ def plane_equations(
     unit = safe_normalize(n)
     o_edge = jnp.sum(unit * a_rel, axis=-1)
     o_fixed = safe_divide(fixed_rel[:, 3], safe_norm(fixed_rel[:, :3]))
-    o_near = jnp.sum(fwd * eye_rel) + jnp.asarray(near, dtype=a_rel.dtype)
+    o_near = jnp.sum(fwd * eye_rel) + jnp.asarray(planes.near, dtype=a_rel.dtype)
     o = jnp.where(kind == FIXED, o_fixed, jnp.where(kind == NEAR, o_near, o_edge))
     return unit, o
 
@@ -184,6 +184,13 @@ def solve_vertices(
     det = jnp.sum(n0 * c12, axis=-1)[:, None]
     num = o0 * c12 + o1 * c20 + o2 * c01
     return safe_divide(num, det) + origin[None, :]
+
+
+def vertices(planes: PlaneArrays, params: RenderParams) -> Float[Array, "V 3"]:
+    """World positions of every vertex of the table (``planes.vertex_planes``) at ``params``
+    (its lights, camera and object motions)."""
+    n, o = plane_equations(planes, params.lights, params.camera, params.motions)
+    return solve_vertices(n, o, planes.vertex_planes, jnp.asarray(planes.origin, n.dtype))
 
 
 # ----------------------------------------------------------------------------------------------

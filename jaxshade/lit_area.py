@@ -24,10 +24,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._render.arrays import PlaneArrays
 from ._render.prepare import plane_arrays, to_jax
 from ._render.renderer import clip_at
-from .geometry import plane_equations, solve_vertices
+from .geometry import PlaneArrays, plane_equations, solve_vertices
 from .params import DirectionalLightParams, RenderParams, default_float, params_from_scene
 from .scene import Scene
 from .topology.types import LIT, Topology
@@ -70,8 +69,7 @@ def area_arrays(scene: Scene, topo: Topology, dtype=None) -> AreaArrays:
 def lit_areas_at(arrays: AreaArrays, params: RenderParams) -> Float[Array, "N K"]:
     """Lit area (N, K) of every polygon for every light at ``params``, scene units²."""
     pl = arrays.planes
-    n, o = plane_equations(pl.kind, pl.light, pl.fixed, pl.a, pl.b, params.lights,
-                           params.camera, pl.origin, pl.near, pl.obj, params.motions)  # fmt: skip
+    n, o = plane_equations(pl, params.lights, params.camera, params.motions)
     x = solve_vertices(n, o, pl.vertex_planes, pl.origin) - pl.origin[None, :]
     e = arrays.edges
     twice = jnp.cross(x[e[:, 0]], x[e[:, 1]])  # (E, 3)

@@ -14,6 +14,7 @@ NaN-free: R(w) uses sin θ/θ and (1 − cos θ)/θ² with a Taylor branch at sm
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -22,6 +23,9 @@ from jaxtyping import Array, Float, Int
 from .params import ObjectMotion
 from .shading import Surface
 from .topology.types import FIXED
+
+if TYPE_CHECKING:
+    from .geometry import PlaneArrays
 
 _SMALL = 1e-4  # θ below which the series (error ~θ⁴/120) replaces sin θ/θ etc.
 
@@ -81,23 +85,21 @@ class Stacked(eqx.Module):
         return jnp.where(moves[:, None], n2, n), jnp.where(moves, o2, o)
 
 
-def move_plane_table(
-    kind: Int[Array, " P"],
-    obj: Int[Array, " P"],
-    fixed_rel: Float[Array, "P 4"],
-    a_rel: Float[Array, "P 3"],
-    b_rel: Float[Array, "P 3"],
-    motions: tuple[ObjectMotion, ...],
-    origin: Float[Array, "3"],
-) -> tuple[Float[Array, "P 4"], Float[Array, "P 3"], Float[Array, "P 3"]]:
-    """A plane table (relative to ``origin``, ``geometry.PlaneTable``) with every row moved
-    by its object's motion: FIXED rows' (n, o), other rows' edge endpoints a, b."""
+def move_plane_table(planes: PlaneArrays, motions: tuple[ObjectMotion, ...]) -> PlaneArrays:
+    """The plane table (relative to ``planes.origin``) with every row moved by its object's
+    motion (``planes.obj``): FIXED rows' (n, o), other rows' edge endpoints a, b."""
+    origin = jnp.asarray(planes.origin, dtype=planes.a.dtype)
     st = Stacked.of(motions, origin)
-    is_fixed = kind == FIXED
-    n, o = st.planes(jnp.where(is_fixed, obj, -1), fixed_rel[:, :3], fixed_rel[:, 3])
-    fixed = jnp.concatenate([n, o[:, None]], axis=-1)
-    edge_obj = jnp.where(is_fixed, -1, obj)
-    return fixed, st.points(edge_obj, a_rel), st.points(edge_obj, b_rel)
+    is_fixed = planes.kind == FIXED
+    n, o = st.planes(jnp.where(is_fixed, planes.obj, -1), planes.fixed[:, :3],
+                     planes.fixed[:, 3])  # fmt: skip
+    edge_obj = jnp.where(is_fixed, -1, planes.obj)
+    return dataclasses.replace(
+        planes,
+        fixed=jnp.concatenate([n, o[:, None]], axis=-1),
+        a=st.points(edge_obj, planes.a),
+        b=st.points(edge_obj, planes.b),
+    )
 
 
 def moved_surface(surf: Surface, motions: tuple[ObjectMotion, ...]) -> Surface:

@@ -76,13 +76,8 @@ def grid(size: int = 64, line_width: float = 0.125, cells: int = 1) -> Float[np.
     return (on[None, :] | on[:, None]).astype(np.float64)
 
 
-def bricks(
-    size: int = 64,
-    rows: int = 4,
-    bricks_per_row: int = 2,
-    mortar: float = 0.04,
-    bevel: float = 0.04,
-) -> Float[np.ndarray, "s s"]:
+def bricks(size: int = 64, rows: int = 4, bricks_per_row: int = 2, mortar: float = 0.04,
+           bevel: float = 0.04) -> Float[np.ndarray, "s s"]:  # fmt: skip
     """A brick wall: raised bricks (F = 1) in running bond, low mortar joints (F = 0).
 
     ``rows`` courses per period (even, so that the half-brick offset of alternate courses wraps

@@ -1,13 +1,23 @@
-"""Small, generic test helpers: one tolerance check with a readable report, one finite difference.
+"""Small, generic test helpers: one tolerance check with a readable report, one finite
+difference, and a real ``dask scheduler`` with ``dask worker`` processes started separately.
 
 Import as ``from helpers import ...`` (``tests/`` is on pytest's ``pythonpath``, see pyproject).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def assert_allclose_with_report(actual, expected, *, rtol: float, atol: float, what: str) -> None:
@@ -59,3 +69,35 @@ def central_fd(f: Callable[[np.ndarray], np.ndarray], x, h: float) -> np.ndarray
         cols.append((fp - fm) / (2.0 * h))
     jac = np.stack(cols, axis=-1)
     return jac.reshape(jac.shape[:-1] + x.shape)
+
+
+@contextlib.contextmanager
+def dask_processes(tmp_path: Path, n_workers: int) -> Iterator[str]:
+    """A ``dask scheduler`` and ``n_workers`` one-thread ``dask worker`` processes, started as
+    a user would (separate processes, loopback only, the repository on their PYTHONPATH);
+    yields the scheduler's address once every worker has joined, and stops them all after."""
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    sf = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                               "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
+                               str(sf)], **quiet)]  # fmt: skip
+    try:
+        for _ in range(600):
+            if sf.exists() and sf.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sf.read_text())["address"]
+        procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                                    "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                                   **quiet) for _ in range(n_workers)]  # fmt: skip
+        from distributed import Client
+
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(n_workers, timeout=120)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)

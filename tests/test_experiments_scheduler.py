@@ -19,11 +19,11 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import dask_processes
 
 ROOT = Path(__file__).resolve().parent.parent
 TIME_KEYS = ("seconds", "cpu_seconds", "seconds_per_case")
@@ -189,25 +189,7 @@ def test_recover_light_real_basin_on_a_scheduler_matches_in_process(address):
 @pytest.mark.slow
 def test_fuzz_campaign_on_a_real_scheduler_and_worker(tmp_path):
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    sf = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
-                               "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                               "--scheduler-file", str(sf)], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        for _ in range(600):
-            if sf.exists() and sf.stat().st_size:
-                break
-            time.sleep(0.1)
-        address = json.loads(sf.read_text())["address"]
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-             "--host", "127.0.0.1", "--no-dashboard"], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from distributed import Client
-
-        with Client(address, timeout=60) as c:
-            c.wait_for_workers(1, timeout=120)
+    with dask_processes(tmp_path, 1) as address:
         script = str(ROOT / "experiments" / "fuzz_campaign.py")
         args = ["--cases", "20", "--chunk", "5", "--jax-every", "7", "--jax-buckets", "2"]
         docs = []
@@ -219,7 +201,3 @@ def test_fuzz_campaign_on_a_real_scheduler_and_worker(tmp_path):
             docs.append({k: v for k, v in json.loads(out.read_text()).items()
                          if k not in TIME_KEYS})
         assert docs[0] == docs[1] and docs[0]["jax_ok"] > 0
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-            p.wait(timeout=30)

@@ -15,7 +15,7 @@ import pytest
 from builders import box, make_scene, poly, quad
 
 from jaxshade._render.renderer import Renderer, clip_at
-from jaxshade.geometry import PlaneTable, plane_equations, solve_vertices
+from jaxshade.geometry import PlaneArrays, vertices
 from jaxshade.motion import rotation_matrix
 from jaxshade.params import params_from_scene
 from jaxshade.rigid import object_centroid
@@ -47,11 +47,8 @@ def with_motion(params, i, t=(0, 0, 0), w=(0, 0, 0), log_s=0.0):
 
 def jax_vertices(scene, topo, params):
     lo, hi = scene.bounding_box()
-    tab = PlaneTable.from_topology(topo, 0.5 * (lo + hi))
-    n, o = plane_equations(tab.kind, tab.light, tab.fixed_rel, tab.a_rel, tab.b_rel,
-                           params.lights, params.camera, tab.origin, tab.near, tab.obj,
-                           params.motions)  # fmt: skip
-    return np.asarray(solve_vertices(n, o, jnp.asarray(topo.vertex_planes), tab.origin))
+    tab = PlaneArrays.from_topology(topo, 0.5 * (lo + hi))
+    return np.asarray(vertices(tab, params))
 
 
 def test_planes_carry_the_object_that_moves_them():

@@ -13,15 +13,14 @@ import csv
 import io
 import json
 import os
-import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import dask_processes
 
 from jaxshade.cli import main
 from jaxshade.errors import InputError
@@ -244,35 +243,10 @@ def test_a_bad_result_is_never_written(tmp_path):
 
 @pytest.mark.slow  # 116 s under load 22 on 2 cores (process start-ups); ~10 s quiet
 def test_real_scheduler_and_two_workers_match_serial(serial_csv, tmp_path):
-    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    sf = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sf)], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        for _ in range(600):
-            if sf.exists() and sf.stat().st_size:
-                break
-            time.sleep(0.1)
-        address = json.loads(sf.read_text())["address"]
-        for _ in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads",
-                 "1", "--host", "127.0.0.1", "--no-dashboard"], env=env,
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from distributed import Client
-
-        with Client(address, timeout=60) as c:
-            c.wait_for_workers(2, timeout=120)
+    with dask_processes(tmp_path, 2) as address:
         out = tmp_path / "remote.csv"
         assert _cli(ROOT / "data" / "demo.json", *ARGS, "--scheduler", address, "-o", out) == 0
         assert out.read_bytes() == serial_csv
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
 
 
 # -- EnergyPlus ---------------------------------------------------------------------------

@@ -239,6 +239,47 @@ def _structure_key(tree: Any) -> Hashable:
     )
 
 
+class _DtypeBridge:
+    """The solver's own arithmetic runs in the default float type. Under jax_enable_x64 with a
+    float32 model, optimistix's scalars (step sizes, LM's damping) are float64 and would
+    promote part of a float32 state (a lineax structure mismatch in LM, a state leaf that
+    changes dtype between compiled steps in BFGS); so y is float64 for the solver and cast
+    to the model's dtype inside the residual, and the residual back."""
+
+    def __init__(self, y0: PyTree[Array]):
+        self.y0 = jtu.tree_map(jnp.asarray, y0)
+        self.model_dtypes = jtu.tree_map(lambda a: a.dtype, self.y0)
+        self.solve_dtype = jnp.result_type(float)
+
+    def to_solver(self, tree):
+        return jtu.tree_map(lambda a: a.astype(self.solve_dtype)
+                            if jnp.issubdtype(a.dtype, jnp.floating) else a, tree)  # fmt: skip
+
+    def to_model(self, tree):
+        return jtu.tree_map(lambda a, d: a.astype(d), tree, self.model_dtypes)
+
+    def functions(self, residual_fn, overflow_fn, least_squares: bool):
+        """(the solver's fn: residuals or 0.5 |r|², with aux None; the residual; the overflow
+        flag or None), all taking the solver's y."""
+
+        def solver_residual(y, a):
+            return residual_fn(self.to_model(y), a).astype(self.solve_dtype)
+
+        solver_overflow = None
+        if overflow_fn is not None:
+            def solver_overflow(y, a):
+                return overflow_fn(self.to_model(y), a)
+
+        if least_squares:
+            def fn(y, a):
+                return solver_residual(y, a), None
+        else:
+            def fn(y, a):
+                r = solver_residual(y, a)
+                return 0.5 * jnp.sum(r**2), None
+        return fn, solver_residual, solver_overflow
+
+
 def run_solve(
     residual_fn: Callable[[PyTree[Array], Any], Array],
     solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser,
@@ -273,44 +314,15 @@ def run_solve(
     least_squares = is_least_squares_solver(solver, "fit")
     options = {} if options is None else dict(options)
 
-    # The solver's own arithmetic runs in the default float type. Under jax_enable_x64 with a
-    # float32 model, optimistix's scalars (step sizes, LM's damping) are float64 and would
-    # promote part of a float32 state (a lineax structure mismatch in LM, a state leaf that
-    # changes dtype between compiled steps in BFGS); so y is float64 for the solver and cast
-    # to the model's dtype inside the residual, and the residual back.
-    y0 = jtu.tree_map(jnp.asarray, y0)
-    model_dtypes = jtu.tree_map(lambda a: a.dtype, y0)
-    solve_dtype = jnp.result_type(float)
-
-    def to_solver(tree):
-        return jtu.tree_map(
-            lambda a: a.astype(solve_dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a, tree)
-
-    def to_model(tree):
-        return jtu.tree_map(lambda a, d: a.astype(d), tree, model_dtypes)
-
-    def solver_residual(y, a):
-        return residual_fn(to_model(y), a).astype(solve_dtype)
-
-    solver_overflow = None
-    if overflow_fn is not None:
-        def solver_overflow(y, a):
-            return overflow_fn(to_model(y), a)
-
-    if least_squares:
-        def fn(y, a):
-            return solver_residual(y, a), None
-    else:
-        def fn(y, a):
-            r = solver_residual(y, a)
-            return 0.5 * jnp.sum(r**2), None
-
+    bridge = _DtypeBridge(y0)
+    fn, solver_residual, solver_overflow = bridge.functions(residual_fn, overflow_fn,
+                                                            least_squares)  # fmt: skip
     key = None
     if cache_key is not None:
         # the model's dtypes (y0 before the cast) are part of the compiled computation
-        key = (cache_key, solver, tuple(sorted(options.items())), _structure_key((y0, args)),
-               overflow_fn is not None)
-    y0 = to_solver(y0)
+        key = (cache_key, solver, tuple(sorted(options.items())),
+               _structure_key((bridge.y0, args)), overflow_fn is not None)  # fmt: skip
+    y0 = bridge.to_solver(bridge.y0)
     if key is not None:
         try:
             hash(key)
@@ -324,6 +336,7 @@ def run_solve(
         compile_seconds = compiled.compile_seconds
         if key is not None:
             cache.solves.put(key, compiled, keep_alive)
+    to_model = bridge.to_model
 
     leaves, terminate, result = compiled.init(y0, args)
     y, losses, n = y0, [], 0

@@ -10,9 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import equinox as eqx
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Int
 
 from ..bump import AbstractBumpMode, AbstractInterpolant
+from ..geometry import PlaneArrays
 from ..raster import AbstractCoverage, Layer
 
 
@@ -44,22 +45,6 @@ class RenderSpec:
     coverage: AbstractCoverage
     bumps: tuple[BumpSpec, ...]
     shading_samples: int
-
-
-class PlaneArrays(eqx.Module):
-    """The topology's plane table and vertex labels, padded (see ``geometry.PlaneTable``):
-    plane kind and light (P,), fixed planes (n, o − n·origin) (P, 4), edge endpoints a, b
-    relative to ``origin`` (P, 3), the near distance, and each vertex's three planes (V, 3)."""
-
-    kind: Int[Array, " P"]
-    light: Int[Array, " P"]
-    obj: Int[Array, " P"]  # provenance: the object moving each plane (-1: none)
-    fixed: Float[Array, "P 4"]
-    a: Float[Array, "P 3"]
-    b: Float[Array, "P 3"]
-    origin: Float[Array, "3"]
-    near: Float[Array, ""]
-    vertex_planes: Int[Array, "V 3"]
 
 
 class LayerGroup(eqx.Module):

@@ -18,22 +18,14 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ..bump import bump_normal, filter_table
-from ..geometry import light_sources, plane_equations, project, solve_vertices
+from ..geometry import light_sources, project, vertices
 from ..motion import moved_surface
 from ..params import PointLightParams, RenderParams
 from ..raster import signed_areas
 from ..shading import Surface, pixel_points, shade_light, shading_normal
-from .arrays import BumpSpec, LayerGroup, PlaneArrays, RenderArrays, RenderSpec
+from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
 
 TRACE_COUNT = [0]  # how many times render_image was traced (compiled): observed by the tests
-
-
-def vertices(planes: PlaneArrays, params: RenderParams) -> Float[Array, "V 3"]:
-    """World positions of all (padded) vertices at ``params``."""
-    n, o = plane_equations(planes.kind, planes.light, planes.fixed, planes.a, planes.b,
-                           params.lights, params.camera, planes.origin, planes.near,
-                           planes.obj, params.motions)  # fmt: skip
-    return solve_vertices(n, o, planes.vertex_planes, planes.origin)
 
 
 def image_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):

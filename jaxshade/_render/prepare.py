@@ -9,19 +9,20 @@ are counted here, at given vertex positions, by the coverage strategy itself
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
 import numpy as np
 
 from ..bump import as_bump_mode, as_interpolant
-from ..geometry import PlaneTable, project_numpy
+from ..geometry import PlaneArrays, project_numpy
 from ..params import RenderParams, bump_material_names
 from ..raster import AbstractCoverage, Layer, bucket_size, layer_from_rings
 from ..scene import Scene
 from ..shading import Surface, SurfaceTable
 from ..topology.types import VISIBLE, VISLIT, Topology
-from .arrays import BumpSpec, LayerGroup, PlaneArrays, RenderArrays, RenderSpec
+from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
 
 SIZE_KEYS = ("polygons", "planes", "vertices", "edges", "fragments", "slots")
 _MIN = 8  # smallest padded size of planes, vertices, edges, fragments, slots
@@ -59,24 +60,22 @@ def _size(n: int, least: dict[str, int], key: str) -> int:
 def plane_arrays(scene: Scene, topo: Topology, least: dict[str, int]) -> PlaneArrays:
     """The plane table relative to the scene centre, and the vertex labels, padded (numpy)."""
     lo, hi = scene.bounding_box()
-    table = PlaneTable.from_topology(topo, 0.5 * (lo + hi))
+    table = PlaneArrays.from_topology(topo, 0.5 * (lo + hi))
     n_planes = _size(len(topo.planes), least, "planes")
-    vp = topo.vertex_planes.astype(np.int32)
+    vp = table.vertex_planes
     n_vertices = _size(vp.shape[0], least, "vertices")
     # padding vertices: three copies of plane 0 would be singular; any valid vertex works
     pad_row = vp[0] if len(vp) else np.zeros(3, np.int32)
-    vertex_planes = np.concatenate([vp, np.broadcast_to(pad_row, (n_vertices - len(vp), 3))])
-    return PlaneArrays(
+    # origin and near stay traced, not static: scenes of equal padded sizes share one compilation
+    return dataclasses.replace(
+        table,
         kind=_pad(table.kind, n_planes, 0),
         light=_pad(table.light, n_planes, -1),
         obj=_pad(table.obj, n_planes, -1),
-        fixed=_pad(table.fixed_rel, n_planes, 0.0),
-        a=_pad(table.a_rel, n_planes, 0.0),
-        b=_pad(table.b_rel, n_planes, 0.0),
-        # traced, not static: scenes of equal padded sizes share one compilation
-        origin=np.asarray(table.origin, dtype=np.float64),
-        near=np.asarray(table.near, dtype=np.float64),
-        vertex_planes=vertex_planes.astype(np.int32),
+        fixed=_pad(table.fixed, n_planes, 0.0),
+        a=_pad(table.a, n_planes, 0.0),
+        b=_pad(table.b, n_planes, 0.0),
+        vertex_planes=np.concatenate([vp, np.broadcast_to(pad_row, (n_vertices - len(vp), 3))]),
     )
 
 

@@ -28,17 +28,10 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_output
+from ..errors import InputError
 from ..io import load_scene
 from ..scene import Scene
-from . import (
-    InputError,
-    add_json_flag,
-    emit_json,
-    finite_or_none,
-    read_targets,
-    use_jax,
-    verb_parser,
-)
+from . import add_json_flag, emit_json, finite_or_none, read_targets, use_jax, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:

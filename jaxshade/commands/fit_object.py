@@ -14,17 +14,10 @@ import math
 import sys
 from typing import Any
 
+from ..errors import InputError
 from ..io import load_scene, save_scene
 from ..rigid import object_index
-from . import (
-    InputError,
-    add_json_flag,
-    emit_json,
-    finite_or_none,
-    read_targets,
-    use_jax,
-    verb_parser,
-)
+from . import add_json_flag, emit_json, finite_or_none, read_targets, use_jax, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:

@@ -31,14 +31,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import exact_layout, roundoff_eps, strip, tiny_for
 from ._winding import Endpoints, centre_ids, checked_overflow, edge_endpoints, fragment_orientation
-from .layer import (
-    AbstractLayerCoverage,
-    CellValuesAt,
-    Layer,
-    ValuesAt,
-    check_layer_and_xy,
-    pixel_centres,
-)
+from .layer import AbstractLayerCoverage, CellValuesAt, Layer, ValuesAt, check_layer_and_xy
 
 
 class LayerCoverage(AbstractLayerCoverage):
@@ -99,7 +92,7 @@ class LayerCoverage(AbstractLayerCoverage):
         """Interior pixels: one fragment covers the pixel, shaded at its centre; boundary
         entries: the exact partial coverage of one fragment in one pixel times its value."""
         h, w = self.shape
-        cols_c, rows_c = pixel_centres(h, w, dtype)
+        cols_c, rows_c = self.centres(dtype)
         inside = self.interior >= 0
         vals = values(jnp.maximum(self.interior, 0), cols_c, rows_c)
         img = jnp.where(inside[..., None], vals, 0.0)

@@ -194,6 +194,11 @@ class AbstractLayerCoverage(eqx.Module):
         """Σ_f c_fp S_f(p) for S given as a vectorised function ``s_at(frag, row, col)``
         (valid fragment indices; masked entries are passed fragment 0 and discarded)."""
 
+    def centres(self, dtype) -> tuple[Float[Array, "H W"], Float[Array, "H W"]]:
+        """(columns, rows) of this layer's pixel centres (:func:`pixel_centres`)."""
+        h, w = self.shape
+        return pixel_centres(h, w, dtype)
+
     def weighted_dense(self, s: Float[Array, "F H W"]) -> Float[Array, "H W"]:
         """Σ_f c_fp s[f, p] for a dense per-fragment image ``s`` (tests, small layers)."""
         return self.weighted(lambda f, r, c: s[f, r, c])

@@ -16,14 +16,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import check_k
 from ._winding import centre_ids, checked_overflow, edge_endpoints, fragment_orientation
-from .layer import (
-    AbstractLayerCoverage,
-    CellValuesAt,
-    Layer,
-    ValuesAt,
-    check_layer_and_xy,
-    pixel_centres,
-)
+from .layer import AbstractLayerCoverage, CellValuesAt, Layer, ValuesAt, check_layer_and_xy
 
 
 class SampledCoverage(AbstractLayerCoverage):
@@ -62,7 +55,7 @@ class SampledCoverage(AbstractLayerCoverage):
         sample's fragment; a loop over samples, so compile time is independent of K."""
         h, w = self.shape
         k = self.k
-        cols_c, rows_c = pixel_centres(h, w, dtype)
+        cols_c, rows_c = self.centres(dtype)
         ids = self.ids.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
 
         def one_sample(s, carry):
