@@ -54,10 +54,6 @@ class ObjectMotion(eqx.Module):
     log_scale: Float[Array, ""]
     centre: Float[Array, "3"]
 
-    @property
-    def scale(self) -> Float[Array, ""]:
-        return jnp.exp(self.log_scale)
-
 
 class RenderParams(eqx.Module):
     """All continuous inputs of :func:`jaxshade.render`.
