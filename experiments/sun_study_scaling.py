@@ -11,27 +11,23 @@ Without ``--full-year`` it times the listed days (hourly, sun up) and extrapolat
 year by the number of daylight hours pvlib gives, *labelled as an extrapolation*.
 Prints a markdown table.
 
-Last result (2026-12-16 16:26-17:03 UTC, commit f93ae03's library code, GEOS/shapely as in
-the venv, pvlib 0.16.1, dask/distributed 2026.11.0; the 2-core dev machine shared with ~7 other
-jobs, load average 19-24 throughout, so every time here is ~10x a quiet machine's: the issue
-quotes 1.4 s per sun quiet). Subset: 4 days (03-21, 06-21, 09-21, 12-21), 49 daylight hours;
-year 2025 at Paris: 4,440 daylight hours. The year figures are EXTRAPOLATED (subset s/sun ×
-4,440), not measured.
+Last result (2026-12-20, library of commit 0481e49 (clipper and sun code unchanged since),
+shapely 2.2.0 / GEOS 3.14.1, pvlib 0.16.1, dask/distributed 2026.11.0, this 2-core machine
+quiet at the start; docs/sun-study.md, "Measured", has the conditions). Year 2025 at Paris:
+4,440 daylight hours.
 
-| chunk (suns) | s per sun, in process (8 suns) |
-| ---: | ---: |
-| 1 | 17.01 |
-| 8 | 19.27 |
+``--full-year --workers 2`` (13:18-14:15 UTC): **3,406 s (56.8 min) for the whole year**,
+0.77 s per sun, 555 chunks of 8; in process 1.25 / 1.20 s per sun with chunks of 1 / 8.
+
+``--workers 1 2 --chunk 4`` on the 4 days (49 suns, 14:21 UTC, nothing else running):
 
 | workers | wall s (subset, incl. cluster start) | s per sun | year, extrapolated: h |
 | ---: | ---: | ---: | ---: |
-| 1 | 796 | 16.24 | 20.0 |
-| 2 | 886 | 18.09 | 22.3 |
+| 1 | 57 | 1.16 | 1.42 |
+| 2 | 27 | 0.56 | 0.69 |
 
-Both Dask runs gave the same bits. Two workers were not faster: the two cores were already
-oversubscribed ~10x, and 7 chunks of 8 suns leave a makespan of 4 chunks on 2 workers. Profile
-of a chunk (cumulative): compute_shadows 96 %, shadows_on 45 %, the shapely booleans (_lit)
-18 %; poly_data (per-call scene set-up) measured separately at 3.5-4.1 s, ~1/5 of a sun.
+Same bits from both. Profile of a chunk (cumulative): compute_topology 95 %, the per-receiver
+work (receiver_fragments) 91 %.
 """
 
 from __future__ import annotations

@@ -168,6 +168,7 @@ def test_global_search_recovers_the_sun(auto_from_aliasing_start):
     assert out.minima[0].fit is out.best
 
 
+@pytest.mark.slow  # 87 s; the default run has the CLI's (test_cli_fit_light_search.py)
 def test_forced_local_fit_from_an_aliasing_start_is_not_converged(pergola):
     truth, _, target = pergola
     start = truth.with_light(0, direction=_rotate_about_y(SUN, 0.23))

@@ -44,9 +44,15 @@ NAMES = [c.name for c in CASES]
 OPEN: dict[str, str] = {}
 
 
+# the two costliest cases (52 s and 30 s of the default run) run with ``-m slow`` only
+SLOW = ("bump-steps", "grazing")
+
+
 def _param(name):
     if name in OPEN:
         return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=OPEN[name]))
+    if name in SLOW:
+        return pytest.param(name, marks=pytest.mark.slow)
     return name
 
 
