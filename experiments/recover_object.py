@@ -12,6 +12,8 @@ Command::
 
     .venv/bin/python experiments/recover_object.py            # k = 0.02 … 0.64, 48²
     .venv/bin/python experiments/recover_object.py --quick    # k = 0.05, 0.2 at 32²
+    .venv/bin/python experiments/recover_object.py --k 0.96 1.28 1.6 --search auto \
+        --out experiments/out/recover_object_far.csv           # beyond the local basin
 
 Writes ``experiments/out/recover_object.csv`` (the table printed). The first fit pays the
 solver step's compilation (minutes on the shared 2-core CPU); later fits in the same size
@@ -55,11 +57,23 @@ def vertex_error(a: Scene, b: Scene) -> float:
                for pa, pb in zip(a.objects[1].polygons, b.objects[1].polygons))  # fmt: skip
 
 
+def corner_set_error(a: Scene, b: Scene) -> float:
+    """Hausdorff distance between the box's vertex *sets* in ``a`` and ``b``: zero when the
+    fitted box occupies the truth's place with its faces relabelled (a cube's symmetry: the
+    image cannot tell those poses apart)."""
+    pa = np.unique(np.concatenate([p.vertices for p in a.objects[1].polygons]).round(12), axis=0)
+    pb = np.unique(np.concatenate([p.vertices for p in b.objects[1].polygons]).round(12), axis=0)
+    d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=-1)
+    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--size", type=int, default=None)
     ap.add_argument("--k", type=float, nargs="*", default=None)
+    ap.add_argument("--search", default="local", choices=("local", "auto", "global"))
+    ap.add_argument("--out", default=str(OUT / "recover_object.csv"))
     args = ap.parse_args()
     size = args.size or (32 if args.quick else 48)
     ks = args.k or ([0.05, 0.2] if args.quick else [0.02, 0.04, 0.08, 0.16, 0.32, 0.64])
@@ -72,28 +86,30 @@ def main() -> None:
         target = render_reference(truth)
         t0 = time.perf_counter()
         try:
-            got = fit_object(base, target, "box", search="local")
+            got = fit_object(base, target, "box", search=args.search)
             err = vertex_error(got.scene, truth) / base.diagonal
+            err_set = corner_set_error(got.scene, truth) / base.diagonal
             res = got.search.best
-            row = (k, float(np.linalg.norm(t)), float(np.linalg.norm(w)), err,
+            row = (k, float(np.linalg.norm(t)), float(np.linalg.norm(w)), err, err_set,
                    got.search.verdict.verdict, res.iterations, res.topology_updates,
                    time.perf_counter() - t0)  # fmt: skip
         except Exception as e:  # noqa: BLE001 - a failed fit is a row of the table
             row = (k, float(np.linalg.norm(t)), float(np.linalg.norm(w)), float("nan"),
-                   f"error: {type(e).__name__}", 0, 0, time.perf_counter() - t0)
+                   float("nan"), f"error: {type(e).__name__}", 0, 0, time.perf_counter() - t0)
         rows.append(row)
-        print(f"| {row[0]:.2f} | {row[1]:.3f} | {row[2]:.3f} | {row[3]:.2e} | {row[4]} | "
-              f"{row[5]} | {row[6]} | {row[7]:.1f} |", flush=True)
-    OUT.mkdir(exist_ok=True)
-    with open(OUT / "recover_object.csv", "w", newline="") as fh:
+        print(f"| {row[0]:.2f} | {row[1]:.3f} | {row[2]:.3f} | {row[3]:.2e} | {row[4]:.2e} | "
+              f"{row[5]} | {row[6]} | {row[7]} | {row[8]:.1f} |", flush=True)
+    Path(args.out).parent.mkdir(exist_ok=True)
+    with open(args.out, "w", newline="") as fh:
         wr = csv.writer(fh)
-        wr.writerow(["k", "translation", "rotation_rad", "vertex_error_over_diag", "verdict",
+        wr.writerow(["k", "translation", "rotation_rad", "vertex_error_over_diag",
+                     "corner_set_error_over_diag", "verdict",
                      "iterations", "topology_updates", "seconds"])
         wr.writerows(rows)
 
 
 if __name__ == "__main__":
-    print("| k | |t| | |w| (rad) | vertex error / diag | verdict | iterations | topology "
-          "updates | seconds |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| k | |t| | |w| (rad) | vertex error / diag | corner-set error / diag | verdict | "
+          "iterations | topology updates | seconds |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     main()
