@@ -15,7 +15,11 @@ Command::
     .venv/bin/python experiments/recover_object.py --k 0.96 1.28 1.6 --search auto \
         --out experiments/out/recover_object_far.csv           # beyond the local basin
 
-Writes ``experiments/out/recover_object.csv`` (the table printed). The first fit pays the
+Writes ``experiments/out/recover_object.csv`` (the table printed; ``--out`` elsewhere).
+Last result (2026-12-20, 48², experiments/README.md has the table): the local basin along
+this direction reaches k = 0.64 (≤ 1e-13 × diagonal); at k = 0.96 the cube lands exactly on
+the truth's corners in a symmetric pose (same image, ``converged``); from k = 1.28
+``local_minimum``. The first fit pays the
 solver step's compilation (minutes on the shared 2-core CPU); later fits in the same size
 bucket reuse it.
 """

@@ -118,3 +118,24 @@ def test_fit_parts_and_pose_starts():
         assert np.all(s["rotation"] == 0) and s["scale"] == 0
         assert 0 < np.max(np.abs(s["translation"])) <= 0.5 * np.sqrt(3.0)
     assert len({tuple(s["translation"]) for s in starts}) == 5
+
+
+@pytest.mark.slow
+def test_global_pose_search_fits_every_start_and_keeps_the_best():
+    """``search="global"``: the identity's fit plus one local fit per start (pose_starts), all
+    kept as minima, lowest loss first; the best recovers the truth."""
+    from jaxshade._fit.object_fit import fit_object
+
+    scene = holed_scene(32)
+    t = (0.06, 0.05, -0.04)
+    truth = scene.with_motion("o1", translation=t)
+    got = fit_object(scene, render_reference(truth), "o1", parts=("translation",),
+                     search="global", starts=3)  # fmt: skip
+    res = got.search
+    assert res.mode == "global" and res.ran_global and res.starts == 3
+    fitted = [m for m in res.minima if m.fit is not None]
+    assert len(res.minima) >= 4  # the identity's minimum and one per start
+    assert [m.loss for m in fitted] == sorted(m.loss for m in fitted)
+    assert res.best is fitted[0].fit and res.verdict.verdict == "converged"
+    assert vertex_error(got.scene, truth, "o1") <= 1e-6 * scene.diagonal
+    np.testing.assert_allclose(got.translation, t, atol=1e-6)
