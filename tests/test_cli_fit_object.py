@@ -81,6 +81,18 @@ def test_fit_object_recovers_a_moved_box(tmp_path):
 
 
 @pytest.mark.slow
+def test_fit_object_recovers_a_box_resting_on_the_floor(tmp_path):
+    """The box's bottom lies in the floor's plane: that plane row is shared by two objects
+    (``SHARED_OBJ``) and does not move with the box; the fit still gets every vertex (measured
+    2026-12-20 with the library call: 3.1e-10 of the diagonal, ``converged``)."""
+    scene = make_scene([FLOOR, box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0))], LIGHTS, size=48,
+                       eye=(0.5, -6.0, 5.0))  # fmt: skip
+    doc = _fit_case(tmp_path, scene, dict(translation=(0.05, -0.04, 0.0),
+                                          rotation=(0.0, 0.0, 0.06)), None)  # fmt: skip
+    np.testing.assert_allclose(doc["translation"], (0.05, -0.04, 0.0), atol=1e-6)
+
+
+@pytest.mark.slow
 def test_fit_object_recovers_a_moved_occluder_with_a_hole(tmp_path):
     t = (0.06, 0.05, -0.04)
     doc = _fit_case(tmp_path, holed_scene(48), dict(translation=t), "translation")
