@@ -13,8 +13,9 @@ Command
     .venv/bin/python experiments/oracle_campaign.py          (``--quick``: 1/20 of the points,
     a 101-polygon generated site; a smoke run of a few minutes)
 
-Last result (2026-12-14, GEOS 3.14.1, shapely 2.2.0, numpy 2.4.6, 2-core x86_64, ~10 min):
-    389,016 points checked, 0 disagreements, 289 skipped near boundaries.
+Last result (2026-12-20, the restructured code at commit dbd82c3, GEOS 3.14.1, shapely 2.2.0,
+2-core x86_64, niced beside other jobs): 389,016 points checked, 0 disagreements, 289 skipped
+near boundaries (the same points as on 2026-12-14: every seed is fixed).
 """
 
 from __future__ import annotations
