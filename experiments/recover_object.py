@@ -4,15 +4,16 @@ Question: a box on a floor, lit by a point and a directional light, is moved by 
 of growing size k × (a fixed direction: translation (0.6, −0.5, 0.3)·k × the box's size,
 rotation (0.5, −0.4, 0.7)·k rad); the target is the reference render (numpy) of the moved
 scene. ``fit_object`` (the engine of ``fit-object``) starts at the identity with the local
-search only. Per k: the largest vertex error over the box (× scene diagonal), the verdict,
-iterations, topology restarts and wall time. The basin is the range of k that converges to
-the truth (vertex error ≤ 1e-6 × diagonal).
+search only (``--search`` picks another). Per k: the largest vertex error over the box
+(× scene diagonal), the corner-set error (the same for the box's corners as unordered sets:
+zero for a symmetric pose), the verdict, iterations, topology restarts and wall time. The
+basin is the range of k that converges to the truth (vertex error ≤ 1e-6 × diagonal).
 
 Command::
 
     .venv/bin/python experiments/recover_object.py            # k = 0.02 … 0.64, 48²
     .venv/bin/python experiments/recover_object.py --quick    # k = 0.05, 0.2 at 32²
-    .venv/bin/python experiments/recover_object.py --k 0.96 1.28 1.6 --search auto \
+    .venv/bin/python experiments/recover_object.py --k 0.96 1.28 1.6 2.0 \
         --out experiments/out/recover_object_far.csv           # beyond the local basin
 
 Writes ``experiments/out/recover_object.csv`` (the table printed; ``--out`` elsewhere).
