@@ -41,7 +41,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     compile time to 0 s and no minimum entry size, so the small programs of a fit step are
     cached as well as the render. Returns the folder, or ``None`` (and changes nothing) when
     the cache is off. Call it before the first compilation of the process: JAX decides once
-    whether a process uses the cache.
+    whether a process uses the cache. Also turns on the store of lowered programs
+    (:mod:`jaxshade.program_store`) in the folder's ``programs/``, so a later process skips
+    tracing and lowering as well.
     """
     folder = cache_dir(path)
     if folder is None:
@@ -52,4 +54,7 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    from . import program_store
+
+    program_store.use_folder(folder / "programs")  # the lowered programs, beside the compiled
     return folder

@@ -331,7 +331,7 @@ def test_fit_light_steps_are_kept_in_the_persistent_cache(tmp_path, data_dir, ca
     assert first.returncode == 0, first.stderr
     rc, misses, hits = map(int, first.stdout.split()[-3:])
     assert rc == 0 and misses >= 2  # at least the solver's init and step
-    assert any(p.name.startswith("jit_step") for p in cache.iterdir())
+    assert list((cache / "programs").glob("fit-step-*"))  # the lowered step: no trace later
     res = json.loads(first.stdout.strip().splitlines()[0])
     assert res["converged"] is True
     assert np.max(np.abs(np.asarray(res["position"]) - truth)) <= 1e-6 * scene.diagonal

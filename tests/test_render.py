@@ -400,15 +400,17 @@ events = []
 jax.monitoring.register_event_listener(lambda name, **kwargs: events.append(name))
 r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
 r(r.params0).block_until_ready()
+from jaxshade._render.image import TRACE_COUNT
 print(events.count("/jax/compilation_cache/cache_misses"),
-      events.count("/jax/compilation_cache/cache_hits"))
+      events.count("/jax/compilation_cache/cache_hits"), TRACE_COUNT[0])
 """
 
 
 def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     """An eager render's program holds no host callback, so JAX writes it to the persistent
     compilation cache, and a second process takes it from there instead of compiling (issue
-    15: "a second run of the same kind of work compiles nothing")."""
+    15: "a second run of the same kind of work compiles nothing"); its lowered program is in
+    the program store, so the second process does not trace the render either."""
     import subprocess
     import sys
 
@@ -416,10 +418,12 @@ def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
     first = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert first.returncode == 0, first.stderr
-    misses, hits = map(int, first.stdout.split()[-2:])
-    assert misses >= 1 and hits == 0
-    assert any(p.name.startswith("jit_render_image_flagged") for p in tmp_path.iterdir())
+    misses, hits, traces = map(int, first.stdout.split()[-3:])
+    assert misses >= 1 and hits == 0 and traces >= 1
+    assert any(p.name.startswith("jit_") for p in tmp_path.iterdir())
+    # the lowered program is kept too (jaxshade.program_store): the next process traces nothing
+    assert list((tmp_path / "programs").glob("render-*"))
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert second.returncode == 0, second.stderr
-    misses, hits = map(int, second.stdout.split()[-2:])
-    assert misses == 0 and hits >= 1
+    misses, hits, traces = map(int, second.stdout.split()[-3:])
+    assert misses == 0 and hits >= 1 and traces == 0

@@ -16,7 +16,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
 from ..errors import FitError
 from ..params import RenderParams, params_from_scene, with_motions
@@ -56,7 +55,7 @@ def select_object_motion(i: int, parts: tuple[str, ...]) -> Selection:
         m = p.motions[i]
         return tuple(getattr(m, _LEAF[w]) for w in parts)
 
-    return Selection(name, fn, tuple(Identity() for _ in parts))
+    return Selection(name, fn, tuple(Identity() for _ in parts), True)
 
 
 @dataclass(frozen=True)
@@ -82,6 +81,8 @@ def pose_starts(scene: Scene, i: int, parts: tuple[str, ...], n: int, reach: flo
     pts = np.concatenate([r for p in scene.objects[i].polygons for r in p.rings])
     size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     m = max(int(np.ceil(np.log2(max(n, 1)))), 0)  # a power of 2 keeps Sobol's balance
+    from scipy.stats import qmc  # here: importing scipy.stats costs ~1.4 s
+
     u = qmc.Sobol(7, scramble=True, seed=seed).random_base2(m)[:n] * 2.0 - 1.0
     out = []
     for row in u:

@@ -14,7 +14,6 @@ from typing import Any
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
-from scipy.stats import qmc
 
 from ..errors import FitError, TopologyError
 from ..params import RenderParams
@@ -94,6 +93,8 @@ def screen_candidates(strategy, problem) -> tuple[list[RenderParams], int]:
     if not space.geo:  # only linear strengths: the local fit is the global one
         return [problem.params0], 0
     scr = Screener(space, problem, strategy.batch)
+    from scipy.stats import qmc  # here: importing scipy.stats costs ~1.4 s, a local fit needs none
+
     sob = qmc.Sobol(space.dims, scramble=True, seed=strategy.seed)
     cands = [space.from_unit(u) for u in sob.random(strategy.starts)]
     losses, coefs = scr(cands)

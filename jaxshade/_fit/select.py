@@ -9,7 +9,7 @@ A selection is any function ``RenderParams -> pytree of arrays`` usable with
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from jaxtyping import Array, PyTree
 
@@ -23,11 +23,18 @@ class Selection:
 
     Equal (and hashed) by ``name``, which the helpers below make unique to what they select,
     so ``fit`` can reuse a compiled solve across calls that build the selection afresh.
+    ``pinned``: the helpers' own selections (their name says all their function does), which
+    the program store may key by name across processes (``jaxshade.program_store``); a
+    selection made by hand is not.
     """
 
     name: str
     fn: Callable[[RenderParams], PyTree[Array]]
     default_parameterisation: AbstractParameterisation
+    pinned: bool = field(default=False, compare=False)
+
+    def __program_store_pinned__(self) -> bool:
+        return self.pinned
 
     def __call__(self, params: RenderParams) -> PyTree[Array]:
         return self.fn(params)
@@ -64,7 +71,7 @@ def select_light_position(k: int) -> Selection:
     k = _index(k, "select_light_position")
     name = f"select_light_position({k})"
     return Selection(
-        name, lambda p: _light(p, k, (PointLightParams,), name).position, Identity()
+        name, lambda p: _light(p, k, (PointLightParams,), name).position, Identity(), True
     )
 
 
@@ -74,7 +81,8 @@ def select_light_direction(k: int) -> Selection:
     k = _index(k, "select_light_direction")
     name = f"select_light_direction({k})"
     return Selection(
-        name, lambda p: _light(p, k, (DirectionalLightParams,), name).direction, UnitDirection()
+        name, lambda p: _light(p, k, (DirectionalLightParams,), name).direction,
+        UnitDirection(), True,
     )
 
 
@@ -88,12 +96,12 @@ def select_light_intensity(k: int) -> Selection:
         light = _light(p, k, (PointLightParams, DirectionalLightParams), name)
         return light.intensity if isinstance(light, PointLightParams) else light.irradiance
 
-    return Selection(name, fn, Positive())
+    return Selection(name, fn, Positive(), True)
 
 
 def select_ambient() -> Selection:
     """The ambient term (shape ()). Default: ``Identity()`` (zero ambient is a valid start)."""
-    return Selection("select_ambient()", lambda p: p.ambient, Identity())
+    return Selection("select_ambient()", lambda p: p.ambient, Identity(), True)
 
 
 def select_bump_table(m: int) -> Selection:
@@ -107,4 +115,4 @@ def select_bump_table(m: int) -> Selection:
             raise IndexError(f"{name}: only {len(p.bump_tables)} bump tables")
         return p.bump_tables[m]
 
-    return Selection(name, fn, Identity())
+    return Selection(name, fn, Identity(), True)

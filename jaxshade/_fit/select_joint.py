@@ -41,7 +41,8 @@ def select_many(*selections: Selection) -> Selection:
     name = f"select_many({', '.join(s.name for s in selections)})"
     parts = tuple(selections)
     return Selection(name, lambda p: tuple(s(p) for s in parts),
-                     tuple(s.default_parameterisation for s in parts))
+                     tuple(s.default_parameterisation for s in parts),
+                     all(s.pinned for s in parts))  # fmt: skip
 
 
 def _is_directional(lights, k: int) -> bool:

@@ -111,20 +111,31 @@ def _state_loss(state: Any) -> Array | None:
 
 
 class _Compiled:
-    """One solver's init and step, traced and compiled for one problem.
+    """One solver's init, step and postprocess, compiled for one problem.
 
     The solver state is split as in ``optx``'s own loop: the static part (structure,
     jaxprs) is captured at trace time and only its array leaves go in and out of the
     compiled calls, so a cached step accepts the state of any later solve of the same
     problem.
+
+    With ``store_key`` (the in-process key: it describes the computation) and the program
+    store on (:mod:`jaxshade.program_store`), the three programs come from the store: a later
+    process neither traces nor lowers them. Their outputs are flat arrays, rebuilt here (the
+    estimate's structure is ``y0``'s, the result an ``optx.RESULTS`` item).
     """
 
-    def __init__(self, fn, residual_fn, solver, y0, args, options, overflow_fn=None):
+    def __init__(self, fn, residual_fn, solver, y0, args, options, overflow_fn=None,
+                 store_key=None):  # fmt: skip
         self.fn, self.solver, self.options = fn, solver, options
-        f_struct, aux_struct = jax.eval_shape(fn, y0, args)
+        self.store_key = store_key
+        self._y_def = jtu.tree_structure(y0)
+        self._n_y = self._y_def.num_leaves
+        self._y0, self._args = y0, args
 
         def init(y, a):
             # Compiled too: an eager init would re-trace the render (GN's init linearises).
+            # The output structure is found here, at trace time: a stored init needs none.
+            f_struct, aux_struct = jax.eval_shape(fn, y, a)
             state = solver.init(fn, y, a, options, f_struct, aux_struct, _TAGS)
             dynamic, self.static = eqx.partition(state, eqx.is_array)
             leaves, self.treedef = jtu.tree_flatten(dynamic)
@@ -145,11 +156,97 @@ class _Compiled:
                         else overflow_fn(getattr(state, "y_eval", y), a))  # fmt: skip
             return new_y, new_leaves, terminate, result, loss, overflow
 
+        def post(y, leaves, a, result):
+            return solver.postprocess(fn, y, None, a, options, self.state(leaves), _TAGS,
+                                      result)[0]  # fmt: skip
+
+        self._traced = (init, step, post)
+        self.compile_seconds = 0.0
+        self._stored = None
+        if store_key is not None:
+            t0 = time.perf_counter()
+            self._stored = self._stored_init(init)
+            self.compile_seconds = time.perf_counter() - t0
+        if self._stored is None:
+            t0 = time.perf_counter()
+            self.init = jax.jit(init).lower(y0, args).compile()
+            leaves0 = self.init.out_info[0]  # ShapeDtypeStructs of the state leaves
+            self.step = jax.jit(step).lower(y0, leaves0, args).compile()
+            self.compile_seconds = time.perf_counter() - t0
+
+    # -- the program-store path: flat outputs, rebuilt here ---------------------------------
+    def _ensure_static(self):
+        """self.static / self.treedef, which tracing init sets: a process that read init from
+        the store but must trace step or post itself traces init first (abstractly)."""
+        if not hasattr(self, "static"):
+            jax.eval_shape(self._traced[0], self._y0, self._args)
+
+    def _stored_init(self, init):
+        from .. import program_store
+
+        def flat_init(y, a):
+            leaves, terminate, result = init(y, a)
+            return (*leaves, terminate, *jtu.tree_leaves(result))
+
+        call = program_store.stored("fit-init", flat_init, self.store_key, (self._y0, self._args))
+        if call is None:
+            return None
+
+        def run_init(y, a):
+            out = call(y, a)
+            return list(out[:-2]), out[-2], _result(out[-1])
+
+        self.init = run_init
+        self.step = self._stored_step
+        return call
+
+    def _stored_step(self, y, leaves, a):
+        from .. import program_store
+
+        _, step, _ = self._traced
+
+        def flat_step(y, leaves, a):
+            self._ensure_static()
+            new_y, new_leaves, terminate, result, loss, overflow = step(y, leaves, a)
+            return (*jtu.tree_leaves(new_y), *new_leaves, terminate, *jtu.tree_leaves(result),
+                    loss, overflow)  # fmt: skip
+
         t0 = time.perf_counter()
-        self.init = jax.jit(init).lower(y0, args).compile()
-        leaves0 = self.init.out_info[0]  # ShapeDtypeStructs of the state leaves
-        self.step = jax.jit(step).lower(y0, leaves0, args).compile()
-        self.compile_seconds = time.perf_counter() - t0
+        call = program_store.stored("fit-step", flat_step, self.store_key, (y, leaves, a))
+        if call is None:  # a store that cannot write: trace here, once
+            self._ensure_static()
+            jitted = jax.jit(step)
+            call = None
+        self.compile_seconds += time.perf_counter() - t0
+        n = self._n_y
+
+        def run_step(y, leaves, a):
+            if call is None:
+                return jitted(y, leaves, a)
+            out = call(y, leaves, a)
+            new_y = jtu.tree_unflatten(self._y_def, list(out[:n]))
+            return new_y, list(out[n:-4]), out[-4], _result(out[-3]), out[-2], out[-1]
+
+        self.step = run_step
+        return run_step(y, leaves, a)
+
+    def postprocess(self, y, leaves, args, result):
+        """The solver's postprocess of the final estimate (compiled; from the store when on)."""
+        _, _, post = self._traced
+        if self._stored is None:  # eager, as optx's own loop (the usual postprocess: y as is)
+            return post(y, leaves, args, result)
+        from .. import program_store
+
+        def flat_post(y, leaves, a, result):
+            self._ensure_static()
+            return tuple(jtu.tree_leaves(post(y, leaves, a, result)))
+
+        call = program_store.stored("fit-post", flat_post, self.store_key,
+                                    (y, leaves, args, result))  # fmt: skip
+        if call is None:
+            self._ensure_static()
+            return post(y, leaves, args, result)
+        return jtu.tree_unflatten(self._y_def, list(call(y, leaves, args, result)))
 
     def terminate(self, y, state, args):
         terminate, result = self.solver.terminate(self.fn, y, args, self.options, state, _TAGS)
@@ -158,6 +255,11 @@ class _Compiled:
 
     def state(self, leaves):
         return eqx.combine(self.static, jtu.tree_unflatten(self.treedef, leaves))
+
+
+def _result(value) -> optx.RESULTS:
+    """An ``optx.RESULTS`` item from its value (a stored program's flat output)."""
+    return jtu.tree_unflatten(jtu.tree_structure(optx.RESULTS.successful), [value])
 
 
 _TAGS = frozenset()
@@ -332,7 +434,10 @@ def run_solve(
     compiled = None if key is None else cache.solves.get(key)
     compile_seconds = 0.0
     if compiled is None:
-        compiled = _Compiled(fn, solver_residual, solver, y0, args, options, solver_overflow)
+        # the in-process key describes the computation across processes too (it is
+        # hashable, so it holds no arrays; program_store refuses what it cannot pin)
+        compiled = _Compiled(fn, solver_residual, solver, y0, args, options, solver_overflow,
+                             store_key=key)  # fmt: skip
         compile_seconds = compiled.compile_seconds
         if key is not None:
             cache.solves.put(key, compiled, keep_alive)
@@ -352,9 +457,7 @@ def run_solve(
             on_step(n, losses[-1], to_model(y))
     if bool(result == optx.RESULTS.successful) and not bool(terminate):
         result = optx.RESULTS.nonlinear_max_steps_reached
-    y, _, _ = compiled.solver.postprocess(
-        compiled.fn, y, None, args, compiled.options, compiled.state(leaves), _TAGS, result
-    )
+    y = compiled.postprocess(y, leaves, args, result)
     return SolveOutcome(
         y=to_model(y), result=result, steps=n, losses=tuple(losses),
         compile_seconds=compile_seconds

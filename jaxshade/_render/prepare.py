@@ -57,6 +57,23 @@ def _size(n: int, least: dict[str, int], key: str) -> int:
     return bucket_size(n, max(_MIN, least.get(key, 0)))
 
 
+def floor_sizes(least: dict[str, int], floor: RenderSpec | None,
+                group: int | None = None) -> dict[str, int]:
+    """``least`` raised to the padded sizes of ``floor``: its planes and vertices, and with
+    ``group`` (0 = the visible layer, 1 = the light layers) that group's edges, fragments and
+    slots. A fit's renderer for a new topology keeps the buckets of the one before, so the
+    outer loop's solves share one compiled step instead of one per bucket they pass."""
+    if floor is None:
+        return least
+    out = dict(least)
+    sizes = {"planes": floor.n_planes, "vertices": floor.n_vertices}
+    if group is not None and group < len(floor.layers):
+        sizes.update(zip(("edges", "fragments", "slots"), floor.layers[group], strict=True))
+    for k, v in sizes.items():
+        out[k] = max(out.get(k, 0), int(v))
+    return out
+
+
 def plane_arrays(scene: Scene, topo: Topology, least: dict[str, int]) -> PlaneArrays:
     """The plane table relative to the scene centre, and the vertex labels, padded (numpy)."""
     lo, hi = scene.bounding_box()
@@ -163,21 +180,24 @@ def prepare(
     least: dict[str, int],
     surface: SurfaceTable,
     dtype,
+    floor: RenderSpec | None = None,
 ) -> tuple[RenderSpec, RenderArrays, Surface]:
     """The jit key and the typed arrays of a render of ``topo``.
 
     ``xyz`` (V, 3): the topology's vertices at ``params`` (the clipper's own, or the JAX
     solve's when re-bucketing at other parameters); the slot buckets are counted at their
-    image positions under ``params.camera``.
+    image positions under ``params.camera``. ``floor``: a spec whose padded sizes are not to
+    be undercut (per layer group; see :func:`floor_sizes`).
     """
     cam = scene.camera
     xy = project_numpy(xyz, params.camera, cam.width, cam.height)
-    planes = plane_arrays(scene, topo, least)
+    planes = plane_arrays(scene, topo, floor_sizes(least, floor))
     layers = layer_fragments(topo, len(scene.lights))
     shape = (cam.height, cam.width)
-    visible = layer_group(topo, layers[:1], xy, coverage, shape, least, slot_margin)
-    lit = (layer_group(topo, layers[1:], xy, coverage, shape, least, slot_margin)
-           if len(layers) > 1 else None)  # fmt: skip
+    visible = layer_group(topo, layers[:1], xy, coverage, shape, floor_sizes(least, floor, 0),
+                          slot_margin)  # fmt: skip
+    lit = (layer_group(topo, layers[1:], xy, coverage, shape, floor_sizes(least, floor, 1),
+                       slot_margin) if len(layers) > 1 else None)  # fmt: skip
     sizes = [(g.edges.shape[1], g.n_frag, g.n_slots) if g is not None else (0, 0, 0)
              for g in (visible, lit)]  # fmt: skip
     spec = RenderSpec(

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .. import program_store
 from ..errors import TopologyError
 from ..params import (
     DirectionalLightParams,
@@ -123,6 +124,7 @@ class Renderer:
         self.min_sizes = check_min_sizes(min_sizes)
         self.stale_check = bool(stale_check)
         self._surface_table = SurfaceTable.from_scene(scene)
+        self._floor = None  # a spec whose buckets _build keeps (set by refresh)
         self._build(self.topology.vertex_xyz)
 
     # -- static preparation ----------------------------------------------------------------
@@ -133,6 +135,7 @@ class Renderer:
             coverage=self.coverage, interpolant=self.interpolant,
             shading_samples=self.shading_samples, slot_margin=self.slot_margin,
             least=self.min_sizes, surface=self._surface_table, dtype=self.dtype,
+            floor=self._floor,
         )  # fmt: skip
         self._held = [_leaf_key(self.params0)]
 
@@ -154,19 +157,27 @@ class Renderer:
         flag instead of raising inside (``eqx.error_if`` is a host callback, and JAX keeps no
         program with one in the persistent compilation cache); an overflow — an edge whose
         slot count differs from the clipper's by rounding — re-buckets at the JAX vertices."""
-        quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
-        image, overflow = render_image_flagged(quiet, self._arrays, self._surface, params)
+        image, overflow = self._flagged_image(params)
         if not bool(overflow):
             return image
-        r = self.rebucketed(params)
-        quiet = dataclasses.replace(r._spec, coverage=r.coverage.quiet())
-        image, overflow = render_image_flagged(quiet, r._arrays, r._surface, params)
+        image, overflow = self.rebucketed(params)._flagged_image(params)
         if bool(overflow):
             raise TopologyError("Renderer: a layer needs more slots than its bucket even after "
                                 "re-bucketing at these parameters (a bug: please report it)")
         return image
 
     image = __call__
+
+    def _flagged_image(self, params: RenderParams):
+        """(image, overflow) by the quiet program: from the program store when it is on
+        (``jaxshade.program_store``: no tracing in a later process), else jitted here."""
+        quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
+        dyn = (self._arrays, self._surface, params)
+        call = program_store.stored("render", functools.partial(_image_tuple, quiet), quiet,
+                                    dyn)  # fmt: skip
+        if call is None:
+            return render_image_flagged(quiet, *dyn)
+        return call(*dyn)
 
     def split(self):
         """(static key, dynamic arrays, apply) with ``apply(arrays, params) == self(params)``.
@@ -242,7 +253,7 @@ class Renderer:
     def _fitting(self, xyz: np.ndarray, params: RenderParams) -> Renderer:
         """``self`` if every layer's slots suffice at vertices ``xyz``, else a copy whose slot
         buckets are counted there (with ``slot_margin``)."""
-        tight = self._copy(slot_margin=1.0)
+        tight = self._copy(slot_margin=1.0, _floor=None)
         tight._build(xyz, params)
         fits = all(new[2] <= old[2] for new, old in zip(tight._spec.layers, self._spec.layers))
         if fits:
@@ -274,15 +285,20 @@ class Renderer:
     def refresh(self, params: RenderParams) -> Renderer:
         """Re-run the exact clipper at ``params``: a renderer for the topology there — ``self``
         if it is unchanged and its slots suffice, a re-bucketed copy (same signature) if it is
-        unchanged but an edge outgrew its slots."""
+        unchanged but an edge outgrew its slots. A new topology keeps at least this
+        renderer's padded sizes (``with_topology(keep_buckets=True)``): a fit's outer loop
+        then compiles its step once, not once per bucket its topologies pass through."""
         topo = self._clip(params)
         if topo.signature() == self.signature:
             return self._fitting(topo.vertex_xyz, params)
-        return self.with_topology(topo, params)
+        return self.with_topology(topo, params, keep_buckets=True)
 
-    def with_topology(self, topo: Topology, params: RenderParams) -> Renderer:
-        """A renderer of ``topo`` (made at ``params``) with this one's settings."""
-        new = self._copy(topology=topo, params0=params)
+    def with_topology(self, topo: Topology, params: RenderParams, *,
+                      keep_buckets: bool = False) -> Renderer:
+        """A renderer of ``topo`` (made at ``params``) with this one's settings; with
+        ``keep_buckets`` its padded sizes are at least this renderer's (never smaller)."""
+        new = self._copy(topology=topo, params0=params,
+                         _floor=self._spec if keep_buckets else None)  # fmt: skip
         new._build(topo.vertex_xyz)
         return new
 
@@ -318,6 +334,10 @@ def clip_at(scene: Scene, params: RenderParams, *, camera: bool = True) -> Topol
 
     moved = scene_with_params(scene, params)
     return compute_topology(moved, camera=camera, base=scene if params.motions else None)
+
+
+def _image_tuple(spec, arrays, surf, params: RenderParams):
+    return tuple(render_image_flagged(spec, arrays, surf, params))
 
 
 def _apply(spec, dynamic, params: RenderParams):

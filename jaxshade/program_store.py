@@ -1,0 +1,279 @@
+"""Lowered programs stored between processes: traced and lowered by the first process only.
+
+JAX's persistent compilation cache (:mod:`jaxshade.compile_cache`) keeps *compiled* XLA
+programs, but a new process must still trace the Python function to a jaxpr and lower it to
+StableHLO before it can look the compiled program up. For a fit's solver step that is most
+of a warm-cache run (seconds, in every process; ``experiments/time_to_answer.py``). This
+store keeps the lowered program itself — ``jax.export``'s serialized StableHLO — in the
+``programs/`` folder beside the compiled ones, so a later process deserializes it and goes
+straight to the (cached) compile.
+
+It is on exactly when the compilation cache is (:func:`enable_compilation_cache` calls
+:func:`use_folder`); library code that never enables the cache stores nothing.
+
+**Keys.** A program is stored under the SHA-256 of: its name; the ``repr`` of the caller's
+*static* object (what the traced function closes over: a render spec, a solver, a selection);
+the argument tree's structure, shapes and dtypes; the x64 flag and the backend; the versions
+of jax, jaxlib, equinox, lineax and optimistix; and a hash of jaxshade's own source files
+(an edited jaxshade never reads an older program). A static key must identify the
+computation: it is a ``repr``, so it must hold no arrays (their ``repr`` hides values —
+callers pass only hashable, array-free objects, as for the in-process caches), no object
+addresses (``" at 0x"``: not stable across processes), and only values, classes and
+module-level functions of the packages the key pins (jaxshade, jax, equinox, lineax,
+optimistix, numpy): a lambda, a local function or a user's own class could change without
+the key seeing it. Such a program is simply not stored (:func:`stored` returns ``None``: the
+caller traces as usual). Any failure to export, read or deserialize also falls
+back to tracing; a stored file is never trusted over a fresh trace except by its key.
+
+**Outputs** of a stored program are a flat tuple of arrays; callers rebuild their structure.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import os
+import re
+import threading
+import types
+from collections import Counter
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .atomic import atomic_write_bytes
+
+SUFFIX = ".jaxexport"
+STATS: Counter = Counter()  # "exported", "loaded", "unstable", "failed": observed by tests
+_FOLDER: list[Path | None] = [None]
+_MEMO: dict[str, Callable] = {}
+_LOCK = threading.Lock()
+_SOURCE_HASH: list[str] = []
+
+
+def use_folder(folder: str | os.PathLike | None) -> Path | None:
+    """Store programs in ``folder`` (created when first written); ``None`` turns storing off.
+    Returns the folder."""
+    _FOLDER[0] = None if folder is None else Path(folder)
+    return _FOLDER[0]
+
+
+def folder() -> Path | None:
+    """Where programs are stored, or ``None`` when the store is off."""
+    return _FOLDER[0]
+
+
+def clear_memo() -> None:
+    """Forget the programs this process has loaded (the files stay)."""
+    _MEMO.clear()
+
+
+def _source_hash() -> str:
+    """SHA-256 of jaxshade's ``.py`` files (path and bytes), computed once per process."""
+    if not _SOURCE_HASH:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for p in sorted(root.rglob("*.py")):
+            h.update(str(p.relative_to(root)).encode())
+            h.update(p.read_bytes())
+        _SOURCE_HASH.append(h.hexdigest())
+    return _SOURCE_HASH[0]
+
+
+def _versions() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = []
+    for name in ("jax", "jaxlib", "equinox", "lineax", "optimistix"):
+        try:
+            out.append(f"{name}={version(name)}")
+        except PackageNotFoundError:
+            out.append(f"{name}=?")
+    return ",".join(out)
+
+
+def _avals(leaves: Sequence[Any]) -> list:
+    import jax
+    import jax.numpy as jnp
+
+    return [jax.ShapeDtypeStruct(jnp.shape(x), jnp.result_type(x)) for x in leaves]
+
+
+# Packages whose code is pinned by the key (versions, jaxshade's source hash): a static key
+# may hold their classes and module-level functions; anything else may change unseen.
+_PINNED = frozenset({"jaxshade", "jax", "jaxlib", "equinox", "lineax", "optimistix", "numpy",
+                     "builtins"})  # fmt: skip
+
+
+def _pinned(obj: Any, depth: int = 0) -> bool:
+    """Whether everything reachable from ``obj`` (tuples, lists, dicts, dataclass fields,
+    partials) is a value, a class or a module-level function of a pinned package. A lambda
+    or a local function (``<`` in its qualified name) may close over anything: refused."""
+    if depth > 50:
+        return False
+    if isinstance(obj, (str, bytes, int, float, complex, bool, type(None))):
+        return True
+    if isinstance(obj, functools.partial):
+        return all(_pinned(x, depth + 1) for x in (obj.func, obj.args, obj.keywords))
+    if isinstance(obj, (types.FunctionType, types.BuiltinFunctionType, type)):
+        module = (getattr(obj, "__module__", None) or "").split(".")[0]
+        return module in _PINNED and "<" not in getattr(obj, "__qualname__", "<")
+    if isinstance(obj, (tuple, list, frozenset, set)):
+        return all(_pinned(x, depth + 1) for x in obj)
+    if isinstance(obj, dict):
+        return all(_pinned(k, depth + 1) and _pinned(v, depth + 1) for k, v in obj.items())
+    if not _pinned(type(obj), depth + 1):
+        return False
+    vouch = getattr(type(obj), "__program_store_pinned__", None)
+    if vouch is not None:  # an object whose repr names all it does (e.g. a Selection)
+        return bool(vouch(obj))
+    if dataclasses.is_dataclass(obj):  # equinox Modules are dataclasses
+        return all(_pinned(getattr(obj, f.name, None), depth + 1)
+                   for f in dataclasses.fields(obj))  # fmt: skip
+    return True  # a pinned package's own object (a PyTreeDef, a dtype, an enum item)
+
+
+def program_key(name: str, static: Any, args: Any) -> str | None:
+    """The store's key of ``name`` traced at ``args`` (a pytree of arrays) with what
+    ``static`` describes (its ``repr``); ``None`` when the key would not be stable across
+    processes or would not pin the computation (see the module docstring)."""
+    import jax
+    import jax.tree_util as jtu
+
+    if not _pinned(static):
+        return None
+    leaves, treedef = jtu.tree_flatten(args)
+    text = "\n".join([
+        name, repr(static), str(treedef),
+        ";".join(f"{a.shape}{a.dtype}" for a in _avals(leaves)),
+        f"x64={jax.config.jax_enable_x64}", jax.default_backend(), _versions(), _source_hash(),
+    ])  # fmt: skip
+    if " at 0x" in text:
+        return None
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def stored(
+    name: str, fn: Callable[..., Sequence[Any]], static: Any, args: Sequence[Any]
+) -> Callable[..., tuple] | None:
+    """A jitted callable running ``fn(*args)``'s program from the store, or ``None`` when the
+    store is off or the key is not stable (the caller then traces ``fn`` itself).
+
+    ``fn`` must return a flat tuple (or list) of arrays; the returned callable takes arguments
+    of the same structure, shapes and dtypes as ``args`` and returns a tuple. The first
+    process to ask traces, lowers and stores the program (``STATS["exported"]``); later
+    processes read it (``STATS["loaded"]``). Within a process it is loaded once.
+    """
+    where = _FOLDER[0]
+    if where is None:
+        return None
+    import jax
+
+    key = program_key(name, static, args)
+    if key is None:
+        STATS["unstable"] += 1
+        return None
+    with _LOCK:
+        hit = _MEMO.get(key)
+        if hit is not None:
+            return hit
+        path = where / f"{name}-{key[:40]}{SUFFIX}"
+        example = jax.tree_util.tree_leaves(tuple(args))
+        call = _load(path, example)
+        if call is None:
+            call = _export(path, fn, args, example)
+        if call is not None:
+            _MEMO[key] = call
+        return call
+
+
+def _load(path: Path, example: Sequence[Any]) -> Callable | None:
+    import jax
+
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        exp = jax.export.deserialize(bytearray(data))
+    except Exception:  # a file from an interrupted or foreign writer: export again
+        STATS["failed"] += 1
+        return None
+    STATS["loaded"] += 1
+    return _caller(exp, example)
+
+
+def _export(path: Path, fn: Callable, args: Sequence[Any],
+            example: Sequence[Any]) -> Callable | None:
+    import jax
+    import jax.tree_util as jtu
+
+    leaves, treedef = jtu.tree_flatten(tuple(args))
+
+    def flat(*xs):
+        out = fn(*jtu.tree_unflatten(treedef, list(xs)))
+        if not isinstance(out, (tuple, list)):
+            raise TypeError("program_store: a stored program must return a tuple of arrays")
+        return tuple(out)
+
+    try:
+        exp = _export_checked(jax.jit(flat), _avals(leaves))
+        data = exp.serialize()
+    except Exception:  # e.g. a program with a host callback cannot be exported
+        STATS["failed"] += 1
+        return None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, bytes(data))
+    except OSError:
+        pass  # a read-only cache: the program still runs in this process
+    STATS["exported"] += 1
+    return _caller(exp, example)
+
+
+_CUSTOM_CALL = re.compile(r"stablehlo\.custom_call @([A-Za-z0-9_.]+)")
+
+
+def _export_checked(jitted, avals):
+    """``jax.export.export(jitted)(*avals)``, allowing the backend's own custom calls (LAPACK
+    QR in a Levenberg–Marquardt step): jax refuses them by default because their ABI may
+    change between jaxlib versions, and the store's key holds the exact versions, so a stored
+    program only ever runs on the jaxlib that wrote it."""
+    import jax
+
+    allowed: list[str] = []
+    for _ in range(8):
+        checks = [jax.export.DisabledSafetyCheck.custom_call(t) for t in allowed]
+        try:
+            return jax.export.export(jitted, disabled_checks=checks)(*avals)
+        except ValueError as e:
+            found = sorted(set(_CUSTOM_CALL.findall(str(e))) - set(allowed))
+            if "custom calls" not in str(e) or not found:
+                raise
+            allowed += found
+    raise ValueError("program_store: too many custom-call targets to allow")
+
+
+def _caller(exp, example: Sequence[Any]) -> Callable[..., tuple]:
+    """``exp`` compiled for the example's argument types (here, so callers can time the
+    compile — a persistent-cache read when warm), dispatched directly afterwards."""
+    import jax
+    import jax.tree_util as jtu
+
+    jitted = jax.jit(exp.call)
+    try:
+        aot = jitted.lower(*example).compile()
+    except Exception:  # compile on first call instead
+        aot = None
+
+    def call(*args):
+        leaves = jtu.tree_leaves(tuple(args))
+        if aot is not None:
+            try:
+                return tuple(aot(*leaves))
+            except TypeError:  # other argument types (e.g. weak types): the jitted form
+                pass
+        return tuple(jitted(*leaves))
+
+    return call

@@ -1,0 +1,172 @@
+"""Tests for ``jaxshade.program_store`` (issue 15: a second process traces and lowers nothing)
+and for the fit's bucket floor (a refreshed renderer keeps its padded sizes).
+
+The store is switched on per test (``use_folder(tmp_path)``) and off again; the suite's
+compilation cache stays off (conftest). "Traced" is observed with
+``jaxshade._render.image.TRACE_COUNT``, which the render body increments at trace time only.
+The stored programs are the same StableHLO as the traced ones, so results are compared for
+equality (any difference would be a different program, not rounding).
+"""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+import pytest
+
+from jaxshade import Renderer, program_store
+from jaxshade._fit.parameterisations import Identity
+from jaxshade._fit.select import Selection, select_ambient
+from jaxshade._fit.solvers import clear_caches
+from jaxshade._render.image import TRACE_COUNT
+from jaxshade.cli import main
+from jaxshade.io import load_scene, save_scene
+
+jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture
+def store(tmp_path):
+    """The program store on in ``tmp_path / "programs"`` for one test, off afterwards."""
+    folder = program_store.use_folder(tmp_path / "programs")
+    program_store.clear_memo()
+    before = dict(program_store.STATS)
+    yield folder, lambda k: program_store.STATS[k] - before.get(k, 0)
+    program_store.use_folder(None)
+    program_store.clear_memo()
+
+
+def test_a_stored_render_is_the_traced_one_and_a_later_load_traces_nothing(store, data_dir):
+    folder, delta = store
+    scene = load_scene(data_dir / "two-lights.json").with_size(14)
+    program_store.use_folder(None)
+    plain = np.asarray(Renderer(scene)(Renderer(scene).params0))  # traced, no store
+    program_store.use_folder(folder)
+
+    r = Renderer(scene)
+    first = np.asarray(r(r.params0))
+    assert delta("exported") == 1 and delta("loaded") == 0
+    assert len(list(folder.glob("render-*" + program_store.SUFFIX))) == 1
+    np.testing.assert_array_equal(first, plain)
+
+    program_store.clear_memo()  # as a new process: the file is all there is
+    traces = TRACE_COUNT[0]
+    r2 = Renderer(scene)
+    second = np.asarray(r2(r2.params0))
+    assert delta("loaded") == 1 and delta("exported") == 1
+    assert TRACE_COUNT[0] == traces  # read, not traced
+    np.testing.assert_array_equal(second, plain)
+
+
+def test_keys_separate_what_differs_and_refuse_addresses(store):
+    folder, delta = store
+    x = jnp.ones(3)
+    k = program_store.program_key("f", "spec-a", (x,))
+    assert k == program_store.program_key("f", "spec-a", (jnp.zeros(3),))  # values: no part
+    assert k != program_store.program_key("f", "spec-b", (x,))
+    assert k != program_store.program_key("g", "spec-a", (x,))
+    assert k != program_store.program_key("f", "spec-a", (jnp.ones(4),))
+    assert k != program_store.program_key("f", "spec-a", (jnp.ones(3, jnp.float32),))
+    assert k != program_store.program_key("f", "spec-a", ((x,),))  # another tree
+    fn = lambda a: (a + 1,)
+    assert program_store.program_key("f", repr(fn), (x,)) is None  # "<function ... at 0x...>"
+    # equinox's repr names functions without their address: the key must still refuse those
+    # it cannot pin (a lambda; a function of this test module, whose code is not hashed)
+    lm = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-8)
+    assert program_store.program_key("f", ("spec", lm), (x,)) is not None
+    for norm in (lambda v: jnp.max(jnp.abs(v)), _user_norm):
+        mine = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-8, norm=norm)
+        assert " at 0x" not in repr(mine)
+        assert program_store.program_key("f", ("spec", mine), (x,)) is None
+    # a selection is keyed by its name only when a helper made it (the name says it all)
+    assert program_store.program_key("f", select_ambient(), (x,)) is not None
+    by_hand = Selection("select_ambient()", lambda p: 2.0 * p.ambient, Identity())
+    assert program_store.program_key("f", by_hand, (x,)) is None
+    assert program_store.stored("f", fn, repr(fn), (x,)) is None
+    assert delta("unstable") == 1 and not folder.exists()
+
+
+def _user_norm(x):
+    return jnp.max(jnp.abs(x))
+
+
+def test_a_damaged_file_is_exported_again(store):
+    folder, delta = store
+    x = jnp.arange(4.0)
+    fn = lambda a: (2.0 * a, jnp.sum(a))
+    call = program_store.stored("double", fn, "double-v1", (x,))
+    np.testing.assert_array_equal(call(x)[0], 2.0 * np.arange(4.0))
+    (path,) = folder.glob("double-*")
+    path.write_bytes(b"not a program")
+    program_store.clear_memo()
+    again = program_store.stored("double", fn, "double-v1", (x,))
+    assert delta("failed") == 1 and delta("exported") == 2
+    out = again(x + 1)
+    np.testing.assert_array_equal(out[0], 2.0 * np.arange(1.0, 5.0))
+    assert float(out[1]) == 10.0
+    # a function that does not return a tuple cannot be stored: no program, nothing written
+    assert program_store.stored("bad", lambda a: a, "bad-v1", (x,)) is None
+    assert delta("failed") == 2 and not list(folder.glob("bad-*"))
+
+
+def _moved_light(scene):
+    return scene.with_light(0, position=scene.lights[0].position + np.array([0.6, -0.5, 0.77]))
+
+
+def test_refresh_keeps_the_padded_sizes_of_the_renderer_before(data_dir):
+    """A fit's new topology must not shrink its size bucket (that would compile the solver
+    step again); the padding changes no pixel."""
+    scene = load_scene(data_dir / "cube-on-floor.json").with_size(24)
+    moved = _moved_light(scene)
+    r = Renderer(scene)
+    fresh = Renderer(moved)
+    assert fresh.signature != r.signature  # the light's move changes the topology
+    s_old, s_fresh = r.split()[0], fresh.split()[0]
+    assert (s_fresh.n_vertices, s_fresh.layers) != (s_old.n_vertices, s_old.layers)  # sizes too
+    r2 = r.refresh(fresh.params0)
+    s2 = r2.split()[0]
+    assert r2.signature == fresh.signature
+    for a, b in ((s2.n_planes, s_old.n_planes), (s2.n_vertices, s_old.n_vertices)):
+        assert a >= b
+    for new, old in zip(s2.layers, s_old.layers, strict=True):
+        assert all(n >= o for n, o in zip(new, old, strict=True))
+    np.testing.assert_allclose(np.asarray(r2(fresh.params0)), np.asarray(fresh(fresh.params0)),
+                               rtol=0, atol=1e-13)  # fmt: skip
+    # with_topology alone keeps its own sizes unless asked
+    plain = r.with_topology(fresh.topology, fresh.params0).split()[0]
+    assert plain == fresh.split()[0]
+
+
+def test_a_second_fit_reads_its_programs_and_traces_no_render(store, data_dir, tmp_path,
+                                                               capsys, monkeypatch):  # fmt: skip
+    """fit-light with the store on: the first fit exports its solver's init, step and
+    postprocess; after the in-process caches are dropped (as in a new process) the same fit
+    loads all three, traces no render, and ends at the same estimate."""
+    folder, delta = store
+    monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")  # the verb must not move the store
+    scene = load_scene(data_dir / "cube-on-floor.json").with_size(12)
+    save_scene(scene, tmp_path / "scene.json")
+    truth = scene.lights[0].position + np.array([0.3, -0.2, 0.25])
+    target = Renderer(scene.with_light(0, position=truth))
+    np.save(tmp_path / "target.npy", np.asarray(target(target.params0)))
+    argv = ["fit-light", str(tmp_path / "scene.json"), str(tmp_path / "target.npy"), "--json"]
+
+    results = []
+    for _ in range(2):
+        clear_caches()
+        program_store.clear_memo()
+        traces = TRACE_COUNT[0]
+        assert main(argv) == 0
+        results.append((json.loads(capsys.readouterr().out), TRACE_COUNT[0] - traces))
+    (first, _), (second, second_traces) = results
+    names = sorted(p.name.split("-")[1] for p in folder.glob("fit-*"))
+    assert names == ["init", "post", "step"]
+    assert delta("loaded") >= 3
+    assert second_traces == 0
+    assert first["verdict"] == second["verdict"] == "converged"
+    assert second["position"] == first["position"]
+    assert np.max(np.abs(np.asarray(second["position"]) - truth)) <= 1e-6 * scene.diagonal
