@@ -21,7 +21,7 @@ import pytest
 from jaxshade import Renderer, program_store
 from jaxshade._fit.parameterisations import Identity
 from jaxshade._fit.select import Selection, select_ambient
-from jaxshade._fit.solvers import clear_caches
+from jaxshade._fit.solvers import clear_caches, run_solve
 from jaxshade._render.image import TRACE_COUNT
 from jaxshade.cli import main
 from jaxshade.io import load_scene, save_scene
@@ -141,11 +141,50 @@ def test_refresh_keeps_the_padded_sizes_of_the_renderer_before(data_dir):
     assert plain == fresh.split()[0]
 
 
+TRACES = [0]
+
+
+def _residual(y, a):
+    TRACES[0] += 1  # at trace time only
+    target, scale = a
+    return scale * jnp.stack([y[0] ** 2 + y[1] - target[0], y[0] - y[1] ** 3 - target[1],
+                              jnp.sin(y[0]) - target[2]])  # fmt: skip
+
+
+@pytest.mark.parametrize("solver", [optx.LevenbergMarquardt(rtol=1e-10, atol=1e-12),
+                                    optx.BFGS(rtol=1e-10, atol=1e-12)], ids=["lm", "bfgs"])
+def test_a_solve_reads_its_stored_steps_and_traces_nothing(store, solver):
+    """run_solve with the store on: init, step and postprocess are exported by the first
+    solve; a second (in-process caches dropped, as in a new process) loads all three, traces
+    no residual and takes the same steps to the same answer."""
+    folder, delta = store
+    truth = np.array([0.7, -0.4])
+    target = jnp.asarray([truth[0] ** 2 + truth[1], truth[0] - truth[1] ** 3, np.sin(truth[0])])
+    args = (target, jnp.asarray(1.0))
+    outs = []
+    for _ in range(2):
+        clear_caches()
+        program_store.clear_memo()
+        traces = TRACES[0]
+        out = run_solve(_residual, solver, jnp.asarray([0.5, -0.2]), args, max_steps=200,
+                        cache_key=("test_program_store._residual", 1))  # fmt: skip
+        outs.append((out, TRACES[0] - traces))
+    (first, first_traces), (second, second_traces) = outs
+    assert first_traces >= 1 and second_traces == 0
+    assert delta("exported") == 3 and delta("loaded") == 3
+    assert sorted(p.name.split("-")[1] for p in folder.glob("fit-*")) == ["init", "post", "step"]
+    assert first.steps == second.steps and first.losses == second.losses
+    np.testing.assert_array_equal(np.asarray(first.y), np.asarray(second.y))
+    np.testing.assert_allclose(np.asarray(second.y), truth, rtol=0, atol=1e-6)
+
+
+@pytest.mark.slow
 def test_a_second_fit_reads_its_programs_and_traces_no_render(store, data_dir, tmp_path,
                                                                capsys, monkeypatch):  # fmt: skip
-    """fit-light with the store on: the first fit exports its solver's init, step and
-    postprocess; after the in-process caches are dropped (as in a new process) the same fit
-    loads all three, traces no render, and ends at the same estimate."""
+    """fit-light with the store on (slow: two full compiles of a fit step, ~100 s; the
+    default suite tests the store with the solve above): the first fit exports its solver's
+    init, step and postprocess; after the in-process caches are dropped (as in a new
+    process) the same fit loads all three, traces no render, and ends at the same estimate."""
     folder, delta = store
     monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")  # the verb must not move the store
     scene = load_scene(data_dir / "cube-on-floor.json").with_size(12)
