@@ -227,3 +227,40 @@ def test_experiment_smoke(tmp_path):
     assert (tmp_path / "global_search_quick.csv").read_text().count("\n") == 4
     assert (tmp_path / "global_search_quick.png").stat().st_size > 0
     assert all(s["wrong_but_converged"] == 0 for s in summary)
+
+
+@pytest.mark.parametrize("escalate, groups", [(0, 1), (2, 2)])
+def test_global_search_refines_more_candidates_while_none_is_converged(monkeypatch, escalate,
+                                                                       groups):  # fmt: skip
+    """A coarse score can rank wrong basins first (louvres: 3 of 100 seeds). While no refined
+    minimum is ``converged``, the next group of ``refine`` ranked candidates is refined, up to
+    ``escalate`` times; the search stops at the first group that has a converged minimum. The
+    screening and the fits are stand-ins here: this tests the control flow only."""
+    from types import SimpleNamespace
+
+    from jaxshade._fit import search as search_mod
+    from jaxshade._fit.search_stages import Minimum
+
+    asked, groups_refined = [], []
+
+    def screen(strategy, problem, n=None):
+        asked.append(n)
+        return list(range(n)), 100
+
+    def refine(strategy, problem, cands, prior=()):
+        groups_refined.append(list(cands))
+        # candidates 0-2 end in wrong basins, 3-5 hold the truth (candidate 4)
+        new = [Minimum(np.array([c]), 0.0 if c == 4 else 1.0 + c,
+                       SimpleNamespace(verdict="converged" if c == 4 else "local_minimum"),
+                       SimpleNamespace(value=c)) for c in cands]  # fmt: skip
+        return tuple(sorted([*prior, *new], key=lambda m: m.loss))
+
+    monkeypatch.setattr(search_mod, "screen_candidates", screen)
+    monkeypatch.setattr(search_mod, "refine_candidates", refine)
+    out = GlobalSearch(refine=3, escalate=escalate)(problem=None)
+    assert asked == [3 * (1 + escalate)]
+    assert groups_refined == [[0, 1, 2], [3, 4, 5]][:groups]
+    assert out.verdict.verdict == ("converged" if groups == 2 else "local_minimum")
+    assert len(out.minima) == 3 * groups and out.best.value == (4 if groups == 2 else 0)
+    with pytest.raises(ValueError, match="escalate"):
+        GlobalSearch(escalate=-1)

@@ -22,8 +22,11 @@ period away. The global search (``shared/design/architecture.md``, "Inverse prob
 4. **Refinement.** The best ``refine`` distinct candidates are fitted with the exact
    renderer at full resolution (:func:`jaxshade.fit`; each candidate's topology comes from
    the clipper; their renderers are built with common ``min_sizes`` so that they share one
-   size bucket and one compiled solver step). The minima come back best first, each with its
-   :class:`~jaxshade._fit.verdict.FitVerdict`.
+   size bucket and one compiled solver step). When none of them ends ``converged``, the next
+   ``refine`` distinct candidates of the screening's ranking are refined, up to ``escalate``
+   more times: a coarse score can rank a wrong basin first (on louvres, 3 of 100 seeds
+   refined three wrong basins and stopped there). The minima come back best first, each
+   with its :class:`~jaxshade._fit.verdict.FitVerdict`.
 
 ``AutoSearch`` (the command line's default) runs the local fit first and the global search
 only when the local verdict is not ``converged``.
@@ -123,9 +126,11 @@ class GlobalSearch:
     ``starts``: quasi-random candidates in the first screening round; ``rounds``: screening
     rounds (each later round: ``starts // 2`` candidates around the best ``keep``, at the
     next finer pyramid level); ``refine``: distinct candidates refined by the exact fit at
-    full resolution; ``bounds``: ``(lo, hi)`` for point-light positions (default: the scene
-    box grown by its diagonal); ``seed``: of the Sobol scrambling; ``batch``: candidates per
-    compiled screening call (a fixed batch keeps one compilation).
+    full resolution; ``escalate``: how many more groups of ``refine`` candidates (next in the
+    screening's ranking) are refined while no minimum is ``converged`` (0: never);
+    ``bounds``: ``(lo, hi)`` for point-light positions (default: the scene box grown by its
+    diagonal); ``seed``: of the Sobol scrambling; ``batch``: candidates per compiled
+    screening call (a fixed batch keeps one compilation).
     """
 
     starts: int = 256
@@ -135,6 +140,7 @@ class GlobalSearch:
     bounds: tuple[ArrayLike, ArrayLike] | None = None
     seed: int = 0
     batch: int = 64
+    escalate: int = 2
     mode = "global"
 
     def __post_init__(self):
@@ -142,12 +148,20 @@ class GlobalSearch:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"GlobalSearch({name}=...) must be an int >= 1, got {v!r}")
+        v = self.escalate
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"GlobalSearch(escalate=...) must be an int >= 0, got {v!r}")
 
     def __call__(self, problem: Problem, _prior: tuple[Minimum, ...] = ()) -> SearchResult:
         t0 = time.perf_counter()
-        cands, n_screened = screen_candidates(self, problem)
+        # ranked distinct candidates, enough for the first group and every escalation
+        cands, n_screened = screen_candidates(self, problem, self.refine * (1 + self.escalate))
         t1 = time.perf_counter()
-        minima = refine_candidates(self, problem, cands, _prior)
+        minima = _prior
+        for at in range(0, len(cands), self.refine):
+            minima = refine_candidates(self, problem, cands[at : at + self.refine], minima)
+            if any(m.verdict is not None and m.verdict.verdict == "converged" for m in minima):
+                break
         ok = [m for m in minima if m.fit is not None]
         if not ok:
             raise FitError(f"GlobalSearch: every refinement failed: {minima[0].error}", None)

@@ -85,10 +85,10 @@ def _distinct(space: Space, cands, order, k: int, sep: float) -> list[int]:
     return picked
 
 
-def screen_candidates(strategy, problem) -> tuple[list[RenderParams], int]:
-    """Screening rounds (module :mod:`jaxshade._fit.search`, step 3): the best
-    ``strategy.refine`` distinct candidates as params (linear strengths solved), and the
-    number of candidates screened."""
+def screen_candidates(strategy, problem, n: int | None = None) -> tuple[list[RenderParams], int]:
+    """Screening rounds (module :mod:`jaxshade._fit.search`, step 3): the best ``n`` (default
+    ``strategy.refine``) distinct candidates as params (linear strengths solved), best
+    first, and the number of candidates screened."""
     space = Space(strategy, problem)
     if not space.geo:  # only linear strengths: the local fit is the global one
         return [problem.params0], 0
@@ -111,7 +111,8 @@ def screen_candidates(strategy, problem) -> tuple[list[RenderParams], int]:
         losses, coefs = scr(cands)
         n_screened += len(new)
         radius /= 3.0
-    best = _distinct(space, cands, np.argsort(losses[:, level]), strategy.refine, radius)
+    best = _distinct(space, cands, np.argsort(losses[:, level]),
+                     strategy.refine if n is None else n, radius)  # fmt: skip
     return [space.params(cands[i], coefs[i, level]) for i in best], n_screened
 
 
