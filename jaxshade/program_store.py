@@ -49,7 +49,6 @@ STATS: Counter = Counter()  # "exported", "loaded", "unstable", "failed": observ
 _FOLDER: list[Path | None] = [None]
 _MEMO: dict[str, Callable] = {}
 _LOCK = threading.Lock()
-_SOURCE_HASH: list[str] = []
 
 
 def use_folder(folder: str | os.PathLike | None) -> Path | None:
@@ -59,29 +58,25 @@ def use_folder(folder: str | os.PathLike | None) -> Path | None:
     return _FOLDER[0]
 
 
-def folder() -> Path | None:
-    """Where programs are stored, or ``None`` when the store is off."""
-    return _FOLDER[0]
-
-
 def clear_memo() -> None:
     """Forget the programs this process has loaded (the files stay)."""
     _MEMO.clear()
 
 
+@functools.cache
 def _source_hash() -> str:
     """SHA-256 of jaxshade's ``.py`` files (path and bytes), computed once per process."""
-    if not _SOURCE_HASH:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent
-        for p in sorted(root.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode())
-            h.update(p.read_bytes())
-        _SOURCE_HASH.append(h.hexdigest())
-    return _SOURCE_HASH[0]
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
 
 
+@functools.cache
 def _versions() -> str:
+    """The pinned libraries' versions, read once per process (every key holds them)."""
     from importlib.metadata import PackageNotFoundError, version
 
     out = []

@@ -130,7 +130,9 @@ class _Compiled:
         self.store_key = store_key
         self._y_def = jtu.tree_structure(y0)
         self._n_y = self._y_def.num_leaves
-        self._y0, self._args = y0, args
+        # shapes only (for _ensure_static): a cached solve must not keep the target alive
+        self._y0, self._args = jtu.tree_map(
+            lambda x: jax.ShapeDtypeStruct(jnp.shape(x), jnp.result_type(x)), (y0, args))
 
         def init(y, a):
             # Compiled too: an eager init would re-trace the render (GN's init linearises).
@@ -162,12 +164,12 @@ class _Compiled:
 
         self._traced = (init, step, post)
         self.compile_seconds = 0.0
-        self._stored = None
+        self._from_store = False
         if store_key is not None:
             t0 = time.perf_counter()
-            self._stored = self._stored_init(init)
+            self._from_store = self._stored_init(init, y0, args)
             self.compile_seconds = time.perf_counter() - t0
-        if self._stored is None:
+        if not self._from_store:
             t0 = time.perf_counter()
             self.init = jax.jit(init).lower(y0, args).compile()
             leaves0 = self.init.out_info[0]  # ShapeDtypeStructs of the state leaves
@@ -181,16 +183,17 @@ class _Compiled:
         if not hasattr(self, "static"):
             jax.eval_shape(self._traced[0], self._y0, self._args)
 
-    def _stored_init(self, init):
+    def _stored_init(self, init, y0, args) -> bool:
+        """Take init from the store (and step, on its first call); False when it cannot be."""
         from .. import program_store
 
         def flat_init(y, a):
             leaves, terminate, result = init(y, a)
             return (*leaves, terminate, *jtu.tree_leaves(result))
 
-        call = program_store.stored("fit-init", flat_init, self.store_key, (self._y0, self._args))
+        call = program_store.stored("fit-init", flat_init, self.store_key, (y0, args))
         if call is None:
-            return None
+            return False
 
         def run_init(y, a):
             out = call(y, a)
@@ -198,7 +201,7 @@ class _Compiled:
 
         self.init = run_init
         self.step = self._stored_step
-        return call
+        return True
 
     def _stored_step(self, y, leaves, a):
         from .. import program_store
@@ -213,10 +216,9 @@ class _Compiled:
 
         t0 = time.perf_counter()
         call = program_store.stored("fit-step", flat_step, self.store_key, (y, leaves, a))
-        if call is None:  # a store that cannot write: trace here, once
+        if call is None:  # the step could not be exported: trace it here, once
             self._ensure_static()
             jitted = jax.jit(step)
-            call = None
         self.compile_seconds += time.perf_counter() - t0
         n = self._n_y
 
@@ -233,7 +235,7 @@ class _Compiled:
     def postprocess(self, y, leaves, args, result):
         """The solver's postprocess of the final estimate (compiled; from the store when on)."""
         _, _, post = self._traced
-        if self._stored is None:  # eager, as optx's own loop (the usual postprocess: y as is)
+        if not self._from_store:  # eager, as optx's own loop (the usual postprocess: y as is)
             return post(y, leaves, args, result)
         from .. import program_store
 

@@ -173,8 +173,8 @@ class Renderer:
         (``jaxshade.program_store``: no tracing in a later process), else jitted here."""
         quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
         dyn = (self._arrays, self._surface, params)
-        call = program_store.stored("render", functools.partial(_image_tuple, quiet), quiet,
-                                    dyn)  # fmt: skip
+        call = program_store.stored("render", functools.partial(render_image_flagged, quiet),
+                                    quiet, dyn)  # fmt: skip
         if call is None:
             return render_image_flagged(quiet, *dyn)
         return call(*dyn)
@@ -334,10 +334,6 @@ def clip_at(scene: Scene, params: RenderParams, *, camera: bool = True) -> Topol
 
     moved = scene_with_params(scene, params)
     return compute_topology(moved, camera=camera, base=scene if params.motions else None)
-
-
-def _image_tuple(spec, arrays, surf, params: RenderParams):
-    return tuple(render_image_flagged(spec, arrays, surf, params))
 
 
 def _apply(spec, dynamic, params: RenderParams):
