@@ -172,3 +172,70 @@ def test_auto_workers_rule():
 
     assert auto_workers(AUTO_MIN_POLYGONS - 1) == 1
     assert 1 <= auto_workers(10 * AUTO_MIN_POLYGONS) <= AUTO_MAX_WORKERS
+
+
+def test_whole_receivers_shared_give_the_general_topology(data_dir, monkeypatch):
+    """Receivers nothing is cast on (or hides) are labelled once, by their own edges, and
+    shared by every light and the camera: the same topology, bit for bit, as labelling each
+    through the general path (its shadows' candidate lines included); a 1,000-polygon site
+    included, where about half the lit receivers are whole."""
+    scenes = _scenes(data_dir) + [("site-1001", site_scene_with_polygons(1000, seed=0))]
+    new = [(compute_topology(s), compute_shadows(s)) for _, s in scenes]
+    monkeypatch.setattr(pipeline_mod, "SHARE_WHOLE", False)
+    for (name, s), (t, sh) in zip(scenes, new, strict=True):
+        try:
+            assert_same_topology(t, compute_topology(s))
+            assert_same_topology(sh, compute_shadows(s))
+        except AssertionError as e:
+            raise AssertionError(f"{name}: {e}") from None
+
+
+def test_shared_whole_labels_are_made_once_per_receiver(monkeypatch):
+    """A second sun on the same prepared polygons relabels none of the receivers the first
+    one lit whole (and the first sun lit many whole)."""
+    import jaxshade.topology.prepared as prepared_mod
+
+    scene = site_scene_with_polygons(100, seed=2)
+    polys = prepare_polygons(scene)
+    made: list[str] = []
+    real = prepared_mod.label_parts
+
+    def counting(parts, lines, g, where):
+        made.append(where)
+        return real(parts, lines, g, where)
+
+    monkeypatch.setattr(prepared_mod, "label_parts", counting)
+    counts = []
+    for d in ([0.3, -0.5, -0.8], [0.31, -0.5, -0.8]):
+        sun = dataclasses.replace(scene, lights=(DirectionalLight(np.array(d), 1.0),))
+        before = len(made)
+        compute_shadows(sun, polygons=polys)
+        counts.append(len(made) - before)
+    assert counts[0] > 10, counts  # a site under a sun: many receivers lit whole
+    assert counts[1] <= 0.1 * counts[0], counts  # almost all of them are reused
+
+
+def test_batched_frames_and_edge_lines_match_the_per_polygon_ones(data_dir):
+    """poly_data's batched planes are the scene's own (``polygon_plane``), bit for bit, and
+    the batched own-edge lines equal ``edge_plane_lines`` per polygon (holes, a sphere, a
+    site, fuzz scenes)."""
+    from jaxshade.scene import polygon_plane
+    from jaxshade.topology.candidate_lines import LineSet, edge_plane_lines, own_edge_lines
+    from jaxshade.topology.polygon_data import frame_of
+
+    scenes = [load_scene(data_dir / f"{p}.json") for p in ("holes", "bump-sphere", "cyclic")]
+    scenes += [site_scene_with_polygons(300, seed=4)] + _fuzz_scenes(6, seed=77)
+    for scene in scenes:
+        pd = poly_data(scene)
+        lines = own_edge_lines(pd)
+        for i, (_, _, poly, _) in enumerate(scene.flat_polygons()):
+            n, o = polygon_plane(poly)
+            assert np.array_equal(pd.n[i], n) and pd.o[i] == o, i
+            u, v = frame_of(n)
+            np.testing.assert_allclose(pd.u[i], u, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(pd.v[i], v, rtol=0, atol=1e-15)
+            ref = LineSet()
+            edge_plane_lines(pd, i, i, ref)
+            (a1, s1), (a2, s2) = ref.arrays(), lines[i].arrays()
+            assert np.array_equal(a1, a2) and np.array_equal(s1, s2), i
+            assert ref.spec == lines[i].spec, i

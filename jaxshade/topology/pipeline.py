@@ -30,6 +30,12 @@ from .sources import Source, eye_source, light_sources, sides
 from .types import LIT, NEAR, VISIBLE, VISLIT, Topology
 from .workers import map_receivers
 
+# A receiver nothing is cast on (and, for the camera, that nothing hides) is labelled once, by
+# its own edge lines only, and shared by every light, the camera and every later computation
+# on the same Polygons (:meth:`.prepared.Polygons.whole`). False: the general path for those
+# too (the tests compare the two).
+SHARE_WHOLE = True
+
 
 @dataclass(frozen=True, eq=False)
 class LitRegion:
@@ -39,6 +45,7 @@ class LitRegion:
     side: int
     geom: shapely.MultiPolygon
     lines: LineSet
+    whole: bool = False  # nothing is cast on the receiver: geom is all of it
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,6 +139,7 @@ def compute_topology(
     planes = PlaneTable(pd)
     receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
                               dtype=np.int64)
+    polygons.receiver_lines(0)  # every receiver's edge lines, made here once for all workers
     frags = map_receivers(receiver_fragments, cl, pd.n_polygons, int(workers))
     topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
     if base is None:
@@ -180,13 +188,18 @@ def _lit_fragments(cl: _Clipper, i: int, g: float,
             lit[k] = LitRegion(sgn, got.geom, got.lines)
             continue
         polys, lines = shadows_on(pd, i, sgn, src, cl.cands[k][i], cl.tol_h)
-        parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
-        if not parts:
-            continue
-        labelled = label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
-                               f"polygon {i}, light {k}")
+        if not polys and SHARE_WHOLE:  # lit whole: its own edges are its only lines
+            parts, labelled = cl.polys.whole(i, g, f"polygon {i}, light {k}")
+            lines = LineSet()
+        else:
+            parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
+            if not parts:
+                continue
+            labelled = label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
+                                   f"polygon {i}, light {k}")
         frags.extend(Fragment(i, LIT, k, part, g) for part in labelled)
-        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines)
+        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines,
+                           whole=not polys and SHARE_WHOLE)
     return lit
 
 
@@ -230,9 +243,16 @@ def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
     polys, slines = shadows_on(pd, i, sgn, eye, cl.eye_cands[i], cl.tol_h)
     # coincident polygons: the lower global index is the visible one (no z-fighting)
     cpolys, clines = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
-    vparts = polygon_parts(subtract_on_grid(Rn, polys + cpolys, g), g)
-    vl = joined(cl.polys.receiver_lines(i), nlines, slines, clines)
-    for part in label_parts(vparts, vl, g, f"polygon {i}, camera"):
+    # seen whole (no near cut, nothing in front, no coincident polygon below)
+    whole = SHARE_WHOLE and Rn is pd.own2d[i] and not polys and not cpolys
+    if whole:
+        vparts, vlabelled = cl.polys.whole(i, g, f"polygon {i}, camera")
+        vl = cl.polys.receiver_lines(i)
+    else:
+        vparts = polygon_parts(subtract_on_grid(Rn, polys + cpolys, g), g)
+        vl = joined(cl.polys.receiver_lines(i), nlines, slines, clines)
+        vlabelled = label_parts(vparts, vl, g, f"polygon {i}, camera")
+    for part in vlabelled:
         frags.append(Fragment(i, VISIBLE, -1, part, g))
     if not vparts:
         return
@@ -240,7 +260,11 @@ def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
     for k, lr in lit.items():
         if lr.side != sgn:
             continue
-        bparts = polygon_parts(shapely.intersection(vgeom, lr.geom, grid_size=g), g)
-        for part in label_parts(bparts, joined(vl, lr.lines), g,
-                                f"polygon {i}, camera and light {k}"):
+        if whole and lr.whole:  # seen whole and lit whole
+            blabelled = vlabelled
+        else:
+            bparts = polygon_parts(shapely.intersection(vgeom, lr.geom, grid_size=g), g)
+            blabelled = label_parts(bparts, joined(vl, lr.lines), g,
+                                    f"polygon {i}, camera and light {k}")
+        for part in blabelled:
             frags.append(Fragment(i, VISLIT, k, part, g))

@@ -69,13 +69,28 @@ class PolyData:
         return int(self.n.shape[0])
 
 
-def _plane_frame(vertices: np.ndarray):
-    """(n, c, u, v) of a polygon's outer ring (k, 3): Newell normal, centroid, frame."""
-    r0 = vertices - vertices[0]
-    n = cross(r0, np.roll(r0, -1, axis=0)).sum(axis=0)
-    n = n / np.linalg.norm(n)
-    u, v = frame_of(n)
-    return n, vertices.mean(axis=0), u, v
+def _plane_frames(outer: list[np.ndarray]):
+    """(n, c, u, v), each (N, 3), of the polygons' outer rings (each (k, 3)): the Newell
+    normal, the centroid, the frame of :func:`frame_of` — computed for all polygons with the
+    same vertex count at once (a 10,000-polygon site: 1.5 s polygon by polygon), with the
+    same sums in the same order as ``scene.polygon_plane`` (bit-identical planes)."""
+    counts = np.asarray([r.shape[0] for r in outer])
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pts = np.concatenate(outer)
+    n = np.empty((counts.size, 3))
+    c = np.empty((counts.size, 3))
+    for k in np.unique(counts):
+        rows = np.nonzero(counts == k)[0]
+        ring = pts[start[rows][:, None] + np.arange(k)]  # (m, k, 3)
+        r0 = ring - ring[:, :1]
+        n[rows] = cross(r0, np.roll(r0, -1, axis=1)).sum(axis=1)
+        c[rows] = ring.mean(axis=1)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    axis = np.zeros_like(n)
+    axis[np.arange(n.shape[0]), np.argmin(np.abs(n), axis=1)] = 1.0
+    u = cross(axis, n)
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    return n, c, u, cross(n, u)
 
 
 def poly_data(scene: Scene) -> PolyData:
@@ -83,50 +98,44 @@ def poly_data(scene: Scene) -> PolyData:
     flat = scene.flat_polygons()
     if not flat:
         raise ValueError("the scene has no polygons")
-    frames = [_plane_frame(poly.vertices) for _, _, poly, _ in flat]
     rings = [[np.asarray(r, dtype=np.float64) for r in poly.rings] for _, _, poly, _ in flat]
-    verts, vpoly, vstart, ea, eb, epoly, estart = [], [], [0], [], [], [], [0]
-    own2d = []
-    nv = 0
-    for gi, ((_, c, u, v), rr) in enumerate(zip(frames, rings, strict=True)):
-        loc = []
-        for r in rr:
-            k = r.shape[0]
-            idx = nv + np.arange(k)
-            ea.append(idx)
-            eb.append(nv + (np.arange(k) + 1) % k)
-            epoly.append(np.full(k, gi))
-            verts.append(r)
-            vpoly.append(np.full(k, gi))
-            nv += k
-            d = r - c
-            loc.append(np.stack([d @ u, d @ v], axis=1))
-        own2d.append(shapely.Polygon(loc[0], loc[1:]))
-        vstart.append(nv)
-        estart.append(nv)
-    ns, cs, us, vs = ([f[m] for f in frames] for m in range(4))
-    vert = np.concatenate(verts)
-    vert_poly = np.concatenate(vpoly)
-    poly_vstart = np.asarray(vstart)
+    n, c, u, v = _plane_frames([rr[0] for rr in rings])
+    nrings = np.asarray([len(rr) for rr in rings])
+    ring_len = np.asarray([r.shape[0] for rr in rings for r in rr])
+    ring_poly = np.repeat(np.arange(len(rings)), nrings)
+    vert = np.concatenate([r for rr in rings for r in rr])
+    vert_ring = np.repeat(np.arange(ring_len.size), ring_len)
+    vert_poly = ring_poly[vert_ring]
+    ring_start = np.concatenate([[0], np.cumsum(ring_len)[:-1]])
+    # edges: each ring vertex to the next one of the same ring
+    edge_b = np.arange(vert.shape[0]) + 1
+    edge_b[ring_start + ring_len - 1] = ring_start
+    poly_vstart = np.concatenate([[0], np.cumsum(np.bincount(vert_poly, minlength=len(rings)))])
+    # local 2D coordinates about each polygon's centroid, then the polygons in one GEOS call
+    d = vert - c[vert_poly]
+    loc = np.stack([np.einsum("ij,ij->i", d, u[vert_poly]),
+                    np.einsum("ij,ij->i", d, v[vert_poly])], axis=1)  # fmt: skip
+    own2d = shapely.polygons(shapely.linearrings(loc, indices=vert_ring),
+                             indices=ring_poly).tolist()  # fmt: skip
     lo = np.minimum.reduceat(vert, poly_vstart[:-1], axis=0)
     hi = np.maximum.reduceat(vert, poly_vstart[:-1], axis=0)
     glo, ghi = lo.min(axis=0), hi.max(axis=0)
     return PolyData(
-        n=np.asarray(ns),
-        o=np.asarray([float(n @ c) for n, c in zip(ns, cs, strict=True)]),
-        c=np.asarray(cs),
-        u=np.asarray(us),
-        v=np.asarray(vs),
+        n=n,
+        o=np.asarray([float(a @ b) for a, b in zip(n, c, strict=True)]),  # as polygon_plane
+        c=c,
+        u=u,
+        v=v,
         two_sided=np.asarray([bool(poly.two_sided) for _, _, poly, _ in flat]),
         rings=rings,
         vert=vert,
         vert_poly=vert_poly,
         poly_vstart=poly_vstart,
-        edge_a=np.concatenate(ea),
-        edge_b=np.concatenate(eb),
-        edge_poly=np.concatenate(epoly),
-        poly_estart=np.asarray(estart),
-        poly_nrings=np.asarray([len(r) for r in rings]),
+        edge_a=np.arange(vert.shape[0]),
+        edge_b=edge_b,
+        edge_poly=vert_poly,
+        poly_estart=poly_vstart,
+        poly_nrings=nrings,
         lo=lo,
         hi=hi,
         diag=float(np.linalg.norm(ghi - glo)),

@@ -1,7 +1,8 @@
 """What the clipper needs of a scene's polygons and nothing of its lights or camera.
 
 :func:`prepare_polygons` builds it once (the flat :class:`~.polygon_data.PolyData`: frames,
-planes, rings, own 2D polygons); each receiver's own edge lines are made on first use and kept.
+planes, rings, own 2D polygons); each receiver's own edge lines, and its labelled parts when
+nothing is cast on it, are made on first use and kept.
 A sun study hands the same :class:`Polygons` to the clipper for every chunk of suns, so that
 only the per-light work is repeated (issue 17).
 """
@@ -11,8 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import Scene
-from .candidate_lines import LineSet, edge_plane_lines
+from .candidate_lines import LineSet, own_edge_lines
+from .labels import label_parts, polygon_parts
 from .polygon_data import PolyData, poly_data
+from .snap import subtract_on_grid
 
 
 class Polygons:
@@ -24,16 +27,27 @@ class Polygons:
 
     def __init__(self, pd: PolyData) -> None:
         self.pd = pd
-        self._lines: list[LineSet | None] = [None] * pd.n_polygons
+        self._lines: list[LineSet] | None = None
+        self._whole: list[tuple | None] = [None] * pd.n_polygons
 
     def receiver_lines(self, i: int) -> LineSet:
-        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`)."""
-        got = self._lines[i]
-        if got is None:
-            got = LineSet()
-            edge_plane_lines(self.pd, i, i, got)
-            self._lines[i] = got
-        return got
+        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`);
+        the first call makes every receiver's (:func:`.candidate_lines.own_edge_lines`)."""
+        if self._lines is None:
+            self._lines = own_edge_lines(self.pd)
+        return self._lines[i]
+
+    def whole(self, i: int, g: float, where: str) -> tuple[list, list]:
+        """(parts, labelled parts) of receiver i whole — nothing cast on it, nothing hides
+        it: R on its grid ``g``, labelled by its own edge lines. The same for every light,
+        the camera and every sun of a sun study, so made once (most receivers of a large
+        site are whole under a sun: half of the lit ones at 10,000 polygons)."""
+        got = self._whole[i]
+        if got is None or got[0] != g:
+            parts = polygon_parts(subtract_on_grid(self.pd.own2d[i], [], g), g)
+            got = (g, parts, label_parts(parts, self.receiver_lines(i), g, where))
+            self._whole[i] = got
+        return got[1], got[2]
 
     def matches(self, scene: Scene) -> bool:
         """Whether these are ``scene``'s polygons (same vertices, rings, sidedness, order)."""
