@@ -239,3 +239,28 @@ def test_batched_frames_and_edge_lines_match_the_per_polygon_ones(data_dir):
             (a1, s1), (a2, s2) = ref.arrays(), lines[i].arrays()
             assert np.array_equal(a1, a2) and np.array_equal(s1, s2), i
             assert ref.spec == lines[i].spec, i
+
+
+def test_front_culled_light_candidates_give_the_plain_topology(data_dir, monkeypatch):
+    """Dropping the light candidates with no vertex in front of the receiver
+    (``broad_phase.in_front``) changes no topology (hard cases, data scenes, sites, fuzz
+    scenes, piercing ones among them); and it drops many on a site."""
+    from jaxshade.topology.broad_phase import in_front
+
+    scenes = _scenes(data_dir) + [("site-1001", site_scene_with_polygons(1000, seed=0))]
+    new = [compute_shadows(s) for _, s in scenes]
+    monkeypatch.setattr(pipeline_mod, "in_front", lambda pd, cands, side, tol_h: cands)
+    for (name, s), t in zip(scenes, new, strict=True):
+        try:
+            assert_same_topology(t, compute_shadows(s))
+        except AssertionError as e:
+            raise AssertionError(f"{name}: {e}") from None
+    scene = site_scene_with_polygons(1000, seed=0)
+    pd = poly_data(scene)
+    src = pipeline_mod.light_sources(scene)[0]
+    side = sides(pd, src)
+    plain = occluder_candidates(pd, src, side)
+    kept = in_front(pd, plain, side, 1e-9 * pd.diag)
+    assert sum(k.size for k in kept) < 0.9 * sum(p.size for p in plain)
+    for p, k in zip(plain, kept, strict=True):  # a subsequence, in order
+        assert np.array_equal(p[np.isin(p, k)], k)

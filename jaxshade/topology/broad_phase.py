@@ -14,6 +14,7 @@ import shapely
 
 from .clip import grown_box
 from .polygon_data import PolyData, frame_of
+from .ragged import ragged_index
 from .sources import Source
 
 
@@ -64,6 +65,40 @@ def candidates(pd: PolyData, src: Source) -> list[np.ndarray]:
 def occluder_candidates(pd: PolyData, src: Source, side: np.ndarray) -> list[np.ndarray]:
     """:func:`candidates` without the polygons the source grazes (``side`` 0, see sides())."""
     return [c[side[c] != 0] for c in candidates(pd, src)]
+
+
+def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: float,
+             chunk: int = 1 << 20) -> list[np.ndarray]:
+    """Of each receiver's candidates, in their order, those that may have a vertex in front
+    of it: more than ``tol_h`` over its plane on the source's side (``side``).
+
+    The clipper ignores the others (:attr:`.project.Projection.front`: they cast nothing
+    and bring no line), so dropping them here changes no output; it spares the clipper their
+    projection, and the whole per-receiver pass where none is left (on a 10,000-polygon site
+    under a sun, a quarter of the lit receivers). Conservative: a candidate is dropped only
+    when its highest vertex is below ``tol_h`` by a margin (1e-12 × the scene diagonal) far
+    above the round-off between this batched height and the clipper's own. Receivers the
+    source does not light (side 0) keep their lists.
+    """
+    counts = np.array([c.size for c in cands])
+    total = int(counts.sum())
+    if total == 0:
+        return cands
+    recv = np.repeat(np.arange(len(cands)), counts)
+    occ = np.concatenate(cands)
+    keep = np.empty(total, bool)
+    margin = 1e-12 * pd.diag
+    for lo in range(0, total, chunk):  # bounded memory: ~5 vertices per pair
+        r, o = recv[lo : lo + chunk], occ[lo : lo + chunk]
+        nv = pd.poly_vstart[o + 1] - pd.poly_vstart[o]
+        vidx, offs = ragged_index(pd.poly_vstart[o], nv)
+        pair = np.repeat(np.arange(o.size), nv)
+        nrm = pd.n[r] * side[r][:, None]
+        h = np.einsum("ij,ij->i", pd.vert[vidx] - pd.c[r][pair], nrm[pair])
+        keep[lo : lo + chunk] = np.maximum.reduceat(h, offs[:-1]) > tol_h - margin
+    keep |= side[recv] == 0
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    return [occ[a:b][keep[a:b]] for a, b in zip(starts[:-1], starts[1:], strict=True)]
 
 
 def _image_boxes(pd: PolyData, eye: Source, zc: float):

@@ -31,10 +31,11 @@ def coplanar_below(pd: PolyData, i: int, cand: np.ndarray, tol_h: float):
         P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
         if np.max(np.abs(P @ n)) > tol_h:
             continue
-        rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
-        lo, hi = rings[0].min(axis=0), rings[0].max(axis=0)
-        if lo[0] >= x1 or hi[0] <= x0 or lo[1] >= y1 or hi[1] <= y0:
+        outer = P[: pd.rings[j][0].shape[0]]  # the outer ring's vertices come first
+        xs, ys = outer @ u, outer @ v
+        if xs.min() >= x1 or xs.max() <= x0 or ys.min() >= y1 or ys.max() <= y0:
             continue  # bounding boxes meet in a line at most: no overlap of positive area
+        rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
         fp = shapely.Polygon(rings[0], rings[1:])
         if not fp.is_valid:
             fp = shapely.make_valid(fp)

@@ -15,7 +15,7 @@ import shapely
 
 from ..scene import Scene
 from .assemble import Fragment, assemble
-from .broad_phase import eye_candidates, occluder_candidates
+from .broad_phase import eye_candidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
 from .coplanar import coplanar_below
@@ -75,17 +75,19 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
     # a polygon that a source grazes casts nothing for it (see sides())
     side = [sides(pd, s) for s in srcs]
     reused = cands = None
+    tol_h = 1e-9 * pd.diag
     if shadows is not None:
         reused = reuse_lit(scene, pd, shadows, srcs)
     else:
-        cands = [occluder_candidates(pd, s, side[k]) for k, s in enumerate(srcs)]
+        cands = [in_front(pd, occluder_candidates(pd, s, side[k]), side[k], tol_h)
+                 for k, s in enumerate(srcs)]  # fmt: skip
     eye = eye_side = eye_cands = None
     near = 0.0
     if camera:
         eye, near = eye_source(scene, pd)
         eye_side = sides(pd, eye)
         eye_cands = eye_candidates(pd, eye, near, eye_side)
-    return _Clipper(polys, 1e-9 * pd.diag, srcs, side, cands, reused, eye, eye_side, eye_cands,
+    return _Clipper(polys, tol_h, srcs, side, cands, reused, eye, eye_side, eye_cands,
                     near)
 
 
