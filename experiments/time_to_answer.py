@@ -19,7 +19,9 @@ reference``) are run without the JAX listeners, so they still import no JAX; the
 that and reports ``jax imported``.
 
 Cases: every verb on each ``--scenes`` scene (default: the small data scenes; ``site.json`` is
-721 polygons and slow to render), at ``--size`` pixels (the scene's camera resized); plus
+721 polygons and slow to render; ``site:N`` is the generated site of about N polygons, e.g.
+``--scenes site:10000 --size 256 --verbs areas,render-ref``, the issue's 10,000-polygon case),
+at ``--size`` pixels (the scene's camera resized); plus
 ``fit-light`` on ``cube-on-floor`` at 128² with the light 1.1 units off (the issue's judged
 case: to ≤ 1e-6 of the scene diagonal, ≤ 6 s warm, ≤ 12 s cold), its error reported. The
 target is rendered by the reference path (``render --path reference --light-position``), so
@@ -134,11 +136,18 @@ def _import_seconds(lines: list[str]) -> float:
 
 
 def prepare_scene(name: str, size: int, folder: Path) -> Path:
-    """``data/NAME.json`` with its camera at ``size``², saved in ``folder``."""
+    """``data/NAME.json`` with its camera at ``size``², saved in ``folder``; ``site:N`` is the
+    generated site of about N polygons (``site_scene_with_polygons(N, seed=0)``)."""
     from jaxshade.io import load_scene, save_scene
 
-    out = folder / f"{name}-{size}.json"
-    save_scene(load_scene(DATA / f"{name}.json").with_size(size), out)
+    out = folder / f"{name.replace(':', '-')}-{size}.json"
+    if name.startswith("site:"):
+        from jaxshade.generators import site_scene_with_polygons
+
+        scene = site_scene_with_polygons(int(name[5:]), seed=0)
+    else:
+        scene = load_scene(DATA / f"{name}.json")
+    save_scene(scene.with_size(size), out)
     return out
 
 
