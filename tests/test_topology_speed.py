@@ -265,3 +265,34 @@ def test_front_culled_light_candidates_give_the_plain_topology(data_dir, monkeyp
     assert sum(k.size for k in kept) < 0.9 * sum(p.size for p in plain)
     for p, k in zip(plain, kept, strict=True):  # a subsequence, in order
         assert np.array_equal(p[np.isin(p, k)], k)
+
+
+def test_batched_areas_are_the_ring_by_ring_ones(data_dir):
+    """polygon_areas and lit_areas (batched Newell normals) equal the ring-by-ring formula
+    (``newell_normal`` of each ring against its polygon's unit normal), bit for bit."""
+    from jaxshade.scene import newell_normal
+    from jaxshade.topology import polygon_areas
+    from jaxshade.topology.types import LIT
+
+    def unit(r):
+        n = newell_normal(r)
+        return n / np.linalg.norm(n)
+
+    scenes = [load_scene(data_dir / f"{p}.json") for p in ("holes", "bump-sphere", "four-lights")]
+    scenes += [site_scene_with_polygons(300, seed=4)] + _fuzz_scenes(6, seed=78)
+    for scene in scenes:
+        flat = scene.flat_polygons()
+        ref = []
+        for _, _, p, _ in flat:
+            n = unit(p.vertices)
+            a = abs(0.5 * float(newell_normal(p.vertices) @ n))
+            ref.append(a - sum(abs(0.5 * float(newell_normal(h) @ n)) for h in p.holes))
+        assert np.array_equal(polygon_areas(scene), np.asarray(ref))
+        topo = compute_shadows(scene)
+        lit = np.zeros((len(flat), len(scene.lights)))
+        for f in np.nonzero(topo.frag_kind == LIT)[0]:
+            i = int(topo.frag_polygon[f])
+            n = unit(flat[i][2].vertices)
+            lit[i, topo.frag_light[f]] += sum(0.5 * float(newell_normal(topo.vertex_xyz[r]) @ n)
+                                              for r in topo.rings_of(int(f)))
+        assert np.array_equal(lit_areas(scene, topo), lit)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from jaxtyping import Float
 
-from ..scene import LitRegion, Scene, SceneObject, newell_normal
+from ..scene import LitRegion, Scene, SceneObject
 from .types import LIT, Topology
 
 
@@ -21,20 +21,45 @@ def fragment_polygons(
     return [xyz[idx] for idx in topo.rings_of(f)]
 
 
-def _signed_area(ring: np.ndarray, n: np.ndarray) -> float:
-    return 0.5 * float(newell_normal(ring) @ n)
+def ring_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "R 3"]:
+    """:func:`jaxshade.scene.newell_normal` of every ring, computed for all rings of the same
+    length at once (the same sums in the same order: bit-identical; a 10,000-polygon site's
+    areas took 2 s ring by ring)."""
+    counts = np.asarray([r.shape[0] for r in rings], dtype=np.int64)
+    out = np.zeros((len(rings), 3))
+    for k in np.unique(counts):
+        rows = np.nonzero(counts == k)[0]
+        ring = np.stack([np.asarray(rings[q], dtype=np.float64) for q in rows])  # (m, k, 3)
+        r0 = ring - ring[:, :1]
+        out[rows] = np.cross(r0, np.roll(r0, -1, axis=1)).sum(axis=1)
+    return out
+
+
+def _unit(n: np.ndarray) -> np.ndarray:
+    """Each row over its norm, row by row (``np.linalg.norm`` of a vector: bit-identical to
+    the polygon-by-polygon code, which the areas of earlier releases came from)."""
+    return np.stack([x / np.linalg.norm(x) for x in n]) if len(n) else n
+
+
+def _half_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """0.5 a_i·b_i, one BLAS dot per row as before (bit-identical areas)."""
+    return np.asarray([0.5 * float(x @ y) for x, y in zip(a, b, strict=True)])
 
 
 def polygon_areas(scene: Scene) -> Float[np.ndarray, " N"]:
     """Area of every polygon (outer ring minus holes), scene units², flat_polygons order."""
-    out = []
-    for _, _, poly, _ in scene.flat_polygons():
-        n = newell_normal(poly.vertices)
-        n = n / np.linalg.norm(n)
-        a = abs(_signed_area(poly.vertices, n))
-        a -= sum(abs(_signed_area(h, n)) for h in poly.holes)
-        out.append(a)
-    return np.asarray(out)
+    polys = [poly for _, _, poly, _ in scene.flat_polygons()]
+    rings = [r for p in polys for r in (p.vertices, *p.holes)]
+    owner = np.repeat(np.arange(len(polys)), [1 + len(p.holes) for p in polys])
+    nr = ring_normals(rings)
+    outer = np.concatenate([[0], np.cumsum([1 + len(p.holes) for p in polys])[:-1]])
+    n = _unit(nr[outer])
+    signed = _half_dots(nr, n[owner])
+    out = np.abs(signed[outer])
+    for i, p in enumerate(polys):  # holes subtract (rare: a loop is fine)
+        for q in range(1, 1 + len(p.holes)):
+            out[i] -= abs(signed[outer[i] + q])
+    return out
 
 
 def lit_areas(
@@ -45,16 +70,26 @@ def lit_areas(
     Computed from ``xyz`` (default ``topo.vertex_xyz``, the exact vertices), signed so that
     holes subtract.
     """
+    xyz = topo.vertex_xyz if xyz is None else xyz
     flat = scene.flat_polygons()
     out = np.zeros((len(flat), len(scene.lights)))
-    normals = {}
-    for f in np.nonzero(topo.frag_kind == LIT)[0]:
-        i = int(topo.frag_polygon[f])
-        if i not in normals:
-            n = newell_normal(flat[i][2].vertices)
-            normals[i] = n / np.linalg.norm(n)
-        a = sum(_signed_area(r, normals[i]) for r in fragment_polygons(topo, int(f), xyz))
-        out[i, int(topo.frag_light[f])] += a
+    frags = np.nonzero(topo.frag_kind == LIT)[0]
+    if frags.size == 0:
+        return out
+    ring_ids = [np.arange(topo.frag_ring_start[f], topo.frag_ring_start[f + 1]) for f in frags]
+    rr = np.concatenate(ring_ids)
+    rings = [xyz[topo.ring_start[r] : topo.ring_start[r + 1]] for r in rr.tolist()]
+    recv = topo.frag_polygon[frags]
+    normals = _unit(ring_normals([flat[int(i)][2].vertices for i in np.unique(recv)]))
+    n_of = dict(zip(np.unique(recv).tolist(), normals, strict=True))
+    owner = np.repeat(recv, [ids.size for ids in ring_ids])
+    nr = ring_normals(rings)
+    signed = _half_dots(nr, [n_of[int(i)] for i in owner])
+    pos = 0
+    for f, ids in zip(frags.tolist(), ring_ids, strict=True):
+        out[int(topo.frag_polygon[f]), int(topo.frag_light[f])] += sum(
+            signed[pos : pos + ids.size].tolist())
+        pos += ids.size
     return out
 
 
