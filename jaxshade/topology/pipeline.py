@@ -190,18 +190,20 @@ def _lit_fragments(cl: _Clipper, i: int, g: float,
             lit[k] = LitRegion(sgn, got.geom, got.lines)
             continue
         polys, lines = shadows_on(pd, i, sgn, src, cl.cands[k][i], cl.tol_h)
-        if not polys and SHARE_WHOLE:  # lit whole: its own edges are its only lines
+        whole = SHARE_WHOLE and not polys
+        if whole:  # lit whole: its own edges are its only lines
             parts, labelled = cl.polys.whole(i, g, f"polygon {i}, light {k}")
             lines = LineSet()
         else:
             parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
-            if not parts:
-                continue
+            labelled = None
+        if not parts:
+            continue
+        if labelled is None:
             labelled = label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
                                    f"polygon {i}, light {k}")
         frags.extend(Fragment(i, LIT, k, part, g) for part in labelled)
-        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines,
-                           whole=not polys and SHARE_WHOLE)
+        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines, whole=whole)
     return lit
 
 
