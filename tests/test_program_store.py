@@ -11,6 +11,7 @@ equality (any difference would be a different program, not rounding).
 from __future__ import annotations
 
 import json
+import time
 
 import jax
 import jax.numpy as jnp
@@ -209,3 +210,35 @@ def test_a_second_fit_reads_its_programs_and_traces_no_render(store, data_dir, t
     assert first["verdict"] == second["verdict"] == "converged"
     assert second["position"] == first["position"]
     assert np.max(np.abs(np.asarray(second["position"]) - truth)) <= 1e-6 * scene.diagonal
+
+
+def test_a_stored_solve_counts_reading_its_step_and_postprocess_as_compile_time(store,
+                                                                               monkeypatch):
+    """A stored step and postprocess are read and compiled on first use, inside the solve:
+    that time is in the solve's ``compile_seconds`` (it once was not: a cold fit reported
+    4 s of compiling out of 28), and a later solve of the same problem counts none."""
+    spent = [0.0]
+    real = program_store.stored
+
+    def timed(*a, **k):
+        t = time.perf_counter()
+        try:
+            return real(*a, **k)
+        finally:
+            spent[0] += time.perf_counter() - t
+
+    monkeypatch.setattr(program_store, "stored", timed)
+    target = jnp.asarray([0.7**2 - 0.4, 0.7 + 0.4**3, np.sin(0.7)])
+    args = (target, jnp.asarray(1.0))
+    clear_caches()
+    program_store.clear_memo()
+
+    def solve():
+        return run_solve(_residual, optx.LevenbergMarquardt(rtol=1e-10, atol=1e-12),
+                         jnp.asarray([0.5, -0.2]), args, max_steps=200,
+                         cache_key=("test_program_store._residual", 2))  # fmt: skip
+
+    first = solve()
+    assert first.steps > 0 and spent[0] > 0
+    assert first.compile_seconds >= spent[0]  # init, step and postprocess all counted
+    assert solve().compile_seconds == 0.0  # the same compiled solve, reused in-process

@@ -243,8 +243,12 @@ class _Compiled:
             self._ensure_static()
             return tuple(jtu.tree_leaves(post(y, leaves, a, result)))
 
-        call = program_store.stored("fit-post", flat_post, self.store_key,
-                                    (y, leaves, args, result))  # fmt: skip
+        if not hasattr(self, "_post_call"):  # read (and compiled) once, on the first solve
+            t0 = time.perf_counter()
+            self._post_call = program_store.stored("fit-post", flat_post, self.store_key,
+                                                   (y, leaves, args, result))  # fmt: skip
+            self.compile_seconds += time.perf_counter() - t0
+        call = self._post_call
         if call is None:
             self._ensure_static()
             return post(y, leaves, args, result)
@@ -434,13 +438,14 @@ def run_solve(
             key = None
     cache = COMPILED_STEPS if cache is None else cache
     compiled = None if key is None else cache.solves.get(key)
-    compile_seconds = 0.0
+    # compile_seconds of this solve: what compiled.compile_seconds grows by (a stored step and
+    # postprocess are read and compiled on first use, inside the loop below)
+    before = 0.0 if compiled is None else compiled.compile_seconds
     if compiled is None:
         # the in-process key describes the computation across processes too (it is
         # hashable, so it holds no arrays; program_store refuses what it cannot pin)
         compiled = _Compiled(fn, solver_residual, solver, y0, args, options, solver_overflow,
                              store_key=key)  # fmt: skip
-        compile_seconds = compiled.compile_seconds
         if key is not None:
             cache.solves.put(key, compiled, keep_alive)
     to_model = bridge.to_model
@@ -451,7 +456,8 @@ def run_solve(
         new = compiled.step(y, leaves, args)
         if bool(new[5]):
             return SolveOutcome(y=to_model(y), result=result, steps=n, losses=tuple(losses),
-                                compile_seconds=compile_seconds, overflowed=True)
+                                compile_seconds=compiled.compile_seconds - before,
+                                overflowed=True)  # fmt: skip
         y, leaves, terminate, result, loss = new[:5]
         n += 1
         losses.append(float(loss))
@@ -462,5 +468,5 @@ def run_solve(
     y = compiled.postprocess(y, leaves, args, result)
     return SolveOutcome(
         y=to_model(y), result=result, steps=n, losses=tuple(losses),
-        compile_seconds=compile_seconds
+        compile_seconds=compiled.compile_seconds - before
     )
