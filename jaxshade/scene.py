@@ -233,6 +233,20 @@ def newell_normal(ring: Float[np.ndarray, "n 3"]) -> Float[np.ndarray, "3"]:
     return np.cross(r, nxt).sum(axis=0)
 
 
+def newell_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "R 3"]:
+    """:func:`newell_normal` of every ring, the rings of one length at once: the same sums
+    in the same order (bit-identical), without numpy's per-call cost (a 10,000-polygon site's
+    frames and areas took seconds ring by ring)."""
+    counts = np.asarray([len(r) for r in rings], dtype=np.int64)
+    out = np.zeros((len(rings), 3))
+    for k in np.unique(counts):
+        rows = np.nonzero(counts == k)[0]
+        ring = np.stack([np.asarray(rings[q], dtype=np.float64) for q in rows])  # (m, k, 3)
+        r = ring - ring[:, :1]
+        out[rows] = np.cross(r, np.roll(r, -1, axis=1)).sum(axis=1)
+    return out
+
+
 def polygon_plane(poly: Polygon) -> tuple[Float[np.ndarray, "3"], float]:
     """Unit front normal n and offset o of the polygon's plane {x : n·x = o}."""
     n = newell_normal(poly.vertices)

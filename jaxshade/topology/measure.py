@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from jaxtyping import Float
 
-from ..scene import LitRegion, Scene, SceneObject
+from ..scene import LitRegion, Scene, SceneObject, newell_normals
 from .types import LIT, Topology
 
 
@@ -19,20 +19,6 @@ def fragment_polygons(
     receiver's front; holes clockwise), from ``xyz`` (default ``topo.vertex_xyz``)."""
     xyz = topo.vertex_xyz if xyz is None else xyz
     return [xyz[idx] for idx in topo.rings_of(f)]
-
-
-def ring_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "R 3"]:
-    """:func:`jaxshade.scene.newell_normal` of every ring, computed for all rings of the same
-    length at once (the same sums in the same order: bit-identical; a 10,000-polygon site's
-    areas took 2 s ring by ring)."""
-    counts = np.asarray([r.shape[0] for r in rings], dtype=np.int64)
-    out = np.zeros((len(rings), 3))
-    for k in np.unique(counts):
-        rows = np.nonzero(counts == k)[0]
-        ring = np.stack([np.asarray(rings[q], dtype=np.float64) for q in rows])  # (m, k, 3)
-        r0 = ring - ring[:, :1]
-        out[rows] = np.cross(r0, np.roll(r0, -1, axis=1)).sum(axis=1)
-    return out
 
 
 def _unit(n: np.ndarray) -> np.ndarray:
@@ -51,7 +37,7 @@ def polygon_areas(scene: Scene) -> Float[np.ndarray, " N"]:
     polys = [poly for _, _, poly, _ in scene.flat_polygons()]
     rings = [r for p in polys for r in (p.vertices, *p.holes)]
     owner = np.repeat(np.arange(len(polys)), [1 + len(p.holes) for p in polys])
-    nr = ring_normals(rings)
+    nr = newell_normals(rings)
     outer = np.concatenate([[0], np.cumsum([1 + len(p.holes) for p in polys])[:-1]])
     n = _unit(nr[outer])
     signed = _half_dots(nr, n[owner])
@@ -80,10 +66,11 @@ def lit_areas(
     rr = np.concatenate(ring_ids)
     rings = [xyz[topo.ring_start[r] : topo.ring_start[r + 1]] for r in rr.tolist()]
     recv = topo.frag_polygon[frags]
-    normals = _unit(ring_normals([flat[int(i)][2].vertices for i in np.unique(recv)]))
-    n_of = dict(zip(np.unique(recv).tolist(), normals, strict=True))
+    lit_polys = np.unique(recv).tolist()
+    normals = _unit(newell_normals([flat[i][2].vertices for i in lit_polys]))
+    n_of = dict(zip(lit_polys, normals, strict=True))
     owner = np.repeat(recv, [ids.size for ids in ring_ids])
-    nr = ring_normals(rings)
+    nr = newell_normals(rings)
     signed = _half_dots(nr, [n_of[int(i)] for i in owner])
     pos = 0
     for f, ids in zip(frags.tolist(), ring_ids, strict=True):

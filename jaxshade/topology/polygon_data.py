@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 from jaxtyping import Bool, Float, Int
 
-from ..scene import Scene
+from ..scene import Scene, newell_normals
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -71,21 +71,11 @@ class PolyData:
 
 def _plane_frames(outer: list[np.ndarray]):
     """(n, c, u, v), each (N, 3), of the polygons' outer rings (each (k, 3)): the Newell
-    normal, the centroid, the frame of :func:`frame_of` — computed for all polygons with the
-    same vertex count at once (a 10,000-polygon site: 1.5 s polygon by polygon), with the
-    same sums in the same order as ``scene.polygon_plane`` (bit-identical planes)."""
-    counts = np.asarray([r.shape[0] for r in outer])
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    pts = np.concatenate(outer)
-    n = np.empty((counts.size, 3))
-    c = np.empty((counts.size, 3))
-    for k in np.unique(counts):
-        rows = np.nonzero(counts == k)[0]
-        ring = pts[start[rows][:, None] + np.arange(k)]  # (m, k, 3)
-        r0 = ring - ring[:, :1]
-        n[rows] = cross(r0, np.roll(r0, -1, axis=1)).sum(axis=1)
-        c[rows] = ring.mean(axis=1)
+    normal (:func:`~jaxshade.scene.newell_normals`, batched), the centroid, the frame of
+    :func:`frame_of` for all polygons at once — bit-identical to ``scene.polygon_plane``."""
+    n = newell_normals(outer)
     n /= np.linalg.norm(n, axis=1)[:, None]
+    c = np.stack([r.mean(axis=0) for r in outer])  # as polygon_plane: numpy's own mean
     axis = np.zeros_like(n)
     axis[np.arange(n.shape[0]), np.argmin(np.abs(n), axis=1)] = 1.0
     u = cross(axis, n)
