@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import atomic_write_bytes
+from .xla_options import jit as xla_jit
 
 SUFFIX = ".jaxexport"
 STATS: Counter = Counter()  # "exported", "loaded", "unstable", "failed": observed by tests
@@ -253,10 +254,9 @@ def _export_checked(jitted, avals):
 def _caller(exp, example: Sequence[Any]) -> Callable[..., tuple]:
     """``exp`` compiled for the example's argument types (here, so callers can time the
     compile — a persistent-cache read when warm), dispatched directly afterwards."""
-    import jax
     import jax.tree_util as jtu
 
-    jitted = jax.jit(exp.call)
+    jitted = xla_jit(exp.call)
     try:
         aot = jitted.lower(*example).compile()
     except Exception:  # compile on first call instead

@@ -24,11 +24,14 @@ from typing import Any
 
 import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import lineax as lx
 import optimistix as optx
 from jaxtyping import Array, PyTree
+
+from ..xla_options import jit as xla_jit
 
 # Dense Jacobians above this many entries (float64: 8 bytes each) are not formed by default.
 _DENSE_JACOBIAN_ENTRIES = 2**25
@@ -171,9 +174,9 @@ class _Compiled:
             self.compile_seconds = time.perf_counter() - t0
         if not self._from_store:
             t0 = time.perf_counter()
-            self.init = jax.jit(init).lower(y0, args).compile()
+            self.init = xla_jit(init).lower(y0, args).compile()
             leaves0 = self.init.out_info[0]  # ShapeDtypeStructs of the state leaves
-            self.step = jax.jit(step).lower(y0, leaves0, args).compile()
+            self.step = xla_jit(step).lower(y0, leaves0, args).compile()
             self.compile_seconds = time.perf_counter() - t0
 
     # -- the program-store path: flat outputs, rebuilt here ---------------------------------
@@ -218,7 +221,7 @@ class _Compiled:
         call = program_store.stored("fit-step", flat_step, self.store_key, (y, leaves, a))
         if call is None:  # the step could not be exported: trace it here, once
             self._ensure_static()
-            jitted = jax.jit(step)
+            jitted = xla_jit(step)
         self.compile_seconds += time.perf_counter() - t0
         n = self._n_y
 
@@ -366,9 +369,10 @@ class _DtypeBridge:
     def to_model(self, tree):
         return jtu.tree_map(lambda a, d: a.astype(d), tree, self.model_dtypes)
 
-    def functions(self, residual_fn, overflow_fn, least_squares: bool):
+    def functions(self, residual_fn, overflow_fn, least_squares: bool, dense: bool = False):
         """(the solver's fn: residuals or 0.5 |r|², with aux None; the residual; the overflow
-        flag or None), all taking the solver's y."""
+        flag or None), all taking the solver's y. ``dense``: the residuals' derivative is
+        their Jacobian, formed in one pass (:func:`with_dense_jacobian`)."""
 
         def solver_residual(y, a):
             return residual_fn(self.to_model(y), a).astype(self.solve_dtype)
@@ -378,7 +382,10 @@ class _DtypeBridge:
             def solver_overflow(y, a):
                 return overflow_fn(self.to_model(y), a)
 
-        if least_squares:
+        if least_squares and dense:
+            def fn(y, a):
+                return with_dense_jacobian(solver_residual, y, a), None
+        elif least_squares:
             def fn(y, a):
                 return solver_residual(y, a), None
         else:
@@ -386,6 +393,46 @@ class _DtypeBridge:
                 r = solver_residual(y, a)
                 return 0.5 * jnp.sum(r**2), None
         return fn, solver_residual, solver_overflow
+
+
+def forms_jacobian(solver: object, y0: PyTree[Array]) -> bool:
+    """Whether ``solver`` uses the Jacobian as a matrix, so that forming it once per step
+    (:func:`with_dense_jacobian`) replaces its own uses of the linearised residual: a
+    Gauss–Newton-family solver (LM, GN, Dogleg) with a dense linear solver (QR, SVD, LU,
+    lineax's automatic choice) and at most 64 unknowns. Not the matrix-free CG of a bump
+    table, whose Jacobian is never formed."""
+    if not isinstance(solver, optx.AbstractGaussNewton):
+        return False
+    linear = getattr(getattr(solver, "descent", None), "linear_solver", None)
+    n = sum(int(jnp.size(x)) for x in jtu.tree_leaves(y0))
+    return isinstance(linear, lx.QR | lx.SVD | lx.LU | lx.AutoLinearSolver) and n <= _DENSE_UNKNOWNS
+
+
+def with_dense_jacobian(residual: Callable[[PyTree[Array], Any], Array], y: PyTree[Array],
+                        a: Any) -> Array:
+    """``residual(y, a)``, whose derivative in ``y`` is its Jacobian J (R × n), formed with
+    one batched forward-mode pass where it is differentiated (``jax.jvp``, ``jax.linearize``).
+
+    Why: optimistix's LM linearises the residual and then applies the linear map twice per
+    step (batched over the n unknowns to materialise J for QR, and once more for the trust
+    region's predicted reduction), so the compiled step held two copies of the image's
+    tangent program. With J formed here, the linear map is ``J @ t``: one copy, a smaller
+    step to trace, lower and compile (the numbers: ``experiments/README.md``, "Time to first
+    answer"). Not differentiable in ``a`` (the data), which the solvers never need.
+    """
+    flat, unravel = jax.flatten_util.ravel_pytree(y)
+
+    @jax.custom_jvp
+    def r_of(f):
+        return residual(unravel(f), a)
+
+    @r_of.defjvp
+    def r_jvp(primals, tangents):
+        (f,), (t,) = primals, tangents
+        jac, r = jax.jacfwd(lambda x: (residual(unravel(x), a),) * 2, has_aux=True)(f)
+        return r, jnp.tensordot(jac, t, axes=1)
+
+    return r_of(flat)
 
 
 def run_solve(
@@ -423,8 +470,8 @@ def run_solve(
     options = {} if options is None else dict(options)
 
     bridge = _DtypeBridge(y0)
-    fn, solver_residual, solver_overflow = bridge.functions(residual_fn, overflow_fn,
-                                                            least_squares)  # fmt: skip
+    fn, solver_residual, solver_overflow = bridge.functions(
+        residual_fn, overflow_fn, least_squares, least_squares and forms_jacobian(solver, y0))
     key = None
     if cache_key is not None:
         # the model's dtypes (y0 before the cast) are part of the compiled computation

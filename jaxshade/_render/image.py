@@ -23,6 +23,7 @@ from ..motion import moved_surface
 from ..params import PointLightParams, RenderParams
 from ..raster import signed_areas
 from ..shading import Surface, pixel_points, shade_light, shading_normal
+from ..xla_options import jit as xla_jit
 from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
 
 TRACE_COUNT = [0]  # how many times render_image was traced (compiled): observed by the tests
@@ -33,7 +34,7 @@ def image_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):
     return project(vertices(arrays.planes, params), params.camera, spec.width, spec.height)[0]
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@functools.partial(xla_jit, static_argnums=0)
 def render_image(
     spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
 ) -> Float[Array, "H W 3"]:
@@ -41,7 +42,7 @@ def render_image(
     return _image(spec, arrays, surf, params)[0]
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@functools.partial(xla_jit, static_argnums=0)
 def render_image_flagged(
     spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
 ) -> tuple[Float[Array, "H W 3"], Bool[Array, ""]]:

@@ -33,6 +33,7 @@ from ..raster import AbstractCoverage, ExactCoverage, Layer, parse_coverage
 from ..scene import Scene
 from ..shading import SurfaceTable
 from ..topology.types import Topology
+from ..xla_options import jit as xla_jit
 from .image import (
     Validity,
     render_image,
@@ -46,8 +47,8 @@ from .prepare import check_min_sizes, prepare
 SLOT_MARGIN = 1.5  # room for edges to lengthen during a fit before a re-bucket is needed
 _HELD_CACHE = 8  # parameter values an eager call has verified, remembered per renderer
 
-_vertices = jax.jit(vertices)
-_validity = jax.jit(validity, static_argnums=0)
+_vertices = xla_jit(vertices)
+_validity = xla_jit(validity, static_argnums=0)
 
 
 class Renderer:

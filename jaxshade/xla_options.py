@@ -1,0 +1,118 @@
+"""XLA's compile options for jaxshade's programs: compile fast, they run for milliseconds.
+
+A render or a fit step runs for milliseconds, but XLA's CPU compiler spends seconds on it: its
+default pipeline (the fusion emitters, LLVM at -O3) is tuned for programs that run long.
+jaxshade's programs are compiled once per process (or read from the persistent cache), so on
+the CPU they are compiled with ``xla_cpu_use_fusion_emitters=False`` (XLA's older loop emitter
+for fusions) and ``xla_backend_optimization_level=1`` (LLVM at -O1). Measured on the 2-core
+machine (``experiments/README.md``, "Time to first answer"): the cube-on-floor 128² image
+compiles in 3.4 s instead of 6.1-7.0 s and runs in 7.6 ms instead of 6.1 ms; a cold
+``fit-light``'s solver step compiles in 9.4 s instead of 14.5-17.6 s. Images agree with XLA's
+defaults to rounding (tests/test_xla_options.py).
+
+``JAXSHADE_XLA=default`` gives XLA's own defaults (for long batch runs, where run time counts
+more than compile time); ``fast-compile`` (the default) the options above. Other backends
+(GPU) always get XLA's defaults. The options are part of the persistent cache's key, so the
+two settings never share a compiled program.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from typing import Any
+
+ENV_VAR = "JAXSHADE_XLA"
+FAST_COMPILE = "fast-compile"
+DEFAULT = "default"
+CPU_FAST_COMPILE: dict[str, Any] = {
+    "xla_cpu_use_fusion_emitters": False,
+    "xla_backend_optimization_level": 1,
+}
+
+
+def setting() -> str:
+    """``$JAXSHADE_XLA`` (``fast-compile`` when unset or empty); ValueError on another value."""
+    value = os.environ.get(ENV_VAR, "").strip().lower() or FAST_COMPILE
+    if value not in (FAST_COMPILE, DEFAULT):
+        raise ValueError(f"{ENV_VAR}={os.environ[ENV_VAR]!r}: expected "
+                         f"{FAST_COMPILE!r} or {DEFAULT!r}")  # fmt: skip
+    return value
+
+
+@functools.cache
+def _for(value: str, backend: str) -> tuple[tuple[str, Any], ...]:
+    if value == DEFAULT or backend != "cpu":
+        return ()
+    import jax
+    import numpy as np
+
+    opts = dict(CPU_FAST_COMPILE)
+    try:  # an XLA without these options (older or newer jaxlib) rejects them: use its defaults
+        jax.jit(lambda x: x + 1, compiler_options=opts).lower(np.float32(0)).compile()
+    except Exception:  # noqa: BLE001 - any refusal means: compile with XLA's defaults
+        return ()
+    return tuple(opts.items())
+
+
+def compiler_options() -> dict[str, Any]:
+    """The ``compiler_options`` for ``jax.jit`` of jaxshade's programs (see the module doc)."""
+    import jax
+
+    return dict(_for(setting(), jax.default_backend()))
+
+
+def jit(fun=None, /, **kwargs):
+    """``jax.jit(fun, compiler_options=compiler_options(), **kwargs)``, made on first use (so
+    that importing a module compiles nothing: the persistent cache must be turned on before a
+    process's first compile); usable as a decorator (``functools.partial(jit, static_argnums=0)``).
+    """
+    if fun is None:
+        return functools.partial(jit, **kwargs)
+    return _LazyJit(fun, kwargs)
+
+
+class _LazyJit:
+    """A ``jax.jit`` of ``fun`` made on the first call or attribute access (``.lower`` ...).
+
+    JAX accepts ``compiler_options`` on a top-level jit only: called inside another trace (the
+    image inside a fit step, whose own jit carries the options), the plain ``jax.jit`` is used.
+    """
+
+    def __init__(self, fun, kwargs: dict[str, Any]) -> None:
+        self._fun, self._kwargs = fun, kwargs
+        self._top = self._nested = None
+        functools.update_wrapper(self, fun)
+
+    def _get(self):
+        if self._top is None:
+            import jax
+
+            self._top = jax.jit(self._fun, compiler_options=compiler_options(), **self._kwargs)
+        return self._top
+
+    def __call__(self, *args, **kwargs):
+        if _tracing(args, kwargs):
+            if self._nested is None:
+                import jax
+
+                self._nested = jax.jit(self._fun, **self._kwargs)
+            return self._nested(*args, **kwargs)
+        return self._get()(*args, **kwargs)
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._get(), name)
+
+
+def _tracing(args, kwargs) -> bool:
+    """Whether a call happens inside a JAX trace (jit, vmap, grad ...)."""
+    import jax
+
+    try:
+        from jax._src.core import trace_state_clean
+    except ImportError:  # no such private helper: a traced argument says it
+        leaves = jax.tree_util.tree_leaves((args, kwargs))
+        return any(isinstance(x, jax.core.Tracer) for x in leaves)
+    return not trace_state_clean()

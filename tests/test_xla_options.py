@@ -1,0 +1,71 @@
+"""Tests for ``jaxshade.xla_options`` (issue 15: the programs are compiled with XLA options
+that compile fast): the setting and its errors, that JAX accepts the options, that a program
+wrapped with them may be called inside another trace (JAX allows ``compiler_options`` on a
+top-level jit only), and that an image compiled with them equals XLA's defaults' to rounding.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxshade import Renderer, xla_options
+from jaxshade.io import load_scene
+
+jax.config.update("jax_enable_x64", True)
+
+
+def test_setting_default_explicit_and_bad(monkeypatch):
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    assert xla_options.setting() == "fast-compile"
+    monkeypatch.setenv(xla_options.ENV_VAR, "  ")
+    assert xla_options.setting() == "fast-compile"
+    monkeypatch.setenv(xla_options.ENV_VAR, "Default")
+    assert xla_options.setting() == "default"
+    assert xla_options.compiler_options() == {}
+    monkeypatch.setenv(xla_options.ENV_VAR, "O3")
+    with pytest.raises(ValueError, match="JAXSHADE_XLA='O3'.*fast-compile.*default"):
+        xla_options.setting()
+
+
+def test_cpu_gets_the_fast_compile_options(monkeypatch):
+    # This jaxlib accepts them (were they refused, compiler_options() would be {}: a newer
+    # XLA that dropped one must be noticed here, not as a silent slowdown).
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    assert jax.default_backend() == "cpu"
+    assert xla_options.compiler_options() == xla_options.CPU_FAST_COMPILE
+
+
+def test_wrapped_function_works_top_level_and_nested():
+    calls = []
+
+    def f(x):
+        calls.append(1)  # trace-time side effect
+        return jnp.sin(x) * 2.0
+
+    g = xla_options.jit(f)
+    x = jnp.linspace(0.0, 1.0, 5)
+    top = g(x)  # top level: the jit with the options
+    nested = jax.jit(lambda y: g(y) + 1.0)(x) - 1.0  # inside a trace: the plain jit
+    vmapped = jax.vmap(g)(x)
+    grad = jax.grad(lambda y: g(y).sum())(x)
+    np.testing.assert_allclose(top, 2.0 * np.sin(np.asarray(x)), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(nested, top, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(vmapped, top, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(grad, 2.0 * np.cos(np.asarray(x)), rtol=0, atol=1e-15)
+    # .lower (ahead-of-time use) goes to the top-level jit
+    np.testing.assert_allclose(g.lower(x).compile()(x), top, rtol=0, atol=0)
+    assert g.__name__ == "f" and g.__wrapped__ is f
+
+
+def test_image_with_the_options_equals_xla_defaults(data_dir):
+    # Same program, other LLVM optimisation: the images may differ by rounding only (float64;
+    # 1e-13 is the JAX-vs-reference tolerance of tests/test_render.py, far above rounding).
+    r = Renderer(load_scene(data_dir / "cube-on-floor.json").with_size(32), dtype=jnp.float64)
+    p = r.params0
+    fast = jax.jit(lambda q: r(q), compiler_options=xla_options.CPU_FAST_COMPILE)(p)
+    plain = jax.jit(lambda q: r(q))(p)
+    assert float(jnp.max(plain)) > 0.1  # something is lit
+    np.testing.assert_allclose(fast, plain, rtol=0, atol=1e-13)
