@@ -10,10 +10,13 @@ compiles in 3.4 s instead of 6.1-7.0 s and runs in 7.6 ms instead of 6.1 ms; a c
 ``fit-light``'s solver step compiles in 9.4 s instead of 14.5-17.6 s. Images agree with XLA's
 defaults to rounding (tests/test_xla_options.py).
 
-``JAXSHADE_XLA=default`` gives XLA's own defaults (for long batch runs, where run time counts
-more than compile time); ``fast-compile`` (the default) the options above. Other backends
-(GPU) always get XLA's defaults. The options are part of the persistent cache's key, so the
-two settings never share a compiled program.
+``JAXSHADE_XLA`` chooses: ``fast-compile`` (the default) the options above; ``fastest-compile``
+LLVM at -O0 as well (the step compiles in 3.7-4.7 s and a cold ``fit-light`` takes 10.9-12.7 s
+instead of 14.2-15.8 s, but the image runs 3x slower: a poor trade for a global search or a
+sun study, which run their programs thousands of times); ``default`` XLA's own defaults (for
+long batch runs, where run time counts more than compile time). Other backends (GPU) always
+get XLA's defaults. The options are part of the persistent cache's key, so the settings never
+share a compiled program.
 """
 
 from __future__ import annotations
@@ -24,30 +27,35 @@ from typing import Any
 
 ENV_VAR = "JAXSHADE_XLA"
 FAST_COMPILE = "fast-compile"
+FASTEST_COMPILE = "fastest-compile"
 DEFAULT = "default"
 CPU_FAST_COMPILE: dict[str, Any] = {
     "xla_cpu_use_fusion_emitters": False,
     "xla_backend_optimization_level": 1,
 }
+_CPU_OPTIONS = {FAST_COMPILE: CPU_FAST_COMPILE,
+                FASTEST_COMPILE: {**CPU_FAST_COMPILE, "xla_backend_optimization_level": 0},
+                DEFAULT: {}}  # fmt: skip
 
 
 def setting() -> str:
-    """``$JAXSHADE_XLA`` (``fast-compile`` when unset or empty); ValueError on another value."""
+    """``$JAXSHADE_XLA`` (``fast-compile`` when unset or empty), lower-cased; ValueError on a
+    value that is not a setting."""
     value = os.environ.get(ENV_VAR, "").strip().lower() or FAST_COMPILE
-    if value not in (FAST_COMPILE, DEFAULT):
-        raise ValueError(f"{ENV_VAR}={os.environ[ENV_VAR]!r}: expected "
-                         f"{FAST_COMPILE!r} or {DEFAULT!r}")  # fmt: skip
+    if value not in _CPU_OPTIONS:
+        raise ValueError(f"{ENV_VAR}={os.environ[ENV_VAR]!r}: expected one of "
+                         + ", ".join(repr(k) for k in _CPU_OPTIONS))  # fmt: skip
     return value
 
 
 @functools.cache
 def _for(value: str, backend: str) -> tuple[tuple[str, Any], ...]:
-    if value == DEFAULT or backend != "cpu":
+    opts = dict(_CPU_OPTIONS[value])
+    if not opts or backend != "cpu":
         return ()
     import jax
     import numpy as np
 
-    opts = dict(CPU_FAST_COMPILE)
     try:  # an XLA without these options (older or newer jaxlib) rejects them: use its defaults
         jax.jit(lambda x: x + 1, compiler_options=opts).lower(np.float32(0)).compile()
     except Exception:  # noqa: BLE001 - any refusal means: compile with XLA's defaults

@@ -25,8 +25,12 @@ def test_setting_default_explicit_and_bad(monkeypatch):
     monkeypatch.setenv(xla_options.ENV_VAR, "Default")
     assert xla_options.setting() == "default"
     assert xla_options.compiler_options() == {}
+    monkeypatch.setenv(xla_options.ENV_VAR, "fastest-compile")
+    assert xla_options.compiler_options() == {**xla_options.CPU_FAST_COMPILE,
+                                              "xla_backend_optimization_level": 0}  # fmt: skip
     monkeypatch.setenv(xla_options.ENV_VAR, "O3")
-    with pytest.raises(ValueError, match="JAXSHADE_XLA='O3'.*fast-compile.*default"):
+    with pytest.raises(ValueError,
+                       match="JAXSHADE_XLA='O3'.*'fast-compile', 'fastest-compile', 'default'"):
         xla_options.setting()
 
 
@@ -69,3 +73,14 @@ def test_image_with_the_options_equals_xla_defaults(data_dir):
     plain = jax.jit(lambda q: r(q))(p)
     assert float(jnp.max(plain)) > 0.1  # something is lit
     np.testing.assert_allclose(fast, plain, rtol=0, atol=1e-13)
+
+
+def test_cli_refuses_a_bad_setting_before_any_work(monkeypatch, capsys, data_dir, tmp_path):
+    from jaxshade.cli import main
+
+    monkeypatch.setenv(xla_options.ENV_VAR, "bogus")
+    out = tmp_path / "x.npy"
+    rc = main(["render", str(data_dir / "cube-on-floor.json"), "-o", str(out), "--path", "jax"])
+    assert rc == 2
+    assert "JAXSHADE_XLA='bogus'" in capsys.readouterr().err
+    assert not out.exists()

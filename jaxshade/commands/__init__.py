@@ -77,9 +77,16 @@ def add_json_flag(parser: Any) -> None:
 
 def use_jax() -> None:
     """Set JAX up for a verb that computes with it: float64, and the persistent compilation
-    cache (:func:`jaxshade.compile_cache.enable_compilation_cache`; ``JAXSHADE_CACHE_DIR``)."""
+    cache (:func:`jaxshade.compile_cache.enable_compilation_cache`; ``JAXSHADE_CACHE_DIR``);
+    a bad ``JAXSHADE_XLA`` (:mod:`jaxshade.xla_options`) is an input error, before any work."""
     import jax
 
+    from ..xla_options import setting
+
+    try:
+        setting()
+    except ValueError as e:
+        raise InputError(str(e)) from None
     jax.config.update("jax_enable_x64", True)
     enable_compilation_cache()
 
