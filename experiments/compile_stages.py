@@ -13,7 +13,12 @@ backend compile (XLA):
 - ``solver init+step``: the fit's compiled Levenberg–Marquardt init and step (what
   ``fit-light`` compiles), with its slot-overflow test (``split_flagged``).
 
+*run ms*: the compiled program's mean run time (for the solver, per step of a solve from a
+start 0.3 units off, including the Python loop around the steps).
+
 The persistent cache is off (``jax_compilation_cache_dir`` unset), so every compile is real.
+Each stage is compiled with jaxshade's XLA options (:mod:`jaxshade.xla_options`;
+``JAXSHADE_XLA=default`` for XLA's own), as the renderer and the fit compile theirs.
 
     nice .venv/bin/python experiments/compile_stages.py                  # demo and site, 64²
     nice .venv/bin/python experiments/compile_stages.py --scenes demo --size 128
@@ -35,7 +40,7 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxshade import Renderer  # noqa: E402
+from jaxshade import Renderer, xla_options  # noqa: E402
 from jaxshade._fit.select import select_light_position  # noqa: E402
 from jaxshade._fit.solvers import run_solve  # noqa: E402
 from jaxshade._render.image import image_xy, render_image, slot_overflow  # noqa: E402
@@ -63,8 +68,16 @@ def measure(fn, *args, static=()) -> dict:
     for k in _acc:
         _acc[k] = 0.0
     t = time.perf_counter()
-    jax.jit(fn, static_argnums=static).lower(*args).compile()
-    return {**_acc, "wall": time.perf_counter() - t}
+    compiled = jax.jit(fn, static_argnums=static,
+                       compiler_options=xla_options.compiler_options()).lower(*args).compile()
+    wall = time.perf_counter() - t
+    dyn = [a for i, a in enumerate(args) if i not in static]
+    jax.block_until_ready(compiled(*dyn))
+    t, n = time.perf_counter(), 0
+    while n < 3 or time.perf_counter() - t < 0.5:  # the run time: mean of >= 0.5 s of runs
+        jax.block_until_ready(compiled(*dyn))
+        n += 1
+    return {**_acc, "wall": wall, "run_ms": 1e3 * (time.perf_counter() - t) / n}
 
 
 def _coverage(spec, arrays, params):
@@ -103,9 +116,18 @@ def _solver(r: Renderer, target):
     for k in _acc:
         _acc[k] = 0.0
     t = time.perf_counter()
-    out = run_solve(residual, optx.LevenbergMarquardt(1e-8, 1e-8), select(p0), (data, dyn),
-                    max_steps=1, overflow_fn=over)  # fmt: skip
-    return {**_acc, "wall": time.perf_counter() - t, "fit_compile": out.compile_seconds}
+    solver, ck = optx.LevenbergMarquardt(1e-8, 1e-8), ("compile_stages", id(r))
+    out = run_solve(residual, solver, select(p0), (data, dyn), max_steps=1, overflow_fn=over,
+                    cache_key=ck, keep_alive=r)  # fmt: skip
+    m = {**_acc, "wall": time.perf_counter() - t, "fit_compile": out.compile_seconds}
+    # the run time of a step: steps from a start 0.3 units off, with the compiled steps
+    y0 = jax.tree_util.tree_map(lambda x: x + 0.3, select(p0))
+    t = time.perf_counter()
+    out = run_solve(residual, solver, y0, (data, dyn), max_steps=8, overflow_fn=over,
+                    cache_key=ck, keep_alive=r)  # fmt: skip
+    if out.steps and not out.overflowed:
+        m["run_ms"] = 1e3 * (time.perf_counter() - t) / out.steps
+    return m
 
 
 def _with(params, select, z):
@@ -115,8 +137,9 @@ def _with(params, select, z):
 
 
 def _print(label: str, m: dict) -> tuple[str, dict]:
+    run = f"{m['run_ms']:.1f}" if "run_ms" in m else "—"
     print(f"| {label} | {m['trace']:.2f} | {m['lower']:.2f} | {m['compile']:.2f} "
-          f"| {m['wall']:.2f} |", flush=True)
+          f"| {m['wall']:.2f} | {run} |", flush=True)
     return label, m
 
 
@@ -126,10 +149,12 @@ def stages(name: str, size: int, quick: bool = False) -> list[tuple[str, dict]]:
     r = Renderer(scene, dtype=jnp.float64)
     prep = time.perf_counter() - t
     spec, (arrays, surf), _ = r.split()
-    print(f"\n{name} {size}², {len(scene.lights)} lights, spec layers {spec.layers}, "
+    print(f"\n{name} {size}², JAXSHADE_XLA={xla_options.setting()}, {len(scene.lights)} lights, "
+          f"spec layers {spec.layers}, "
           f"{spec.n_planes} planes, {spec.n_vertices} vertices, {len(spec.bumps)} bumps; "
-          f"Renderer() {prep:.2f} s\n\n| stage | trace s | lower s | compile s | wall s |\n"
-          "| --- | ---: | ---: | ---: | ---: |", flush=True)
+          f"Renderer() {prep:.2f} s\n\n"
+          "| stage | trace s | lower s | compile s | wall s | run ms |\n"
+          "| --- | ---: | ---: | ---: | ---: | ---: |", flush=True)
     quiet = dataclasses.replace(spec, coverage=spec.coverage.quiet())
     p = r.params0
     rows = [_print("geometry", measure(image_xy, spec, arrays, p, static=(0,))),

@@ -258,10 +258,15 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
     sub-edges of a subdivided face), and an edge must lie on a plane of both its vertices.
     """
     m = xy.shape[0]
-    changed = True
-    while changed and len(runs) >= 2:
-        changed = False
-        for r in range(len(runs)):
+    # Pairs (runs[r-1], runs[r]) are tried in order r = 0, 1, ... (r = 0: the last and the
+    # first run), and after a merge the scan starts again from r = 0. Whether a pair merges
+    # depends on its two runs only, so the pairs before the merged run, unchanged, would fail
+    # again: the scan resumes at the merged run's pair instead (the same merges in the same
+    # order, without the quadratic re-scan), from r = 0 when the merged run is first or last.
+    start = 0
+    while len(runs) >= 2:
+        merged = None
+        for r in range(start, len(runs)):
             a, b = runs[r - 1], runs[r]
             if a is b:
                 break
@@ -274,8 +279,12 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
                 one = _run_lines(a.lines | b.lines, pa, pb, abc, tol)
                 runs[r - 1] = Run(one, a.first, b.last)
                 del runs[r]
-                changed = True
+                merged = r
                 break
+        if merged is None:
+            break
+        at = (merged - 1) % len(runs)  # where the merged run now is
+        start = 0 if at in (0, len(runs) - 1) else at
     return runs
 
 
