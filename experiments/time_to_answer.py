@@ -64,7 +64,10 @@ uses_jax = sys.argv[1] == "1"
 argv = sys.argv[2:]
 stages = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "topology": 0.0, "hits": 0, "misses": 0}
 if uses_jax:
-    import jax
+    # JAX's listeners are registered when the verb sets JAX up (use_jax, before its first
+    # compile), not here: importing JAX first would make the clipper's worker pool spawn
+    # instead of fork, which the command itself does not do (its topology comes first)
+    import jaxshade.commands as cmds
     names = {"/jax/core/compile/jaxpr_trace_duration": "trace",
              "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
              "/jax/core/compile/backend_compile_duration": "compile"}
@@ -76,8 +79,15 @@ if uses_jax:
             stages["hits"] += 1
         elif name == "/jax/compilation_cache/cache_misses":
             stages["misses"] += 1
-    jax.monitoring.register_event_duration_secs_listener(on_duration)
-    jax.monitoring.register_event_listener(on_event)
+    setup = cmds.use_jax
+    def use_jax():
+        import jax
+        if not stages.get("listening"):
+            jax.monitoring.register_event_duration_secs_listener(on_duration)
+            jax.monitoring.register_event_listener(on_event)
+            stages["listening"] = True
+        setup()
+    cmds.use_jax = use_jax  # before the verbs' modules import it
 from jaxshade.cli import main
 if argv and argv[0] not in ("--help", "check"):
     import jaxshade.topology as topo
@@ -94,6 +104,8 @@ try:
     rc = main(argv)
 except SystemExit as e:
     rc = e.code or 0
+if uses_jax and "jax" in sys.modules and not stages.pop("listening", False):
+    raise SystemExit("time_to_answer: the verb imported JAX without use_jax(): no stages")
 stages.update(rc=rc, wall=time.perf_counter() - t0, jax_imported="jax" in sys.modules)
 print("STAGES " + json.dumps(stages), file=sys.stderr)
 """
