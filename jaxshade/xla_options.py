@@ -5,18 +5,19 @@ default pipeline (the fusion emitters, LLVM at -O3) is tuned for programs that r
 jaxshade's programs are compiled once per process (or read from the persistent cache), so on
 the CPU they are compiled with ``xla_cpu_use_fusion_emitters=False`` (XLA's older loop emitter
 for fusions) and ``xla_backend_optimization_level=1`` (LLVM at -O1). Measured on the 2-core
-machine (``experiments/README.md``, "Time to first answer"): the cube-on-floor 128² image
-compiles in 3.4 s instead of 6.1-7.0 s and runs in 7.6 ms instead of 6.1 ms; a cold
-``fit-light``'s solver step compiles in 9.4 s instead of 14.5-17.6 s. Images agree with XLA's
-defaults to rounding (tests/test_xla_options.py).
+machine (``experiments/README.md``, "Time to first answer"; ``experiments/compile_stages.py``):
+the cube-on-floor 128² image compiles in 4.0-4.4 s instead of 6.1-6.7 s and runs in 6.0 ms
+(6.5 ms with XLA's defaults); the fit's solver step in 5.9-8.2 s instead of 11.4 s, running
+20.6 ms a step instead of 14.0. Images agree with XLA's defaults to rounding
+(tests/test_xla_options.py).
 
 ``JAXSHADE_XLA`` chooses: ``fast-compile`` (the default) the options above; ``fastest-compile``
 LLVM at -O0 as well (the step compiles in 3.7-4.7 s and a cold ``fit-light`` takes 10.9-12.7 s
-instead of 14.2-15.8 s, but the image runs 3x slower: a poor trade for a global search or a
-sun study, which run their programs thousands of times); ``default`` XLA's own defaults (for
-long batch runs, where run time counts more than compile time). Other backends (GPU) always
-get XLA's defaults. The options are part of the persistent cache's key, so the settings never
-share a compiled program.
+instead of 14.2-15.8 s, but the image runs 3x slower and the step 2.6x: a poor trade for a
+global search or a sun study, which run their programs thousands of times); ``default``
+XLA's own defaults (for long batch runs, where run time counts more than compile time). Other
+backends (GPU) always get XLA's defaults. The options are part of the persistent cache's
+key, so the settings never share a compiled program.
 """
 
 from __future__ import annotations
