@@ -15,13 +15,17 @@ the cube-on-floor 128² image compiles in 4.0-4.4 s instead of 6.1-6.7 s and run
 LLVM at -O0 as well (the step compiles in 3.7-4.7 s and a cold ``fit-light`` takes 10.9-12.7 s
 instead of 14.2-15.8 s, but the image runs 3x slower and the step 2.6x: a poor trade for a
 global search or a sun study, which run their programs thousands of times); ``default``
-XLA's own defaults (for long batch runs, where run time counts more than compile time). Other
-backends (GPU) always get XLA's defaults. The options are part of the persistent cache's
-key, so the settings never share a compiled program.
+XLA's own defaults (for long batch runs, where run time counts more than compile time). When
+``JAXSHADE_XLA`` is unset, a single local fit (``_fit.search.LocalSearch``, the first stage of
+``fit-light``) prefers ``fastest-compile`` (:func:`preferring`): its steps run a few dozen
+times. Other backends (GPU) always get XLA's defaults. The options are part of the persistent
+cache's key, so the settings never share a compiled program.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
 import os
 from typing import Any
@@ -39,14 +43,36 @@ _CPU_OPTIONS = {FAST_COMPILE: CPU_FAST_COMPILE,
                 DEFAULT: {}}  # fmt: skip
 
 
+_PREFERRED: contextvars.ContextVar[str | None] = contextvars.ContextVar("jaxshade_xla",
+                                                                       default=None)
+
+
 def setting() -> str:
-    """``$JAXSHADE_XLA`` (``fast-compile`` when unset or empty), lower-cased; ValueError on a
-    value that is not a setting."""
-    value = os.environ.get(ENV_VAR, "").strip().lower() or FAST_COMPILE
+    """``$JAXSHADE_XLA`` lower-cased when it names a setting (ValueError on another value);
+    when unset or empty, the innermost :func:`preferring`'s, else ``fast-compile``."""
+    value = os.environ.get(ENV_VAR, "").strip().lower()
+    if not value:
+        return _PREFERRED.get() or FAST_COMPILE
     if value not in _CPU_OPTIONS:
         raise ValueError(f"{ENV_VAR}={os.environ[ENV_VAR]!r}: expected one of "
                          + ", ".join(repr(k) for k in _CPU_OPTIONS))  # fmt: skip
     return value
+
+
+@contextlib.contextmanager
+def preferring(value: str):
+    """Within the block, programs compile with setting ``value`` unless ``$JAXSHADE_XLA``
+    names one (the user's choice wins). For work that runs its programs a few dozen times
+    only, where compile time is all: a single local fit (``_fit.search.LocalSearch``) prefers
+    ``fastest-compile``."""
+    if value not in _CPU_OPTIONS:
+        raise ValueError(f"preferring({value!r}): expected one of "
+                         + ", ".join(repr(k) for k in _CPU_OPTIONS))  # fmt: skip
+    token = _PREFERRED.set(value)
+    try:
+        yield
+    finally:
+        _PREFERRED.reset(token)
 
 
 @functools.cache
@@ -90,15 +116,18 @@ class _LazyJit:
 
     def __init__(self, fun, kwargs: dict[str, Any]) -> None:
         self._fun, self._kwargs = fun, kwargs
-        self._top = self._nested = None
+        self._tops: dict[tuple, Any] = {}  # per options (the setting may change in a process)
+        self._nested = None
         functools.update_wrapper(self, fun)
 
     def _get(self):
-        if self._top is None:
+        opts = compiler_options()
+        key = tuple(sorted(opts.items()))
+        if key not in self._tops:
             import jax
 
-            self._top = jax.jit(self._fun, compiler_options=compiler_options(), **self._kwargs)
-        return self._top
+            self._tops[key] = jax.jit(self._fun, compiler_options=opts, **self._kwargs)
+        return self._tops[key]
 
     def __call__(self, *args, **kwargs):
         if _tracing(args, kwargs):

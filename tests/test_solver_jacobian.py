@@ -90,3 +90,21 @@ def test_solve_with_formed_jacobian_recovers_the_truth():
     assert out.result == optx.RESULTS.successful
     np.testing.assert_allclose(out.y["ab"], [2.0, 0.5], rtol=0, atol=1e-9)
     np.testing.assert_allclose(abs(float(out.y["c"])), 0.9, rtol=0, atol=1e-9)
+
+
+def test_compiled_steps_are_kept_per_xla_setting(monkeypatch):
+    # A local fit's steps compile with other XLA options than a global search's refinements:
+    # the in-process cache must not hand one the other's program.
+    from jaxshade import xla_options
+    from jaxshade._fit.solvers import CompiledSteps
+
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    cache = CompiledSteps()
+    solver = optx.LevenbergMarquardt(1e-12, 1e-12)
+    a = run_solve(residual, solver, Y, A, max_steps=3, cache_key="k", cache=cache)
+    b = run_solve(residual, solver, Y, A, max_steps=3, cache_key="k", cache=cache)
+    assert a.compile_seconds > 0 and b.compile_seconds == 0  # reused under one setting
+    with xla_options.preferring("fastest-compile"):
+        c = run_solve(residual, solver, Y, A, max_steps=3, cache_key="k", cache=cache)
+    assert c.compile_seconds > 0  # its own program
+    np.testing.assert_allclose(c.y["ab"], a.y["ab"], rtol=1e-12, atol=1e-12)

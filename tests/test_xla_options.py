@@ -84,3 +84,54 @@ def test_cli_refuses_a_bad_setting_before_any_work(monkeypatch, capsys, data_dir
     assert rc == 2
     assert "JAXSHADE_XLA='bogus'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_preferring_applies_when_unset_and_the_user_setting_wins(monkeypatch):
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    with xla_options.preferring("fastest-compile"):
+        assert xla_options.setting() == "fastest-compile"
+        with xla_options.preferring("default"):
+            assert xla_options.compiler_options() == {}
+        assert xla_options.compiler_options()["xla_backend_optimization_level"] == 0
+    assert xla_options.setting() == "fast-compile"
+    monkeypatch.setenv(xla_options.ENV_VAR, "default")
+    with xla_options.preferring("fastest-compile"):
+        assert xla_options.setting() == "default"
+    with pytest.raises(ValueError, match="preferring\\('O0'\\)"):
+        with xla_options.preferring("O0"):
+            pass
+
+
+def test_a_wrapped_function_compiles_once_per_setting(monkeypatch):
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    g = xla_options.jit(lambda x: x * 3.0)
+    x = jnp.ones(3)
+    g(x)
+    with xla_options.preferring("fastest-compile"):
+        g(x)
+        g(x)
+    g(x)
+    # one top-level jit per setting, each compiled once (JAX's own count of its programs)
+    jitted = list(g._tops.values())
+    assert len(jitted) == 2 and [j._cache_size() for j in jitted] == [1, 1]
+
+
+def test_local_search_fits_with_fastest_compile_and_global_with_the_default(monkeypatch):
+    from jaxshade._fit import search
+
+    monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
+    seen = []
+
+    class Problem:
+        renderer, params0 = None, None
+
+        def fit_from(self, renderer, params):
+            seen.append(xla_options.setting())
+            raise RuntimeError("stop")  # the setting is all this test needs
+
+    with pytest.raises(RuntimeError, match="stop"):
+        search.LocalSearch()(Problem())
+    with pytest.raises(RuntimeError, match="stop"):
+        search.LocalSearch(prefer=None)(Problem())  # a multi-start's fits: the process's own
+    assert seen == ["fastest-compile", "fast-compile"]
+    assert xla_options.setting() == "fast-compile"

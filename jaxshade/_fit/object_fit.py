@@ -113,7 +113,9 @@ def _multi_start(renderer, params0, target, select, starts, noise_sigma, prior, 
     for p in starts:
         try:
             r = renderer.refresh(p)
-            out = search_fit(r, p, target, select=select, search=LocalSearch(),
+            # many starts share one compiled step: the default XLA options, not the
+            # one-off local fit's fastest compile
+            out = search_fit(r, p, target, select=select, search=LocalSearch(prefer=None),
                              noise_sigma=noise_sigma, callback=callback)  # fmt: skip
             minima.extend(out.minima)
         except (FitError, ValueError) as e:  # a start whose topology is degenerate

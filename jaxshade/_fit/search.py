@@ -29,11 +29,16 @@ period away. The global search (``shared/design/architecture.md``, "Inverse prob
    with its :class:`~jaxshade._fit.verdict.FitVerdict`.
 
 ``AutoSearch`` (the command line's default) runs the local fit first and the global search
-only when the local verdict is not ``converged``.
+only when the local verdict is not ``converged``. ``LocalSearch``'s one fit compiles with
+``fastest-compile`` (:func:`jaxshade.xla_options.preferring`, unless ``JAXSHADE_XLA`` is set):
+its steps run a few dozen times, so a cold ``fit-light`` answers in 11-13 s instead of
+13-19 s; the global search's many refinements compile their own step with the default
+options (the compiled steps are keyed by their options).
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -44,6 +49,7 @@ from jaxtyping import ArrayLike
 
 from ..errors import FitError
 from ..params import RenderParams
+from ..xla_options import FASTEST_COMPILE, preferring
 from .feasible import selected_leaves
 from .parameterisations import default_parameterisation
 from .refresh import FitResult, fit
@@ -103,14 +109,23 @@ class Problem:
         return res, v
 
 
+@dataclass(frozen=True)
 class LocalSearch:
-    """Refine from the start only: one :func:`jaxshade.fit`."""
+    """Refine from the start only: one :func:`jaxshade.fit`.
 
+    ``prefer``: the XLA setting its fit prefers (:func:`jaxshade.xla_options.preferring`;
+    ``$JAXSHADE_XLA``, when set, wins): ``fastest-compile``, since one fit's steps run a few
+    dozen times and compile time is all; ``None`` keeps the process's own, for a loop of
+    local fits from many starts that share one compiled step (``fit_object``'s multi-start).
+    """
+
+    prefer: str | None = FASTEST_COMPILE
     mode = "local"
 
     def __call__(self, problem: Problem) -> SearchResult:
         t0 = time.perf_counter()
-        res, v = problem.fit_from(problem.renderer, problem.params0)
+        with preferring(self.prefer) if self.prefer else contextlib.nullcontext():
+            res, v = problem.fit_from(problem.renderer, problem.params0)
         m = Minimum(_numpy(res.value), res.loss, v, res)
         return SearchResult(res, v, self.mode, False, 0, time.perf_counter() - t0, (m,))
 

@@ -31,6 +31,7 @@ import lineax as lx
 import optimistix as optx
 from jaxtyping import Array, PyTree
 
+from ..xla_options import compiler_options
 from ..xla_options import jit as xla_jit
 
 # Dense Jacobians above this many entries (float64: 8 bytes each) are not formed by default.
@@ -475,8 +476,10 @@ def run_solve(
     key = None
     if cache_key is not None:
         # the model's dtypes (y0 before the cast) are part of the compiled computation
+        # and so are XLA's options (a local fit's steps compile with other ones)
         key = (cache_key, solver, tuple(sorted(options.items())),
-               _structure_key((bridge.y0, args)), overflow_fn is not None)  # fmt: skip
+               _structure_key((bridge.y0, args)), overflow_fn is not None,
+               tuple(sorted(compiler_options().items())))  # fmt: skip
     y0 = bridge.to_solver(bridge.y0)
     if key is not None:
         try:
