@@ -79,13 +79,13 @@ if uses_jax:
             stages["hits"] += 1
         elif name == "/jax/compilation_cache/cache_misses":
             stages["misses"] += 1
-    setup = cmds.use_jax
+    setup, listening = cmds.use_jax, []
     def use_jax():
         import jax
-        if not stages.get("listening"):
+        if not listening:
             jax.monitoring.register_event_duration_secs_listener(on_duration)
             jax.monitoring.register_event_listener(on_event)
-            stages["listening"] = True
+            listening.append(True)
         setup()
     cmds.use_jax = use_jax  # before the verbs' modules import it
 from jaxshade.cli import main
@@ -104,7 +104,7 @@ try:
     rc = main(argv)
 except SystemExit as e:
     rc = e.code or 0
-if uses_jax and "jax" in sys.modules and not stages.pop("listening", False):
+if uses_jax and "jax" in sys.modules and not listening:
     raise SystemExit("time_to_answer: the verb imported JAX without use_jax(): no stages")
 stages.update(rc=rc, wall=time.perf_counter() - t0, jax_imported="jax" in sys.modules)
 print("STAGES " + json.dumps(stages), file=sys.stderr)

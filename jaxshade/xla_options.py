@@ -90,11 +90,16 @@ def _for(value: str, backend: str) -> tuple[tuple[str, Any], ...]:
     return tuple(opts.items())
 
 
-def compiler_options() -> dict[str, Any]:
-    """The ``compiler_options`` for ``jax.jit`` of jaxshade's programs (see the module doc)."""
+def options_key() -> tuple[tuple[str, Any], ...]:
+    """:func:`compiler_options` as a hashable tuple: what tells compiled programs apart."""
     import jax
 
-    return dict(_for(setting(), jax.default_backend()))
+    return _for(setting(), jax.default_backend())
+
+
+def compiler_options() -> dict[str, Any]:
+    """The ``compiler_options`` for ``jax.jit`` of jaxshade's programs (see the module doc)."""
+    return dict(options_key())
 
 
 def jit(fun=None, /, **kwargs):
@@ -121,12 +126,11 @@ class _LazyJit:
         functools.update_wrapper(self, fun)
 
     def _get(self):
-        opts = compiler_options()
-        key = tuple(sorted(opts.items()))
+        key = options_key()
         if key not in self._tops:
             import jax
 
-            self._tops[key] = jax.jit(self._fun, compiler_options=opts, **self._kwargs)
+            self._tops[key] = jax.jit(self._fun, compiler_options=dict(key), **self._kwargs)
         return self._tops[key]
 
     def __call__(self, *args, **kwargs):

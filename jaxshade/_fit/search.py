@@ -31,9 +31,10 @@ period away. The global search (``shared/design/architecture.md``, "Inverse prob
 ``AutoSearch`` (the command line's default) runs the local fit first and the global search
 only when the local verdict is not ``converged``. ``LocalSearch``'s one fit compiles with
 ``fastest-compile`` (:func:`jaxshade.xla_options.preferring`, unless ``JAXSHADE_XLA`` is set):
-its steps run a few dozen times, so a cold ``fit-light`` answers in 11-13 s instead of
-13-19 s; the global search's many refinements compile their own step with the default
-options (the compiled steps are keyed by their options).
+its steps run a few dozen times, so a cold ``fit-light`` answers in 12.3-14.8 s instead of
+13.1-19.3 s (measured: ``experiments/README.md``); the global search's many refinements
+compile their own step with the default options (the compiled steps are keyed by their
+options).
 """
 
 from __future__ import annotations

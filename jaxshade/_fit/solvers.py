@@ -31,8 +31,8 @@ import lineax as lx
 import optimistix as optx
 from jaxtyping import Array, PyTree
 
-from ..xla_options import compiler_options
 from ..xla_options import jit as xla_jit
+from ..xla_options import options_key
 
 # Dense Jacobians above this many entries (float64: 8 bytes each) are not formed by default.
 _DENSE_JACOBIAN_ENTRIES = 2**25
@@ -479,7 +479,7 @@ def run_solve(
         # and so are XLA's options (a local fit's steps compile with other ones)
         key = (cache_key, solver, tuple(sorted(options.items())),
                _structure_key((bridge.y0, args)), overflow_fn is not None,
-               tuple(sorted(compiler_options().items())))  # fmt: skip
+               options_key())  # fmt: skip
     y0 = bridge.to_solver(bridge.y0)
     if key is not None:
         try:

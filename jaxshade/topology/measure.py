@@ -36,9 +36,10 @@ def polygon_areas(scene: Scene) -> Float[np.ndarray, " N"]:
     """Area of every polygon (outer ring minus holes), scene units², flat_polygons order."""
     polys = [poly for _, _, poly, _ in scene.flat_polygons()]
     rings = [r for p in polys for r in (p.vertices, *p.holes)]
-    owner = np.repeat(np.arange(len(polys)), [1 + len(p.holes) for p in polys])
+    per = np.asarray([1 + len(p.holes) for p in polys], dtype=np.int64)  # rings per polygon
+    owner = np.repeat(np.arange(len(polys)), per)
     nr = newell_normals(rings)
-    outer = np.concatenate([[0], np.cumsum([1 + len(p.holes) for p in polys])[:-1]])
+    outer = np.concatenate([[0], np.cumsum(per)[:-1]]).astype(np.int64)
     n = _unit(nr[outer])
     signed = _half_dots(nr, n[owner])
     out = np.abs(signed[outer])

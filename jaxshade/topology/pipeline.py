@@ -196,12 +196,10 @@ def _lit_fragments(cl: _Clipper, i: int, g: float,
             lines = LineSet()
         else:
             parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
-            labelled = None
+            labelled = (label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
+                                    f"polygon {i}, light {k}") if parts else [])  # fmt: skip
         if not parts:
             continue
-        if labelled is None:
-            labelled = label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
-                                   f"polygon {i}, light {k}")
         frags.extend(Fragment(i, LIT, k, part, g) for part in labelled)
         lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines, whole=whole)
     return lit
