@@ -188,6 +188,26 @@ def test_a_worker_that_dies_mid_study_loses_nothing(cluster, tmp_path):
     assert study_csv(got) == want
 
 
+def test_the_scene_survives_the_death_of_the_only_worker_holding_it(tmp_path):
+    """One worker: when it dies, no other holds the scene. Scattered data would be lost for
+    good and every chunk cancelled (the flaky failure this replaced: a broadcast that reached
+    one worker, then that worker died); as a task, the scene is computed again on the
+    worker the nanny starts in its place."""
+    import cloudpickle
+    from distributed import LocalCluster
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    plan = _plan("demo.json")
+    want = study_csv(run_study(plan))
+    marker = tmp_path / "died"
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as one:
+        got = run_study(plan, engine=DaskCluster(address=one.scheduler_address),
+                        chunk_fn=DieOnce(marker))
+    assert marker.exists()
+    assert study_csv(got) == want
+
+
 class StopAfter:
     """Computes ``n`` chunks, then raises as a killed study would stop."""
 

@@ -55,9 +55,13 @@ class DaskCluster(AbstractEngine):
         label: the prefix of the task keys (what the scheduler's dashboard shows); the
             research scripts (``experiments/``) that run on this engine name theirs.
 
-    The scene is scattered once to every worker (``broadcast=True``); each task carries only
-    its suns. A worker that dies mid-task is replaced (the local cluster's nannies restart it)
-    and the scheduler reruns its tasks elsewhere; results are yielded as tasks complete.
+    The scene goes to the cluster once, as a task of its own that every chunk depends on;
+    each chunk task carries only its suns. A worker that dies mid-task is replaced (the local
+    cluster's nannies restart it) and the scheduler reruns its tasks elsewhere; results are
+    yielded as tasks complete. The scene is a task, not scattered data, so that it survives
+    the death of every worker that holds it: the scheduler keeps the task and computes it
+    again, where scattered data would be lost and the chunks that need it cancelled (seen
+    when a worker died while its replacement had not yet received a broadcast copy).
     """
 
     address: str | None = None
@@ -87,14 +91,18 @@ class DaskCluster(AbstractEngine):
         return Client(cluster), cluster
 
     def map(self, fn, payload, tasks):
+        import dask
         from distributed import as_completed
 
         if not tasks:
             return
         client, cluster = self._client()
         try:
-            [shared] = client.scatter([payload], broadcast=True, hash=False)
             run = uuid.uuid4().hex[:12]
+            # one copy in the graph, on purpose: no "large graph" warning for a big scene
+            with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GiB"}):
+                shared = client.submit(_the_payload, payload, key=f"{self.label}-{run}-scene",
+                                       pure=False)
             futures = {client.submit(fn, shared, *a, key=f"{self.label}-{run}-{i}", pure=False): i
                        for i, a in tasks}
             for fut in as_completed(futures):
@@ -103,3 +111,8 @@ class DaskCluster(AbstractEngine):
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _the_payload(payload: Any) -> Any:
+    """The study's scene as a Dask task's result (:meth:`DaskCluster.map`)."""
+    return payload
