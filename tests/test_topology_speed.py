@@ -193,25 +193,28 @@ def test_whole_receivers_shared_give_the_general_topology(data_dir, monkeypatch)
 
 def test_shared_whole_labels_are_made_once_per_receiver(monkeypatch):
     """A second sun on the same prepared polygons relabels none of the receivers the first
-    one lit whole (and the first sun lit many whole)."""
-    import jaxshade.topology.prepared as prepared_mod
+    one lit whole (and the first sun lit many whole): counted by the labeller's own calls,
+    jobs whose lines are a receiver's own edges only."""
+    import jaxshade.topology.pipeline as pipeline_mod
 
     scene = site_scene_with_polygons(100, seed=2)
     polys = prepare_polygons(scene)
     made: list[str] = []
-    real = prepared_mod.label_parts
+    real = pipeline_mod.label_many
 
-    def counting(parts, lines, g, where):
-        made.append(where)
-        return real(parts, lines, g, where)
+    def counting(jobs):
+        own = {id(polys.receiver_lines(i)): i for i in range(polys.pd.n_polygons)}
+        made.extend(j.where for j in jobs if id(j.lines) in own)
+        return real(jobs)
 
-    monkeypatch.setattr(prepared_mod, "label_parts", counting)
+    monkeypatch.setattr(pipeline_mod, "label_many", counting)
     counts = []
     for d in ([0.3, -0.5, -0.8], [0.31, -0.5, -0.8]):
         sun = dataclasses.replace(scene, lights=(DirectionalLight(np.array(d), 1.0),))
-        before = len(made)
+        before, kept = len(made), polys.whole_labelled
         compute_shadows(sun, polygons=polys)
         counts.append(len(made) - before)
+        assert polys.whole_labelled - kept == counts[-1]  # each one kept for the next sun
     assert counts[0] > 10, counts  # a site under a sun: many receivers lit whole
     assert counts[1] <= 0.1 * counts[0], counts  # almost all of them are reused
 

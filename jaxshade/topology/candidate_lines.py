@@ -84,14 +84,19 @@ class LineSet:
         a = w @ u
         b = w @ v
         nrm = np.hypot(a, b)
-        ok = nrm > 1e-12 * np.linalg.norm(w, axis=1)
+        ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
+        if ok.all():  # the usual case: no copies, no filtering
+            self.abc.append(np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1))
+            self.seg.append(np.asarray(seg))
+            self.spec.extend(specs)
+            return
         if not np.any(ok):
             return
         nrm = np.where(ok, nrm, 1.0)
         abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
         self.abc.append(abc[ok])
         self.seg.append(np.asarray(seg)[ok])
-        self.spec.extend(s for s, k in zip(specs, ok, strict=True) if k)
+        self.spec.extend(s for s, k in zip(specs, ok.tolist(), strict=True) if k)
 
     def extend(self, *others: LineSet) -> None:
         """Append the lines of ``others``, in order."""

@@ -22,11 +22,13 @@ import shapely
 from jaxtyping import Float
 
 from .candidate_lines import LineSet, LineSpec
+from .ragged import ragged_index
 from .types import TopologyError
 
 # lines closer to parallel than this cannot make a corner (see _merge_collinear)
 PARALLEL = 1e-9
 THIN = 8.0  # drop output pieces (and holes) with area < THIN × grid × perimeter
+DENSE_PAIRS = 4096  # up to this many (edge, line) pairs, test them all (else an STRtree)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,43 +104,129 @@ def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
     return [out[k] for k in np.lexsort((cen[:, 1], cen[:, 0]))]
 
 
+def polygon_parts_many(geoms, gs) -> list[list[shapely.Polygon]]:
+    """``[polygon_parts(geom, g) for geom, g in zip(geoms, gs)]``, the same lists: the GEOS
+    calls made once for all geometries."""
+    gs = np.asarray(gs, dtype=np.float64)
+    out: list[list] = [[] for _ in range(gs.size)]
+    if gs.size == 0:
+        return out
+    parts, owner = shapely.get_parts(np.asarray(geoms, dtype=object), return_index=True)
+    ok = (shapely.get_type_id(parts) == shapely.GeometryType.POLYGON) & ~shapely.is_empty(parts)
+    parts, owner = parts[ok], owner[ok]
+    ok = ~(shapely.area(parts) < THIN * gs[owner] * shapely.length(parts))
+    parts, owner = parts[ok], owner[ok]
+    for k in np.flatnonzero(shapely.get_num_interior_rings(parts) > 0).tolist():
+        part, g = parts[k], gs[owner[k]]
+        holes = [r for r in part.interiors if shapely.Polygon(r).area >= THIN * g * r.length]
+        if len(holes) != len(part.interiors):
+            parts[k] = shapely.Polygon(part.exterior, holes)
+    if parts.size == 0:
+        return out
+    parts = shapely.orient_polygons(parts, exterior_cw=False)
+    cen = shapely.get_coordinates(shapely.centroid(parts))
+    order = np.lexsort((cen[:, 1], cen[:, 0], owner))  # polygon_parts' order, per geometry
+    for k in order.tolist():
+        out[owner[k]].append(parts[k])
+    return out
+
+
 def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: str):
     """Label every ring of every part.
 
     Returns a list (per part) of lists (per ring, outer first) of :class:`LabelledVertex`.
     """
-    if not parts:
-        return []
-    tol, short = 4.0 * g, 8.0 * g
-    abc, seg = lines.arrays()
-    if abc.shape[0] == 0:
-        raise TopologyError(f"{where}: output polygons but no candidate lines")
-    rings = []  # (part index, coords (m, 2))
-    for pi, part in enumerate(parts):
-        for r in (part.exterior, *part.interiors):
-            xy = np.asarray(r.coords)[:-1]
-            rings.append((pi, xy))
-    P = np.concatenate([xy for _, xy in rings])
-    Q = np.concatenate([np.roll(xy, -1, axis=0) for _, xy in rings])
-    tree = shapely.STRtree(shapely.linestrings(seg))
-    eg = shapely.linestrings(np.stack([P, Q], axis=1))
-    ei, li = tree.query(eg, predicate="dwithin", distance=2.0 * tol)
-    ok = _near(P[ei], abc[li], seg[li], tol) & _near(Q[ei], abc[li], seg[li], tol)
-    ei, li = ei[ok], li[ok]
+    return label_many([LabelJob(parts, lines, g, where)])[0]
+
+
+@dataclass(frozen=True, eq=False)
+class LabelJob:
+    """The arguments of one :func:`label_parts` call (for :func:`label_many`)."""
+
+    parts: list[shapely.Polygon]
+    lines: LineSet
+    g: float
+    where: str
+
+
+def label_many(jobs: list[LabelJob]) -> list[list]:
+    """:func:`label_parts` of every job, the same result for each as alone.
+
+    The array work (rings out of GEOS, the edge-line tests) is done once for all jobs: a
+    receiver's labelling is a few small polygons against a few dozen lines, where the cost of
+    a numpy call is its overhead, not its size. Only elementwise operations mix jobs, so a
+    job's labels do not depend on the jobs beside it.
+    """
+    out: list[list] = [[] for _ in jobs]
+    live = [j for j, job in enumerate(jobs) if job.parts]
+    if not live:
+        return out
+    arrs = [jobs[j].lines.arrays() for j in live]
+    for j, (abc, _) in zip(live, arrs, strict=True):
+        if abc.shape[0] == 0:
+            raise TopologyError(f"{jobs[j].where}: output polygons but no candidate lines")
+    n_parts = np.array([len(jobs[j].parts) for j in live])
+    parts = [p for j in live for p in jobs[j].parts]
+    # every ring of every part (outer first): one GEOS call; a ring's closing point repeats its
+    # first, so edge k of a ring runs from its point k to point k + 1 of the closed ring
+    rings_per_part = shapely.get_num_interior_rings(parts) + 1
+    coords, owner = shapely.get_coordinates(shapely.get_rings(parts), return_index=True)
+    closing = np.r_[owner[1:] != owner[:-1], True]
+    first = np.flatnonzero(~closing)
+    P, Q = coords[first], coords[first + 1]
+    ring_len = np.bincount(owner, minlength=owner[-1] + 1) - 1
+    ring_job = np.repeat(np.repeat(np.arange(len(live)), n_parts), rings_per_part)
+    edge_job = np.repeat(ring_job, ring_len)
+    n_e = np.bincount(edge_job, minlength=len(live))
+    n_l = np.array([a.shape[0] for a, _ in arrs])
+    l_off = np.r_[0, np.cumsum(n_l)]
+    e_off = np.r_[0, np.cumsum(n_e)]
+    abc = np.concatenate([a for a, _ in arrs])
+    seg = np.concatenate([sg for _, sg in arrs])
+    tol = 4.0 * np.array([jobs[j].g for j in live])
+    # (edge, line) pairs of each job: all of them where there are few (for the few lines of
+    # most receivers, cheaper than a tree; the same matches, as _near implies the tree's
+    # test), else those an STRtree of its segments finds within 2 tol
+    dense = n_e * n_l <= DENSE_PAIRS
+    de = np.flatnonzero(dense[edge_job])
+    li, _ = ragged_index(l_off[edge_job[de]], n_l[edge_job[de]])
+    eis, lis = [np.repeat(de, n_l[edge_job[de]])], [li]
+    for q in np.flatnonzero(~dense).tolist():
+        e0, l0 = e_off[q], l_off[q]
+        tree = shapely.STRtree(shapely.linestrings(arrs[q][1]))
+        eg = shapely.linestrings(np.stack([P[e0 : e_off[q + 1]], Q[e0 : e_off[q + 1]]], axis=1))
+        qe, ql = tree.query(eg, predicate="dwithin", distance=2.0 * tol[q])
+        eis.append(qe + e0)
+        lis.append(ql + l0)
+    ei, li = np.concatenate(eis), np.concatenate(lis)
+    ok = np.all(_near(np.stack([P[ei], Q[ei]]), abc[li], seg[li], tol[edge_job[ei]]), axis=0)
+    ei, li = ei[ok], li[ok] - l_off[edge_job[ei[ok]]]  # line indices local to their job
     match: list[list[int]] = [[] for _ in range(P.shape[0])]
     for e, ln in zip(ei.tolist(), li.tolist(), strict=True):
         match[e].append(ln)
     length = np.hypot(*(Q - P).T)
+    ring_start = np.r_[0, np.cumsum(ring_len)]
+    r_off = np.r_[0, np.cumsum(np.bincount(ring_job, minlength=len(live)))]
+    p_off = np.r_[0, np.cumsum(n_parts)]
+    for q, j in enumerate(live):
+        ring_part = np.repeat(np.arange(n_parts[q]), rings_per_part[p_off[q] : p_off[q + 1]])
+        out[j] = _label_job(jobs[j], abc[l_off[q] : l_off[q + 1]].tolist(), P, length, match,
+                            ring_start[r_off[q] : r_off[q + 1] + 1], ring_part.tolist())
+    return out
 
-    out: list[list] = [[] for _ in parts]
-    dropped = [False] * len(parts)
-    e0 = 0
-    for pi, xy in rings:
-        m = xy.shape[0]
-        sets = [frozenset(match[e0 + k]) for k in range(m)]
-        lens = length[e0 : e0 + m]
-        e0 += m
-        ring = _label_ring(xy, sets, lens, short, tol, abc, lines.spec, where)
+
+def _label_job(job: LabelJob, abc: list, P: np.ndarray, length: np.ndarray,
+               match: list[list[int]], ring_start: np.ndarray, ring_part: list[int]) -> list:
+    """One job's labelled parts from its rings' edges (rows ``ring_start[r]`` to
+    ``ring_start[r + 1]`` of ``P``, ``length`` and ``match``) and its lines ``abc``."""
+    g, specs, where = job.g, job.lines.spec, job.where
+    tol, short = 4.0 * g, 8.0 * g
+    out: list[list] = [[] for _ in job.parts]
+    dropped = [False] * len(job.parts)
+    for r, pi in enumerate(ring_part):
+        e0, e1 = int(ring_start[r]), int(ring_start[r + 1])
+        sets = [frozenset(match[e]) for e in range(e0, e1)]
+        ring = _label_ring(P[e0:e1], sets, length[e0:e1], short, tol, abc, specs, where)
         if ring is None:
             # a ring that collapses under the grid: a whole part when it is the outer ring
             if not out[pi]:
@@ -146,7 +234,7 @@ def label_parts(parts: list[shapely.Polygon], lines: LineSet, g: float, where: s
             continue
         if not dropped[pi]:
             out[pi].append(ring)
-    return [[_canonical(r, lines.spec) for r in _merge_touching_rings(p, abc, g)]
+    return [[_canonical(r, specs) for r in _merge_touching_rings(p, abc, g)]
             for p, d in zip(out, dropped, strict=True) if p and not d]
 
 
@@ -227,21 +315,26 @@ def _splice(ra, rb, xa, xb, abc, g):
 
 
 def _near(p, abc, seg, tol):
-    dline = np.abs(abc[:, 0] * p[:, 0] + abc[:, 1] * p[:, 1] - abc[:, 2])
-    s0, s1 = seg[:, 0], seg[:, 1]
-    d = s1 - s0
-    dd = np.einsum("ij,ij->i", d, d)
-    t = np.clip(np.einsum("ij,ij->i", p - s0, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    dseg = np.hypot(*(p - s0 - t[:, None] * d).T)
+    """Whether points p (..., K, 2) are within ``tol`` of lines abc (K, 3) and ``2 tol`` of
+    their segments seg (K, 2, 2); (..., K) booleans."""
+    px, py = p[..., 0], p[..., 1]
+    dline = np.abs(abc[:, 0] * px + abc[:, 1] * py - abc[:, 2])
+    s0x, s0y = seg[:, 0, 0], seg[:, 0, 1]
+    dx, dy = seg[:, 1, 0] - s0x, seg[:, 1, 1] - s0y
+    dd = dx * dx + dy * dy
+    t = np.clip(((px - s0x) * dx + (py - s0y) * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    dseg = np.hypot(px - s0x - t * dx, py - s0y - t * dy)
     return (dline <= tol) & (dseg <= 2.0 * tol)
 
 
+# Lines are rows (a, b, c) of a list of Python floats below: the labeller reads them one at a
+# time, where indexing a numpy array costs more than the arithmetic.
 def _dist(abc_row, p) -> float:
     return abs(abc_row[0] * p[0] + abc_row[1] * p[1] - abc_row[2])
 
 
 def _sin(abc, x, y) -> float:
-    return abs(abc[x, 0] * abc[y, 1] - abc[x, 1] * abc[y, 0])
+    return abs(abc[x][0] * abc[y][1] - abc[x][1] * abc[y][0])
 
 
 def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
@@ -257,7 +350,7 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
     edge's shadow plane and the sight plane of the box's bottom edge; sight planes of collinear
     sub-edges of a subdivided face), and an edge must lie on a plane of both its vertices.
     """
-    m = xy.shape[0]
+    m = len(xy)
     # Pairs (runs[r-1], runs[r]) are tried in order r = 0, 1, ... (r = 0: the last and the
     # first run), and after a merge the scan starts again from r = 0. Whether a pair merges
     # depends on its two runs only, so the pairs before the merged run, unchanged, would fail
@@ -297,11 +390,16 @@ def _run_lines(cands, p0, p1, abc, tol) -> frozenset:
     return frozenset([min(sorted(cands), key=lambda x: max(_dist(abc[x], p0), _dist(abc[x], p1)))])
 
 
-def _meet(abc, x, y) -> np.ndarray:
+def _meet_xy(abc, x, y) -> tuple[float, float]:
     """Where lines x and y meet (2D); the caller ensures they are not parallel."""
     (a1, b1, c1), (a2, b2, c2) = abc[x], abc[y]
     det = a1 * b2 - a2 * b1
-    return np.array([(c1 * b2 - c2 * b1) / det, (a1 * c2 - a2 * c1) / det])
+    return (c1 * b2 - c2 * b1) / det, (a1 * c2 - a2 * c1) / det
+
+
+def _meet(abc, x, y) -> np.ndarray:
+    """:func:`_meet_xy` as an array (2,)."""
+    return np.array(_meet_xy(abc, x, y))
 
 
 # a merged vertex's lines must be at least this far from parallel (|sin|), else keep the run
@@ -322,10 +420,11 @@ def _collapse_concurrent(ring: list[RingVertex], abc, g: float) -> list[RingVert
     changed = True
     while changed and len(ring) > 3:
         changed = False
+        at = [_meet_xy(abc, *v.lines) for v in ring]
         for k in range(len(ring)):
             j = (k + 1) % len(ring)
             (p, _), (_, q) = ring[k].lines, ring[j].lines
-            if p == q or np.hypot(*(_meet(abc, *ring[k].lines) - _meet(abc, *ring[j].lines))) >= g:
+            if p == q or np.hypot(at[k][0] - at[j][0], at[k][1] - at[j][1]) >= g:
                 continue
             merged = _junction(abc, p, q, (ring[k], ring[j]), g)
             if merged.meeting is not Meeting.CORNER:
@@ -356,7 +455,7 @@ def _best_pair(sa: frozenset, sb: frozenset, abc) -> tuple[float, tuple[int, int
     """(|sin|, (a, b)): the best-conditioned pair of a line of ``sa`` and one of ``sb``;
     among pairs within 2x of the best, the first in creation order, so that a small parameter
     change does not flip the choice (stable signature)."""
-    pairs = [(abs(abc[a, 0] * abc[b, 1] - abc[a, 1] * abc[b, 0]), a, b)
+    pairs = [(abs(abc[a][0] * abc[b][1] - abc[a][1] * abc[b][0]), a, b)
              for a in sorted(sa) for b in sorted(sb)]
     top = max(p[0] for p in pairs)
     bs, ba, bb = min((p for p in pairs if p[0] >= 0.5 * top), key=lambda p: (p[1], p[2]))
@@ -385,7 +484,8 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
             break
     if start is None:
         return None  # all edges on one line: a degenerate sliver
-    runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy, abc, tol, short)
+    runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy.tolist(), abc, tol,
+                            short)
     if len(runs) < 3:
         return None
     ring = []

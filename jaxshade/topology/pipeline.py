@@ -19,13 +19,13 @@ from .broad_phase import eye_candidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
 from .coplanar import coplanar_below
-from .labels import label_parts, polygon_parts
+from .labels import LabelJob, label_many, polygon_parts, polygon_parts_many
 from .plane_table import PlaneTable
 from .polygon_data import PolyData, poly_data
 from .prepared import Polygons, prepare_polygons
 from .reused_shadows import ReusedLit, reuse_lit
-from .shadow_polygons import shadows_on
-from .snap import grid_of, subtract_on_grid
+from .shadow_polygons import shadows_on_many
+from .snap import grids_of, subtract_many, subtract_on_grid
 from .sources import Source, eye_source, light_sources, sides
 from .types import LIT, NEAR, VISIBLE, VISLIT, Topology
 from .workers import map_receivers
@@ -43,7 +43,7 @@ class LitRegion:
     region (MultiPolygon in its frame) and the candidate lines its shadows brought."""
 
     side: int
-    geom: shapely.MultiPolygon
+    geom: shapely.MultiPolygon | None  # None without a camera (nothing needs it)
     lines: LineSet
     whole: bool = False  # nothing is cast on the receiver: geom is all of it
 
@@ -63,6 +63,7 @@ class _Clipper:
     eye_side: np.ndarray | None
     eye_cands: list[np.ndarray] | None
     near: float
+    grids: np.ndarray  # per receiver: its snap grid (snap.grid_of)
 
     @property
     def pd(self) -> PolyData:
@@ -87,8 +88,9 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
         eye, near = eye_source(scene, pd)
         eye_side = sides(pd, eye)
         eye_cands = eye_candidates(pd, eye, near, eye_side)
+    grids = grids_of(shapely.bounds(np.asarray(pd.own2d, dtype=object)))
     return _Clipper(polys, tol_h, srcs, side, cands, reused, eye, eye_side, eye_cands,
-                    near)
+                    near, grids)
 
 
 def compute_topology(
@@ -142,7 +144,7 @@ def compute_topology(
     receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
                               dtype=np.int64)
     polygons.receiver_lines(0)  # every receiver's edge lines, made here once for all workers
-    frags = map_receivers(receiver_fragments, cl, pd.n_polygons, int(workers))
+    frags = map_receivers(receiver_block, cl, pd.n_polygons, int(workers))
     topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
     if base is None:
         return topo
@@ -164,44 +166,162 @@ def compute_view(scene: Scene, shadows: Topology, *, workers: int = 1) -> Topolo
 
 def receiver_fragments(cl: _Clipper, i: int) -> list[Fragment]:
     """Receiver i's fragments: LIT for every light, then (camera) VISIBLE and VISLIT."""
-    frags: list[Fragment] = []
-    g = grid_of(cl.pd.own2d[i].bounds)
-    lit = _lit_fragments(cl, i, g, frags)
+    return receiver_block(cl, i, i + 1)
+
+
+def receiver_block(cl: _Clipper, lo: int, hi: int) -> list[Fragment]:
+    """The fragments of receivers lo..hi-1 in order, as :func:`receiver_fragments` of each
+    gives them; their labels are made together (:func:`.labels.label_many`)."""
+    block = _Block(cl.polys)
+    shadows = _block_shadows(cl, lo, hi)
+    _block_lit_regions(cl, shadows)
+    for i in range(lo, hi):
+        g = float(cl.grids[i])
+        lit = _lit_fragments(cl, i, g, block, shadows)
+        if cl.eye is not None:
+            _camera_fragments(cl, i, g, lit, block, shadows)
+    return block.fragments()
+
+
+def _lit_side(cl: _Clipper, k: int, i: int) -> int:
+    """The side of receiver i's plane light k is on, 0 when the light does not light it."""
+    sgn = int(cl.side[k][i])
+    return 0 if sgn < 0 and not cl.pd.two_sided[i] else sgn
+
+
+def _block_shadows(cl: _Clipper, lo: int, hi: int) -> dict[tuple[int, int], tuple]:
+    """Per (receiver, source) the block needs — source k a light, -1 the eye — the shadows
+    (:func:`.shadow_polygons.shadows_on`), made for all receivers of a source at once."""
+    pd = cl.pd
+    out: dict[tuple[int, int], tuple] = {}
+    if cl.reused is None:
+        for k, src in enumerate(cl.srcs):
+            rows = [i for i in range(lo, hi) if _lit_side(cl, k, i) != 0]
+            got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i in rows], src,
+                                  [cl.cands[k][i] for i in rows], cl.tol_h)  # fmt: skip
+            out.update(((i, k), r) for i, r in zip(rows, got, strict=True))
     if cl.eye is not None:
-        _camera_fragments(cl, i, g, lit, frags)
-    return frags
+        rows = [i for i in range(lo, hi) if _seen(cl, i)]
+        got = shadows_on_many(pd, rows, [int(cl.eye_side[i]) for i in rows], cl.eye,
+                              [cl.eye_cands[i] for i in rows], cl.tol_h)  # fmt: skip
+        out.update(((i, -1), r) for i, r in zip(rows, got, strict=True))
+    return out
 
 
-def _lit_fragments(cl: _Clipper, i: int, g: float,
-                   frags: list[Fragment]) -> dict[int, LitRegion]:
-    """Append receiver i's LIT fragments of every light to ``frags``; per light that lights
+def _block_lit_regions(cl: _Clipper, shadows: dict[tuple[int, int], tuple]) -> None:
+    """Append to each light's entry in ``shadows`` (a receiver with a shadow of it) the
+    parts of the receiver less its shadows on its grid (:func:`.snap.subtract_on_grid`,
+    :func:`.labels.polygon_parts`), made for the whole block at once; and make the whole
+    parts of the receivers a light casts nothing on."""
+    keys = [key for key in shadows if key[1] >= 0 and shadows[key][0]]
+    grids = cl.grids[[i for i, _ in keys]]
+    regions = subtract_many([cl.pd.own2d[i] for i, _ in keys],
+                            [shadows[key][0] for key in keys], grids)
+    for key, parts in zip(keys, polygon_parts_many(regions, grids), strict=True):
+        shadows[key] = (*shadows[key], parts)
+    if SHARE_WHOLE:
+        cl.polys.prefetch_whole(sorted({i for (i, k), sh in shadows.items()
+                                        if k >= 0 and not sh[0]}), cl.grids)
+
+
+def _eye_depths(cl: _Clipper, i: int) -> np.ndarray:
+    """Receiver i's outer vertices' depths along the view direction."""
+    return (cl.pd.rings[i][0] - cl.eye.p) @ cl.eye.near_f
+
+
+def _seen(cl: _Clipper, i: int) -> bool:
+    """Whether the eye can see some of receiver i (its side, and not all behind the near
+    plane)."""
+    return int(cl.eye_side[i]) != 0 and not np.all(_eye_depths(cl, i) < cl.near)
+
+
+class _Block:
+    """A block of receivers' fragments waiting for their labels: the label jobs and, in
+    order, the fragments each job's labelled parts become.
+
+    A receiver lit or seen whole is one job for every light and the camera, and its labels
+    are kept on the :class:`~.prepared.Polygons` for later computations (sun studies)."""
+
+    def __init__(self, polys: Polygons) -> None:
+        self.polys = polys
+        self.jobs: list[LabelJob] = []
+        self.ready: dict[int, list] = {}  # job -> labelled parts known already
+        self.whole_job: dict[int, int] = {}  # receiver -> its whole job in this block
+        self.entries: list[tuple[int, int, int, float, int]] = []  # polygon, kind, light, g, job
+        self.reused: dict[int, list] = {}  # entry -> fragments given ready-made
+
+    def job(self, parts: list, lines: LineSet, g: float, where: str) -> int:
+        self.jobs.append(LabelJob(parts, lines, g, where))
+        return len(self.jobs) - 1
+
+    def whole(self, i: int, g: float, where: str) -> tuple[list, int]:
+        """(parts, job) of receiver i whole (:meth:`.prepared.Polygons.whole_parts`)."""
+        parts = self.polys.whole_parts(i, g)
+        got = self.whole_job.get(i)
+        if got is None:
+            got = self.job(parts, self.polys.receiver_lines(i), g, where)
+            known = self.polys.whole_labels(i, g)
+            if known is not None:
+                self.ready[got] = known
+            self.whole_job[i] = got
+        return parts, got
+
+    def add(self, i: int, kind: int, light: int, g: float, job: int) -> None:
+        self.entries.append((i, kind, light, g, job))
+
+    def add_ready(self, frags: list[Fragment]) -> None:
+        self.reused[len(self.entries)] = frags
+        self.entries.append((-1, -1, -1, 0.0, -1))
+
+    def fragments(self) -> list[Fragment]:
+        todo = [j for j in range(len(self.jobs)) if j not in self.ready]
+        labelled = dict(self.ready)
+        labelled.update(zip(todo, label_many([self.jobs[j] for j in todo]), strict=True))
+        for i, j in self.whole_job.items():
+            if j not in self.ready:
+                self.polys.keep_whole_labels(i, self.jobs[j].g, labelled[j])
+        out: list[Fragment] = []
+        for e, (i, kind, light, g, j) in enumerate(self.entries):
+            if j < 0:
+                out.extend(self.reused[e])
+            else:
+                out.extend(Fragment(i, kind, light, part, g) for part in labelled[j])
+        return out
+
+
+def _lit_fragments(cl: _Clipper, i: int, g: float, block: _Block,
+                   shadows: dict[tuple[int, int], tuple]) -> dict[int, LitRegion]:
+    """Add receiver i's LIT fragments of every light to ``block``; per light that lights
     some of it, its :class:`LitRegion`."""
     pd = cl.pd
     lit: dict[int, LitRegion] = {}
-    for k, src in enumerate(cl.srcs):
-        sgn = int(cl.side[k][i])
-        if sgn == 0 or (sgn < 0 and not pd.two_sided[i]):
+    for k in range(len(cl.srcs)):
+        sgn = _lit_side(cl, k, i)
+        if sgn == 0:
             continue
         if cl.reused is not None:
             got = cl.reused.get((i, k))
             if got is None:
                 continue
-            frags.extend(Fragment(i, LIT, k, part, g) for part in got.parts)
+            block.add_ready([Fragment(i, LIT, k, part, g) for part in got.parts])
             lit[k] = LitRegion(sgn, got.geom, got.lines)
             continue
-        polys, lines = shadows_on(pd, i, sgn, src, cl.cands[k][i], cl.tol_h)
+        polys, lines, *made = shadows[(i, k)]
         whole = SHARE_WHOLE and not polys
+        where = f"polygon {i}, light {k}"
         if whole:  # lit whole: its own edges are its only lines
-            parts, labelled = cl.polys.whole(i, g, f"polygon {i}, light {k}")
+            parts, job = block.whole(i, g, where)
             lines = LineSet()
         else:
-            parts = polygon_parts(subtract_on_grid(pd.own2d[i], polys, g), g)
-            labelled = (label_parts(parts, joined(cl.polys.receiver_lines(i), lines), g,
-                                    f"polygon {i}, light {k}") if parts else [])  # fmt: skip
+            parts = made[0] if made else polygon_parts(
+                subtract_on_grid(pd.own2d[i], polys, g), g)
+            job = block.job(parts, joined(cl.polys.receiver_lines(i), lines), g, where)
         if not parts:
             continue
-        frags.extend(Fragment(i, LIT, k, part, g) for part in labelled)
-        lit[k] = LitRegion(sgn, shapely.MultiPolygon(parts), lines, whole=whole)
+        block.add(i, LIT, k, g, job)
+        # the region itself only for the camera's VISLIT
+        geom = shapely.MultiPolygon(parts) if cl.eye is not None else None
+        lit[k] = LitRegion(sgn, geom, lines, whole=whole)
     return lit
 
 
@@ -231,31 +351,27 @@ def _near_clip(cl: _Clipper, i: int, z: np.ndarray):
 
 
 def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
-                      frags: list[Fragment]) -> None:
-    """Append receiver i's VISIBLE fragments, and VISLIT for every light in ``lit`` on the
-    eye's side of it, to ``frags``."""
-    pd, eye = cl.pd, cl.eye
+                      block: _Block, shadows: dict[tuple[int, int], tuple]) -> None:
+    """Add receiver i's VISIBLE fragments, and VISLIT for every light in ``lit`` on the
+    eye's side of it, to ``block``."""
+    pd = cl.pd
+    if not _seen(cl, i):
+        return
     sgn = int(cl.eye_side[i])
-    if sgn == 0:
-        return
-    z = (pd.rings[i][0] - eye.p) @ eye.near_f
-    if np.all(z < cl.near):
-        return
-    Rn, nlines = _near_clip(cl, i, z)
-    polys, slines = shadows_on(pd, i, sgn, eye, cl.eye_cands[i], cl.tol_h)
+    Rn, nlines = _near_clip(cl, i, _eye_depths(cl, i))
+    polys, slines = shadows[(i, -1)]
     # coincident polygons: the lower global index is the visible one (no z-fighting)
     cpolys, clines = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
     # seen whole (no near cut, nothing in front, no coincident polygon below)
     whole = SHARE_WHOLE and Rn is pd.own2d[i] and not polys and not cpolys
     if whole:
-        vparts, vlabelled = cl.polys.whole(i, g, f"polygon {i}, camera")
+        vparts, vjob = block.whole(i, g, f"polygon {i}, camera")
         vl = cl.polys.receiver_lines(i)
     else:
         vparts = polygon_parts(subtract_on_grid(Rn, polys + cpolys, g), g)
         vl = joined(cl.polys.receiver_lines(i), nlines, slines, clines)
-        vlabelled = label_parts(vparts, vl, g, f"polygon {i}, camera")
-    for part in vlabelled:
-        frags.append(Fragment(i, VISIBLE, -1, part, g))
+        vjob = block.job(vparts, vl, g, f"polygon {i}, camera")
+    block.add(i, VISIBLE, -1, g, vjob)
     if not vparts:
         return
     vgeom = shapely.MultiPolygon(vparts)
@@ -263,10 +379,9 @@ def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
         if lr.side != sgn:
             continue
         if whole and lr.whole:  # seen whole and lit whole
-            blabelled = vlabelled
+            bjob = vjob
         else:
             bparts = polygon_parts(shapely.intersection(vgeom, lr.geom, grid_size=g), g)
-            blabelled = label_parts(bparts, joined(vl, lr.lines), g,
-                                    f"polygon {i}, camera and light {k}")
-        for part in blabelled:
-            frags.append(Fragment(i, VISLIT, k, part, g))
+            bjob = block.job(bparts, joined(vl, lr.lines), g,
+                             f"polygon {i}, camera and light {k}")
+        block.add(i, VISLIT, k, g, bjob)

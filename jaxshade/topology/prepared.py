@@ -10,12 +10,13 @@ only the per-light work is repeated (issue 17).
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
 from ..scene import Scene
 from .candidate_lines import LineSet, own_edge_lines
-from .labels import label_parts, polygon_parts
+from .labels import polygon_parts, polygon_parts_many
 from .polygon_data import PolyData, poly_data
-from .snap import subtract_on_grid
+from .snap import on_grid_many, subtract_on_grid
 
 
 class Polygons:
@@ -28,7 +29,8 @@ class Polygons:
     def __init__(self, pd: PolyData) -> None:
         self.pd = pd
         self._lines: list[LineSet] | None = None
-        self._whole: list[tuple | None] = [None] * pd.n_polygons
+        self._whole: list[tuple | None] = [None] * pd.n_polygons  # (g, parts, labelled)
+        self.whole_labelled = 0  # receivers labelled whole (kept for reuse), for the tests
 
     def receiver_lines(self, i: int) -> LineSet:
         """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`);
@@ -37,17 +39,41 @@ class Polygons:
             self._lines = own_edge_lines(self.pd)
         return self._lines[i]
 
-    def whole(self, i: int, g: float, where: str) -> tuple[list, list]:
-        """(parts, labelled parts) of receiver i whole — nothing cast on it, nothing hides
-        it: R on its grid ``g``, labelled by its own edge lines. The same for every light,
-        the camera and every sun of a sun study, so made once (most receivers of a large
-        site are whole under a sun: half of the lit ones at 10,000 polygons)."""
+    def whole_parts(self, i: int, g: float) -> list:
+        """Receiver i whole — nothing cast on it, nothing hides it: R on its grid ``g`` as
+        parts (:func:`.labels.polygon_parts`). The same for every light, the camera and
+        every sun of a sun study, so made once (most receivers of a large site are whole
+        under a sun: half of the lit ones at 10,000 polygons); labelled by its own edge lines
+        (:meth:`whole_labels`)."""
         got = self._whole[i]
         if got is None or got[0] != g:
-            parts = polygon_parts(subtract_on_grid(self.pd.own2d[i], [], g), g)
-            got = (g, parts, label_parts(parts, self.receiver_lines(i), g, where))
+            got = (g, polygon_parts(subtract_on_grid(self.pd.own2d[i], [], g), g), None)
             self._whole[i] = got
-        return got[1], got[2]
+        return got[1]
+
+    def prefetch_whole(self, rows: list[int], grids: np.ndarray) -> None:
+        """Make :meth:`whole_parts` of receivers ``rows`` (grids ``grids[i]``) not made yet,
+        all at once: the same parts as one at a time."""
+        todo = [i for i in rows
+                if self._whole[i] is None or self._whole[i][0] != grids[i]]  # fmt: skip
+        if not todo:
+            return
+        g = np.asarray(grids, dtype=np.float64)[todo]
+        R = shapely.set_precision(on_grid_many([self.pd.own2d[i] for i in todo], g), g)
+        for i, gi, parts in zip(todo, g.tolist(), polygon_parts_many(R, g), strict=True):
+            self._whole[i] = (gi, parts, None)
+
+    def whole_labels(self, i: int, g: float) -> list | None:
+        """The labelled :meth:`whole_parts` of receiver i on grid ``g``, when made already."""
+        got = self._whole[i]
+        return got[2] if got is not None and got[0] == g else None
+
+    def keep_whole_labels(self, i: int, g: float, labelled: list) -> None:
+        """Keep the labels of receiver i's :meth:`whole_parts` (the clipper made them)."""
+        got = self._whole[i]
+        if got is not None and got[0] == g:
+            self._whole[i] = (g, got[1], labelled)
+            self.whole_labelled += 1
 
     def matches(self, scene: Scene) -> bool:
         """Whether these are ``scene``'s polygons (same vertices, rings, sidedness, order)."""

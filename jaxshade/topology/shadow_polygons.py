@@ -29,7 +29,7 @@ import shapely
 
 from .candidate_lines import LineSet, PolygonPlane, line_in_box, trace
 from .clip import clip_own_plane, clip_rect, frustum, halfplane_poly
-from .polygon_data import PolyData
+from .polygon_data import PolyData, cross
 from .project import (
     SLAB_DELTA,
     Projection,
@@ -68,6 +68,241 @@ def shadows_on(pd: PolyData, i: int, sgn: int, src: Source, cand: np.ndarray, to
     edge_shadow_lines(pd, rf, src, pr, used, True, lines)
     edge_shadow_lines(pd, rf, src, pr, np.asarray(boxed, dtype=np.int64), False, lines)
     return polys, lines
+
+
+def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
+                    cands: list[np.ndarray], tol_h: float) -> list[tuple[list, LineSet]]:
+    """:func:`shadows_on` of receivers ``rows`` (sides ``sgns``, candidates ``cands``), the
+    same result for each, bit for bit: the per-vertex and per-pair array work is done once
+    for all of them, only the dot products with a receiver's frame (BLAS, whose rounding
+    depends on the array's length) one receiver at a time, as :func:`shadows_on` does. A
+    receiver with a candidate on the precise path goes through :func:`shadows_on`.
+    """
+    out: list[tuple[list, LineSet] | None] = [None] * len(rows)
+    cl = [np.asarray(c)[np.asarray(c) != i] for c, i in zip(cands, rows, strict=True)]
+    todo = [q for q in range(len(rows)) if cl[q].size]
+    for q in range(len(rows)):
+        if not cl[q].size:
+            out[q] = ([], LineSet())
+    if not todo:
+        return out
+    rfs = [receiver_frame(pd, rows[q], sgns[q]) for q in todo]
+    occ = np.concatenate([cl[q] for q in todo])
+    n_pair = np.array([cl[q].size for q in todo])
+    pair_off = np.r_[0, np.cumsum(n_pair)]
+    counts = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
+    vidx, offs = ragged_index(pd.poly_vstart[occ], counts)
+    st = offs[:-1]
+    v_off = offs[pair_off]  # receiver r's vertices: v_off[r] : v_off[r + 1]
+    nv = np.diff(v_off)
+    c_v = np.repeat(np.array([rf.c for rf in rfs]), nv, axis=0)
+    P = pd.vert[vidx] - c_v
+    h = np.empty(P.shape[0])
+    xs, ys = np.empty(P.shape[0]), np.empty(P.shape[0])
+    for r, rf in enumerate(rfs):
+        a, b = v_off[r], v_off[r + 1]
+        h[a:b] = P[a:b].copy() @ rf.n
+    noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", P, P))
+    h = np.where(np.abs(h) <= noise, 0.0, h)  # as project.height
+    hmax = np.maximum.reduceat(h, st)
+    hmin = np.minimum.reduceat(h, st)
+    if src.point:
+        Lp = [src.p - rf.c for rf in rfs]
+        hL = np.array([float(lp @ rf.n) for lp, rf in zip(Lp, rfs, strict=True)])
+        hL_v, Lp_v = np.repeat(hL, nv), np.repeat(np.array(Lp), nv, axis=0)
+        den = hL_v - h
+        safe = den > SLAB_DELTA * hL_v
+        t = np.where(safe, hL_v / np.where(safe, den, 1.0), 0.0)
+        X = Lp_v + t[:, None] * (P - Lp_v)
+        bad = ~safe
+    else:
+        d = src.p
+        nd_v = np.repeat(np.array([float(rf.n @ d) for rf in rfs]), nv)
+        X = P - (h / nd_v)[:, None] * d
+        bad = np.zeros(h.shape, bool)
+    for r, rf in enumerate(rfs):
+        a, b = v_off[r], v_off[r + 1]
+        Xr = X[a:b].copy()
+        xs[a:b], ys[a:b] = Xr @ rf.u, Xr @ rf.v
+    big = np.repeat(np.array([rf.big for rf in rfs]), nv, axis=0)
+    bad |= (xs < big[:, 0]) | (xs > big[:, 2]) | (ys < big[:, 1]) | (ys > big[:, 3])
+    if src.near_f is not None:
+        for r in range(len(rfs)):
+            a, b = v_off[r], v_off[r + 1]
+            bad[a:b] |= (pd.vert[vidx[a:b]] - src.near_p0) @ src.near_f < 0
+    box = np.repeat(np.array([rf.box for rf in rfs]), n_pair, axis=0)
+    reach = (
+        (np.minimum.reduceat(xs, st) <= box[:, 2]) & (np.maximum.reduceat(xs, st) >= box[:, 0])
+        & (np.minimum.reduceat(ys, st) <= box[:, 3]) & (np.maximum.reduceat(ys, st) >= box[:, 1])
+    )
+    precise = np.maximum.reduceat(bad.astype(np.int8), st) > 0
+    keep = (hmax > tol_h) & (precise | reach)
+    straddle = hmin < -tol_h
+    pair_recv = np.repeat(np.arange(len(rfs)), n_pair)
+    exact = np.bincount(pair_recv[keep & precise], minlength=len(rfs)) > 0
+    xy = np.stack([xs, ys], axis=1)
+    fast = np.flatnonzero(keep & ~precise & ~exact[pair_recv])
+    geoms = _polygons_of(pd, occ[fast], xy, offs[fast], counts[fast])
+    lines = [LineSet() for _ in rfs]
+    # straddlers (rare): the half-plane in front of R and the occluder plane's trace, per
+    # receiver exactly as _fast_shadows does
+    srow = np.flatnonzero(straddle[fast])
+    if srow.size:
+        halves = _straddle_many(pd, rfs, pair_recv[fast[srow]], occ[fast[srow]], h, xy,
+                                offs, fast[srow], lines)
+        geoms[srow] = shapely.intersection(geoms[srow], halves)
+    # keep the union local: nothing outside the grown box can reach the receiver
+    f_off = np.searchsorted(pair_recv[fast], np.arange(len(rfs) + 1))
+    for r, rf in enumerate(rfs):
+        a, b = f_off[r], f_off[r + 1]
+        if b > a:
+            geoms[a:b] = clip_rect(geoms[a:b], rf.box)
+    alive = ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
+    used = fast[alive]
+    _edge_lines_many(pd, src, rfs, occ, used, pair_recv[used], xy, offs, lines)
+    kept = geoms[alive]
+    k_off = np.searchsorted(pair_recv[used], np.arange(len(rfs) + 1))
+    for r, q in enumerate(todo):
+        if exact[r]:
+            out[q] = shadows_on(pd, rows[q], sgns[q], src, cands[q], tol_h)
+        else:
+            out[q] = (kept[k_off[r] : k_off[r + 1]].tolist(), lines[r])
+    return out
+
+
+def _polygons_of(pd: PolyData, js: np.ndarray, xy: np.ndarray, offs: np.ndarray,
+                 counts: np.ndarray) -> np.ndarray:
+    """Polygons js's projected rings (points ``xy[offs[k] : offs[k] + counts[k]]``) as
+    shapely polygons (object array), as _fast_polygons makes them."""
+    geoms = np.empty(js.size, dtype=object)
+    simple = pd.poly_nrings[js] == 1
+    if np.any(simple):
+        sel, _ = ragged_index(offs[simple], counts[simple])
+        rings = shapely.linearrings(xy[sel], indices=np.repeat(np.arange(int(simple.sum())),
+                                                               counts[simple]))
+        geoms[simple] = shapely.polygons(rings)
+    for m in np.flatnonzero(~simple).tolist():
+        rr, pos = [], offs[m]
+        for ring in pd.rings[int(js[m])]:
+            rr.append(xy[pos : pos + ring.shape[0]])
+            pos += ring.shape[0]
+        geoms[m] = shapely.Polygon(rr[0], rr[1:])
+    return geoms
+
+
+def _straddle_many(pd: PolyData, rfs: list[ReceiverFrame], recv: np.ndarray, js: np.ndarray,
+                   h: np.ndarray, xy: np.ndarray, offs: np.ndarray, ks: np.ndarray,
+                   lines: list[LineSet]) -> np.ndarray:
+    """The fast path's straddlers (polygons js cutting the planes of receivers ``recv``,
+    pairs ks): the half-planes in front of R (object array of polygons), and their plane
+    traces added to each receiver's lines — as :func:`_fast_shadows` makes them, bit for
+    bit: :func:`.candidate_lines.trace`, :func:`.clip.halfplane_poly` and
+    :func:`.candidate_lines.line_in_box` in elementwise arithmetic, in the same order."""
+    c = np.array([rf.c for rf in rfs])[recv]
+    u, v = np.array([rf.u for rf in rfs])[recv], np.array([rf.v for rf in rfs])[recv]
+    w = pd.n[js]
+    rhs = np.einsum("ij,ij->i", w, pd.c[js] - c)
+    a0 = w[:, 0] * u[:, 0] + w[:, 1] * u[:, 1] + w[:, 2] * u[:, 2]  # float(w @ u), exactly
+    b0 = w[:, 0] * v[:, 0] + w[:, 1] * v[:, 1] + w[:, 2] * v[:, 2]
+    nrm = np.hypot(a0, b0)
+    okc = ~(nrm <= 1e-12 * np.sqrt(w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1] + w[:, 2] * w[:, 2]))
+    nrm = np.where(okc, nrm, 1.0)
+    a, b, r = a0 / nrm, b0 / nrm, rhs / nrm
+    # the highest vertex (first of the maxima) of each straddler says which side is in front
+    top = np.array([offs[k] + int(np.argmax(h[offs[k] : offs[k + 1]])) for k in ks.tolist()])
+    sg = np.where(a * xy[top, 0] + b * xy[top, 1] - r > 0, 1.0, -1.0)
+    big = np.array([rf.big for rf in rfs])[recv]
+    halves = _halfplanes_in_boxes(-sg * a, -sg * b, -sg * r, big)
+    halves[~okc] = shapely.Polygon()
+    box = np.array([rf.box for rf in rfs])[recv]
+    segs = _lines_in_boxes(a, b, r, box)
+    for q in np.unique(recv).tolist():
+        m = np.flatnonzero((recv == q) & okc)
+        if m.size:
+            rf = rfs[q]
+            lines[q].add(w[m], rhs[m], segs[m], [PolygonPlane(int(j)) for j in js[m]],
+                         rf.u, rf.v)
+    return halves
+
+
+def _halfplanes_in_boxes(a, b, c, box) -> np.ndarray:
+    """:func:`.clip.halfplane_poly` of each row: the part of box k where
+    a x + b y <= c (Sutherland–Hodgman on the rectangle), as an object array of polygons."""
+    x0, y0, x1, y1 = box.T
+    px = np.stack([x0, x1, x1, x0], axis=1)  # corners, counter-clockwise from (x0, y0)
+    py = np.stack([y0, y0, y1, y1], axis=1)
+    f = a[:, None] * px + b[:, None] * py - c[:, None]
+    qx, qy, fq = np.roll(px, -1, axis=1), np.roll(py, -1, axis=1), np.roll(f, -1, axis=1)
+    inside = f <= 0
+    cut = ((f < 0) & (0 < fq)) | ((fq < 0) & (0 < f))
+    t = f / np.where(cut, f - fq, 1.0)
+    ix, iy = px + t * (qx - px), py + t * (qy - py)
+    # candidates in order: corner k, then the crossing of edge k -> k + 1
+    cx = np.stack([px, ix], axis=2).reshape(-1, 8)
+    cy = np.stack([py, iy], axis=2).reshape(-1, 8)
+    keep = np.stack([inside, cut], axis=2).reshape(-1, 8)
+    n = keep.sum(axis=1)
+    out = np.empty(a.size, dtype=object)
+    good = n >= 3
+    out[~good] = shapely.Polygon()
+    if np.any(good):
+        sel = keep & good[:, None]
+        rings = shapely.linearrings(cx[sel], cy[sel],
+                                    indices=np.repeat(np.arange(int(good.sum())), n[good]))
+        out[good] = shapely.polygons(rings)
+    return out
+
+
+def _lines_in_boxes(a, b, c, box) -> np.ndarray:
+    """:func:`.candidate_lines.line_in_box` of each row: the segment (k, 2, 2) of line
+    a s + b t = c inside box k, degenerate at the foot of the origin where it misses."""
+    px, py = a * c, b * c
+    dx, dy = -b, a
+    t0 = np.full(a.shape, -np.inf)
+    t1 = np.full(a.shape, np.inf)
+    miss = np.zeros(a.shape, bool)
+    for pk, dk, lo, hi in ((px, dx, box[:, 0], box[:, 2]), (py, dy, box[:, 1], box[:, 3])):
+        flat = np.abs(dk) < 1e-300
+        miss |= flat & ((pk < lo) | (pk > hi))
+        dd = np.where(flat, 1.0, dk)
+        ta, tb = (lo - pk) / dd, (hi - pk) / dd
+        t0 = np.where(flat, t0, np.maximum(t0, np.minimum(ta, tb)))
+        t1 = np.where(flat, t1, np.minimum(t1, np.maximum(ta, tb)))
+    miss |= t0 > t1
+    t0, t1 = np.where(miss, 0.0, t0), np.where(miss, 0.0, t1)
+    p = np.stack([px, py], axis=1)
+    d = np.stack([dx, dy], axis=1)
+    return np.stack([p + t0[:, None] * d, p + t1[:, None] * d], axis=1)
+
+
+def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: np.ndarray,
+                     used: np.ndarray, recv: np.ndarray, xy: np.ndarray, offs: np.ndarray,
+                     lines: list[LineSet]) -> None:
+    """edge_shadow_lines (fast path: the projected edges as segments) of the pairs ``used``
+    (receivers ``recv``), added to each receiver's lines."""
+    if used.size == 0:
+        return
+    js = occ[used]
+    e0 = pd.poly_estart[js]
+    ne = pd.poly_estart[js + 1] - e0
+    eidx, _ = ragged_index(e0, ne)
+    ea, eb = pd.edge_a[eidx], pd.edge_b[eidx]
+    c_e = np.repeat(np.array([rf.c for rf in rfs])[recv], ne, axis=0)
+    A, B = pd.vert[ea] - c_e, pd.vert[eb] - c_e
+    if src.point:
+        Lp = np.repeat(src.p - np.array([rf.c for rf in rfs])[recv], ne, axis=0)
+        w = cross(A - Lp, B - Lp)
+    else:
+        w = cross(B - A, src.p)
+    rhs = np.einsum("ij,ij->i", w, A)
+    shift = np.repeat(offs[used] - pd.poly_vstart[js], ne)
+    seg = np.stack([xy[ea + shift], xy[eb + shift]], axis=1)
+    specs = src.edge_specs(eidx.tolist())
+    e_off = np.r_[0, np.cumsum(np.bincount(recv, weights=ne, minlength=len(rfs)))].astype(int)
+    for r in np.flatnonzero(np.diff(e_off)).tolist():
+        a, b = e_off[r], e_off[r + 1]
+        # fresh arrays, as edge_shadow_lines gives them (BLAS rounding may see the layout)
+        lines[r].add(w[a:b].copy(), rhs[a:b].copy(), seg[a:b], specs[a:b], rfs[r].u, rfs[r].v)
 
 
 def _fast_polygons(pd: PolyData, pr: Projection, fast: np.ndarray) -> np.ndarray:

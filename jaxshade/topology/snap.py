@@ -14,6 +14,12 @@ def grid_of(bounds) -> float:
     return float(2.0 ** (round(np.log2(d)) - GRID_BITS))
 
 
+def grids_of(bounds: np.ndarray) -> np.ndarray:
+    """:func:`grid_of` of each row of ``bounds`` (n, 4), one at a time (a vectorised log2
+    may round differently from the scalar one)."""
+    return np.array([grid_of(b) for b in np.asarray(bounds).tolist()], dtype=np.float64)
+
+
 def on_grid(geoms, g: float):
     """Geometries with every coordinate rounded to the grid g, repaired where that pinched them.
 
@@ -40,3 +46,42 @@ def subtract_on_grid(R, polys, g: float):
     if not polys:
         return shapely.set_precision(R, g)
     return shapely.difference(R, shapely.union_all(on_grid(polys, g)), grid_size=g)
+
+
+def on_grid_many(geoms, gs) -> np.ndarray:
+    """:func:`on_grid` of each geometry on its own grid ``gs[k]``, the same geometries (one
+    pass over all coordinates instead of one per receiver)."""
+    arr = np.array(geoms, dtype=object)  # a new array: set_coordinates replaces its items
+    if arr.size == 0:
+        return arr
+    xy, owner = shapely.get_coordinates(arr, return_index=True)
+    g = np.asarray(gs, dtype=np.float64)[owner][:, None]
+    arr = shapely.set_coordinates(arr, np.round(xy / g) * g)
+    bad = ~shapely.is_valid(arr)
+    if np.any(bad):
+        arr[bad] = shapely.make_valid(arr[bad])
+    return arr
+
+
+def subtract_many(Rs, polys: list[list], gs) -> list:
+    """``[subtract_on_grid(R, p, g) for R, p, g in zip(Rs, polys, gs)]``, the same results:
+    the rounding to the grids done once for all, the differences once per distinct grid
+    (each union is its own GEOS call)."""
+    gs = np.asarray(gs, dtype=np.float64)
+    n = len(Rs)
+    R = on_grid_many(Rs, gs)
+    counts = np.array([len(p) for p in polys], dtype=np.int64)
+    S = on_grid_many([x for p in polys for x in p], np.repeat(gs, counts))
+    off = np.r_[0, np.cumsum(counts)]
+    out = np.empty(n, dtype=object)
+    empty = counts == 0
+    if np.any(empty):
+        out[empty] = shapely.set_precision(R[empty], gs[empty])
+    full = np.flatnonzero(~empty)
+    U = np.empty(full.size, dtype=object)
+    for q, k in enumerate(full.tolist()):
+        U[q] = shapely.union_all(S[off[k] : off[k + 1]])
+    for g in np.unique(gs[full]).tolist():
+        m = gs[full] == g
+        out[full[m]] = shapely.difference(R[full[m]], U[m], grid_size=g)
+    return out.tolist()

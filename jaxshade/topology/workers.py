@@ -1,9 +1,10 @@
 """Receivers shared among worker processes: the clipper's one parallel loop.
 
 Every receiver's fragments depend only on the clipper's set-up (polygons, sources, candidate
-lists), never on another receiver's, so :func:`map_receivers` may compute them in any process
-and in any order; it returns them in receiver order, so the topology (planes interned in
-fragment order) is the same, bit for bit, for any number of workers.
+lists), never on another receiver's, so :func:`map_receivers` may compute them in any process,
+in any order and in blocks of any receivers; it returns them in receiver order, so the
+topology (planes interned in fragment order) is the same, bit for bit, for any number of
+workers.
 
 Processes start with ``fork`` where the platform has it and JAX is not imported (JAX's threads
 do not survive a fork), else ``spawn`` (the set-up is then pickled to each worker). The pool
@@ -25,6 +26,9 @@ CHUNKS_PER_WORKER = 8  # contiguous receiver ranges per worker (balances uneven 
 MIN_RECEIVERS_PER_CHUNK = 16
 AUTO_MIN_POLYGONS = 2000  # below this a pool's start-up costs more than it saves
 AUTO_MAX_WORKERS = 4
+# receivers per call of the block function: the clipper batches its array work over a block
+# (a block's result does not depend on which receivers share it)
+BLOCK = 256
 
 _STATE: dict[str, Any] = {}  # in a worker: the function and set-up of the current pool
 
@@ -34,8 +38,12 @@ def _init(fn: Callable, setup: Any) -> None:
 
 
 def _run(bounds: tuple[int, int]) -> list:
-    fn, setup = _STATE["fn"], _STATE["setup"]
-    return [f for i in range(*bounds) for f in fn(setup, i)]
+    return _blocks(_STATE["fn"], _STATE["setup"], *bounds)
+
+
+def _blocks(fn: Callable[[Any, int, int], list], setup: Any, lo: int, hi: int) -> list:
+    """``fn(setup, a, b)`` over lo..hi in blocks of at most :data:`BLOCK`, concatenated."""
+    return [f for a in range(lo, hi, BLOCK) for f in fn(setup, a, min(a + BLOCK, hi))]
 
 
 def _context():
@@ -65,8 +73,9 @@ def chunk_bounds(n: int, workers: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
-def map_receivers(fn: Callable[[Any, int], list], setup: Any, n: int, workers: int) -> list:
-    """``fn(setup, i)`` (a list) for every receiver i in 0..n, concatenated in receiver order.
+def map_receivers(fn: Callable[[Any, int, int], list], setup: Any, n: int, workers: int) -> list:
+    """``fn(setup, lo, hi)`` (the list for receivers lo..hi-1, in order) over blocks of at
+    most :data:`BLOCK` receivers covering 0..n, concatenated in receiver order.
 
     ``workers`` > 1 runs the ranges of :func:`chunk_bounds` in that many processes (``fn``
     must be a module-level function and ``setup`` picklable for ``spawn``); an exception in a
@@ -74,7 +83,7 @@ def map_receivers(fn: Callable[[Any, int], list], setup: Any, n: int, workers: i
     """
     bounds = chunk_bounds(n, workers)
     if workers <= 1 or len(bounds) < 2:
-        return [f for i in range(n) for f in fn(setup, i)]
+        return _blocks(fn, setup, 0, n)
     with ProcessPoolExecutor(min(workers, len(bounds)), mp_context=_context(),
                              initializer=_init, initargs=(fn, setup)) as ex:
         parts = list(ex.map(_run, bounds))

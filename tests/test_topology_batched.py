@@ -1,0 +1,129 @@
+"""The clipper's batched stages equal their one-receiver forms, bit for bit.
+
+The clipper works on blocks of receivers (``workers.BLOCK``): shadows of every receiver of a
+block under one source at once (``shadows_on_many``), the lit regions' snap-rounded
+differences (``subtract_many``) and parts (``polygon_parts_many``), the whole receivers'
+parts (``Polygons.prefetch_whole``) and the labels of the whole block (``label_many``).
+Each is compared here with the one-receiver function it replaces (kept as the reference and
+the fallback), on the data scenes, a generated site and fuzz scenes (piercing occluders,
+holes); and whole topologies computed in blocks of 1, 7 and 256 receivers are the same.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from test_topology_speed import _fuzz_scenes, _scenes, assert_same_topology
+
+from jaxshade.generators import site_scene_with_polygons
+from jaxshade.topology import compute_topology
+from jaxshade.topology import pipeline as pipeline_mod
+from jaxshade.topology import workers as workers_mod
+from jaxshade.topology.candidate_lines import joined
+from jaxshade.topology.labels import LabelJob, label_many, polygon_parts, polygon_parts_many
+from jaxshade.topology.prepared import prepare_polygons
+from jaxshade.topology.shadow_polygons import shadows_on, shadows_on_many
+from jaxshade.topology.snap import grid_of, grids_of, on_grid, on_grid_many, subtract_many
+from jaxshade.topology.snap import subtract_on_grid
+
+
+def _cases(data_dir):
+    scenes = [s for _, s in _scenes(data_dir)] + _fuzz_scenes(6, seed=11)
+    return scenes + [site_scene_with_polygons(300, seed=3)]
+
+
+def _same_geoms(a, b) -> bool:
+    return len(a) == len(b) and all(shapely.to_wkb(x) == shapely.to_wkb(y)
+                                    for x, y in zip(a, b, strict=True))
+
+
+def _same_lines(a, b) -> bool:
+    return (a.spec == b.spec
+            and all(np.array_equal(x, y) for x, y in zip(a.arrays(), b.arrays(), strict=True)))
+
+
+def _sources(cl):
+    """(source, sides, candidates) of every light and the eye."""
+    out = [(s, cl.side[k], cl.cands[k]) for k, s in enumerate(cl.srcs)]
+    return out + [(cl.eye, cl.eye_side, cl.eye_cands)]
+
+
+@pytest.fixture(scope="module")
+def clippers(data_dir):
+    out = []
+    for s in _cases(data_dir):
+        polys = prepare_polygons(s)
+        out.append(pipeline_mod._clipper(s, polys, True, None))
+    return out
+
+
+def test_shadows_of_a_block_are_each_receivers_shadows(clippers):
+    """Polygons (WKB) and candidate lines (arrays, specs, order) of every receiver under
+    every light and the eye, in blocks of 13 receivers: those of ``shadows_on`` alone."""
+    checked = 0
+    for cl in clippers:
+        pd = cl.pd
+        for src, side, cands in _sources(cl):
+            rows = [i for i in range(pd.n_polygons) if side[i] != 0]
+            for lo in range(0, len(rows), 13):
+                rr = rows[lo : lo + 13]
+                got = shadows_on_many(pd, rr, [int(side[i]) for i in rr], src,
+                                      [cands[i] for i in rr], cl.tol_h)  # fmt: skip
+                for i, (polys, lines) in zip(rr, got, strict=True):
+                    want = shadows_on(pd, i, int(side[i]), src, cands[i], cl.tol_h)
+                    assert _same_geoms(polys, want[0]) and _same_lines(lines, want[1]), i
+                    checked += bool(want[0])
+    assert checked > 500  # most of them cast something
+
+
+def test_batched_differences_parts_and_labels_are_one_receivers(clippers):
+    """For every lit receiver with shadows: R - U shadows on its grid, its parts and its
+    labels, made for all receivers of a scene at once, equal those made one at a time."""
+    for cl in clippers:
+        pd = cl.pd
+        rows, polys, lines = [], [], []
+        for k, src in enumerate(cl.srcs):
+            for i in range(pd.n_polygons):
+                if cl.side[k][i] > 0:
+                    p, ln = shadows_on(pd, i, int(cl.side[k][i]), src, cl.cands[k][i], cl.tol_h)
+                    rows.append(i)
+                    polys.append(p)
+                    lines.append(joined(cl.polys.receiver_lines(i), ln))
+        g = np.array([grid_of(pd.own2d[i].bounds) for i in rows])
+        own = [pd.own2d[i] for i in rows]
+        regions = subtract_many(own, polys, g)
+        one = [subtract_on_grid(r, p, gi) for r, p, gi in zip(own, polys, g, strict=True)]
+        assert _same_geoms(regions, one)
+        parts = polygon_parts_many(regions, g)
+        assert all(_same_geoms(a, polygon_parts(r, gi))
+                   for a, r, gi in zip(parts, one, g, strict=True))
+        jobs = [LabelJob(p, ln, gi, f"receiver {i}")
+                for p, ln, gi, i in zip(parts, lines, g, rows, strict=True)]
+        together = label_many(jobs)
+        for job, lab in zip(jobs, together, strict=True):
+            alone = label_many([job])[0]
+            assert [[[(v.planes, v.position.tolist(), v.sin) for v in r] for r in p]
+                    for p in lab] == [[[(v.planes, v.position.tolist(), v.sin) for v in r]
+                                       for r in p] for p in alone], job.where
+
+
+def test_batched_grids_and_rounding_are_one_geometrys(clippers):
+    for cl in clippers:
+        pd = cl.pd
+        b = shapely.bounds(np.asarray(pd.own2d, dtype=object))
+        g = grids_of(b)
+        assert g.tolist() == [grid_of(r.bounds) for r in pd.own2d]
+        assert _same_geoms(on_grid_many(pd.own2d, g),
+                           [on_grid([r], gi)[0] for r, gi in zip(pd.own2d, g, strict=True)])
+
+
+@pytest.mark.parametrize("camera", [False, True])
+def test_topology_does_not_depend_on_the_block_size(data_dir, monkeypatch, camera):
+    """Blocks of 1 receiver (the one-receiver clipper), 7 and 256: the same topology."""
+    scenes = [s for _, s in _scenes(data_dir)][:6] + [site_scene_with_polygons(300, seed=3)]
+    want = [compute_topology(s, camera=camera) for s in scenes]
+    for size in (1, 7):
+        monkeypatch.setattr(workers_mod, "BLOCK", size)
+        for s, w in zip(scenes, want, strict=True):
+            assert_same_topology(compute_topology(s, camera=camera), w)
