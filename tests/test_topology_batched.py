@@ -127,3 +127,42 @@ def test_topology_does_not_depend_on_the_block_size(data_dir, monkeypatch, camer
         monkeypatch.setattr(workers_mod, "BLOCK", size)
         for s, w in zip(scenes, want, strict=True):
             assert_same_topology(compute_topology(s, camera=camera), w)
+
+
+def test_batched_plane_rows_and_interning_are_one_at_a_times(clippers):
+    """Every spec of a topology's fragments interned together (``intern_many``) gives the
+    table and indices of interning them one by one."""
+    from jaxshade.topology.plane_table import PlaneTable, plane_row, plane_rows
+
+    for cl in clippers[-3:]:
+        frags = pipeline_mod.receiver_block(cl, 0, cl.pd.n_polygons)
+        specs = [s for f in frags for r in f.rings for v in r for s in v.planes]
+        assert plane_rows(specs, cl.pd) == [plane_row(s, cl.pd) for s in specs]
+        one, many = PlaneTable(cl.pd), PlaneTable(cl.pd)
+        assert [one.intern(s) for s in specs] == many.intern_many(specs)
+        assert one.rows == many.rows and one.obj == many.obj and one.specs == many.specs
+
+
+def test_coplanar_candidates_keep_every_coincident_polygon():
+    """The batched coplanar filter keeps what coplanar_below keeps: two coincident floors
+    and a wall, the upper floor hiding nothing of the lower but itself hidden there."""
+    from builders import make_scene, quad
+
+    from jaxshade.topology.coplanar import coplanar_below, coplanar_candidates
+
+    a = quad((0, 0, 0), (4, 0, 0), (0, 4, 0))
+    b = quad((1, 1, 0), (4, 0, 0), (0, 4, 0))  # coplanar, overlapping a
+    c = quad((0, 0, 1e-3), (4, 0, 0), (0, 4, 0))  # parallel, off the plane
+    scene = make_scene([[a], [b], [c]], [("point", (0.3, 0.2, 4.0), 9.0)], eye=(2, -6, 5),
+                       target=(2, 2, 0))
+    polys = prepare_polygons(scene)
+    cl = pipeline_mod._clipper(scene, polys, True, None)
+    pd = polys.pd
+    rows = list(range(pd.n_polygons))
+    kept = coplanar_candidates(pd, rows, [np.arange(pd.n_polygons)] * len(rows), cl.tol_h)
+    assert 0 in kept[1].tolist() and 2 not in kept[1].tolist() + kept[0].tolist()
+    for i in rows:
+        full = coplanar_below(pd, i, np.arange(pd.n_polygons), cl.tol_h)
+        cut = coplanar_below(pd, i, kept[i], cl.tol_h)
+        assert _same_geoms(full[0], cut[0]) and _same_lines(full[1], cut[1])
+    assert len(coplanar_below(pd, 1, kept[1], cl.tol_h)[0]) == 1

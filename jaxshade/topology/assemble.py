@@ -35,28 +35,33 @@ def assemble(scene: Scene, pd: PolyData, planes: PlaneTable, receiver_plane: np.
              frags: list[Fragment], near: float) -> Topology:
     """Intern every vertex's planes, recompute and check the vertices, build the Topology."""
     fpoly, fkind, flight, frs, rs = [], [], [], [0], [0]
-    vp, snapped, grid, sins = [], [], [], []
+    specs, owner, xys, given, grid, sins = [], [], [], {}, [], []
     for fr in frags:
         i = fr.polygon
         fpoly.append(i)
         fkind.append(fr.kind)
         flight.append(fr.light)
-        c, u, v = pd.c[i], pd.u[i], pd.v[i]
         for ring in fr.rings:
             for vert in ring:
-                sp, sq = vert.planes
-                xy = vert.position
-                vp.append((receiver_plane[i], planes.intern(sp), planes.intern(sq)))
+                specs.extend(vert.planes)
                 # a reused LIT vertex carries its 3D snapped point (no round trip through 2D)
-                snapped.append(vert.snapped if vert.snapped is not None
-                               else c + xy[0] * u + xy[1] * v)
+                if vert.snapped is not None:
+                    given[len(owner)] = vert.snapped
+                owner.append(i)
+                xys.append(vert.position)
                 grid.append(fr.grid)
                 sins.append(vert.sin)
             rs.append(rs[-1] + len(ring))
         frs.append(frs[-1] + len(fr.rings))
+    owner = np.asarray(owner, dtype=np.int64)
+    xy = np.asarray(xys, dtype=np.float64).reshape(-1, 2)
+    snapped = pd.c[owner] + xy[:, :1] * pd.u[owner] + xy[:, 1:] * pd.v[owner]
+    for k, p in given.items():
+        snapped[k] = p
+    # interned in vertex order, each vertex's two planes in order, as one at a time
+    pq = np.asarray(planes.intern_many(specs), dtype=np.int64).reshape(-1, 2)
     table = planes.table()
-    vp = np.asarray(vp, dtype=np.int64).reshape(-1, 3)
-    snapped = np.asarray(snapped, dtype=np.float64).reshape(-1, 3)
+    vp = np.column_stack([np.asarray(receiver_plane, dtype=np.int64)[owner], pq]).reshape(-1, 3)
     grid = np.asarray(grid, dtype=np.float64)
     origin = pd.bbox_center
     m, q = plane_equations(table, scene, origin=origin)

@@ -14,7 +14,7 @@ import shapely
 
 from .clip import grown_box
 from .polygon_data import PolyData, frame_of
-from .ragged import ragged_index
+from .ragged import ragged_index, sorted_unique
 from .sources import Source
 
 
@@ -220,7 +220,7 @@ def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> 
     inside = ((lo[ti, 0] <= qhi[qi, 0]) & (hi[ti, 0] >= qlo[qi, 0])
               & (lo[ti, 1] <= qhi[qi, 1]) & (hi[ti, 1] >= qlo[qi, 1])
               & (lo[ti, 2] <= qhi[qi, 2]) & (hi[ti, 2] >= qlo[qi, 2]) & (side[ti] != 0))
-    key = np.unique(qi[inside] * N + ti[inside])
+    key = sorted_unique(qi[inside] * N + ti[inside])
     qi, ti = key // N, key % N
     everything = tree.query(shapely.box(*(np.r_[lo.min(0)[:2], hi.max(0)[:2]]
                                           + np.array([-1.0, -1.0, 1.0, 1.0]))))

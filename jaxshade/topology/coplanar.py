@@ -7,6 +7,7 @@ import shapely
 
 from .candidate_lines import LineSet, edge_plane_lines
 from .polygon_data import PolyData
+from .ragged import ragged_index
 
 
 def coplanar_below(pd: PolyData, i: int, cand: np.ndarray, tol_h: float):
@@ -44,3 +45,34 @@ def coplanar_below(pd: PolyData, i: int, cand: np.ndarray, tol_h: float):
         polys.append(fp)
         edge_plane_lines(pd, j, i, lines)
     return polys, lines
+
+
+def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
+                        tol_h: float) -> list[np.ndarray]:
+    """Per receiver of ``rows``, the candidates that :func:`coplanar_below` may keep, in
+    their order: lower index, (nearly) parallel, every vertex within ``tol_h`` of its plane.
+
+    Conservative, so ``coplanar_below(pd, i, kept, tol_h)`` is ``coplanar_below(pd, i,
+    cand, tol_h)``: the batched normal and height tests here round differently from
+    coplanar_below's own, so a candidate is dropped only when it fails them by a margin far
+    above that rounding (1e-12 in the cosine, 1e-12 × the scene diagonal in height); the
+    others are decided there. On a site, most of a receiver's parallel candidates are other
+    buildings' walls, metres off its plane.
+    """
+    cl = [np.asarray(c)[np.asarray(c) < i] for c, i in zip(cands, rows, strict=True)]
+    n_pair = np.array([c.size for c in cl], dtype=np.int64)
+    if n_pair.sum() == 0:
+        return cl
+    recv = np.repeat(np.asarray(rows, dtype=np.int64), n_pair)
+    occ = np.concatenate(cl)
+    cos = np.abs(np.einsum("ij,ij->i", pd.n[occ], pd.n[recv]))
+    near = cos > 1.0 - 1e-9 - 1e-12
+    nv = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
+    sel = np.flatnonzero(near)
+    if sel.size:
+        vidx, offs = ragged_index(pd.poly_vstart[occ[sel]], nv[sel])
+        owner = np.repeat(recv[sel], nv[sel])
+        h = np.abs(np.einsum("ij,ij->i", pd.vert[vidx] - pd.c[owner], pd.n[owner]))
+        near[sel] = np.maximum.reduceat(h, offs[:-1]) <= tol_h + 1e-12 * pd.diag
+    off = np.r_[0, np.cumsum(n_pair)]
+    return [occ[a:b][near[a:b]] for a, b in zip(off[:-1], off[1:], strict=True)]

@@ -18,7 +18,7 @@ from .assemble import Fragment, assemble
 from .broad_phase import eye_candidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
-from .coplanar import coplanar_below
+from .coplanar import coplanar_below, coplanar_candidates
 from .labels import LabelJob, label_many, polygon_parts, polygon_parts_many
 from .plane_table import PlaneTable
 from .polygon_data import PolyData, poly_data
@@ -173,14 +173,59 @@ def receiver_block(cl: _Clipper, lo: int, hi: int) -> list[Fragment]:
     """The fragments of receivers lo..hi-1 in order, as :func:`receiver_fragments` of each
     gives them; their labels are made together (:func:`.labels.label_many`)."""
     block = _Block(cl.polys)
-    shadows = _block_shadows(cl, lo, hi)
+    depth = {} if cl.eye is None else {i: _eye_depths(cl, i) for i in range(lo, hi)
+                                       if int(cl.eye_side[i]) != 0}  # fmt: skip
+    seen_rows = [i for i, z in depth.items() if not np.all(z < cl.near)]
+    shadows = _block_shadows(cl, lo, hi, seen_rows)
     _block_lit_regions(cl, shadows)
+    seen = _block_visible(cl, seen_rows, depth, shadows)
     for i in range(lo, hi):
         g = float(cl.grids[i])
         lit = _lit_fragments(cl, i, g, block, shadows)
-        if cl.eye is not None:
-            _camera_fragments(cl, i, g, lit, block, shadows)
+        if i in seen:
+            _camera_fragments(cl, i, g, lit, block, seen[i])
     return block.fragments()
+
+
+@dataclass(frozen=True, eq=False)
+class _Visible:
+    """What the eye sees of a receiver: the side of its plane the eye is on, whether it is
+    seen whole, the VISIBLE parts (whole: :meth:`.prepared.Polygons.whole_parts`) and their
+    candidate lines."""
+
+    side: int
+    whole: bool
+    parts: list
+    lines: LineSet
+
+
+def _block_visible(cl: _Clipper, rows: list[int], depth: dict[int, np.ndarray],
+                   shadows: dict[tuple[int, int], tuple]) -> dict[int, _Visible]:
+    """The :class:`_Visible` of each receiver of ``rows`` (those the eye may see), the
+    differences and parts of all of them made at once."""
+    pd = cl.pd
+    cop = coplanar_candidates(pd, rows, [cl.eye_cands[i] for i in rows], cl.tol_h)
+    out: dict[int, _Visible] = {}
+    todo = []  # (receiver, near-clipped region, what hides it, lines)
+    for i, cc in zip(rows, cop, strict=True):
+        Rn, nlines = _near_clip(cl, i, depth[i])
+        polys, slines = shadows[(i, -1)]
+        # coincident polygons: the lower global index is the visible one (no z-fighting)
+        cpolys, clines = coplanar_below(pd, i, cc, cl.tol_h) if cc.size else ([], LineSet())
+        # seen whole (no near cut, nothing in front, no coincident polygon below)
+        if SHARE_WHOLE and Rn is pd.own2d[i] and not polys and not cpolys:
+            out[i] = _Visible(int(cl.eye_side[i]), True, [], cl.polys.receiver_lines(i))
+        else:
+            todo.append((i, Rn, polys + cpolys,
+                         joined(cl.polys.receiver_lines(i), nlines, slines, clines)))
+    whole = sorted(i for i, v in out.items() if v.whole)
+    if whole:
+        cl.polys.prefetch_whole(whole, cl.grids)
+    grids = cl.grids[[t[0] for t in todo]]
+    regions = subtract_many([t[1] for t in todo], [t[2] for t in todo], grids)
+    for (i, _, _, vl), parts in zip(todo, polygon_parts_many(regions, grids), strict=True):
+        out[i] = _Visible(int(cl.eye_side[i]), False, parts, vl)
+    return out
 
 
 def _lit_side(cl: _Clipper, k: int, i: int) -> int:
@@ -189,9 +234,11 @@ def _lit_side(cl: _Clipper, k: int, i: int) -> int:
     return 0 if sgn < 0 and not cl.pd.two_sided[i] else sgn
 
 
-def _block_shadows(cl: _Clipper, lo: int, hi: int) -> dict[tuple[int, int], tuple]:
-    """Per (receiver, source) the block needs — source k a light, -1 the eye — the shadows
-    (:func:`.shadow_polygons.shadows_on`), made for all receivers of a source at once."""
+def _block_shadows(cl: _Clipper, lo: int, hi: int,
+                   seen: list[int]) -> dict[tuple[int, int], tuple]:
+    """Per (receiver, source) the block needs — source k a light, -1 the eye (for the
+    receivers ``seen``) — the shadows (:func:`.shadow_polygons.shadows_on`), made for all
+    receivers of a source at once."""
     pd = cl.pd
     out: dict[tuple[int, int], tuple] = {}
     if cl.reused is None:
@@ -201,10 +248,9 @@ def _block_shadows(cl: _Clipper, lo: int, hi: int) -> dict[tuple[int, int], tupl
                                   [cl.cands[k][i] for i in rows], cl.tol_h)  # fmt: skip
             out.update(((i, k), r) for i, r in zip(rows, got, strict=True))
     if cl.eye is not None:
-        rows = [i for i in range(lo, hi) if _seen(cl, i)]
-        got = shadows_on_many(pd, rows, [int(cl.eye_side[i]) for i in rows], cl.eye,
-                              [cl.eye_cands[i] for i in rows], cl.tol_h)  # fmt: skip
-        out.update(((i, -1), r) for i, r in zip(rows, got, strict=True))
+        got = shadows_on_many(pd, seen, [int(cl.eye_side[i]) for i in seen], cl.eye,
+                              [cl.eye_cands[i] for i in seen], cl.tol_h)  # fmt: skip
+        out.update(((i, -1), r) for i, r in zip(seen, got, strict=True))
     return out
 
 
@@ -227,12 +273,6 @@ def _block_lit_regions(cl: _Clipper, shadows: dict[tuple[int, int], tuple]) -> N
 def _eye_depths(cl: _Clipper, i: int) -> np.ndarray:
     """Receiver i's outer vertices' depths along the view direction."""
     return (cl.pd.rings[i][0] - cl.eye.p) @ cl.eye.near_f
-
-
-def _seen(cl: _Clipper, i: int) -> bool:
-    """Whether the eye can see some of receiver i (its side, and not all behind the near
-    plane)."""
-    return int(cl.eye_side[i]) != 0 and not np.all(_eye_depths(cl, i) < cl.near)
 
 
 class _Block:
@@ -351,37 +391,25 @@ def _near_clip(cl: _Clipper, i: int, z: np.ndarray):
 
 
 def _camera_fragments(cl: _Clipper, i: int, g: float, lit: dict[int, LitRegion],
-                      block: _Block, shadows: dict[tuple[int, int], tuple]) -> None:
-    """Add receiver i's VISIBLE fragments, and VISLIT for every light in ``lit`` on the
-    eye's side of it, to ``block``."""
-    pd = cl.pd
-    if not _seen(cl, i):
-        return
-    sgn = int(cl.eye_side[i])
-    Rn, nlines = _near_clip(cl, i, _eye_depths(cl, i))
-    polys, slines = shadows[(i, -1)]
-    # coincident polygons: the lower global index is the visible one (no z-fighting)
-    cpolys, clines = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
-    # seen whole (no near cut, nothing in front, no coincident polygon below)
-    whole = SHARE_WHOLE and Rn is pd.own2d[i] and not polys and not cpolys
-    if whole:
+                      block: _Block, seen: _Visible) -> None:
+    """Add receiver i's VISIBLE fragments (``seen``), and VISLIT for every light in ``lit``
+    on the eye's side of it, to ``block``."""
+    if seen.whole:
         vparts, vjob = block.whole(i, g, f"polygon {i}, camera")
-        vl = cl.polys.receiver_lines(i)
     else:
-        vparts = polygon_parts(subtract_on_grid(Rn, polys + cpolys, g), g)
-        vl = joined(cl.polys.receiver_lines(i), nlines, slines, clines)
-        vjob = block.job(vparts, vl, g, f"polygon {i}, camera")
+        vparts = seen.parts
+        vjob = block.job(vparts, seen.lines, g, f"polygon {i}, camera")
     block.add(i, VISIBLE, -1, g, vjob)
     if not vparts:
         return
     vgeom = shapely.MultiPolygon(vparts)
     for k, lr in lit.items():
-        if lr.side != sgn:
+        if lr.side != seen.side:
             continue
-        if whole and lr.whole:  # seen whole and lit whole
+        if seen.whole and lr.whole:  # seen whole and lit whole
             bjob = vjob
         else:
             bparts = polygon_parts(shapely.intersection(vgeom, lr.geom, grid_size=g), g)
-            bjob = block.job(bparts, joined(vl, lr.lines), g,
+            bjob = block.job(bparts, joined(seen.lines, lr.lines), g,
                              f"polygon {i}, camera and light {k}")
         block.add(i, VISLIT, k, g, bjob)

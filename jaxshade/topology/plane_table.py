@@ -41,6 +41,33 @@ def plane_row(spec: LineSpec, pd: PolyData) -> RawPlane:
     raise TypeError(f"not a line spec: {spec!r}")
 
 
+def plane_rows(specs: list[LineSpec], pd: PolyData) -> list[RawPlane]:
+    """``[plane_row(s, pd) for s in specs]``, the same rows: the edge planes' normals made
+    for all edge specs at once (the cross product is elementwise; each offset is still the
+    one-plane dot product)."""
+    out: list[RawPlane | None] = [None] * len(specs)
+    edge = [k for k, s in enumerate(specs) if isinstance(s, EdgePlane)]
+    if edge:
+        e = np.array([specs[k].edge for k in edge], dtype=np.int64)
+        r = np.array([specs[k].receiver for k in edge], dtype=np.int64)
+        a, b = pd.vert[pd.edge_a[e]], pd.vert[pd.edge_b[e]]
+        n = cross(pd.n[r], b - a)
+        for k, nk, ak in zip(edge, n, a, strict=True):
+            out[k] = RawPlane(FIXED, -1, (*nk.tolist(), float(nk @ ak)), _Z3, _Z3)
+    src = [k for k, s in enumerate(specs) if isinstance(s, SourceEdgePlane)]
+    if src:
+        e = np.array([specs[k].edge for k in src], dtype=np.int64)
+        A, B = pd.vert[pd.edge_a[e]].tolist(), pd.vert[pd.edge_b[e]].tolist()
+        for k, ak, bk in zip(src, A, B, strict=True):
+            sp = specs[k]
+            out[k] = RawPlane(sp.kind, sp.light if sp.kind == SHADOW else -1, _Z4, tuple(ak),
+                              tuple(bk))
+    for k, sp in enumerate(specs):
+        if out[k] is None:
+            out[k] = plane_row(sp, pd)
+    return out
+
+
 def polygon_object(pd: PolyData, polygon: int) -> int:
     """The object index of polygon ``polygon`` (-1 when ``pd`` does not know its objects)."""
     return -1 if pd.poly_obj is None else int(pd.poly_obj[polygon])
@@ -86,6 +113,25 @@ class PlaneTable:
             self.obj[idx] = SHARED_OBJ
         self.by_spec[spec] = idx
         return idx
+
+    def intern_many(self, specs: list[LineSpec]) -> list[int]:
+        """``[self.intern(s) for s in specs]``, the same table: the rows of the new specs
+        made together (:func:`plane_rows`)."""
+        new = [s for s in dict.fromkeys(specs) if s not in self.by_spec]
+        for spec, row in zip(new, plane_rows(new, self.pd), strict=True):
+            obj = spec_object(spec, self.pd)
+            idx = self.by_row.get(row)
+            if idx is None:
+                idx = len(self.rows)
+                self.rows.append(row)
+                self.obj.append(obj)
+                self.specs.append(spec)
+                self.by_row[row] = idx
+            elif self.obj[idx] != obj:
+                self.obj[idx] = SHARED_OBJ
+            self.by_spec[spec] = idx
+        by_spec = self.by_spec
+        return [by_spec[s] for s in specs]
 
     def table(self, base: PolyData | None = None) -> Planes:
         """The rows as a :class:`~jaxshade.topology.types.Planes`.

@@ -13,3 +13,11 @@ def ragged_index(
     offsets of each range in that concatenation (``offs[k] : offs[k + 1]``), M = sum(counts)."""
     offs = np.concatenate([[0], np.cumsum(counts)])
     return np.repeat(starts - offs[:-1], counts) + np.arange(offs[-1]), offs
+
+
+def sorted_unique(x: Int[np.ndarray, " M"]) -> Int[np.ndarray, " K"]:
+    """``np.unique(x)`` of a 1D integer array by sorting: numpy 2's hash-based unique took
+    3.3 s where this takes 0.07 s on 3 million keys (the eye's candidate pairs of a
+    10,000-polygon site)."""
+    s = np.sort(x)
+    return s[np.r_[True, s[1:] != s[:-1]]] if s.size else s
