@@ -24,8 +24,14 @@ from jaxshade.topology.candidate_lines import joined
 from jaxshade.topology.labels import LabelJob, label_many, polygon_parts, polygon_parts_many
 from jaxshade.topology.prepared import prepare_polygons
 from jaxshade.topology.shadow_polygons import shadows_on, shadows_on_many
-from jaxshade.topology.snap import grid_of, grids_of, on_grid, on_grid_many, subtract_many
-from jaxshade.topology.snap import subtract_on_grid
+from jaxshade.topology.snap import (
+    grid_of,
+    grids_of,
+    on_grid,
+    on_grid_many,
+    subtract_many,
+    subtract_on_grid,
+)
 
 
 def _cases(data_dir):
@@ -148,7 +154,7 @@ def test_coplanar_candidates_keep_every_coincident_polygon():
     and a wall, the upper floor hiding nothing of the lower but itself hidden there."""
     from builders import make_scene, quad
 
-    from jaxshade.topology.coplanar import coplanar_below, coplanar_candidates
+    from jaxshade.topology.coplanar import coplanar_below, coplanar_below_many, coplanar_candidates
 
     a = quad((0, 0, 0), (4, 0, 0), (0, 4, 0))
     b = quad((1, 1, 0), (4, 0, 0), (0, 4, 0))  # coplanar, overlapping a
@@ -161,8 +167,24 @@ def test_coplanar_candidates_keep_every_coincident_polygon():
     rows = list(range(pd.n_polygons))
     kept = coplanar_candidates(pd, rows, [np.arange(pd.n_polygons)] * len(rows), cl.tol_h)
     assert 0 in kept[1].tolist() and 2 not in kept[1].tolist() + kept[0].tolist()
+    many = coplanar_below_many(pd, rows, kept, cl.tol_h)
     for i in rows:
         full = coplanar_below(pd, i, np.arange(pd.n_polygons), cl.tol_h)
-        cut = coplanar_below(pd, i, kept[i], cl.tol_h)
-        assert _same_geoms(full[0], cut[0]) and _same_lines(full[1], cut[1])
-    assert len(coplanar_below(pd, 1, kept[1], cl.tol_h)[0]) == 1
+        for cut in (coplanar_below(pd, i, kept[i], cl.tol_h), many[i]):
+            assert _same_geoms(full[0], cut[0]) and _same_lines(full[1], cut[1])
+    assert len(many[1][0]) == 1
+
+
+def test_batched_coplanar_footprints_are_one_receivers(clippers):
+    """On every test scene (a site's subdivided walls have many coplanar neighbours), the
+    footprints and lines of coplanar_below_many over the filtered candidates equal
+    coplanar_below's over the plain ones."""
+    from jaxshade.topology.coplanar import coplanar_below, coplanar_below_many, coplanar_candidates
+
+    for cl in clippers:
+        pd = cl.pd
+        rows = [i for i in range(pd.n_polygons) if cl.eye_side[i] != 0]
+        kept = coplanar_candidates(pd, rows, [cl.eye_cands[i] for i in rows], cl.tol_h)
+        for i, got in zip(rows, coplanar_below_many(pd, rows, kept, cl.tol_h), strict=True):
+            want = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
+            assert _same_geoms(got[0], want[0]) and _same_lines(got[1], want[1]), i

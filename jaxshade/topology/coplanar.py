@@ -53,11 +53,12 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
     their order: lower index, (nearly) parallel, every vertex within ``tol_h`` of its plane.
 
     Conservative, so ``coplanar_below(pd, i, kept, tol_h)`` is ``coplanar_below(pd, i,
-    cand, tol_h)``: the batched normal and height tests here round differently from
-    coplanar_below's own, so a candidate is dropped only when it fails them by a margin far
-    above that rounding (1e-12 in the cosine, 1e-12 × the scene diagonal in height); the
-    others are decided there. On a site, most of a receiver's parallel candidates are other
-    buildings' walls, metres off its plane.
+    cand, tol_h)``: the batched normal, height and bounding-box tests here round
+    differently from coplanar_below's own, so a candidate is dropped only when it fails
+    them by a margin far above that rounding (1e-12 in the cosine, 1e-12 × the scene
+    diagonal in length); the others are decided there. On a site, most of a receiver's
+    parallel candidates are other buildings' walls, metres off its plane, or quads of its
+    own subdivided face that do not touch it.
     """
     cl = [np.asarray(c)[np.asarray(c) < i] for c, i in zip(cands, rows, strict=True)]
     n_pair = np.array([c.size for c in cl], dtype=np.int64)
@@ -74,5 +75,66 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
         owner = np.repeat(recv[sel], nv[sel])
         h = np.abs(np.einsum("ij,ij->i", pd.vert[vidx] - pd.c[owner], pd.n[owner]))
         near[sel] = np.maximum.reduceat(h, offs[:-1]) <= tol_h + 1e-12 * pd.diag
+    sel = np.flatnonzero(near)
+    if sel.size:
+        # and the outer ring's box meets the receiver's (not apart by the margin): the
+        # receiver's coplanar neighbours on a subdivided face are mostly not adjacent
+        no = np.array([pd.rings[j][0].shape[0] for j in occ[sel].tolist()], dtype=np.int64)
+        vidx, offs = ragged_index(pd.poly_vstart[occ[sel]], no)
+        owner = np.repeat(recv[sel], no)
+        d = pd.vert[vidx] - pd.c[owner]
+        xs = np.einsum("ij,ij->i", d, pd.u[owner])
+        ys = np.einsum("ij,ij->i", d, pd.v[owner])
+        st = offs[:-1]
+        b = shapely.bounds(np.asarray(pd.own2d, dtype=object)[recv[sel]])
+        m = 1e-12 * pd.diag
+        apart = ((np.minimum.reduceat(xs, st) >= b[:, 2] + m)
+                 | (np.maximum.reduceat(xs, st) <= b[:, 0] - m)
+                 | (np.minimum.reduceat(ys, st) >= b[:, 3] + m)
+                 | (np.maximum.reduceat(ys, st) <= b[:, 1] - m))
+        near[sel] = ~apart
     off = np.r_[0, np.cumsum(n_pair)]
     return [occ[a:b][near[a:b]] for a, b in zip(off[:-1], off[1:], strict=True)]
+
+
+def coplanar_below_many(pd: PolyData, rows: list[int], cands: list[np.ndarray],
+                        tol_h: float) -> list[tuple[list, LineSet]]:
+    """:func:`coplanar_below` of each receiver of ``rows`` with its candidates, the same
+    footprints and lines: each candidate's own tests (dot products with the receiver's
+    frame) as there, one at a time; the footprints' GEOS tests (validity, overlap of
+    positive area) for all receivers at once."""
+    out: list[tuple[list, LineSet]] = [([], LineSet()) for _ in rows]
+    pairs, fps = [], []  # (row, candidate) whose footprint is left to GEOS
+    for q, (i, cand) in enumerate(zip(rows, cands, strict=True)):
+        cand = cand[cand < i]
+        if cand.size == 0:
+            continue
+        cand = cand[np.abs(pd.n[cand] @ pd.n[i]) > 1.0 - 1e-9]
+        c, u, v, n = pd.c[i], pd.u[i], pd.v[i], pd.n[i]
+        x0, y0, x1, y1 = pd.own2d[i].bounds
+        for j in cand.tolist():
+            P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
+            if np.max(np.abs(P @ n)) > tol_h:
+                continue
+            outer = P[: pd.rings[j][0].shape[0]]
+            xs, ys = outer @ u, outer @ v
+            if xs.min() >= x1 or xs.max() <= x0 or ys.min() >= y1 or ys.max() <= y0:
+                continue
+            rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
+            pairs.append((q, j))
+            fps.append(shapely.Polygon(rings[0], rings[1:]))
+    if not pairs:
+        return out
+    fp = np.array(fps, dtype=object)
+    bad = ~shapely.is_valid(fp)
+    if np.any(bad):
+        fp[bad] = shapely.make_valid(fp[bad])
+    R = np.array([pd.own2d[rows[q]] for q, _ in pairs], dtype=object)
+    hit = shapely.intersects(fp, R)
+    keep = np.zeros(len(pairs), bool)
+    keep[hit] = shapely.area(shapely.intersection(fp[hit], R[hit])) > 0.0
+    for k in np.flatnonzero(keep).tolist():
+        q, j = pairs[k]
+        out[q][0].append(fp[k])
+        edge_plane_lines(pd, j, rows[q], out[q][1])
+    return out

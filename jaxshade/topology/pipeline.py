@@ -18,7 +18,7 @@ from .assemble import Fragment, assemble
 from .broad_phase import eye_candidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
-from .coplanar import coplanar_below, coplanar_candidates
+from .coplanar import coplanar_below_many, coplanar_candidates
 from .labels import LabelJob, label_many, polygon_parts, polygon_parts_many
 from .plane_table import PlaneTable
 from .polygon_data import PolyData, poly_data
@@ -204,14 +204,15 @@ def _block_visible(cl: _Clipper, rows: list[int], depth: dict[int, np.ndarray],
     """The :class:`_Visible` of each receiver of ``rows`` (those the eye may see), the
     differences and parts of all of them made at once."""
     pd = cl.pd
-    cop = coplanar_candidates(pd, rows, [cl.eye_cands[i] for i in rows], cl.tol_h)
+    # coincident polygons: the lower global index is the visible one (no z-fighting)
+    cop = coplanar_below_many(
+        pd, rows, coplanar_candidates(pd, rows, [cl.eye_cands[i] for i in rows], cl.tol_h),
+        cl.tol_h)
     out: dict[int, _Visible] = {}
     todo = []  # (receiver, near-clipped region, what hides it, lines)
-    for i, cc in zip(rows, cop, strict=True):
+    for i, (cpolys, clines) in zip(rows, cop, strict=True):
         Rn, nlines = _near_clip(cl, i, depth[i])
         polys, slines = shadows[(i, -1)]
-        # coincident polygons: the lower global index is the visible one (no z-fighting)
-        cpolys, clines = coplanar_below(pd, i, cc, cl.tol_h) if cc.size else ([], LineSet())
         # seen whole (no near cut, nothing in front, no coincident polygon below)
         if SHARE_WHOLE and Rn is pd.own2d[i] and not polys and not cpolys:
             out[i] = _Visible(int(cl.eye_side[i]), True, [], cl.polys.receiver_lines(i))
