@@ -3,6 +3,13 @@
 Per receiver R: the LIT fragments of every light (:func:`.shadow_polygons.shadows_on`, R − ∪
 shadows on R's grid, labels), then with the camera the VISIBLE fragments (the eye as a source,
 the near plane, coincident polygons) and VISLIT = VISIBLE ∩ LIT(k). See ``docs/topology.md``.
+
+The receivers are taken in blocks (:data:`.workers.BLOCK`, :func:`receiver_block`): each
+stage runs for every receiver of the block at once — shadows per source, lit regions, what
+the eye sees, then the labels — since a receiver's work is many small array and GEOS calls
+whose cost is their overhead. Every batched stage gives each receiver what its one-receiver
+form gives, bit for bit (``tests/test_topology_batched.py``), so the topology does not depend
+on the block size or the worker count.
 """
 
 from __future__ import annotations

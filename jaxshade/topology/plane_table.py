@@ -100,7 +100,20 @@ class PlaneTable:
         hit = self.by_spec.get(spec)
         if hit is not None:
             return hit
-        row = plane_row(spec, self.pd)
+        return self._add(spec, plane_row(spec, self.pd))
+
+    def intern_many(self, specs: list[LineSpec]) -> list[int]:
+        """``[self.intern(s) for s in specs]``, the same table: the rows of the new specs
+        made together (:func:`plane_rows`)."""
+        new = [s for s in dict.fromkeys(specs) if s not in self.by_spec]
+        for spec, row in zip(new, plane_rows(new, self.pd), strict=True):
+            self._add(spec, row)
+        by_spec = self.by_spec
+        return [by_spec[s] for s in specs]
+
+    def _add(self, spec: LineSpec, row: RawPlane) -> int:
+        """Intern a spec not seen yet whose row is ``row``: a new row, or an existing one
+        (its provenance shared when another object's spec named it)."""
         obj = spec_object(spec, self.pd)
         idx = self.by_row.get(row)
         if idx is None:
@@ -113,25 +126,6 @@ class PlaneTable:
             self.obj[idx] = SHARED_OBJ
         self.by_spec[spec] = idx
         return idx
-
-    def intern_many(self, specs: list[LineSpec]) -> list[int]:
-        """``[self.intern(s) for s in specs]``, the same table: the rows of the new specs
-        made together (:func:`plane_rows`)."""
-        new = [s for s in dict.fromkeys(specs) if s not in self.by_spec]
-        for spec, row in zip(new, plane_rows(new, self.pd), strict=True):
-            obj = spec_object(spec, self.pd)
-            idx = self.by_row.get(row)
-            if idx is None:
-                idx = len(self.rows)
-                self.rows.append(row)
-                self.obj.append(obj)
-                self.specs.append(spec)
-                self.by_row[row] = idx
-            elif self.obj[idx] != obj:
-                self.obj[idx] = SHARED_OBJ
-            self.by_spec[spec] = idx
-        by_spec = self.by_spec
-        return [by_spec[s] for s in specs]
 
     def table(self, base: PolyData | None = None) -> Planes:
         """The rows as a :class:`~jaxshade.topology.types.Planes`.

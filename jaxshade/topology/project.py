@@ -110,11 +110,7 @@ def project_candidates(pd: PolyData, rf: ReceiverFrame, src: Source, cand: np.nd
     if src.point:
         Lp = src.p - c
         hL = float(Lp @ n)
-        den = hL - h
-        safe = den > SLAB_DELTA * hL
-        t = np.where(safe, hL / np.where(safe, den, 1.0), 0.0)
-        X = Lp + t[:, None] * (P - Lp)
-        bad = ~safe
+        X, bad = central_projection(P, h, Lp, hL)
     else:
         d = src.p
         nd = float(n @ d)
@@ -135,6 +131,16 @@ def project_candidates(pd: PolyData, rf: ReceiverFrame, src: Source, cand: np.nd
         front=hmax > tol_h, straddle=hmin < -tol_h,
         precise=np.maximum.reduceat(bad.astype(np.int8), st) > 0, reach=reach, Lp=Lp, hL=hL,
     )
+
+
+def central_projection(P: np.ndarray, h: np.ndarray, Lp, hL):
+    """Points P (m, 3) at heights h over the receiver's plane projected from a point source
+    Lp at height hL (relative to the receiver's origin; per point or one for all), and
+    which of them are not safely below it (``bad``; projected to Lp there)."""
+    den = hL - h
+    safe = den > SLAB_DELTA * hL
+    t = np.where(safe, hL / np.where(safe, den, 1.0), 0.0)
+    return Lp + t[:, None] * (P - Lp), ~safe
 
 
 def project_points(X: np.ndarray, rf: ReceiverFrame, src: Source) -> np.ndarray:

@@ -34,6 +34,7 @@ from .project import (
     SLAB_DELTA,
     Projection,
     ReceiverFrame,
+    central_projection,
     project_candidates,
     project_geometry,
     receiver_frame,
@@ -109,12 +110,8 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
     if src.point:
         Lp = [src.p - rf.c for rf in rfs]
         hL = np.array([float(lp @ rf.n) for lp, rf in zip(Lp, rfs, strict=True)])
-        hL_v, Lp_v = np.repeat(hL, nv), np.repeat(np.array(Lp), nv, axis=0)
-        den = hL_v - h
-        safe = den > SLAB_DELTA * hL_v
-        t = np.where(safe, hL_v / np.where(safe, den, 1.0), 0.0)
-        X = Lp_v + t[:, None] * (P - Lp_v)
-        bad = ~safe
+        X, bad = central_projection(P, h, np.repeat(np.array(Lp), nv, axis=0),
+                                    np.repeat(hL, nv))
     else:
         d = src.p
         nd_v = np.repeat(np.array([float(rf.n @ d) for rf in rfs]), nv)
