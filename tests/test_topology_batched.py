@@ -188,3 +188,44 @@ def test_batched_coplanar_footprints_are_one_receivers(clippers):
         for i, got in zip(rows, coplanar_below_many(pd, rows, kept, cl.tol_h), strict=True):
             want = coplanar_below(pd, i, cl.eye_cands[i], cl.tol_h)
             assert _same_geoms(got[0], want[0]) and _same_lines(got[1], want[1]), i
+
+
+def test_covered_receivers_have_no_parts_either_way(clippers):
+    """Skipping the union of what covers a receiver wholly changes no parts: on every test
+    scene, under every light and from the eye, the parts with ``covered_empty`` equal the
+    exact ones, and the skip is taken (a site seen from above is mostly hidden)."""
+    from jaxshade.topology.snap import covered_many
+
+    skipped = 0
+    for cl in clippers:
+        pd = cl.pd
+        for src, side, cands in _sources(cl):
+            rows = [i for i in range(pd.n_polygons) if side[i] != 0]
+            got = shadows_on_many(pd, rows, [int(side[i]) for i in rows], src,
+                                  [cands[i] for i in rows], cl.tol_h)  # fmt: skip
+            keep = [q for q, (p, _) in enumerate(got) if p]
+            own = [pd.own2d[rows[q]] for q in keep]
+            polys = [got[q][0] for q in keep]
+            g = grids_of(shapely.bounds(np.asarray(own, dtype=object).reshape(-1)))
+            fast = polygon_parts_many(subtract_many(own, polys, g, covered_empty=True), g)
+            slow = polygon_parts_many(subtract_many(own, polys, g), g)
+            assert all(_same_geoms(a, b) for a, b in zip(fast, slow, strict=True))
+            R = on_grid_many(own, g)
+            flat = [x for p in polys for x in p]
+            S = on_grid_many(flat, np.repeat(g, [len(p) for p in polys]))
+            off = np.r_[0, np.cumsum([len(p) for p in polys])]
+            skipped += int(covered_many(R, S, off).sum()) if keep else 0
+    assert skipped > 100
+
+
+def test_covered_many_needs_the_whole_receiver_covered():
+    """Two shadows sharing an edge cover a square exactly; one of them, or both with a gap
+    of a hundredth, do not."""
+    from jaxshade.topology.snap import covered_many
+
+    R = np.array([shapely.box(0, 0, 1, 1)] * 3, dtype=object)
+    left, right = shapely.box(-1, -1, 0.5, 2), shapely.box(0.5, -1, 2, 2)
+    gap = shapely.box(0.51, -1, 2, 2)
+    S = np.array([left, right, left, left, gap], dtype=object)
+    off = np.array([0, 2, 3, 5])
+    assert covered_many(R, S, off).tolist() == [True, False, False]

@@ -230,7 +230,8 @@ def _block_visible(cl: _Clipper, rows: list[int], depth: dict[int, np.ndarray],
     if whole:
         cl.polys.prefetch_whole(whole, cl.grids)
     grids = cl.grids[[t[0] for t in todo]]
-    regions = subtract_many([t[1] for t in todo], [t[2] for t in todo], grids)
+    regions = subtract_many([t[1] for t in todo], [t[2] for t in todo], grids,
+                            covered_empty=True)
     for (i, _, _, vl), parts in zip(todo, polygon_parts_many(regions, grids), strict=True):
         out[i] = _Visible(int(cl.eye_side[i]), False, parts, vl)
     return out
@@ -270,7 +271,7 @@ def _block_lit_regions(cl: _Clipper, shadows: dict[tuple[int, int], tuple]) -> N
     keys = [key for key in shadows if key[1] >= 0 and shadows[key][0]]
     grids = cl.grids[[i for i, _ in keys]]
     regions = subtract_many([cl.pd.own2d[i] for i, _ in keys],
-                            [shadows[key][0] for key in keys], grids)
+                            [shadows[key][0] for key in keys], grids, covered_empty=True)
     for key, parts in zip(keys, polygon_parts_many(regions, grids), strict=True):
         shadows[key] = (*shadows[key], parts)
     if SHARE_WHOLE:

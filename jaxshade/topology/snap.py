@@ -63,10 +63,18 @@ def on_grid_many(geoms, gs) -> np.ndarray:
     return arr
 
 
-def subtract_many(Rs, polys: list[list], gs) -> list:
+def subtract_many(Rs, polys: list[list], gs, *, covered_empty: bool = False) -> list:
     """``[subtract_on_grid(R, p, g) for R, p, g in zip(Rs, polys, gs)]``, the same results:
     the rounding to the grids done once for all, the differences once per distinct grid
-    (each union is its own GEOS call)."""
+    (each union is its own GEOS call).
+
+    ``covered_empty``: a receiver its shadows cover wholly (:func:`covered_many`) gets an
+    empty polygon without the union — where the one-receiver form leaves nothing or
+    slivers far thinner than :data:`~.labels.THIN` grid units, which the parts drop
+    (:func:`.labels.polygon_parts`), so its parts are the same (none). Most receivers of a
+    site seen from above are wholly hidden (5,630 of 6,865 with something in front at
+    10,000 polygons), and the union of what hides them was most of the camera's time.
+    """
     gs = np.asarray(gs, dtype=np.float64)
     n = len(Rs)
     R = on_grid_many(Rs, gs)
@@ -77,7 +85,12 @@ def subtract_many(Rs, polys: list[list], gs) -> list:
     empty = counts == 0
     if np.any(empty):
         out[empty] = shapely.set_precision(R[empty], gs[empty])
-    full = np.flatnonzero(~empty)
+    full = ~empty
+    if covered_empty:
+        cov = covered_many(R, S, off) & full
+        out[cov] = shapely.Polygon()
+        full &= ~cov
+    full = np.flatnonzero(full)
     U = np.empty(full.size, dtype=object)
     for q, k in enumerate(full.tolist()):
         U[q] = shapely.union_all(S[off[k] : off[k + 1]])
@@ -85,3 +98,42 @@ def subtract_many(Rs, polys: list[list], gs) -> list:
         m = gs[full] == g
         out[full[m]] = shapely.difference(R[full[m]], U[m], grid_size=g)
     return out.tolist()
+
+
+COVER_MAX = 64  # covered_many tries receivers with at most this many shadows
+
+
+def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Per receiver k, whether its shadows ``S[off[k] : off[k + 1]]`` cover ``R[k]`` wholly
+    (all on its grid), by differences in floating precision: R less one shadow at a time,
+    the largest first, for every receiver at once, until nothing is left.
+
+    Nothing left means no piece of R is wider than the overlay's rounding (ulps), some ten
+    thousand times finer than the grid, so the snap-rounded R − ∪ shadows has no part
+    either. A receiver with more than :data:`COVER_MAX` shadows, or an overlay GEOS refuses,
+    counts as not covered (the caller then computes it exactly).
+    """
+    n = R.size
+    counts = np.diff(off)
+    cur = R.copy()
+    order = [off[k] + np.argsort(-shapely.area(S[off[k] : off[k + 1]]), kind="stable")
+             for k in range(n)]
+    live = (counts > 0) & (counts <= COVER_MAX)
+    tried = live.copy()
+    step = 0
+    while True:
+        rows = np.flatnonzero(live & (counts > step))
+        if rows.size == 0:
+            break
+        b = S[[order[k][step] for k in rows.tolist()]]
+        try:
+            cur[rows] = shapely.difference(cur[rows], b)
+        except shapely.errors.GEOSException:  # one bad pair: go one receiver at a time
+            for k, bk in zip(rows.tolist(), b, strict=True):
+                try:
+                    cur[k] = shapely.difference(cur[k], bk)
+                except shapely.errors.GEOSException:
+                    live[k] = tried[k] = False
+        live[rows] &= ~shapely.is_empty(cur[rows])
+        step += 1
+    return tried & shapely.is_empty(cur)
