@@ -141,15 +141,18 @@ def edge_plane_lines(pd: PolyData, j: int, i: int, lines: LineSet) -> None:
               u, v)
 
 
-def own_edge_lines(pd: PolyData) -> list[LineSet]:
+def own_edge_lines(pd: PolyData, polygons: np.ndarray | None = None) -> list[LineSet]:
     """Every polygon's :func:`edge_plane_lines` of its own edges (j = i), for all polygons at
     once: the same lines, bit for bit (the dot products are the same BLAS matrix-vector
     products, batched over the polygons with the same edge count), ~20× faster than one
-    polygon at a time."""
+    polygon at a time. ``polygons``: only these (None in the list for the others)."""
     counts = np.diff(pd.poly_estart)
-    out: list[LineSet] = [LineSet() for _ in range(pd.n_polygons)]
-    for k in np.unique(counts):
-        rows = np.nonzero(counts == k)[0]
+    which = np.arange(pd.n_polygons) if polygons is None else np.asarray(polygons, np.int64)
+    out: list = [None] * pd.n_polygons
+    for i in which.tolist():
+        out[i] = LineSet()
+    for k in np.unique(counts[which]):
+        rows = which[counts[which] == k]
         e = pd.poly_estart[rows][:, None] + np.arange(k)  # (m, k) edge indices
         c, u, v = pd.c[rows][:, None], pd.u[rows][:, :, None], pd.v[rows][:, :, None]
         A, B = pd.vert[pd.edge_a[e]] - c, pd.vert[pd.edge_b[e]] - c  # (m, k, 3)

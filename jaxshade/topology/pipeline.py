@@ -150,7 +150,6 @@ def compute_topology(
     planes = PlaneTable(pd)
     receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
                               dtype=np.int64)
-    polygons.receiver_lines(0)  # every receiver's edge lines, made here once for all workers
     frags = map_receivers(receiver_block, cl, pd.n_polygons, int(workers))
     topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
     if base is None:
@@ -180,6 +179,7 @@ def receiver_block(cl: _Clipper, lo: int, hi: int) -> list[Fragment]:
     """The fragments of receivers lo..hi-1 in order, as :func:`receiver_fragments` of each
     gives them; their labels are made together (:func:`.labels.label_many`)."""
     block = _Block(cl.polys)
+    cl.polys.make_lines(range(lo, hi))
     depth = {} if cl.eye is None else {i: _eye_depths(cl, i) for i in range(lo, hi)
                                        if int(cl.eye_side[i]) != 0}  # fmt: skip
     seen_rows = [i for i, z in depth.items() if not np.all(z < cl.near)]

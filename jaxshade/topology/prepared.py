@@ -28,16 +28,28 @@ class Polygons:
 
     def __init__(self, pd: PolyData) -> None:
         self.pd = pd
-        self._lines: list[LineSet] | None = None
+        self._lines: list[LineSet | None] = [None] * pd.n_polygons
         self._whole: list[tuple | None] = [None] * pd.n_polygons  # (g, parts, labelled)
         self.whole_labelled = 0  # receivers labelled whole (kept for reuse), for the tests
 
     def receiver_lines(self, i: int) -> LineSet:
-        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`);
-        the first call makes every receiver's (:func:`.candidate_lines.own_edge_lines`)."""
-        if self._lines is None:
-            self._lines = own_edge_lines(self.pd)
-        return self._lines[i]
+        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`),
+        made on first use (:meth:`make_lines`)."""
+        got = self._lines[i]
+        if got is None:
+            self.make_lines(range(i, i + 1))
+            got = self._lines[i]
+        return got
+
+    def make_lines(self, receivers) -> None:
+        """Make the edge lines of ``receivers`` not made yet, all at once
+        (:func:`.candidate_lines.own_edge_lines`; the clipper asks for a block's, so each
+        worker makes those of its own receivers)."""
+        todo = np.array([i for i in receivers if self._lines[i] is None], dtype=np.int64)
+        if todo.size:
+            made = own_edge_lines(self.pd, todo)
+            for i in todo.tolist():
+                self._lines[i] = made[i]
 
     def whole_parts(self, i: int, g: float) -> list:
         """Receiver i whole — nothing cast on it, nothing hides it: R on its grid ``g`` as
