@@ -253,7 +253,7 @@ def test_front_culled_light_candidates_give_the_plain_topology(data_dir, monkeyp
 
     scenes = _scenes(data_dir) + [("site-1001", site_scene_with_polygons(1000, seed=0))]
     new = [compute_shadows(s) for _, s in scenes]
-    monkeypatch.setattr(pipeline_mod, "in_front", lambda pd, cands, side, tol_h: cands)
+    monkeypatch.setattr(pipeline_mod, "in_front", lambda pd, cands, side, tol_h, **kw: cands)
     for (name, s), t in zip(scenes, new, strict=True):
         try:
             assert_same_topology(t, compute_shadows(s))

@@ -68,7 +68,7 @@ def occluder_candidates(pd: PolyData, src: Source, side: np.ndarray) -> list[np.
 
 
 def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: float,
-             chunk: int = 1 << 20) -> list[np.ndarray]:
+             chunk: int = 1 << 20, first: int = 0) -> list[np.ndarray]:
     """Of each receiver's candidates, in their order, those that may have a vertex in front
     of it: more than ``tol_h`` over its plane on the source's side (``side``).
 
@@ -78,13 +78,15 @@ def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: flo
     under a sun, a quarter of the lit receivers). Conservative: a candidate is dropped only
     when its highest vertex is below ``tol_h`` by a margin (1e-12 × the scene diagonal) far
     above the round-off between this batched height and the clipper's own. Receivers the
-    source does not light (side 0) keep their lists.
+    source does not light (side 0) keep their lists. ``cands[k]`` is receiver
+    ``first + k``'s list (the clipper filters a block's lists at a time: each pair's test is
+    its own, so any slice of receivers gives the same lists).
     """
     counts = np.array([c.size for c in cands])
     total = int(counts.sum())
     if total == 0:
         return cands
-    recv = np.repeat(np.arange(len(cands)), counts)
+    recv = first + np.repeat(np.arange(len(cands)), counts)
     occ = np.concatenate(cands)
     keep = np.empty(total, bool)
     margin = 1e-12 * pd.diag

@@ -64,7 +64,8 @@ class _Clipper:
     tol_h: float
     srcs: list[Source]
     side: list[np.ndarray]  # per light: sides()
-    cands: list[list[np.ndarray]] | None  # per light, per receiver (None when reusing)
+    cands: list[list[np.ndarray]] | None  # per light, per receiver (None when reusing),
+    # before in_front (_block_shadows applies it to a block's lists)
     reused: dict[tuple[int, int], ReusedLit] | None
     eye: Source | None
     eye_side: np.ndarray | None
@@ -87,8 +88,8 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
     if shadows is not None:
         reused = reuse_lit(scene, pd, shadows, srcs)
     else:
-        cands = [in_front(pd, occluder_candidates(pd, s, side[k]), side[k], tol_h)
-                 for k, s in enumerate(srcs)]  # fmt: skip
+        # per block, in the workers, the candidates with no vertex in front dropped (in_front)
+        cands = [occluder_candidates(pd, s, side[k]) for k, s in enumerate(srcs)]
     eye = eye_side = eye_cands = None
     near = 0.0
     if camera:
@@ -253,8 +254,9 @@ def _block_shadows(cl: _Clipper, lo: int, hi: int,
     if cl.reused is None:
         for k, src in enumerate(cl.srcs):
             rows = [i for i in range(lo, hi) if _lit_side(cl, k, i) != 0]
+            front = in_front(pd, cl.cands[k][lo:hi], cl.side[k], cl.tol_h, first=lo)
             got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i in rows], src,
-                                  [cl.cands[k][i] for i in rows], cl.tol_h)  # fmt: skip
+                                  [front[i - lo] for i in rows], cl.tol_h)  # fmt: skip
             out.update(((i, k), r) for i, r in zip(rows, got, strict=True))
     if cl.eye is not None:
         got = shadows_on_many(pd, seen, [int(cl.eye_side[i]) for i in seen], cl.eye,
