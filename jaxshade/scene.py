@@ -247,6 +247,17 @@ def newell_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "
     return out
 
 
+def polygon_planes(
+    polys: list[Polygon],
+) -> tuple[Float[np.ndarray, "N 3"], Float[np.ndarray, " N"]]:
+    """:func:`polygon_plane` of every polygon, bit for bit: the normals batched
+    (:func:`newell_normals`), each offset the one-polygon dot product with its own mean."""
+    n = newell_normals([p.vertices for p in polys]).reshape(-1, 3)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    o = np.array([float(nk @ p.vertices.mean(axis=0)) for nk, p in zip(n, polys, strict=True)])
+    return n, o
+
+
 def polygon_plane(poly: Polygon) -> tuple[Float[np.ndarray, "3"], float]:
     """Unit front normal n and offset o of the polygon's plane {x : n·x = o}."""
     n = newell_normal(poly.vertices)

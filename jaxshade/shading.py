@@ -17,7 +17,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from .geometry import lift, pixel_rays, safe_divide, safe_norm, safe_normalize
 from .params import RenderParams
-from .scene import Scene, polygon_plane
+from .scene import Scene, polygon_planes
 
 
 class Surface(eqx.Module):
@@ -136,9 +136,10 @@ class SurfaceTable:
             "bump": -np.ones(n, np.int32),
             "obj": np.array([oi for oi, _, _, _ in rows], dtype=np.int32).reshape(n),
         }
+        if n:
+            t["normal"], t["offset"] = polygon_planes([poly for _, _, poly, _ in rows])
         for g, (oi, _pi, poly, mat) in enumerate(rows):
-            nrm, off = polygon_plane(poly)
-            t["normal"][g], t["offset"][g] = nrm, off
+            nrm = t["normal"][g]
             t["albedo"][g] = mat.albedo
             t["specular"][g], t["shininess"][g] = mat.specular, mat.shininess
             t["two_sided"][g] = poly.two_sided

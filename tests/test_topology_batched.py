@@ -229,3 +229,16 @@ def test_covered_many_needs_the_whole_receiver_covered():
     S = np.array([left, right, left, left, gap], dtype=object)
     off = np.array([0, 2, 3, 5])
     assert covered_many(R, S, off).tolist() == [True, False, False]
+
+
+def test_batched_polygon_planes_are_polygon_plane(data_dir):
+    """The renderer's surface table takes every polygon's plane from ``polygon_planes``:
+    bit for bit ``polygon_plane`` of each (data scenes, fuzz scenes, a site)."""
+    from jaxshade.scene import polygon_plane, polygon_planes
+
+    for s in _cases(data_dir):
+        polys = [p for _, _, p, _ in s.flat_polygons()]
+        n, o = polygon_planes(polys)
+        for k, p in enumerate(polys):
+            nk, ok = polygon_plane(p)
+            assert np.array_equal(n[k], nk) and o[k] == ok, k
