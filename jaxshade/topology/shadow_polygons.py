@@ -24,6 +24,8 @@ Each shadow brings its candidate lines (:mod:`.shadow_lines`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import shapely
 
@@ -90,54 +92,11 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
     rfs = [receiver_frame(pd, rows[q], sgns[q]) for q in todo]
     occ = np.concatenate([cl[q] for q in todo])
     n_pair = np.array([cl[q].size for q in todo])
-    pair_off = np.r_[0, np.cumsum(n_pair)]
-    counts = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
-    vidx, offs = ragged_index(pd.poly_vstart[occ], counts)
-    st = offs[:-1]
-    v_off = offs[pair_off]  # receiver r's vertices: v_off[r] : v_off[r + 1]
-    nv = np.diff(v_off)
-    c_v = np.repeat(np.array([rf.c for rf in rfs]), nv, axis=0)
-    P = pd.vert[vidx] - c_v
-    h = np.empty(P.shape[0])
-    xs, ys = np.empty(P.shape[0]), np.empty(P.shape[0])
-    for r, rf in enumerate(rfs):
-        a, b = v_off[r], v_off[r + 1]
-        h[a:b] = P[a:b].copy() @ rf.n
-    noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", P, P))
-    h = np.where(np.abs(h) <= noise, 0.0, h)  # as project.height
-    hmax = np.maximum.reduceat(h, st)
-    hmin = np.minimum.reduceat(h, st)
-    if src.point:
-        Lp = [src.p - rf.c for rf in rfs]
-        hL = np.array([float(lp @ rf.n) for lp, rf in zip(Lp, rfs, strict=True)])
-        X, bad = central_projection(P, h, np.repeat(np.array(Lp), nv, axis=0),
-                                    np.repeat(hL, nv))
-    else:
-        d = src.p
-        nd_v = np.repeat(np.array([float(rf.n @ d) for rf in rfs]), nv)
-        X = P - (h / nd_v)[:, None] * d
-        bad = np.zeros(h.shape, bool)
-    for r, rf in enumerate(rfs):
-        a, b = v_off[r], v_off[r + 1]
-        Xr = X[a:b].copy()
-        xs[a:b], ys[a:b] = Xr @ rf.u, Xr @ rf.v
-    big = np.repeat(np.array([rf.big for rf in rfs]), nv, axis=0)
-    bad |= (xs < big[:, 0]) | (xs > big[:, 2]) | (ys < big[:, 1]) | (ys > big[:, 3])
-    if src.near_f is not None:
-        for r in range(len(rfs)):
-            a, b = v_off[r], v_off[r + 1]
-            bad[a:b] |= (pd.vert[vidx[a:b]] - src.near_p0) @ src.near_f < 0
-    box = np.repeat(np.array([rf.box for rf in rfs]), n_pair, axis=0)
-    reach = (
-        (np.minimum.reduceat(xs, st) <= box[:, 2]) & (np.maximum.reduceat(xs, st) >= box[:, 0])
-        & (np.minimum.reduceat(ys, st) <= box[:, 3]) & (np.maximum.reduceat(ys, st) >= box[:, 1])
-    )
-    precise = np.maximum.reduceat(bad.astype(np.int8), st) > 0
-    keep = (hmax > tol_h) & (precise | reach)
-    straddle = hmin < -tol_h
+    bp = _block_projection(pd, rfs, occ, n_pair, src, tol_h)
+    counts, offs, h, xy = bp.counts, bp.offs, bp.h, bp.xy
+    keep, precise, straddle = bp.keep, bp.precise, bp.straddle
     pair_recv = np.repeat(np.arange(len(rfs)), n_pair)
     exact = np.bincount(pair_recv[keep & precise], minlength=len(rfs)) > 0
-    xy = np.stack([xs, ys], axis=1)
     fast = np.flatnonzero(keep & ~precise & ~exact[pair_recv])
     geoms = _polygons_of(pd, occ[fast], xy, offs[fast], counts[fast])
     lines = [LineSet() for _ in rfs]
@@ -165,6 +124,69 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
         else:
             out[q] = (kept[k_off[r] : k_off[r + 1]].tolist(), lines[r])
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class _BlockProjection:
+    """:class:`.project.Projection` of every (receiver, candidate) pair of a block: pair k
+    owns vertices ``offs[k] : offs[k + 1]`` of ``h`` and ``xy``."""
+
+    counts: np.ndarray
+    offs: np.ndarray
+    h: np.ndarray
+    xy: np.ndarray
+    keep: np.ndarray  # can cast something on its receiver
+    precise: np.ndarray  # the fast path does not apply
+    straddle: np.ndarray
+
+
+def _block_projection(pd: PolyData, rfs: list[ReceiverFrame], occ: np.ndarray,
+                      n_pair: np.ndarray, src: Source, tol_h: float) -> _BlockProjection:
+    """project_candidates for the pairs of a block (receiver r's candidates are the next
+    ``n_pair[r]`` of ``occ``), the same numbers: elementwise arithmetic for all pairs, the
+    dot products with each receiver's frame on a fresh array of its own vertices."""
+    pair_off = np.r_[0, np.cumsum(n_pair)]
+    counts = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
+    vidx, offs = ragged_index(pd.poly_vstart[occ], counts)
+    st = offs[:-1]
+    v_off = offs[pair_off]  # receiver r's vertices: v_off[r] : v_off[r + 1]
+    nv = np.diff(v_off)
+    P = pd.vert[vidx] - np.repeat(np.array([rf.c for rf in rfs]), nv, axis=0)
+    h = np.empty(P.shape[0])
+    xs, ys = np.empty(P.shape[0]), np.empty(P.shape[0])
+    for r, rf in enumerate(rfs):
+        a, b = v_off[r], v_off[r + 1]
+        h[a:b] = P[a:b].copy() @ rf.n
+    noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", P, P))
+    h = np.where(np.abs(h) <= noise, 0.0, h)  # as project.height
+    if src.point:
+        Lp = [src.p - rf.c for rf in rfs]
+        hL = np.array([float(lp @ rf.n) for lp, rf in zip(Lp, rfs, strict=True)])
+        X, bad = central_projection(P, h, np.repeat(np.array(Lp), nv, axis=0),
+                                    np.repeat(hL, nv))
+    else:
+        nd_v = np.repeat(np.array([float(rf.n @ src.p) for rf in rfs]), nv)
+        X = P - (h / nd_v)[:, None] * src.p
+        bad = np.zeros(h.shape, bool)
+    for r, rf in enumerate(rfs):
+        a, b = v_off[r], v_off[r + 1]
+        Xr = X[a:b].copy()
+        xs[a:b], ys[a:b] = Xr @ rf.u, Xr @ rf.v
+        if src.near_f is not None:
+            bad[a:b] |= (pd.vert[vidx[a:b]] - src.near_p0) @ src.near_f < 0
+    big = np.repeat(np.array([rf.big for rf in rfs]), nv, axis=0)
+    bad |= (xs < big[:, 0]) | (xs > big[:, 2]) | (ys < big[:, 1]) | (ys > big[:, 3])
+    box = np.repeat(np.array([rf.box for rf in rfs]), n_pair, axis=0)
+    reach = (
+        (np.minimum.reduceat(xs, st) <= box[:, 2]) & (np.maximum.reduceat(xs, st) >= box[:, 0])
+        & (np.minimum.reduceat(ys, st) <= box[:, 3]) & (np.maximum.reduceat(ys, st) >= box[:, 1])
+    )
+    precise = np.maximum.reduceat(bad.astype(np.int8), st) > 0
+    return _BlockProjection(
+        counts=counts, offs=offs, h=h, xy=np.stack([xs, ys], axis=1),
+        keep=(np.maximum.reduceat(h, st) > tol_h) & (precise | reach), precise=precise,
+        straddle=np.minimum.reduceat(h, st) < -tol_h,
+    )
 
 
 def _polygons_of(pd: PolyData, js: np.ndarray, xy: np.ndarray, offs: np.ndarray,
