@@ -540,3 +540,25 @@ def test_reference_path_shares_no_code_with_the_jax_path():
     oracle = ast.parse((root / "tests" / "oracle_raycast_image.py").read_text())
     mods = {n.module for n in ast.walk(oracle) if isinstance(n, ast.ImportFrom)}
     assert mods <= {"__future__", "jaxshade.scene"}, mods
+
+
+def test_batched_pixel_coverage_is_one_polygons():
+    """pixel_coverage_many gives each polygon's pixel_coverage, bit for bit: polygons inside,
+    across and outside the image, with holes, empty, and thin."""
+    from jaxshade.reference.coverage import pixel_coverage_many
+
+    rng = np.random.default_rng(4)
+    polys = [shapely.Polygon(), shapely.box(-5, -5, -1, -1), shapely.box(30, 2, 40, 9)]
+    polys.append(shapely.box(2.2, 3.3, 11.7, 9.1).difference(shapely.box(4, 4, 6.5, 7)))
+    polys.append(shapely.Polygon([(0.5, 0.5), (20.5, 0.7), (0.6, 0.6000001)]))
+    for _ in range(40):
+        c = rng.uniform(-4, 36, size=2)
+        polys.append(shapely.Polygon(c + rng.uniform(0.1, 6, size=(1,)) *
+                                     np.stack([np.cos(t := np.sort(rng.uniform(0, 6.28, 5))),
+                                               np.sin(t)], axis=1)).convex_hull)
+    many = pixel_coverage_many(polys, 32, 24)
+    for p, got in zip(polys, many, strict=True):
+        want = pixel_coverage(p, 32, 24)
+        for a, b in ((got.rows, want.rows), (got.cols, want.cols), (got.values, want.values)):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    assert sum(b.values.size for b in many) > 300

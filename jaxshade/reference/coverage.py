@@ -87,6 +87,49 @@ def pixel_coverage(poly: shapely.Polygon, width: int, height: int) -> CoverageBl
     return CoverageBlock(jj[keep], ii[keep], values[keep])
 
 
+def pixel_coverage_many(polys: Sequence[shapely.Polygon], width: int,
+                        height: int) -> list[CoverageBlock]:
+    """``[pixel_coverage(p, width, height) for p in polys]``, the same blocks: the squares of
+    every polygon's pixels and their GEOS tests made in one call each (one polygon's
+    coverage is a few small GEOS calls, whose cost is their overhead)."""
+    polys = np.asarray(list(polys), dtype=object).reshape(-1)
+    out = [_empty() for _ in range(polys.size)]
+    if polys.size == 0:
+        return out
+    b = shapely.bounds(polys)
+    live = ~shapely.is_empty(polys) & (shapely.area(polys) != 0.0)
+    with np.errstate(invalid="ignore"):  # empty polygons: nan bounds, not live
+        i0 = np.where(live, np.maximum(0, np.floor(b[:, 0])), 0).astype(np.int64)
+        i1 = np.where(live, np.minimum(width, np.ceil(b[:, 2])), 0).astype(np.int64)
+        j0 = np.where(live, np.maximum(0, np.floor(b[:, 1])), 0).astype(np.int64)
+        j1 = np.where(live, np.minimum(height, np.ceil(b[:, 3])), 0).astype(np.int64)
+    ni, nj = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
+    n = ni * nj
+    if n.sum() == 0:
+        return out
+    owner = np.repeat(np.arange(polys.size), n)
+    k = np.arange(int(n.sum())) - np.repeat(np.r_[0, np.cumsum(n)][:-1], n)
+    # pixel_coverage's order: rows j slowest, then columns i (meshgrid, indexing="ij")
+    jj = j0[owner] + k // ni[owner]
+    ii = i0[owner] + k % ni[owner]
+    squares = shapely.box(ii, jj, ii + 1.0, jj + 1.0)
+    rep = polys[owner]
+    used = np.flatnonzero(n > 0)
+    shapely.prepare(polys[used])
+    inside = shapely.contains_properly(rep, squares)
+    touching = shapely.intersects(rep, squares) & ~inside
+    values = np.zeros(owner.size)
+    values[inside] = 1.0
+    values[touching] = shapely.area(shapely.intersection(squares[touching], rep[touching]))
+    shapely.destroy_prepared(polys[used])
+    cuts = np.r_[0, np.cumsum(n)]
+    for q in used.tolist():
+        a, e = cuts[q], cuts[q + 1]
+        keep = values[a:e] > 0.0
+        out[q] = CoverageBlock(jj[a:e][keep], ii[a:e][keep], values[a:e][keep])
+    return out
+
+
 def _empty() -> CoverageBlock:
     z = np.zeros(0, dtype=np.int64)
     return CoverageBlock(z, z.copy(), np.zeros(0))

@@ -22,7 +22,7 @@ from jaxtyping import Float
 
 from ..scene import DirectionalLight, Light, PointLight, Scene
 from .camera import pinhole_frame, pixel_centre_directions, project, ray_plane
-from .coverage import image_polygon, pixel_coverage
+from .coverage import image_polygon, pixel_coverage_many
 from .shading import ambient_term, direct_term, facing, shading_normals
 
 FragmentKind = Literal["visible", "vislit"]
@@ -82,10 +82,11 @@ def render_fragments(
     for f in fragments:
         if not 0 <= f.polygon < len(flat):
             raise ValueError(f"render_fragments: fragment polygon {f.polygon} is not in the scene")
+    blocks = pixel_coverage_many(
+        [image_polygon([project(frame, ring) for ring in f.rings]) for f in fragments],
+        cam.width, cam.height)
+    for f, block in zip(fragments, blocks, strict=True):
         _, _, poly, material = flat[f.polygon]
-        block = pixel_coverage(
-            image_polygon([project(frame, ring) for ring in f.rings]), cam.width, cam.height
-        )
         if block.values.size == 0:
             continue
         if f.kind == "visible":
