@@ -61,37 +61,19 @@ def pixel_coverage(poly: shapely.Polygon, width: int, height: int) -> CoverageBl
     """Exact coverage of every pixel of a ``width`` x ``height`` image by ``poly``.
 
     ``poly`` is in image coordinates (pixel units, y down). Pixels outside the image are not
-    reported (what falls outside the picture is simply not seen).
+    reported (what falls outside the picture is simply not seen). Only the pixels of its
+    bounding box are considered: squares it contains get 1, squares its boundary crosses
+    their overlay's area (:func:`pixel_coverage_many`, here for one polygon).
     """
-    if poly.is_empty or poly.area == 0.0:
-        return _empty()
-    minx, miny, maxx, maxy = poly.bounds
-    i0, i1 = max(0, int(np.floor(minx))), min(width, int(np.ceil(maxx)))
-    j0, j1 = max(0, int(np.floor(miny))), min(height, int(np.ceil(maxy)))
-    if i0 >= i1 or j0 >= j1:
-        return _empty()
-    jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1), indexing="ij")
-    ii, jj = ii.ravel(), jj.ravel()
-    squares = shapely.box(ii, jj, ii + 1.0, jj + 1.0)
-
-    shapely.prepare(poly)
-    # Three classes of squares: inside (coverage 1), crossed by the boundary, disjoint.
-    inside = shapely.contains_properly(poly, squares)
-    touching = shapely.intersects(poly, squares) & ~inside
-    values = np.zeros(ii.shape[0])
-    values[inside] = 1.0
-    values[touching] = shapely.area(shapely.intersection(squares[touching], poly))
-    shapely.destroy_prepared(poly)
-
-    keep = values > 0.0
-    return CoverageBlock(jj[keep], ii[keep], values[keep])
+    return pixel_coverage_many([poly], width, height)[0]
 
 
 def pixel_coverage_many(polys: Sequence[shapely.Polygon], width: int,
                         height: int) -> list[CoverageBlock]:
-    """``[pixel_coverage(p, width, height) for p in polys]``, the same blocks: the squares of
-    every polygon's pixels and their GEOS tests made in one call each (one polygon's
-    coverage is a few small GEOS calls, whose cost is their overhead)."""
+    """:func:`pixel_coverage` of every polygon: the squares of every polygon's pixels and
+    their GEOS tests (contained, crossed by the boundary, disjoint) made in one call each for
+    all polygons (one polygon's coverage is a few small GEOS calls, whose cost is their
+    overhead); each polygon's block is the same whatever polygons are beside it."""
     polys = np.asarray(list(polys), dtype=object).reshape(-1)
     out = [_empty() for _ in range(polys.size)]
     if polys.size == 0:
@@ -109,7 +91,7 @@ def pixel_coverage_many(polys: Sequence[shapely.Polygon], width: int,
         return out
     owner = np.repeat(np.arange(polys.size), n)
     k = np.arange(int(n.sum())) - np.repeat(np.r_[0, np.cumsum(n)][:-1], n)
-    # pixel_coverage's order: rows j slowest, then columns i (meshgrid, indexing="ij")
+    # each block's pixels in row-major order: rows j slowest, then columns i
     jj = j0[owner] + k // ni[owner]
     ii = i0[owner] + k % ni[owner]
     squares = shapely.box(ii, jj, ii + 1.0, jj + 1.0)

@@ -19,32 +19,7 @@ def coplanar_below(pd: PolyData, i: int, cand: np.ndarray, tol_h: float):
     Coplanar: every vertex within ``tol_h`` of i's plane (either orientation), the same rule
     by which coplanar polygons cast no shadow on each other.
     """
-    lines = LineSet()
-    cand = cand[cand < i]
-    cand = cand[np.abs(pd.n[cand] @ pd.n[i]) > 1.0 - 1e-9]
-    if cand.size == 0:
-        return [], lines
-    c, u, v, n = pd.c[i], pd.u[i], pd.v[i], pd.n[i]
-    R = pd.own2d[i]
-    x0, y0, x1, y1 = R.bounds
-    polys = []
-    for j in cand.tolist():
-        P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
-        if np.max(np.abs(P @ n)) > tol_h:
-            continue
-        outer = P[: pd.rings[j][0].shape[0]]  # the outer ring's vertices come first
-        xs, ys = outer @ u, outer @ v
-        if xs.min() >= x1 or xs.max() <= x0 or ys.min() >= y1 or ys.max() <= y0:
-            continue  # bounding boxes meet in a line at most: no overlap of positive area
-        rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
-        fp = shapely.Polygon(rings[0], rings[1:])
-        if not fp.is_valid:
-            fp = shapely.make_valid(fp)
-        if not fp.intersects(R) or shapely.intersection(fp, R).area <= 0.0:
-            continue
-        polys.append(fp)
-        edge_plane_lines(pd, j, i, lines)
-    return polys, lines
+    return coplanar_below_many(pd, [i], [cand], tol_h)[0]
 
 
 def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
@@ -99,10 +74,10 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
 
 def coplanar_below_many(pd: PolyData, rows: list[int], cands: list[np.ndarray],
                         tol_h: float) -> list[tuple[list, LineSet]]:
-    """:func:`coplanar_below` of each receiver of ``rows`` with its candidates, the same
-    footprints and lines: each candidate's own tests (dot products with the receiver's
-    frame) as there, one at a time; the footprints' GEOS tests (validity, overlap of
-    positive area) for all receivers at once."""
+    """:func:`coplanar_below` of each receiver of ``rows`` with its candidates: each
+    candidate's own tests (dot products with the receiver's frame) one at a time, the
+    footprints' GEOS tests (validity, overlap of positive area) for all receivers at once,
+    so a receiver's footprints do not depend on the receivers beside it."""
     out: list[tuple[list, LineSet]] = [([], LineSet()) for _ in rows]
     pairs, fps = [], []  # (row, candidate) whose footprint is left to GEOS
     for q, (i, cand) in enumerate(zip(rows, cands, strict=True)):

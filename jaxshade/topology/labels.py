@@ -86,27 +86,15 @@ class Junction:
 
 
 def polygon_parts(geom, g: float) -> list[shapely.Polygon]:
-    """The non-thin polygons of a geometry, exterior counter-clockwise, holes clockwise."""
-    out = []
-    for part in shapely.get_parts(geom):
-        if not isinstance(part, shapely.Polygon) or part.is_empty:
-            continue
-        if part.area < THIN * g * part.length:
-            continue
-        holes = [r for r in part.interiors
-                 if shapely.Polygon(r).area >= THIN * g * r.length]
-        if len(holes) != len(part.interiors):
-            part = shapely.Polygon(part.exterior, holes)
-        out.append(shapely.orient_polygons(part, exterior_cw=False))
-    # a canonical order (by centroid), not GEOS's: the fragment order is part of the signature,
-    # and the same region computed from other inputs (reused shadows) must give the same one
-    cen = shapely.get_coordinates(shapely.centroid(out)) if out else np.zeros((0, 2))
-    return [out[k] for k in np.lexsort((cen[:, 1], cen[:, 0]))]
+    """The non-thin polygons of a geometry, exterior counter-clockwise, holes clockwise, in a
+    canonical order (by centroid, not GEOS's: the fragment order is part of the signature,
+    and the same region computed from other inputs (reused shadows) must give the same one)."""
+    return polygon_parts_many([geom], [g])[0]
 
 
 def polygon_parts_many(geoms, gs) -> list[list[shapely.Polygon]]:
-    """``[polygon_parts(geom, g) for geom, g in zip(geoms, gs)]``, the same lists: the GEOS
-    calls made once for all geometries."""
+    """:func:`polygon_parts` of each geometry on its grid: the GEOS calls made once for all
+    geometries (a part with holes thinner than THIN is rebuilt without them)."""
     gs = np.asarray(gs, dtype=np.float64)
     out: list[list] = [[] for _ in range(gs.size)]
     if gs.size == 0:

@@ -32,7 +32,7 @@ from .polygon_data import PolyData, poly_data
 from .prepared import Polygons, prepare_polygons
 from .reused_shadows import ReusedLit, reuse_lit
 from .shadow_polygons import shadows_on_many
-from .snap import grids_of, subtract_many, subtract_on_grid
+from .snap import grids_of, subtract_many
 from .sources import Source, eye_source, light_sources, sides
 from .types import LIT, NEAR, VISIBLE, VISLIT, Topology
 from .workers import map_receivers
@@ -266,11 +266,12 @@ def _block_shadows(cl: _Clipper, lo: int, hi: int,
 
 
 def _block_lit_regions(cl: _Clipper, shadows: dict[tuple[int, int], tuple]) -> None:
-    """Append to each light's entry in ``shadows`` (a receiver with a shadow of it) the
-    parts of the receiver less its shadows on its grid (:func:`.snap.subtract_on_grid`,
-    :func:`.labels.polygon_parts`), made for the whole block at once; and make the whole
-    parts of the receivers a light casts nothing on."""
-    keys = [key for key in shadows if key[1] >= 0 and shadows[key][0]]
+    """Append to each light's entry in ``shadows`` the parts of the receiver less its
+    shadows on its grid (:func:`.snap.subtract_on_grid`, :func:`.labels.polygon_parts`),
+    made for the whole block at once; of a receiver a light casts nothing on, its whole
+    parts are made instead (:meth:`.prepared.Polygons.prefetch_whole`), unless
+    :data:`SHARE_WHOLE` is off."""
+    keys = [key for key in shadows if key[1] >= 0 and (shadows[key][0] or not SHARE_WHOLE)]
     grids = cl.grids[[i for i, _ in keys]]
     regions = subtract_many([cl.pd.own2d[i] for i, _ in keys],
                             [shadows[key][0] for key in keys], grids, covered_empty=True)
@@ -298,8 +299,8 @@ class _Block:
         self.jobs: list[LabelJob] = []
         self.ready: dict[int, list] = {}  # job -> labelled parts known already
         self.whole_job: dict[int, int] = {}  # receiver -> its whole job in this block
-        self.entries: list[tuple[int, int, int, float, int]] = []  # polygon, kind, light, g, job
-        self.reused: dict[int, list] = {}  # entry -> fragments given ready-made
+        # in order: (polygon, kind, light, g, job), or a list of fragments given ready-made
+        self.entries: list[tuple[int, int, int, float, int] | list[Fragment]] = []
 
     def job(self, parts: list, lines: LineSet, g: float, where: str) -> int:
         self.jobs.append(LabelJob(parts, lines, g, where))
@@ -321,8 +322,7 @@ class _Block:
         self.entries.append((i, kind, light, g, job))
 
     def add_ready(self, frags: list[Fragment]) -> None:
-        self.reused[len(self.entries)] = frags
-        self.entries.append((-1, -1, -1, 0.0, -1))
+        self.entries.append(frags)
 
     def fragments(self) -> list[Fragment]:
         todo = [j for j in range(len(self.jobs)) if j not in self.ready]
@@ -332,11 +332,12 @@ class _Block:
             if j not in self.ready:
                 self.polys.keep_whole_labels(i, self.jobs[j].g, labelled[j])
         out: list[Fragment] = []
-        for e, (i, kind, light, g, j) in enumerate(self.entries):
-            if j < 0:
-                out.extend(self.reused[e])
-            else:
-                out.extend(Fragment(i, kind, light, part, g) for part in labelled[j])
+        for e in self.entries:
+            if isinstance(e, list):
+                out.extend(e)
+                continue
+            i, kind, light, g, j = e
+            out.extend(Fragment(i, kind, light, part, g) for part in labelled[j])
         return out
 
 
@@ -344,7 +345,6 @@ def _lit_fragments(cl: _Clipper, i: int, g: float, block: _Block,
                    shadows: dict[tuple[int, int], tuple]) -> dict[int, LitRegion]:
     """Add receiver i's LIT fragments of every light to ``block``; per light that lights
     some of it, its :class:`LitRegion`."""
-    pd = cl.pd
     lit: dict[int, LitRegion] = {}
     for k in range(len(cl.srcs)):
         sgn = _lit_side(cl, k, i)
@@ -357,15 +357,14 @@ def _lit_fragments(cl: _Clipper, i: int, g: float, block: _Block,
             block.add_ready([Fragment(i, LIT, k, part, g) for part in got.parts])
             lit[k] = LitRegion(sgn, got.geom, got.lines)
             continue
-        polys, lines, *made = shadows[(i, k)]
+        polys, lines, *made = shadows[(i, k)]  # made: the lit parts, unless lit whole
         whole = SHARE_WHOLE and not polys
         where = f"polygon {i}, light {k}"
         if whole:  # lit whole: its own edges are its only lines
             parts, job = block.whole(i, g, where)
             lines = LineSet()
         else:
-            parts = made[0] if made else polygon_parts(
-                subtract_on_grid(pd.own2d[i], polys, g), g)
+            parts = made[0]
             job = block.job(parts, joined(cl.polys.receiver_lines(i), lines), g, where)
         if not parts:
             continue

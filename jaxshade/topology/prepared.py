@@ -14,9 +14,9 @@ import shapely
 
 from ..scene import Scene
 from .candidate_lines import LineSet, own_edge_lines
-from .labels import polygon_parts, polygon_parts_many
+from .labels import polygon_parts_many
 from .polygon_data import PolyData, poly_data
-from .snap import on_grid_many, subtract_on_grid
+from .snap import on_grid_many
 
 
 class Polygons:
@@ -57,20 +57,18 @@ class Polygons:
         every sun of a sun study, so made once (most receivers of a large site are whole
         under a sun: half of the lit ones at 10,000 polygons); labelled by its own edge lines
         (:meth:`whole_labels`)."""
-        got = self._whole[i]
-        if got is None or got[0] != g:
-            got = (g, polygon_parts(subtract_on_grid(self.pd.own2d[i], [], g), g), None)
-            self._whole[i] = got
-        return got[1]
+        self.prefetch_whole([i], {i: g})
+        return self._whole[i][1]
 
-    def prefetch_whole(self, rows: list[int], grids: np.ndarray) -> None:
-        """Make :meth:`whole_parts` of receivers ``rows`` (grids ``grids[i]``) not made yet,
-        all at once: the same parts as one at a time."""
+    def prefetch_whole(self, rows: list[int], grids) -> None:
+        """Make :meth:`whole_parts` of receivers ``rows`` (grid ``grids[i]``: an array over
+        the receivers, or a mapping) not made yet, all at once."""
         todo = [i for i in rows
                 if self._whole[i] is None or self._whole[i][0] != grids[i]]  # fmt: skip
         if not todo:
             return
-        g = np.asarray(grids, dtype=np.float64)[todo]
+        g = np.array([grids[i] for i in todo], dtype=np.float64)
+        # subtract_on_grid(R, [], g): R on its grid, snap-rounded
         R = shapely.set_precision(on_grid_many([self.pd.own2d[i] for i in todo], g), g)
         for i, gi, parts in zip(todo, g.tolist(), polygon_parts_many(R, g), strict=True):
             self._whole[i] = (gi, parts, None)

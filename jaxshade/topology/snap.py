@@ -29,11 +29,8 @@ def on_grid(geoms, g: float):
     keep the overlay well-formed. Rounding can pinch a sub-grid sliver into an invalid ring, so
     invalid results are repaired (``make_valid``); that only happens at sub-grid scale.
     """
-    arr = shapely.transform(np.asarray(geoms, dtype=object), lambda xy: np.round(xy / g) * g)
-    bad = ~shapely.is_valid(arr)
-    if np.any(bad):
-        arr[bad] = shapely.make_valid(arr[bad])
-    return arr
+    geoms = list(geoms)
+    return on_grid_many(geoms, np.full(len(geoms), g))
 
 
 def subtract_on_grid(R, polys, g: float):
@@ -42,15 +39,12 @@ def subtract_on_grid(R, polys, g: float):
     The union is computed in floating precision from on-grid inputs (3× faster than a
     snap-rounded union) and snap rounding is applied once, by the difference.
     """
-    R = on_grid([R], g)[0]
-    if not polys:
-        return shapely.set_precision(R, g)
-    return shapely.difference(R, shapely.union_all(on_grid(polys, g)), grid_size=g)
+    return subtract_many([R], [list(polys)], [g])[0]
 
 
 def on_grid_many(geoms, gs) -> np.ndarray:
-    """:func:`on_grid` of each geometry on its own grid ``gs[k]``, the same geometries (one
-    pass over all coordinates instead of one per receiver)."""
+    """:func:`on_grid` of each geometry on its own grid ``gs[k]`` (one pass over all
+    coordinates for all receivers)."""
     arr = np.array(geoms, dtype=object)  # a new array: set_coordinates replaces its items
     if arr.size == 0:
         return arr
@@ -64,9 +58,9 @@ def on_grid_many(geoms, gs) -> np.ndarray:
 
 
 def subtract_many(Rs, polys: list[list], gs, *, covered_empty: bool = False) -> list:
-    """``[subtract_on_grid(R, p, g) for R, p, g in zip(Rs, polys, gs)]``, the same results:
-    the rounding to the grids done once for all, the differences once per distinct grid
-    (each union is its own GEOS call).
+    """:func:`subtract_on_grid` of each receiver: the rounding to the grids done once for
+    all, the differences once per distinct grid (each union is its own GEOS call); each
+    result is the same whatever receivers are beside it.
 
     ``covered_empty``: a receiver its shadows cover wholly (:func:`covered_many`) gets an
     empty polygon without the union — where the one-receiver form leaves nothing or
@@ -113,11 +107,10 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray) -> np.ndarray:
     either. A receiver with more than :data:`COVER_MAX` shadows, or an overlay GEOS refuses,
     counts as not covered (the caller then computes it exactly).
     """
-    n = R.size
     counts = np.diff(off)
     cur = R.copy()
-    order = [off[k] + np.argsort(-shapely.area(S[off[k] : off[k + 1]]), kind="stable")
-             for k in range(n)]
+    # each receiver's shadows, largest first (ties in their order): one sort for all
+    order = np.lexsort((-shapely.area(S), np.repeat(np.arange(R.size), counts)))
     live = (counts > 0) & (counts <= COVER_MAX)
     tried = live.copy()
     step = 0
@@ -125,7 +118,7 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray) -> np.ndarray:
         rows = np.flatnonzero(live & (counts > step))
         if rows.size == 0:
             break
-        b = S[[order[k][step] for k in rows.tolist()]]
+        b = S[order[off[rows] + step]]
         try:
             cur[rows] = shapely.difference(cur[rows], b)
         except shapely.errors.GEOSException:  # one bad pair: go one receiver at a time
