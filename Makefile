@@ -16,6 +16,10 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
+	@# an editable install compiles no bytecode (pip does for the other packages), and with
+	@# PYTHONDONTWRITEBYTECODE set no run writes it: every command would compile jaxshade's
+	@# source again (0.15-0.2 s of a warm `render --path jax`)
+	$(BIN)/python -m compileall -q jaxshade
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -41,9 +41,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     compile time to 0 s and no minimum entry size, so the small programs of a fit step are
     cached as well as the render. Returns the folder, or ``None`` (and changes nothing) when
     the cache is off. Call it before the first compilation of the process: JAX decides once
-    whether a process uses the cache. Also turns on the store of lowered programs
-    (:mod:`jaxshade.program_store`) in the folder's ``programs/``, so a later process skips
-    tracing and lowering as well.
+    whether a process uses the cache. Also turns on the store of lowered programs and their
+    compiled executables (:mod:`jaxshade.program_store`) in the folder's ``programs/``, so a
+    later process skips tracing and lowering as well.
     """
     folder = cache_dir(path)
     if folder is None:

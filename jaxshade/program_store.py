@@ -25,6 +25,19 @@ the key seeing it. Such a program is simply not stored (:func:`stored` returns `
 caller traces as usual). Any failure to export, read or deserialize also falls
 back to tracing; a stored file is never trusted over a fresh trace except by its key.
 
+**Compiled executables beside them.** A lowered program still costs a new process its
+lowering (the exported module to XLA: 0.3 s for the cube-on-floor image) and the persistent
+cache's read and key (hashing the module). So once a program is compiled, its executable is
+stored too (``jax.experimental.serialize_executable``, ``SUFFIX_EXECUTABLE``), and a later
+process loads that directly: nothing is traced, lowered or hashed. An executable is specific
+to its machine, so its key adds to the program's: the compile options
+(:func:`jaxshade.xla_options.options_key`), ``XLA_FLAGS``, the backend's platform version
+and device kind, and the host CPU's model and feature flags (a cache folder shared by
+machines of other CPUs never hands one an executable built for another). An executable that
+does not load, or arguments of other types than it was compiled for, fall back to the lowered
+program. A program with custom calls (LAPACK) gets no executable: see
+:func:`_save_executable`.
+
 **Outputs** of a stored program are a flat tuple of arrays; callers rebuild their structure.
 """
 
@@ -34,9 +47,12 @@ import dataclasses
 import functools
 import hashlib
 import os
+import pickle
+import platform
 import re
 import threading
 import types
+import zlib
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -46,7 +62,10 @@ from .atomic import atomic_write_bytes
 from .xla_options import jit as xla_jit
 
 SUFFIX = ".jaxexport"
-STATS: Counter = Counter()  # "exported", "loaded", "unstable", "failed": observed by tests
+SUFFIX_EXECUTABLE = ".xlaexec"
+# "exported", "loaded", "unstable", "failed"; "executable_saved", "executable_loaded",
+# "executable_failed", "executable_refused": observed by tests
+STATS: Counter = Counter()
 _FOLDER: list[Path | None] = [None]
 _MEMO: dict[str, Callable] = {}
 _LOCK = threading.Lock()
@@ -175,16 +194,110 @@ def stored(
         if hit is not None:
             return hit
         path = where / f"{name}-{key[:40]}{SUFFIX}"
+        binary = where / f"{name}-{executable_key(key)[:40]}{SUFFIX_EXECUTABLE}"
         example = jax.tree_util.tree_leaves(tuple(args))
-        call = _load(path, example)
+        call = _load_executable(binary, lambda: _load(path, example, None)
+                                or _export(path, fn, args, example, None)
+                                or (lambda *a: tuple(xla_jit(fn)(*a))))  # fmt: skip
         if call is None:
-            call = _export(path, fn, args, example)
+            call = _load(path, example, binary)
+        if call is None:
+            call = _export(path, fn, args, example, binary)
         if call is not None:
             _MEMO[key] = call
         return call
 
 
-def _load(path: Path, example: Sequence[Any]) -> Callable | None:
+@functools.cache
+def _host() -> str:
+    """What an executable compiled here depends on beyond its program: the backend's platform
+    version and device kind and the CPU's model and feature flags (Linux: ``/proc/cpuinfo``;
+    elsewhere ``platform``'s description, less precise but never wrongly equal across an
+    architecture)."""
+    import jax
+
+    device = jax.devices()[0]
+    cpu = f"{platform.machine()};{platform.processor()}"
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = f.read().splitlines()
+        cpu += ";" + ";".join(sorted({ln.split(":", 1)[1].strip() for ln in lines
+                                     if ln.split(":")[0].strip() in ("model name", "flags")}))
+    except OSError:
+        pass
+    return f"{device.client.platform_version};{device.device_kind};{cpu}"
+
+
+def executable_key(key: str) -> str:
+    """The key of program ``key``'s compiled executable on this machine, with this setting
+    of the compile options (see the module docstring)."""
+    from .xla_options import options_key
+
+    text = "\n".join([key, repr(options_key()), os.environ.get("XLA_FLAGS", ""), _host()])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | None:
+    """The executable stored at ``path`` as a callable, or ``None`` when there is none or it
+    does not load; ``lowered()`` makes the lowered program's callable, used (once) for
+    arguments of other types than the executable's."""
+    from jax.experimental import serialize_executable
+
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        blob, in_tree, out_tree = pickle.loads(zlib.decompress(data))
+        aot = serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
+    except Exception:  # interrupted or foreign writer, another jaxlib's format: lower again
+        STATS["executable_failed"] += 1
+        return None
+    STATS["executable_loaded"] += 1
+    fallback: list[Callable | None] = []
+
+    def call(*args):
+        import jax.tree_util as jtu
+
+        leaves = jtu.tree_leaves(tuple(args))
+        if not fallback:
+            try:
+                return tuple(aot(*leaves))
+            except TypeError:  # other argument types (e.g. weak types): the lowered program
+                fallback.append(lowered())
+        return fallback[0](*args)
+
+    return call
+
+
+def _save_executable(path: Path | None, aot: Any) -> None:
+    """Store compiled ``aot`` at ``path`` (nothing when ``path`` is ``None``, or when this
+    executable cannot be serialized: it is then compiled, or read from the cache, again)."""
+    if path is None:
+        return
+    from jax.experimental import serialize_executable
+
+    try:
+        # A custom call (LAPACK's QR in a Levenberg–Marquardt step) is set up by the backend
+        # while *lowering* a program that uses it; an executable loaded without any lowering
+        # would call an uninitialised LAPACK (measured: a segmentation fault). Such programs
+        # keep the lowered form only.
+        if "custom_call_target=" in aot.as_text():
+            STATS["executable_refused"] += 1
+            return
+        # zlib at level 1: a render's 2.0 MB executable in 0.43 MB, read back in 10 ms
+        data = zlib.compress(pickle.dumps(serialize_executable.serialize(aot)), 1)
+    except Exception:  # noqa: BLE001 - e.g. a backend without serialization
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, data)
+    except OSError:
+        return  # a read-only cache
+    STATS["executable_saved"] += 1
+
+
+def _load(path: Path, example: Sequence[Any], binary: Path | None) -> Callable | None:
     import jax
 
     try:
@@ -197,11 +310,11 @@ def _load(path: Path, example: Sequence[Any]) -> Callable | None:
         STATS["failed"] += 1
         return None
     STATS["loaded"] += 1
-    return _caller(exp, example)
+    return _caller(exp, example, binary)
 
 
 def _export(path: Path, fn: Callable, args: Sequence[Any],
-            example: Sequence[Any]) -> Callable | None:
+            example: Sequence[Any], binary: Path | None) -> Callable | None:
     import jax
     import jax.tree_util as jtu
 
@@ -225,7 +338,7 @@ def _export(path: Path, fn: Callable, args: Sequence[Any],
     except OSError:
         pass  # a read-only cache: the program still runs in this process
     STATS["exported"] += 1
-    return _caller(exp, example)
+    return _caller(exp, example, binary)
 
 
 _CUSTOM_CALL = re.compile(r"stablehlo\.custom_call @([A-Za-z0-9_.]+)")
@@ -251,9 +364,10 @@ def _export_checked(jitted, avals):
     raise ValueError("program_store: too many custom-call targets to allow")
 
 
-def _caller(exp, example: Sequence[Any]) -> Callable[..., tuple]:
+def _caller(exp, example: Sequence[Any], binary: Path | None) -> Callable[..., tuple]:
     """``exp`` compiled for the example's argument types (here, so callers can time the
-    compile — a persistent-cache read when warm), dispatched directly afterwards."""
+    compile — a persistent-cache read when warm), dispatched directly afterwards; the
+    executable is stored at ``binary`` (unless ``None``)."""
     import jax.tree_util as jtu
 
     jitted = xla_jit(exp.call)
@@ -261,6 +375,8 @@ def _caller(exp, example: Sequence[Any]) -> Callable[..., tuple]:
         aot = jitted.lower(*example).compile()
     except Exception:  # compile on first call instead
         aot = None
+    else:
+        _save_executable(binary, aot)
 
     def call(*args):
         leaves = jtu.tree_leaves(tuple(args))

@@ -338,4 +338,6 @@ def test_fit_light_steps_are_kept_in_the_persistent_cache(tmp_path, data_dir, ca
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=1800)
     assert second.returncode == 0, second.stderr
     rc, misses, hits = map(int, second.stdout.split()[-3:])
-    assert rc == 0 and misses == 0 and hits >= 2
+    # the step (its QR is a LAPACK call: no stored executable, jaxshade.program_store) is read
+    # from the cache; the solver's init and postprocess may come as stored executables
+    assert rc == 0 and misses == 0 and hits >= 1

@@ -51,16 +51,86 @@ def test_a_stored_render_is_the_traced_one_and_a_later_load_traces_nothing(store
     r = Renderer(scene)
     first = np.asarray(r(r.params0))
     assert delta("exported") == 1 and delta("loaded") == 0
+    assert delta("executable_saved") == 1 and delta("executable_loaded") == 0
     assert len(list(folder.glob("render-*" + program_store.SUFFIX))) == 1
+    assert len(list(folder.glob("render-*" + program_store.SUFFIX_EXECUTABLE))) == 1
     np.testing.assert_array_equal(first, plain)
 
-    program_store.clear_memo()  # as a new process: the file is all there is
+    program_store.clear_memo()  # as a new process: the files are all there is
     traces = TRACE_COUNT[0]
     r2 = Renderer(scene)
     second = np.asarray(r2(r2.params0))
-    assert delta("loaded") == 1 and delta("exported") == 1
+    assert delta("executable_loaded") == 1 and delta("loaded") == 0  # the executable itself
+    assert delta("exported") == 1 and delta("executable_saved") == 1
     assert TRACE_COUNT[0] == traces  # read, not traced
     np.testing.assert_array_equal(second, plain)
+
+    # without the executable (another machine's CPU, another XLA setting) the lowered
+    # program is read and compiled, and its executable stored again
+    for p in folder.glob("render-*" + program_store.SUFFIX_EXECUTABLE):
+        p.unlink()
+    program_store.clear_memo()
+    r3 = Renderer(scene)
+    third = np.asarray(r3(r3.params0))
+    assert delta("loaded") == 1 and delta("executable_saved") == 2
+    assert TRACE_COUNT[0] == traces
+    np.testing.assert_array_equal(third, plain)
+
+
+def _scale(s, a):
+    return (s * a,)
+
+
+def _qr_r(a):
+    return (jnp.linalg.qr(a)[1],)
+
+
+def test_an_executable_is_keyed_by_this_machine_and_falls_back_on_other_types(store,
+                                                                              monkeypatch):
+    """An executable's key adds the compile options and the host to its program's; a call
+    with argument types the executable was not compiled for goes to the lowered program."""
+    folder, delta = store
+    k = program_store.program_key("double", "double-v2", (jnp.ones(3),))
+    e = program_store.executable_key(k)
+    assert e != k and e == program_store.executable_key(k)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")
+    assert program_store.executable_key(k) != e
+    monkeypatch.delenv("XLA_FLAGS")
+    monkeypatch.setenv("JAXSHADE_XLA", "default")
+    assert program_store.executable_key(k) != e
+    monkeypatch.delenv("JAXSHADE_XLA")
+
+    x = jnp.arange(4.0)
+    program_store.stored("scale", _scale, "scale-v1", (jnp.asarray(3.0), x))
+    program_store.clear_memo()
+    call = program_store.stored("scale", _scale, "scale-v1", (jnp.asarray(3.0), x))
+    assert delta("executable_loaded") == 1 and delta("loaded") == 0
+    np.testing.assert_array_equal(call(jnp.asarray(3.0), x)[0], 3.0 * np.arange(4.0))
+    np.testing.assert_array_equal(call(2.0, x)[0], 2.0 * np.arange(4.0))  # a Python float
+    assert delta("loaded") == 0
+    # float32 where the program takes float64: the executable refuses the types, the lowered
+    # program is read and names the mismatch (as a program without an executable would)
+    with pytest.raises(ValueError, match="float64 and called with float32"):
+        call(jnp.asarray(3.0), x.astype(jnp.float32))
+    assert delta("loaded") == 1
+    np.testing.assert_array_equal(call(jnp.asarray(5.0), x)[0], 5.0 * np.arange(4.0))
+
+
+def test_a_program_with_lapack_calls_keeps_only_its_lowered_form(store):
+    """LAPACK (QR here, as in a Levenberg–Marquardt step) is set up while lowering: an
+    executable of such a program loaded without lowering would run an uninitialised LAPACK
+    (a segmentation fault). So none is stored, and a later load reads the lowered program."""
+    folder, delta = store
+    a = jnp.asarray([[2.0, 1.0], [1.0, 3.0], [0.5, -1.0]])
+    want = np.linalg.qr(np.asarray(a))[1]
+    r = program_store.stored("qr", _qr_r, "qr-v1", (a,))(a)[0]
+    assert delta("executable_refused") == 1 and delta("executable_saved") == 0
+    assert not list(folder.glob("qr-*" + program_store.SUFFIX_EXECUTABLE))
+    np.testing.assert_allclose(np.abs(np.asarray(r)), np.abs(want), rtol=0, atol=1e-12)
+    program_store.clear_memo()
+    again = program_store.stored("qr", _qr_r, "qr-v1", (a,))(a)[0]
+    assert delta("loaded") == 1 and delta("executable_loaded") == 0
+    np.testing.assert_array_equal(np.asarray(again), np.asarray(r))
 
 
 def test_keys_separate_what_differs_and_refuse_addresses(store):
@@ -101,11 +171,14 @@ def test_a_damaged_file_is_exported_again(store):
     fn = lambda a: (2.0 * a, jnp.sum(a))
     call = program_store.stored("double", fn, "double-v1", (x,))
     np.testing.assert_array_equal(call(x)[0], 2.0 * np.arange(4.0))
-    (path,) = folder.glob("double-*")
+    (path,) = folder.glob("double-*" + program_store.SUFFIX)
+    (binary,) = folder.glob("double-*" + program_store.SUFFIX_EXECUTABLE)
     path.write_bytes(b"not a program")
+    binary.write_bytes(b"not an executable")
     program_store.clear_memo()
     again = program_store.stored("double", fn, "double-v1", (x,))
     assert delta("failed") == 1 and delta("exported") == 2
+    assert delta("executable_failed") == 1 and delta("executable_saved") == 2
     out = again(x + 1)
     np.testing.assert_array_equal(out[0], 2.0 * np.arange(1.0, 5.0))
     assert float(out[1]) == 10.0
@@ -172,8 +245,10 @@ def test_a_solve_reads_its_stored_steps_and_traces_nothing(store, solver):
         outs.append((out, TRACES[0] - traces))
     (first, first_traces), (second, second_traces) = outs
     assert first_traces >= 1 and second_traces == 0
-    assert delta("exported") == 3 and delta("loaded") == 3
-    assert sorted(p.name.split("-")[1] for p in folder.glob("fit-*")) == ["init", "post", "step"]
+    assert delta("exported") == 3
+    assert delta("loaded") + delta("executable_loaded") == 3  # each read, lowered or compiled
+    names = sorted(p.name.split("-")[1] for p in folder.glob("fit-*" + program_store.SUFFIX))
+    assert names == ["init", "post", "step"]
     assert first.steps == second.steps and first.losses == second.losses
     np.testing.assert_array_equal(np.asarray(first.y), np.asarray(second.y))
     np.testing.assert_allclose(np.asarray(second.y), truth, rtol=0, atol=1e-6)
@@ -203,9 +278,9 @@ def test_a_second_fit_reads_its_programs_and_traces_no_render(store, data_dir, t
         assert main(argv) == 0
         results.append((json.loads(capsys.readouterr().out), TRACE_COUNT[0] - traces))
     (first, _), (second, second_traces) = results
-    names = sorted(p.name.split("-")[1] for p in folder.glob("fit-*"))
+    names = sorted(p.name.split("-")[1] for p in folder.glob("fit-*" + program_store.SUFFIX))
     assert names == ["init", "post", "step"]
-    assert delta("loaded") >= 3
+    assert delta("loaded") + delta("executable_loaded") >= 3
     assert second_traces == 0
     assert first["verdict"] == second["verdict"] == "converged"
     assert second["position"] == first["position"]

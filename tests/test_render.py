@@ -398,19 +398,23 @@ js.enable_compilation_cache(sys.argv[1])
 jax.config.update("jax_enable_x64", True)
 events = []
 jax.monitoring.register_event_listener(lambda name, **kwargs: events.append(name))
+jax.monitoring.register_event_duration_secs_listener(lambda name, s, **kw: events.append(name))
 r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
 r(r.params0).block_until_ready()
 from jaxshade._render.image import TRACE_COUNT
+from jaxshade.program_store import STATS
 print(events.count("/jax/compilation_cache/cache_misses"),
-      events.count("/jax/compilation_cache/cache_hits"), TRACE_COUNT[0])
+      events.count("/jax/compilation_cache/cache_hits"),
+      events.count("/jax/core/compile/jaxpr_to_mlir_module_duration"),
+      STATS["executable_loaded"], TRACE_COUNT[0])
 """
 
 
 def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     """An eager render's program holds no host callback, so JAX writes it to the persistent
-    compilation cache, and a second process takes it from there instead of compiling (issue
-    15: "a second run of the same kind of work compiles nothing"); its lowered program is in
-    the program store, so the second process does not trace the render either."""
+    compilation cache (issue 15: "a second run of the same kind of work compiles nothing");
+    its lowered program and its compiled executable are in the program store, so a second
+    process neither traces nor lowers the render, and compiles nothing."""
     import subprocess
     import sys
 
@@ -418,12 +422,16 @@ def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
     first = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert first.returncode == 0, first.stderr
-    misses, hits, traces = map(int, first.stdout.split()[-3:])
-    assert misses >= 1 and hits == 0 and traces >= 1
+    misses, hits, lowered, loaded, traces = map(int, first.stdout.split()[-5:])
+    assert misses >= 1 and hits == 0 and lowered >= 1 and loaded == 0 and traces >= 1
     assert any(p.name.startswith("jit_") for p in tmp_path.iterdir())
-    # the lowered program is kept too (jaxshade.program_store): the next process traces nothing
-    assert list((tmp_path / "programs").glob("render-*"))
+    # the lowered program and its executable are kept too (jaxshade.program_store)
+    assert list((tmp_path / "programs").glob("render-*.jaxexport"))
+    assert list((tmp_path / "programs").glob("render-*.xlaexec"))
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
     assert second.returncode == 0, second.stderr
-    misses, hits, traces = map(int, second.stdout.split()[-3:])
-    assert misses == 0 and hits >= 1 and traces == 0
+    misses, hits, lowered_again, loaded, traces = map(int, second.stdout.split()[-5:])
+    assert misses == 0 and traces == 0 and loaded == 1
+    # the render is not lowered again: what lowering is left (a scalar conversion or two) is
+    # fewer programs than the first process lowered, each a persistent-cache hit
+    assert lowered_again < lowered and hits == lowered_again
