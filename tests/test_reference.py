@@ -562,3 +562,39 @@ def test_batched_pixel_coverage_is_one_polygons():
         for a, b in ((got.rows, want.rows), (got.cols, want.cols), (got.values, want.values)):
             assert a.shape == b.shape and np.array_equal(a, b)
     assert sum(b.values.size for b in many) > 300
+
+
+def test_pixel_coverage_in_threads_is_the_single_threaded_one(monkeypatch):
+    """A large batch's GEOS tests run in threads, each on runs of whole polygons: the blocks
+    equal one thread's bit for bit (threads forced here: the machine may have one core), and
+    a list holding one polygon object twice stays in one thread (it is never prepared by
+    two at once) with the same result."""
+    import jaxshade.reference.coverage as cov
+
+    rng = np.random.default_rng(7)
+    polys = [shapely.Polygon(), shapely.box(-3, -3, 70, 50).difference(shapely.box(9, 9, 30, 20))]
+    for _ in range(300):
+        c = rng.uniform(-4, 68, size=2)
+        t = np.sort(rng.uniform(0, 6.28, 7))
+        r = rng.uniform(0.3, 9.0)
+        polys.append(shapely.Polygon(c + r * np.stack([np.cos(t), np.sin(t)], axis=1)).convex_hull)
+    monkeypatch.setattr(cov, "THREAD_MIN_SQUARES", 10**12)
+    one = cov.pixel_coverage_many(polys, 64, 48)  # one thread
+    monkeypatch.setattr(cov, "THREAD_MIN_SQUARES", 0)
+    monkeypatch.setattr(cov, "_threads", lambda n: 3)
+    runs = []
+    real = cov._square_values
+    monkeypatch.setattr(cov, "_square_values", lambda *a: runs.append(a[1].size) or real(*a))
+    for batch, want in ((polys, one), (polys + polys[5:9], one + one[5:9])):
+        runs.clear()
+        got = cov.pixel_coverage_many(batch, 64, 48)
+        for g, w in zip(got, want, strict=True):
+            for a, b in ((g.rows, w.rows), (g.cols, w.cols), (g.values, w.values)):
+                assert a.shape == b.shape and np.array_equal(a, b)
+        # the first batch ran in many runs (at most 8 a thread, fewer where a large polygon
+        # spans several equal shares); the one with repeats in a single run
+        if batch is polys:
+            assert 3 < len(runs) <= 3 * cov.SPANS_PER_THREAD, runs
+        else:
+            assert len(runs) == 1, runs
+    assert sum(b.values.size for b in one) > 3000

@@ -8,16 +8,28 @@ precision, so a coverage is exact to ~1e-15 per pixel.
 Only the pixels of the polygon's bounding box are considered. Among them, squares that the
 polygon contains get coverage 1 without an overlay, squares that it does not touch get 0, and
 only the squares that its boundary crosses go through ``shapely.intersection``.
+
+shapely's vectorised calls release the GIL while GEOS works, so a large image's tests run in
+threads (:data:`THREAD_MIN_SQUARES`), each on whole polygons: no GEOS geometry, prepared or
+not, is ever used by two threads at once, and every value is the one a single thread makes.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import shapely
 from jaxtyping import Float, Int
+
+# pixel squares (all polygons together) from which the GEOS tests run in threads; below it a
+# thread pool costs more than it saves
+THREAD_MIN_SQUARES = 20_000
+MAX_THREADS = 4
+SPANS_PER_THREAD = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,9 +106,36 @@ def pixel_coverage_many(polys: Sequence[shapely.Polygon], width: int,
     # each block's pixels in row-major order: rows j slowest, then columns i
     jj = j0[owner] + k // ni[owner]
     ii = i0[owner] + k % ni[owner]
+    cuts = np.r_[0, np.cumsum(n)]
+    values = np.zeros(owner.size)
+    used = np.flatnonzero(n > 0)
+    # one object twice (a caller's list may repeat one) must not be prepared in two threads
+    alone = len({id(x) for x in polys[used]}) == used.size
+    threads = _threads(owner.size) if alone else 1
+    # a polygon's cost is its boundary's squares, not all of them: many runs, taken by
+    # whichever thread is free, balance what equal runs would not
+    spans = _spans(cuts, used, threads * SPANS_PER_THREAD if threads > 1 else 1)
+    if len(spans) == 1:
+        values[:] = _square_values(polys, owner, ii, jj, used)
+    else:  # each run its own polygons (their squares are contiguous)
+        with ThreadPoolExecutor(threads) as ex:
+            got = ex.map(lambda s: _square_values(polys, owner[s[0]:s[1]], ii[s[0]:s[1]],
+                                                  jj[s[0]:s[1]], used[s[2]:s[3]]), spans)
+            for (a, e, _, _), v in zip(spans, got, strict=True):
+                values[a:e] = v
+    for q in used.tolist():
+        a, e = cuts[q], cuts[q + 1]
+        keep = values[a:e] > 0.0
+        out[q] = CoverageBlock(jj[a:e][keep], ii[a:e][keep], values[a:e][keep])
+    return out
+
+
+def _square_values(polys: np.ndarray, owner: np.ndarray, ii: np.ndarray, jj: np.ndarray,
+                   used: np.ndarray) -> np.ndarray:
+    """Coverage of each pixel square (ii, jj) by its polygon ``polys[owner]``; ``used`` are
+    the polygons concerned (prepared for the tests, then released)."""
     squares = shapely.box(ii, jj, ii + 1.0, jj + 1.0)
     rep = polys[owner]
-    used = np.flatnonzero(n > 0)
     shapely.prepare(polys[used])
     inside = shapely.contains_properly(rep, squares)
     touching = shapely.intersects(rep, squares) & ~inside
@@ -104,12 +143,34 @@ def pixel_coverage_many(polys: Sequence[shapely.Polygon], width: int,
     values[inside] = 1.0
     values[touching] = shapely.area(shapely.intersection(squares[touching], rep[touching]))
     shapely.destroy_prepared(polys[used])
-    cuts = np.r_[0, np.cumsum(n)]
-    for q in used.tolist():
-        a, e = cuts[q], cuts[q + 1]
-        keep = values[a:e] > 0.0
-        out[q] = CoverageBlock(jj[a:e][keep], ii[a:e][keep], values[a:e][keep])
-    return out
+    return values
+
+
+def _threads(n_squares: int) -> int:
+    """Threads for ``n_squares`` GEOS tests: 1 below :data:`THREAD_MIN_SQUARES`, else the
+    cores this process may use, at most :data:`MAX_THREADS`."""
+    if n_squares < THREAD_MIN_SQUARES:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MAX_THREADS))
+
+
+def _spans(cuts: np.ndarray, used: np.ndarray, k: int) -> list[tuple[int, int, int, int]]:
+    """``k`` (or fewer) runs of whole polygons with about equal squares: (first square, end
+    square, first of ``used``, end of ``used``) each; ``cuts`` are the polygons' square
+    offsets (polygon q's squares are cuts[q]:cuts[q+1]), ``used`` the polygons with any."""
+    total = int(cuts[-1])
+    if k <= 1 or used.size < 2:
+        return [(0, total, 0, used.size)]
+    starts = cuts[used]  # ascending: the first square of each used polygon
+    at = np.unique(np.searchsorted(starts, np.linspace(0, total, k + 1)[1:-1]))
+    at = at[(at > 0) & (at < used.size)]
+    u = np.r_[0, at, used.size]
+    return [(int(starts[a]), int(cuts[used[b - 1] + 1]), int(a), int(b))
+            for a, b in zip(u[:-1], u[1:], strict=True)]
 
 
 def _empty() -> CoverageBlock:
