@@ -78,6 +78,26 @@ def use_folder(folder: str | os.PathLike | None) -> Path | None:
     return _FOLDER[0]
 
 
+def note_path(name: str, text: str) -> Path | None:
+    """Where the store notes a fact about ``text`` under this jax and jaxlib (``None`` when
+    the store is off): an empty file whose existence is the note (e.g. that XLA accepted
+    jaxshade's compile options, :mod:`jaxshade.xla_options`)."""
+    where = _FOLDER[0]
+    if where is None:
+        return None
+    key = hashlib.sha256(f"{name}\n{text}\n{_versions()}".encode()).hexdigest()
+    return where / f"{name}-{key[:40]}.note"
+
+
+def write_note(path: Path) -> None:
+    """Write the note at ``path`` (a read-only or vanished folder: no note, no error)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, b"")
+    except OSError:
+        pass
+
+
 def clear_memo() -> None:
     """Forget the programs this process has loaded (the files stay)."""
     _MEMO.clear()

@@ -83,10 +83,20 @@ def _for(value: str, backend: str) -> tuple[tuple[str, Any], ...]:
     import jax
     import numpy as np
 
+    from . import program_store
+
+    # a jaxlib that took the options once takes them again: with the program store on, its
+    # acceptance is noted there, and a later process skips the probe's trace, lowering and
+    # compile (~45 ms of a warm render, whose own program then needs no compiler at all)
+    mark = program_store.note_path("xla-options", f"{value};{sorted(opts.items())!r};{backend}")
+    if mark is not None and mark.exists():
+        return tuple(opts.items())
     try:  # an XLA without these options (older or newer jaxlib) rejects them: use its defaults
         jax.jit(lambda x: x + 1, compiler_options=opts).lower(np.float32(0)).compile()
     except Exception:  # noqa: BLE001 - any refusal means: compile with XLA's defaults
         return ()
+    if mark is not None:
+        program_store.write_note(mark)
     return tuple(opts.items())
 
 

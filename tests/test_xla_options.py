@@ -135,3 +135,36 @@ def test_local_search_fits_with_fastest_compile_and_global_with_the_default(monk
         search.LocalSearch(prefer=None)(Problem())  # a multi-start's fits: the process's own
     assert seen == ["fastest-compile", "fast-compile"]
     assert xla_options.setting() == "fast-compile"
+
+
+def test_the_options_probe_is_noted_in_the_program_store(tmp_path, monkeypatch):
+    """With the program store on, a jaxlib's acceptance of the options is noted there once:
+    a later process (the in-process cache cleared) takes the options without probing (here:
+    jax.jit fails if called), while without the store the probe runs and a refusal means
+    XLA's defaults."""
+    from jaxshade import program_store
+
+    expected = tuple(xla_options.CPU_FAST_COMPILE.items())
+    try:
+        program_store.use_folder(tmp_path / "programs")
+        xla_options._for.cache_clear()
+        assert xla_options._for("fast-compile", "cpu") == expected
+        (note,) = (tmp_path / "programs").glob("xla-options-*.note")
+
+        def refuse(*a, **k):
+            raise RuntimeError("probed")
+
+        monkeypatch.setattr(jax, "jit", refuse)
+        xla_options._for.cache_clear()
+        assert xla_options._for("fast-compile", "cpu") == expected  # from the note
+        note.unlink()
+        xla_options._for.cache_clear()
+        assert xla_options._for("fast-compile", "cpu") == ()  # probed, refused: defaults
+        assert not note.exists()
+        program_store.use_folder(None)
+        xla_options._for.cache_clear()
+        assert xla_options._for("fast-compile", "cpu") == ()  # no store: probed
+    finally:
+        monkeypatch.undo()
+        program_store.use_folder(None)
+        xla_options._for.cache_clear()
