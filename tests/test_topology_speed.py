@@ -299,3 +299,20 @@ def test_batched_areas_are_the_ring_by_ring_ones(data_dir):
             lit[i, topo.frag_light[f]] += sum(0.5 * float(newell_normal(topo.vertex_xyz[r]) @ n)
                                               for r in topo.rings_of(int(f)))
         assert np.array_equal(lit_areas(scene, topo), lit)
+
+
+def test_the_eye_sees_the_receivers_the_clipper_sees(data_dir):
+    """broad_phase's batched depth test decides exactly as the clipper's ring-by-ring one
+    (``pipeline._eye_depths``), also at a near distance equal to a ring's deepest vertex to
+    the last bit, where a batched product's rounding alone could decide otherwise."""
+    from jaxshade.topology.broad_phase import _seen_by_eye
+
+    for name in ("cube-on-floor", "holes", "site"):
+        pd = prepare_polygons(load_scene(data_dir / f"{name}.json")).pd
+        eye, near = eye_source(load_scene(data_dir / f"{name}.json"), pd)
+        own = np.array([np.max((r[0] - eye.p) @ eye.near_f) for r in pd.rings])
+        assert np.array_equal(_seen_by_eye(pd, eye, near), own >= near)
+        for i in (0, len(own) // 2):
+            z = float(own[i])
+            assert _seen_by_eye(pd, eye, z)[i]
+            assert not _seen_by_eye(pd, eye, float(np.nextafter(z, np.inf)))[i]

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from .clip import grown_box
 from .polygon_data import PolyData, frame_of
 from .ragged import ragged_index, sorted_unique
 from .sources import Source
@@ -137,7 +136,9 @@ def _receiver_image_boxes(pd: PolyData, eye: Source, near: float, rows: np.ndarr
     box use, grown a little more), padded; and which receivers have every corner at z ≥ near
     (the others keep the plain candidate list)."""
     b = shapely.bounds(np.asarray(pd.own2d, dtype=object)[rows])
-    gb = np.array([grown_box(bb, 0.1 * 1.01) for bb in b]).reshape(-1, 4)
+    # .clip.grown_box of every row (the same elementwise arithmetic, so the same numbers)
+    d = (0.1 * 1.01) * np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
+    gb = (b + d[:, None] * np.array([-1.0, -1.0, 1.0, 1.0])).reshape(-1, 4)
     xs, ys = gb[:, [0, 2, 2, 0]], gb[:, [1, 1, 3, 3]]
     corners = (pd.c[rows, None, :] + xs[..., None] * pd.u[rows, None, :]
                + ys[..., None] * pd.v[rows, None, :]) - eye.p  # (n, 4, 3)
@@ -191,6 +192,22 @@ def _straddle_pairs(pd: PolyData, rows: np.ndarray):
     return cat(qs), cat(ts), ~done
 
 
+def _seen_by_eye(pd: PolyData, eye: Source, near: float) -> np.ndarray:
+    """Per polygon, whether some vertex of its outer ring lies at depth ≥ ``near`` along the
+    view direction: the clipper's own test (``pipeline._eye_depths``, ring by ring).
+
+    The depths are made for all vertices at once; a batched product may round differently
+    from a ring's own (BLAS), so the polygons whose deepest vertex is within ``1e-9 × diag``
+    of ``near`` (far beyond any rounding) are decided by the ring's own product."""
+    zv = np.r_[(pd.vert - eye.p) @ eye.near_f, 0.0]  # a sentinel: reduceat's last end
+    start = pd.poly_vstart[:-1]
+    end = start + np.array([len(r[0]) for r in pd.rings], dtype=np.int64)
+    z = np.maximum.reduceat(zv, np.ravel(np.stack([start, end], axis=1)))[::2]
+    for i in np.flatnonzero(np.abs(z - near) <= 1e-9 * pd.diag).tolist():
+        z[i] = float(np.max((pd.rings[i][0] - eye.p) @ eye.near_f))
+    return z >= near
+
+
 def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> list[np.ndarray]:
     """:func:`occluder_candidates` for the eye, less the polygons that cannot change a
     receiver's VISIBLE fragments; the kept ones in the same order.
@@ -206,8 +223,7 @@ def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> 
     """
     N = pd.n_polygons
     tree, lo, hi, qlo, qhi = _point_boxes(pd, eye)
-    z_ring = np.array([float(np.max((ring[0] - eye.p) @ eye.near_f)) for ring in pd.rings])
-    seen = np.nonzero((side != 0) & (z_ring >= near))[0]
+    seen = np.nonzero((side != 0) & _seen_by_eye(pd, eye, near))[0]
     obox, has, r, up = _image_boxes(pd, eye, 0.5 * near)
     rbox, ok = _receiver_image_boxes(pd, eye, near, seen, r, up)
     vis = np.nonzero(has)[0]
