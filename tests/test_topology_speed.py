@@ -316,3 +316,37 @@ def test_the_eye_sees_the_receivers_the_clipper_sees(data_dir):
             z = float(own[i])
             assert _seen_by_eye(pd, eye, z)[i]
             assert not _seen_by_eye(pd, eye, float(np.nextafter(z, np.inf)))[i]
+
+
+def test_frozen_heap_keeps_the_collector_away_and_restores_it():
+    """workers.frozen_heap: inside, no cyclic collection and the heap frozen (also what a
+    nested block adds); after the outermost, unfrozen and the collector as it was; a process
+    that froze objects itself keeps its freeze and collector untouched."""
+    import gc
+
+    from jaxshade.topology.workers import frozen_heap
+
+    assert gc.get_freeze_count() == 0
+    was = gc.isenabled()
+    kept = []
+    try:
+        for enabled in (True, False):
+            (gc.enable if enabled else gc.disable)()
+            with frozen_heap():
+                assert not gc.isenabled() and gc.get_freeze_count() > 0
+                outer = gc.get_freeze_count()
+                made = [[i] for i in range(1000)]  # made inside: frozen by a nested block
+                kept.append(made)  # (kept alive: freeing frozen objects lowers the count)
+                with frozen_heap():
+                    assert gc.get_freeze_count() >= outer + len(made)
+                assert not gc.isenabled() and gc.get_freeze_count() > 0  # still the outer's
+            assert gc.get_freeze_count() == 0 and gc.isenabled() == enabled
+        gc.enable()
+        gc.freeze()  # the process's own freeze
+        mine = gc.get_freeze_count()
+        with frozen_heap():
+            assert gc.isenabled() and gc.get_freeze_count() == mine
+        assert gc.get_freeze_count() == mine
+    finally:
+        gc.unfreeze()
+        (gc.enable if was else gc.disable)()

@@ -35,7 +35,7 @@ from .shadow_polygons import shadows_on_many
 from .snap import grids_of, subtract_many
 from .sources import Source, eye_source, light_sources, sides
 from .types import LIT, NEAR, VISIBLE, VISLIT, Topology
-from .workers import map_receivers
+from .workers import frozen_heap, map_receivers
 
 # A receiver nothing is cast on (and, for the camera, that nothing hides) is labelled once, by
 # its own edge lines only, and shared by every light, the camera and every later computation
@@ -142,6 +142,12 @@ def compute_topology(
     """
     if int(workers) != workers or workers < 1:
         raise ValueError(f"compute_topology(workers=...) must be an integer >= 1, got {workers!r}")
+    with frozen_heap():  # the scene and set-up out of the collector's walks (workers.py)
+        return _compute_topology(scene, camera, shadows, int(workers), polygons, base)
+
+
+def _compute_topology(scene: Scene, camera: bool, shadows: Topology | None, workers: int,
+                      polygons: Polygons | None, base: Scene | None) -> Topology:
     if polygons is None:
         polygons = prepare_polygons(scene)
     elif not polygons.matches(scene):

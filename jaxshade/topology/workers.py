@@ -13,10 +13,13 @@ lives for one call: starting it costs ~0.05 s with ``fork`` and ~1 s with ``spaw
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import multiprocessing
 import os
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -35,6 +38,47 @@ _STATE: dict[str, Any] = {}  # in a worker: the function and set-up of the curre
 
 def _init(fn: Callable, setup: Any) -> None:
     _STATE["fn"], _STATE["setup"] = fn, setup
+    # A worker lives for one map and makes its fragments from acyclic objects (arrays, GEOS
+    # geometries, frozen dataclasses), all freed by their reference counts: the cyclic
+    # collector would only walk them, again and again, as they pile up (0.15 s of a sun's
+    # 4.2 s of worker time at 10,001 polygons, 0.7 s of the camera's 12.8 s)
+    gc.disable()
+
+
+_FREEZE_LOCK = threading.Lock()
+_FREEZE_DEPTH = [0]
+_ENABLED = [True]  # the collector's state when the outermost frozen_heap began
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Within the block the cyclic garbage collector does not run, and what is alive when it
+    starts (and at any nested start) is out of its reach (``gc.freeze``): a topology makes
+    hundreds of thousands of acyclic objects (freed by their reference counts), and each
+    collection would walk them and the whole scene; a forked worker's would also copy the
+    scene's memory page by page (writing its objects' headers). At the end of the outermost
+    block the heap is unfrozen and the collector as it was: any cycle made meanwhile is
+    collected then. A process that froze objects itself is left as it is."""
+    with _FREEZE_LOCK:
+        if _FREEZE_DEPTH[0] == 0 and gc.get_freeze_count() > 0:  # someone else's freeze
+            owner = None
+        else:
+            owner = _FREEZE_DEPTH[0] == 0
+            if owner:
+                _ENABLED[0] = gc.isenabled()
+                gc.disable()
+            _FREEZE_DEPTH[0] += 1
+            gc.freeze()
+    try:
+        yield
+    finally:
+        if owner is not None:
+            with _FREEZE_LOCK:
+                _FREEZE_DEPTH[0] -= 1
+                if _FREEZE_DEPTH[0] == 0:
+                    gc.unfreeze()
+                    if _ENABLED[0]:
+                        gc.enable()
 
 
 def _run(bounds: tuple[int, int]) -> list:
@@ -84,7 +128,7 @@ def map_receivers(fn: Callable[[Any, int, int], list], setup: Any, n: int, worke
     bounds = chunk_bounds(n, workers)
     if workers <= 1 or len(bounds) < 2:
         return _blocks(fn, setup, 0, n)
-    with ProcessPoolExecutor(min(workers, len(bounds)), mp_context=_context(),
-                             initializer=_init, initargs=(fn, setup)) as ex:
+    with frozen_heap(), ProcessPoolExecutor(min(workers, len(bounds)), mp_context=_context(),
+                                            initializer=_init, initargs=(fn, setup)) as ex:
         parts = list(ex.map(_run, bounds))
     return [f for p in parts for f in p]
