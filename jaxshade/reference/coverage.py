@@ -16,7 +16,6 @@ not, is ever used by two threads at once, and every value is the one a single th
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -24,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from jaxtyping import Float, Int
+
+from ..cores import usable_cores
 
 # pixel squares (all polygons together) from which the GEOS tests run in threads; below it a
 # thread pool costs more than it saves
@@ -151,11 +152,7 @@ def _threads(n_squares: int) -> int:
     cores this process may use, at most :data:`MAX_THREADS`."""
     if n_squares < THREAD_MIN_SQUARES:
         return 1
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on every platform
-        cores = os.cpu_count() or 1
-    return max(1, min(cores, MAX_THREADS))
+    return max(1, min(usable_cores(), MAX_THREADS))
 
 
 def _spans(cuts: np.ndarray, used: np.ndarray, k: int) -> list[tuple[int, int, int, int]]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import gc
 import multiprocessing
-import os
 import sys
 import threading
 from collections.abc import Callable, Iterator
@@ -24,6 +23,8 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
+
+from ..cores import usable_cores
 
 CHUNKS_PER_WORKER = 8  # contiguous receiver ranges per worker (balances uneven receivers)
 MIN_RECEIVERS_PER_CHUNK = 16
@@ -103,11 +104,7 @@ def auto_workers(n_polygons: int) -> int:
     the same topology; this only chooses the speed.)"""
     if n_polygons < AUTO_MIN_POLYGONS:
         return 1
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on every platform
-        cores = os.cpu_count() or 1
-    return max(1, min(cores, AUTO_MAX_WORKERS))
+    return max(1, min(usable_cores(), AUTO_MAX_WORKERS))
 
 
 def chunk_bounds(n: int, workers: int) -> list[tuple[int, int]]:
