@@ -242,3 +242,19 @@ def test_batched_polygon_planes_are_polygon_plane(data_dir):
         for k, p in enumerate(polys):
             nk, ok = polygon_plane(p)
             assert np.array_equal(n[k], nk) and o[k] == ok, k
+
+
+def test_ring_means_are_each_rings_mean(data_dir):
+    """``scene.ring_means`` (the clipper's centroids, the renderer's plane offsets) is each
+    ring's ``mean(axis=0)`` bit for bit: data and fuzz scenes, a site, and random rings of
+    3-40 vertices far from the origin."""
+    from jaxshade.scene import ring_means
+
+    rng = np.random.default_rng(11)
+    sets = [[p.vertices for _, _, p, _ in s.flat_polygons()] for s in _cases(data_dir)]
+    sets.append([rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 6) + 1e6 * rng.normal(size=3)
+                 for k in rng.integers(3, 41, size=2000)])  # fmt: skip
+    for rings in sets:
+        got = ring_means(rings)
+        for k, r in enumerate(rings):
+            assert np.array_equal(got[k], r.mean(axis=0)), k

@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 from jaxtyping import Bool, Float, Int
 
-from ..scene import Scene, newell_normals
+from ..scene import Scene, newell_normals, ring_means
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -75,7 +75,7 @@ def _plane_frames(outer: list[np.ndarray]):
     :func:`frame_of` for all polygons at once — bit-identical to ``scene.polygon_plane``."""
     n = newell_normals(outer)
     n /= np.linalg.norm(n, axis=1)[:, None]
-    c = np.stack([r.mean(axis=0) for r in outer])  # as polygon_plane: numpy's own mean
+    c = ring_means(outer)  # as polygon_plane: numpy's own mean, bit for bit
     axis = np.zeros_like(n)
     axis[np.arange(n.shape[0]), np.argmin(np.abs(n), axis=1)] = 1.0
     u = cross(axis, n)
