@@ -36,7 +36,8 @@ and device kind, and the host CPU's model and feature flags (a cache folder shar
 machines of other CPUs never hands one an executable built for another). An executable that
 does not load, or arguments of other types than it was compiled for, fall back to the lowered
 program. A program with custom calls (LAPACK) gets no executable: see
-:func:`_save_executable`.
+:func:`_save_executable`; nor does one this process read from the persistent cache instead of
+compiling it (XLA:CPU would serialise it without its kernels: see :func:`_caller`).
 
 **Outputs** of a stored program are a flat tuple of arrays; callers rebuild their structure.
 """
@@ -64,7 +65,8 @@ from .xla_options import jit as xla_jit
 SUFFIX = ".jaxexport"
 SUFFIX_EXECUTABLE = ".xlaexec"
 # "exported", "loaded", "unstable", "failed"; "executable_saved", "executable_loaded",
-# "executable_failed", "executable_refused": observed by tests
+# "executable_failed", "executable_refused", "executable_not_compiled_here",
+# "executable_broken": observed by tests
 STATS: Counter = Counter()
 _FOLDER: list[Path | None] = [None]
 _MEMO: dict[str, Callable] = {}
@@ -276,18 +278,53 @@ def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | 
     STATS["executable_loaded"] += 1
     fallback: list[Callable | None] = []
 
+    ran: list[bool] = []
+
     def call(*args):
+        import jax
         import jax.tree_util as jtu
 
         leaves = jtu.tree_leaves(tuple(args))
         if not fallback:
             try:
-                return tuple(aot(*leaves))
+                out = tuple(aot(*leaves))
+                if not ran:  # a broken executable fails on its first run, maybe only when
+                    jax.block_until_ready(out)  # its results are read: wait for them once
+                    ran.append(True)
+                return out
             except TypeError:  # other argument types (e.g. weak types): the lowered program
+                fallback.append(lowered())
+            except Exception:  # noqa: BLE001 - jax.errors.JaxRuntimeError, e.g. a kernel
+                if ran:  # missing from the executable: on its first run only, the lowered
+                    raise  # program instead (a pure function: running it again is safe)
+                STATS["executable_broken"] += 1
+                path.unlink(missing_ok=True)
                 fallback.append(lowered())
         return fallback[0](*args)
 
     return call
+
+
+_HITS = threading.local()
+_LISTENING: list[bool] = []
+_LOCK_LISTEN = threading.Lock()
+
+
+def _cache_hits() -> int:
+    """The persistent compilation cache's hits in this thread so far (JAX reports each as a
+    monitoring event, in the compiling thread)."""
+    if not _LISTENING:
+        import jax
+
+        def count(name: str, **kwargs) -> None:
+            if name == "/jax/compilation_cache/cache_hits":
+                _HITS.n = getattr(_HITS, "n", 0) + 1
+
+        with _LOCK_LISTEN:
+            if not _LISTENING:
+                jax.monitoring.register_event_listener(count)
+                _LISTENING.append(True)
+    return getattr(_HITS, "n", 0)
 
 
 def _save_executable(path: Path | None, aot: Any) -> None:
@@ -391,12 +428,20 @@ def _caller(exp, example: Sequence[Any], binary: Path | None) -> Callable[..., t
     import jax.tree_util as jtu
 
     jitted = xla_jit(exp.call)
+    hits = _cache_hits()
     try:
         aot = jitted.lower(*example).compile()
     except Exception:  # compile on first call instead
         aot = None
     else:
-        _save_executable(binary, aot)
+        if _cache_hits() == hits:
+            _save_executable(binary, aot)
+        else:
+            # read from the persistent cache, not compiled here: XLA:CPU serialises such an
+            # executable without the kernels it was loaded with, and a later process that
+            # loads it fails ("NOT_FOUND: Function ..._fusion not found"; measured). Only an
+            # executable this process compiled is stored.
+            STATS["executable_not_compiled_here"] += 1
 
     def call(*args):
         leaves = jtu.tree_leaves(tuple(args))

@@ -317,3 +317,92 @@ def test_a_stored_solve_counts_reading_its_step_and_postprocess_as_compile_time(
     assert first.steps > 0 and spent[0] > 0
     assert first.compile_seconds >= spent[0]  # init, step and postprocess all counted
     assert solve().compile_seconds == 0.0  # the same compiled solve, reused in-process
+
+
+_CACHE_HIT_RENDER = """
+import sys, jax
+import jaxshade as js
+from jaxshade.program_store import STATS
+js.enable_compilation_cache(sys.argv[1])
+jax.config.update("jax_enable_x64", True)
+r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
+print(float(r(r.params0).sum()))
+print(STATS["executable_saved"], STATS["executable_loaded"], STATS["executable_not_compiled_here"])
+"""
+
+
+def test_an_executable_read_from_the_persistent_cache_is_not_stored(tmp_path, data_dir):
+    """XLA:CPU serialises an executable it read from the persistent cache without the kernels
+    it was loaded with (a later process fails: "Function ..._fusion not found"). So when a
+    process finds no stored executable but the program in JAX's cache (here: the executable
+    file deleted), it runs the program and stores nothing; the next process still renders,
+    from the lowered program, the same image."""
+    import os
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-c", _CACHE_HIT_RENDER, str(tmp_path),
+           str(data_dir / "two-lights.json")]  # fmt: skip
+    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
+
+    def child():
+        p = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+        total, counts = p.stdout.strip().splitlines()[-2:]
+        return float(total), tuple(map(int, counts.split()))
+
+    first, counts = child()
+    assert counts == (1, 0, 0)  # compiled here: stored
+    (binary,) = (tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE)
+    binary.unlink()
+    second, counts = child()
+    assert counts == (0, 0, 1)  # a persistent-cache hit: not stored
+    assert not list((tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE))
+    third, counts = child()
+    assert counts == (0, 0, 1) and first == second == third
+
+
+_BROKEN_RENDER = """
+import sys, jax
+import jaxshade as js
+import jaxshade.program_store as ps
+from jaxshade.program_store import STATS
+if sys.argv[3] == "old":  # as before the rule: store what the persistent cache gave
+    ps._cache_hits = lambda: 0
+js.enable_compilation_cache(sys.argv[1])
+jax.config.update("jax_enable_x64", True)
+r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
+print(float(r(r.params0).sum()))
+print(STATS["executable_saved"], STATS["executable_loaded"], STATS["executable_broken"])
+"""
+
+
+def test_a_broken_executable_falls_back_to_the_lowered_program(tmp_path, data_dir):
+    """An executable re-serialised after a persistent-cache read (what the rule above
+    prevents; made here by switching the rule off in the second process) lacks kernels. A
+    process that loads one runs the lowered program instead, gives the same image, and
+    deletes the broken file."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
+
+    def child(mode):
+        run = [sys.executable, "-c", _BROKEN_RENDER, str(tmp_path),
+               str(data_dir / "two-lights.json"), mode]  # fmt: skip
+        p = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+        total, counts = p.stdout.strip().splitlines()[-2:]
+        return float(total), tuple(map(int, counts.split()))
+
+    first, counts = child("new")
+    assert counts == (1, 0, 0)
+    (binary,) = (tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE)
+    binary.unlink()
+    second, counts = child("old")
+    assert counts == (1, 0, 0) and binary.exists()  # stored from the cache's executable
+    third, (saved, loaded, broken) = child("new")
+    assert third == first == second and saved == 0 and loaded == 1
+    if broken:  # (this XLA: always) the broken file is gone; the lowered program ran
+        assert not binary.exists()
