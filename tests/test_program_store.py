@@ -319,50 +319,7 @@ def test_a_stored_solve_counts_reading_its_step_and_postprocess_as_compile_time(
     assert solve().compile_seconds == 0.0  # the same compiled solve, reused in-process
 
 
-_CACHE_HIT_RENDER = """
-import sys, jax
-import jaxshade as js
-from jaxshade.program_store import STATS
-js.enable_compilation_cache(sys.argv[1])
-jax.config.update("jax_enable_x64", True)
-r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
-print(float(r(r.params0).sum()))
-print(STATS["executable_saved"], STATS["executable_loaded"], STATS["executable_not_compiled_here"])
-"""
-
-
-def test_an_executable_read_from_the_persistent_cache_is_not_stored(tmp_path, data_dir):
-    """XLA:CPU serialises an executable it read from the persistent cache without the kernels
-    it was loaded with (a later process fails: "Function ..._fusion not found"). So when a
-    process finds no stored executable but the program in JAX's cache (here: the executable
-    file deleted), it runs the program and stores nothing; the next process still renders,
-    from the lowered program, the same image."""
-    import os
-    import subprocess
-    import sys
-
-    run = [sys.executable, "-c", _CACHE_HIT_RENDER, str(tmp_path),
-           str(data_dir / "two-lights.json")]  # fmt: skip
-    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
-
-    def child():
-        p = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
-        assert p.returncode == 0, p.stderr[-3000:]
-        total, counts = p.stdout.strip().splitlines()[-2:]
-        return float(total), tuple(map(int, counts.split()))
-
-    first, counts = child()
-    assert counts == (1, 0, 0)  # compiled here: stored
-    (binary,) = (tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE)
-    binary.unlink()
-    second, counts = child()
-    assert counts == (0, 0, 1)  # a persistent-cache hit: not stored
-    assert not list((tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE))
-    third, counts = child()
-    assert counts == (0, 0, 1) and first == second == third
-
-
-_BROKEN_RENDER = """
+_STORED_RENDER = """
 import sys, jax
 import jaxshade as js
 import jaxshade.program_store as ps
@@ -373,8 +330,43 @@ js.enable_compilation_cache(sys.argv[1])
 jax.config.update("jax_enable_x64", True)
 r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
 print(float(r(r.params0).sum()))
-print(STATS["executable_saved"], STATS["executable_loaded"], STATS["executable_broken"])
+print(*(STATS[k] for k in ("executable_saved", "executable_loaded",
+                           "executable_not_compiled_here", "executable_broken")))
 """
+
+
+def _render_child(cache, data_dir, mode="new"):
+    """A fresh process rendering two-lights at 14² with the program store in ``cache``
+    (``mode`` "old": without the rule against storing a persistent-cache read): (the image's
+    sum, (executables saved, loaded, not compiled here, broken))."""
+    import os
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-c", _STORED_RENDER, str(cache), str(data_dir / "two-lights.json"),
+           mode]  # fmt: skip
+    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(cache)}
+    p = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    total, counts = p.stdout.strip().splitlines()[-2:]
+    return float(total), tuple(map(int, counts.split()))
+
+
+def test_an_executable_read_from_the_persistent_cache_is_not_stored(tmp_path, data_dir):
+    """XLA:CPU serialises an executable it read from the persistent cache without the kernels
+    it was loaded with (a later process fails: "Function ..._fusion not found"). So when a
+    process finds no stored executable but the program in JAX's cache (here: the executable
+    file deleted), it runs the program and stores nothing; the next process still renders,
+    from the lowered program, the same image."""
+    first, counts = _render_child(tmp_path, data_dir)
+    assert counts == (1, 0, 0, 0)  # compiled here: stored
+    (binary,) = (tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE)
+    binary.unlink()
+    second, counts = _render_child(tmp_path, data_dir)
+    assert counts == (0, 0, 1, 0)  # a persistent-cache hit: not stored
+    assert not list((tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE))
+    third, counts = _render_child(tmp_path, data_dir)
+    assert counts == (0, 0, 1, 0) and first == second == third
 
 
 def test_a_broken_executable_falls_back_to_the_lowered_program(tmp_path, data_dir):
@@ -382,27 +374,13 @@ def test_a_broken_executable_falls_back_to_the_lowered_program(tmp_path, data_di
     prevents; made here by switching the rule off in the second process) lacks kernels. A
     process that loads one runs the lowered program instead, gives the same image, and
     deletes the broken file."""
-    import os
-    import subprocess
-    import sys
-
-    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(tmp_path)}
-
-    def child(mode):
-        run = [sys.executable, "-c", _BROKEN_RENDER, str(tmp_path),
-               str(data_dir / "two-lights.json"), mode]  # fmt: skip
-        p = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)
-        assert p.returncode == 0, p.stderr[-3000:]
-        total, counts = p.stdout.strip().splitlines()[-2:]
-        return float(total), tuple(map(int, counts.split()))
-
-    first, counts = child("new")
-    assert counts == (1, 0, 0)
+    first, counts = _render_child(tmp_path, data_dir)
+    assert counts == (1, 0, 0, 0)
     (binary,) = (tmp_path / "programs").glob("render-*" + program_store.SUFFIX_EXECUTABLE)
     binary.unlink()
-    second, counts = child("old")
-    assert counts == (1, 0, 0) and binary.exists()  # stored from the cache's executable
-    third, (saved, loaded, broken) = child("new")
+    second, counts = _render_child(tmp_path, data_dir, "old")
+    assert counts == (1, 0, 0, 0) and binary.exists()  # stored from the cache's executable
+    third, (saved, loaded, _, broken) = _render_child(tmp_path, data_dir)
     assert third == first == second and saved == 0 and loaded == 1
     if broken:  # (this XLA: always) the broken file is gone; the lowered program ran
         assert not binary.exists()
