@@ -218,13 +218,16 @@ def stored(
         path = where / f"{name}-{key[:40]}{SUFFIX}"
         binary = where / f"{name}-{executable_key(key)[:40]}{SUFFIX_EXECUTABLE}"
         example = jax.tree_util.tree_leaves(tuple(args))
-        call = _load_executable(binary, lambda: _load(path, example, None)
-                                or _export(path, fn, args, example, None)
+
+        def lowered(store_at: Path | None) -> Callable | None:
+            """The lowered program (read, else exported), its executable stored at
+            ``store_at`` when compiled here."""
+            return _load(path, example, store_at) or _export(path, fn, args, example, store_at)
+
+        call = _load_executable(binary, lambda: lowered(None)
                                 or (lambda *a: tuple(xla_jit(fn)(*a))))  # fmt: skip
         if call is None:
-            call = _load(path, example, binary)
-        if call is None:
-            call = _export(path, fn, args, example, binary)
+            call = lowered(binary)
         if call is not None:
             _MEMO[key] = call
         return call
@@ -276,8 +279,7 @@ def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | 
         STATS["executable_failed"] += 1
         return None
     STATS["executable_loaded"] += 1
-    fallback: list[Callable | None] = []
-
+    fallback: list[Callable] = []  # the lowered program, once the executable is left
     ran: list[bool] = []
 
     def call(*args):
@@ -306,24 +308,25 @@ def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | 
 
 
 _HITS = threading.local()
-_LISTENING: list[bool] = []
-_LOCK_LISTEN = threading.Lock()
+
+
+def _count_hit(name: str, **kwargs) -> None:
+    if name == "/jax/compilation_cache/cache_hits":
+        _HITS.n = getattr(_HITS, "n", 0) + 1
+
+
+@functools.cache
+def _listen() -> None:
+    import jax
+
+    jax.monitoring.register_event_listener(_count_hit)
 
 
 def _cache_hits() -> int:
     """The persistent compilation cache's hits in this thread so far (JAX reports each as a
-    monitoring event, in the compiling thread)."""
-    if not _LISTENING:
-        import jax
-
-        def count(name: str, **kwargs) -> None:
-            if name == "/jax/compilation_cache/cache_hits":
-                _HITS.n = getattr(_HITS, "n", 0) + 1
-
-        with _LOCK_LISTEN:
-            if not _LISTENING:
-                jax.monitoring.register_event_listener(count)
-                _LISTENING.append(True)
+    monitoring event, in the compiling thread). Only whether the count changes matters, so a
+    listener registered twice by a race would do no harm."""
+    _listen()
     return getattr(_HITS, "n", 0)
 
 
