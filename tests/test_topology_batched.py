@@ -258,3 +258,18 @@ def test_ring_means_are_each_rings_mean(data_dir):
         got = ring_means(rings)
         for k, r in enumerate(rings):
             assert np.array_equal(got[k], r.mean(axis=0)), k
+
+
+def test_grown_boxes_are_each_rows_grown_box(data_dir):
+    """``clip.grown_boxes`` (the camera set-up's boxes of all receivers) is ``grown_box`` of
+    each row bit for bit: every data scene's and a site's receiver bounds, two factors."""
+    import shapely
+
+    from jaxshade.topology.clip import grown_box, grown_boxes
+
+    for s in _cases(data_dir):
+        b = shapely.bounds(np.asarray(prepare_polygons(s).pd.own2d, dtype=object))
+        for k in (0.1, 0.1 * 1.01):
+            got = grown_boxes(b, k)
+            for row, want in zip(got, (grown_box(bb, k) for bb in b), strict=True):
+                assert tuple(row.tolist()) == tuple(float(x) for x in want)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from .clip import grown_boxes
 from .polygon_data import PolyData, frame_of
 from .ragged import ragged_index, sorted_unique
 from .sources import Source
@@ -136,9 +137,7 @@ def _receiver_image_boxes(pd: PolyData, eye: Source, near: float, rows: np.ndarr
     box use, grown a little more), padded; and which receivers have every corner at z ≥ near
     (the others keep the plain candidate list)."""
     b = shapely.bounds(np.asarray(pd.own2d, dtype=object)[rows])
-    # .clip.grown_box of every row (the same elementwise arithmetic, so the same numbers)
-    d = (0.1 * 1.01) * np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
-    gb = (b + d[:, None] * np.array([-1.0, -1.0, 1.0, 1.0])).reshape(-1, 4)
+    gb = grown_boxes(b, 0.1 * 1.01)
     xs, ys = gb[:, [0, 2, 2, 0]], gb[:, [1, 1, 3, 3]]
     corners = (pd.c[rows, None, :] + xs[..., None] * pd.u[rows, None, :]
                + ys[..., None] * pd.v[rows, None, :]) - eye.p  # (n, 4, 3)

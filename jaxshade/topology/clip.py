@@ -22,6 +22,14 @@ def grown_box(bounds, k: float) -> tuple[float, float, float, float]:
     return (x0 - d, y0 - d, x1 + d, y1 + d)
 
 
+def grown_boxes(bounds: np.ndarray, k: float) -> np.ndarray:
+    """:func:`grown_box` of every row of ``bounds`` (n, 4): the same elementwise arithmetic,
+    so the same numbers, for all rows at once."""
+    b = np.asarray(bounds, dtype=np.float64).reshape(-1, 4)
+    d = k * np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
+    return b + d[:, None] * np.array([-1.0, -1.0, 1.0, 1.0])
+
+
 def _clip_ring(ring: np.ndarray, a: float, b: float, r: float) -> np.ndarray:
     """Sutherland–Hodgman: the part of a convex ring (k, 2) where a x + b y ≤ r, (m, 2)."""
     f = ring @ np.array([a, b]) - r

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from jaxtyping import Float
 
-from ..scene import LitRegion, Scene, SceneObject, newell_normals
+from ..scene import LitRegion, Scene, SceneObject, newell_normals, row_dots
 from .types import LIT, Topology
 
 
@@ -29,11 +29,9 @@ def _unit(n: np.ndarray) -> np.ndarray:
 
 
 def _half_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """0.5 a_i·b_i for every row: the three products summed left to right, as the one-row
-    dot product sums them (``np.einsum`` does not: 97 of those rings differ in the last
-    bit)."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    return 0.5 * (a * b).sum(axis=1) if len(a) else np.zeros(0)
+    """0.5 a_i·b_i for every row (:func:`~jaxshade.scene.row_dots`: the one-row dot
+    products' numbers, so the areas of earlier releases)."""
+    return 0.5 * row_dots(a, b)
 
 
 def polygon_areas(scene: Scene) -> Float[np.ndarray, " N"]:
