@@ -36,16 +36,18 @@ import abc
 import functools
 import math
 import numbers
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
 
 from .geometry import safe_norm, safe_normalize
 from .scene import newell_normal
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, ArrayLike, Float
 
 MODES = ("blinn", "scale_invariant")
 INTERPOLANTS = ("bilinear", "bicubic")

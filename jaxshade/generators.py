@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from .scene import (
     Bump,
@@ -34,7 +34,10 @@ from .scene import (
 )
 from .validate import validate_scene
 
-Vec3 = Sequence[float] | Float[np.ndarray, "3"]
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
+
+    Vec3 = Sequence[float] | Float[np.ndarray, "3"]
 
 
 def _v(x: Vec3) -> np.ndarray:

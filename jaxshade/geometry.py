@@ -13,10 +13,11 @@ degenerate rows give finite values *and* finite gradients.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
 
 from .params import (
     CameraParams,
@@ -26,6 +27,9 @@ from .params import (
     RenderParams,
 )
 from .topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 _TINY = 1e-30
 

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import png  # pypng
-from jaxtyping import Float
 
 from . import images
 from .atomic import atomic_write_bytes
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 def encode_png16(image: Float[np.ndarray, "H W 3"]) -> bytes:

@@ -18,10 +18,9 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from jaxtyping import Float
 
 from . import images, patterns
 from .atomic import atomic_write_text
@@ -39,6 +38,9 @@ from .scene import (
     newell_normal,
 )
 from .validate import check_document, fail, validate_scene
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 __all__ = ["load_scene", "scene_from_dict", "scene_to_dict", "save_scene", "dumps", "read_table"]
 

@@ -18,11 +18,12 @@ topology the area is continuous but its derivative may jump (a kink).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float, Int
 
 from ._render.prepare import plane_arrays, to_jax
 from ._render.renderer import clip_at
@@ -30,6 +31,9 @@ from .geometry import PlaneArrays, plane_equations, solve_vertices
 from .params import DirectionalLightParams, RenderParams, default_float, params_from_scene
 from .scene import Scene
 from .topology.types import LIT, Topology
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float, Int
 
 
 class AreaArrays(eqx.Module):

@@ -18,11 +18,13 @@ from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
 
 from .params import ObjectMotion
 from .shading import Surface
 from .topology.types import FIXED
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float, Int
 
 if TYPE_CHECKING:
     from .geometry import PlaneArrays

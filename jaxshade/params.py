@@ -13,13 +13,17 @@ Units: scene units for positions; intensity I of a point light gives irradiance 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
 
 from .scene import DirectionalLight, PointLight, Scene
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float
 
 
 class PointLightParams(eqx.Module):

@@ -17,11 +17,14 @@ import inspect
 import math
 import numbers
 from importlib import resources
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from . import images
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 __all__ = ["grid", "bricks", "rivets", "letters", "from_image", "from_spec", "FONT_5X7"]
 

@@ -14,11 +14,14 @@ code with the JAX geometry, which moves the topology's planes instead.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from .scene import Polygon, Scene, SceneObject
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 def object_centroid(obj: SceneObject) -> Float[np.ndarray, "3"]:

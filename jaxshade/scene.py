@@ -16,13 +16,16 @@ Conventions
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from jaxtyping import Float
 
 from .errors import SceneError as SceneError  # re-exported: its old home
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 FORMAT = "jaxshade.scene/1"
 
@@ -247,12 +250,32 @@ def newell_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "
     return out
 
 
+def dot3(a: Float[np.ndarray, "3"], b: Float[np.ndarray, "3"]) -> float:
+    """a · b of two 3-vectors, the products summed left to right in float64.
+
+    Not ``a @ b``: that is BLAS, and BLAS kernels sum a 3-vector in their own order (on an
+    AVX-512 machine OpenBLAS's differs from its AVX2 one in the last bit), so a product made
+    one polygon at a time and the same product made for many rows (:func:`row_dots`) would
+    agree on some machines only. Elementwise arithmetic is the same everywhere."""
+    return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+
+
+def norm3(a: Float[np.ndarray, "3"]) -> float:
+    """|a| of a 3-vector as ``sqrt(dot3(a, a))`` (``np.linalg.norm`` of a vector is BLAS)."""
+    return math.sqrt(dot3(a, a))
+
+
 def row_dots(a: Float[np.ndarray, "n 3"], b: Float[np.ndarray, "n 3"]) -> Float[np.ndarray, " n"]:
-    """a_i · b_i for every row, the three products summed left to right as the one-row dot
-    product (BLAS) sums them, so each equals ``float(a[i] @ b[i])`` bit for bit (checked on
-    19,366 rows; ``np.einsum`` sums otherwise: 97 of 11,352 differ in the last bit)."""
+    """:func:`dot3` of every row pair, bit for bit (the same elementwise arithmetic)."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    return (a * b).sum(axis=1) if len(a) else np.zeros(0)
+    if not len(a):
+        return np.zeros(0)
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def row_norms(a: Float[np.ndarray, "n 3"]) -> Float[np.ndarray, " n"]:
+    """:func:`norm3` of every row, bit for bit."""
+    return np.sqrt(row_dots(a, a))
 
 
 def ring_means(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "R 3"]:
@@ -274,7 +297,7 @@ def polygon_planes(
     (:func:`newell_normals`, :func:`ring_means`), the offsets by :func:`row_dots`."""
     rings = [p.vertices for p in polys]
     n = newell_normals(rings).reshape(-1, 3)
-    n /= np.linalg.norm(n, axis=1)[:, None]
+    n /= row_norms(n)[:, None]
     o = row_dots(n, ring_means(rings).reshape(-1, 3))
     return n, o
 
@@ -282,5 +305,5 @@ def polygon_planes(
 def polygon_plane(poly: Polygon) -> tuple[Float[np.ndarray, "3"], float]:
     """Unit front normal n and offset o of the polygon's plane {x : n·x = o}."""
     n = newell_normal(poly.vertices)
-    n = n / np.linalg.norm(n)
-    return n, float(n @ poly.vertices.mean(axis=0))
+    n = n / norm3(n)
+    return n, dot3(n, poly.vertices.mean(axis=0))

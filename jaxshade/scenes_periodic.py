@@ -17,10 +17,15 @@ image size; the camera comes from :func:`~jaxshade.generators.look_at_bounds` un
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .generators import Vec3, floor, make_scene, material, quad
+from .generators import floor, make_scene, material, quad
 from .scene import DirectionalLight, PointLight, Scene, SceneObject
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from .generators import Vec3
 
 
 def _light(light: DirectionalLight | PointLight | None, default) -> DirectionalLight | PointLight:

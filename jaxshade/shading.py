@@ -9,15 +9,18 @@ gather rows of it by polygon index, so one call shades any mix of polygons and p
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
 
 from .geometry import lift, pixel_rays, safe_divide, safe_norm, safe_normalize
 from .params import RenderParams
 from .scene import Scene, polygon_planes
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 
 class Surface(eqx.Module):

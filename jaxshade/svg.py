@@ -23,14 +23,17 @@ two fragments (the shared edge of two faces) appears once in its group.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from jaxtyping import Float
 
 from .reference.camera import pinhole_frame, project
 from .scene import Scene
 from .topology.types import FIXED, NEAR, SHADOW, SIGHT, VISIBLE, VISLIT, Topology, TopologyError
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 SHADOW_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 

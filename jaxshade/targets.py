@@ -17,12 +17,15 @@ Every problem raises :class:`jaxshade.errors.InputError` naming the file.
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from . import images
 from .errors import InputError
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 __all__ = ["read_target"]
 

@@ -142,7 +142,8 @@ def test_console_script(data_dir, bad_scenes_dir):
 ROOT = Path(__file__).resolve().parent.parent
 
 # Runs each verb through jaxshade.cli.main in one fresh process and reports, after each, the
-# exit status and which of JAX / optimistix are imported by then (stdout of the verbs is
+# exit status and which of JAX / optimistix / jaxtyping are imported by then (jaxtyping
+# costs 0.1 s and is only needed for annotations, which stay strings; stdout of the verbs is
 # swallowed; the report is the last line).
 _IMPORT_PROBE = """
 import contextlib, io, json, sys
@@ -151,7 +152,8 @@ report = []
 for argv in json.loads(sys.argv[1]):
     with contextlib.redirect_stdout(io.StringIO()):
         rc = main(argv)
-    report.append([argv[0], rc, [m for m in ("jax", "optimistix") if m in sys.modules]])
+    report.append([argv[0], rc, [m for m in ("jax", "optimistix", "jaxtyping")
+                                   if m in sys.modules]])
 print(json.dumps(report))
 """
 

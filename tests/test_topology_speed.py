@@ -272,14 +272,15 @@ def test_front_culled_light_candidates_give_the_plain_topology(data_dir, monkeyp
 
 def test_batched_areas_are_the_ring_by_ring_ones(data_dir):
     """polygon_areas and lit_areas (batched Newell normals) equal the ring-by-ring formula
-    (``newell_normal`` of each ring against its polygon's unit normal), bit for bit."""
-    from jaxshade.scene import newell_normal
+    (``newell_normal`` of each ring against its polygon's unit normal, by the one-vector
+    ``dot3`` / ``norm3``: BLAS's ``@`` sums in a kernel's own order), bit for bit."""
+    from jaxshade.scene import dot3, newell_normal, norm3
     from jaxshade.topology import polygon_areas
     from jaxshade.topology.types import LIT
 
     def unit(r):
         n = newell_normal(r)
-        return n / np.linalg.norm(n)
+        return n / norm3(n)
 
     scenes = [load_scene(data_dir / f"{p}.json") for p in ("holes", "bump-sphere", "four-lights")]
     scenes += [site_scene_with_polygons(300, seed=4)] + _fuzz_scenes(6, seed=78)
@@ -288,15 +289,15 @@ def test_batched_areas_are_the_ring_by_ring_ones(data_dir):
         ref = []
         for _, _, p, _ in flat:
             n = unit(p.vertices)
-            a = abs(0.5 * float(newell_normal(p.vertices) @ n))
-            ref.append(a - sum(abs(0.5 * float(newell_normal(h) @ n)) for h in p.holes))
+            a = abs(0.5 * dot3(newell_normal(p.vertices), n))
+            ref.append(a - sum(abs(0.5 * dot3(newell_normal(h), n)) for h in p.holes))
         assert np.array_equal(polygon_areas(scene), np.asarray(ref))
         topo = compute_shadows(scene)
         lit = np.zeros((len(flat), len(scene.lights)))
         for f in np.nonzero(topo.frag_kind == LIT)[0]:
             i = int(topo.frag_polygon[f])
             n = unit(flat[i][2].vertices)
-            lit[i, topo.frag_light[f]] += sum(0.5 * float(newell_normal(topo.vertex_xyz[r]) @ n)
+            lit[i, topo.frag_light[f]] += sum(0.5 * dot3(newell_normal(topo.vertex_xyz[r]), n)
                                               for r in topo.rings_of(int(f)))
         assert np.array_equal(lit_areas(scene, topo), lit)
 
@@ -350,3 +351,37 @@ def test_frozen_heap_keeps_the_collector_away_and_restores_it():
     finally:
         gc.unfreeze()
         (gc.enable if was else gc.disable)()
+
+
+def test_lines_nobody_reads_are_never_made(monkeypatch):
+    """``LineSet.add`` only records its arguments and a receiver's own edge lines are made
+    when a block labels it: on a site under a sun and seen by the camera, the traces of most
+    shadow lines (those of receivers covered wholly or hidden: no part to label) are never
+    made, and the topology is the one computed with every line made as it is added."""
+    from jaxshade.topology import candidate_lines
+
+    scene = site_scene_with_polygons(400, seed=5)
+    counts = {"added": 0, "made": 0}
+    traces, made = candidate_lines._Traces.__init__, candidate_lines._Traces.made
+
+    def counting_init(self, *args):
+        counts["added"] += 1
+        traces(self, *args)
+
+    def counting_made(self):
+        counts["made"] += self.args is not None
+        return made(self)
+
+    monkeypatch.setattr(candidate_lines._Traces, "__init__", counting_init)
+    monkeypatch.setattr(candidate_lines._Traces, "made", counting_made)
+    lazy = compute_topology(scene)
+    assert counts["added"] > 100 and counts["made"] < 0.8 * counts["added"], counts  # 63 % here
+
+    add = candidate_lines.LineSet.add
+
+    def eager(self, *args):  # every line made as it is added, as before
+        add(self, *args)
+        self.chunks[-1].made()
+
+    monkeypatch.setattr(candidate_lines.LineSet, "add", eager)
+    assert_same_topology(lazy, compute_topology(scene))

@@ -24,16 +24,19 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Float
 
 from .bump_problem import build_problem, null_modes
 from .coloured import ColouredGram, table_colouring
 from .identifiability import DEFAULT_TOLERANCE, GramEigh, Identifiability
 from .min_norm import MinNormResult, min_norm_least_squares
 from .stacked import StackedModel
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 @dataclass(frozen=True)

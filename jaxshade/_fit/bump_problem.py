@@ -19,16 +19,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
 
 from .._render import Renderer
 from ..params import RenderParams, params_from_scene
 from ..scene import Scene
 from .stacked import StackedModel
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, ArrayLike, Float
 
 
 def null_modes(shape: tuple[int, int]) -> Float[np.ndarray, "k h w"]:

@@ -21,13 +21,16 @@ polygons with different uv maps overlapping a pixel) fails the check and raises
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Int
 
 from .identifiability import AbstractGram, BlockGram
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Int
 
 
 class ColouringError(ValueError):

@@ -33,11 +33,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
 
 from .identifiability import (
     DEFAULT_TOLERANCE,
@@ -46,6 +46,9 @@ from .identifiability import (
     Identifiability,
     identifiability_from_gram,
 )
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,12 @@ how the toy models in ``tests/test_fit.py`` exercise the refresh loop, and how
 from __future__ import annotations
 
 from collections.abc import Hashable
-from typing import Protocol, runtime_checkable
-
-from jaxtyping import Array, Float
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from ..params import RenderParams
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float
 
 
 @runtime_checkable

@@ -15,12 +15,11 @@ import dataclasses
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import optimistix as optx
-from jaxtyping import Array, ArrayLike, PyTree
 
 from ..errors import FitError as FitError  # re-exported
 from ..params import RenderParams
@@ -35,6 +34,9 @@ from .solvers import (
     run_solve,
 )
 from .verdict import Verdict, fit_verdict
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, ArrayLike, PyTree
 
 
 @dataclass(frozen=True)

@@ -12,15 +12,18 @@ variances ``1 / sigma**2`` give the usual chi-squared (and ``loss = 0.5 * chi2``
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float, Int, PyTree
 
 from ..params import RenderParams
 from .model import RenderModel, check_render_model
 from .parameterisations import AbstractParameterisation, Unknowns, default_parameterisation
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, ArrayLike, Float, Int, PyTree
 
 
 class ResidualData(eqx.Module):

@@ -22,15 +22,19 @@ irradiances) are solved per candidate by least squares on the screening image.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
 
 from ..geometry import pixel_rays
 from ..params import DirectionalLightParams, RenderParams
 from ..scene import Scene, polygon_plane
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 
 class PolygonSet(eqx.Module):

@@ -42,11 +42,10 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jax.tree_util as jtu
 import numpy as np
-from jaxtyping import ArrayLike
 
 from ..errors import FitError
 from ..params import RenderParams
@@ -56,6 +55,9 @@ from .parameterisations import default_parameterisation
 from .refresh import FitResult, fit
 from .search_stages import Minimum, refine_candidates, screen_candidates
 from .verdict import FitVerdict, fit_verdict
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import ArrayLike
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-
-from jaxtyping import Array, PyTree
+from typing import TYPE_CHECKING
 
 from ..params import DirectionalLightParams, PointLightParams, RenderParams
 from .parameterisations import AbstractParameterisation, Identity, Positive, UnitDirection
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, PyTree
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,7 +20,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import equinox as eqx
 import jax
@@ -29,10 +29,12 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import lineax as lx
 import optimistix as optx
-from jaxtyping import Array, PyTree
 
 from ..xla_options import jit as xla_jit
 from ..xla_options import options_key
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, PyTree
 
 # Dense Jacobians above this many entries (float64: 8 bytes each) are not formed by default.
 _DENSE_JACOBIAN_ENTRIES = 2**25

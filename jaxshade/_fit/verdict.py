@@ -53,10 +53,12 @@ are pooled.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from jaxtyping import ArrayLike, Float
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import ArrayLike, Float
 
 Verdict = Literal["converged", "local_minimum", "not_converged"]
 

@@ -8,13 +8,16 @@ light layers share one size so that one traced body serves every light).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import equinox as eqx
-from jaxtyping import Array, Int
 
 from ..bump import AbstractBumpMode, AbstractInterpolant
 from ..geometry import PlaneArrays
 from ..raster import AbstractCoverage, Layer
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Int
 
 
 @dataclass(frozen=True)

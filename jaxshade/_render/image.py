@@ -11,11 +11,11 @@ light layers in one ``lax.map`` body (compile time independent of the number of 
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
 
 from ..bump import bump_normal, filter_table
 from ..geometry import light_sources, project, vertices
@@ -25,6 +25,9 @@ from ..raster import signed_areas
 from ..shading import Surface, pixel_points, shade_light, shading_normal
 from ..xla_options import jit as xla_jit
 from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 TRACE_COUNT = [0]  # how many times render_image was traced (compiled): observed by the tests
 

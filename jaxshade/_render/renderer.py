@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
 
 from .. import program_store
 from ..errors import TopologyError
@@ -43,6 +43,9 @@ from .image import (
     vertices,
 )
 from .prepare import check_min_sizes, prepare
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float
 
 SLOT_MARGIN = 1.5  # room for edges to lengthen during a fit before a re-bucket is needed
 _HELD_CACHE = 8  # parameter values an eager call has verified, remembered per renderer

@@ -6,15 +6,17 @@ Shared by the exact mode (one sample per pixel, at its centre, for the interior 
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import cross_layout, tiny_for
 from .layer import Layer
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 
 def fragment_orientation(layer: Layer, xy: Float[Array, "V 2"]) -> Int[Array, " F"]:

@@ -23,15 +23,17 @@ the parts left of the image: never edges x pixels. Conventions: ``docs/conventio
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import exact_layout, roundoff_eps, strip, tiny_for
 from ._winding import Endpoints, centre_ids, checked_overflow, edge_endpoints, fragment_orientation
 from .layer import AbstractLayerCoverage, CellValuesAt, Layer, ValuesAt, check_layer_and_xy
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 
 class LayerCoverage(AbstractLayerCoverage):

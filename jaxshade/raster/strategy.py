@@ -14,14 +14,17 @@ import abc
 import dataclasses
 import math
 import re
+from typing import TYPE_CHECKING
 
 import equinox as eqx
-from jaxtyping import Array, Float, Int
 
 from ._layout import check_k, count_slots, count_supersample_slots
 from .exact import LayerCoverage, exact_coverage, exact_needed
 from .layer import AbstractLayerCoverage, Layer, bucket_size
 from .supersample import SampledCoverage, supersampled_coverage
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Float, Int
 
 
 class AbstractCoverage(eqx.Module):

@@ -9,14 +9,18 @@ respect to the vertices is identically zero: that is what comparing it with ``ex
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
 
 from ._layout import check_k
 from ._winding import centre_ids, checked_overflow, edge_endpoints, fragment_orientation
 from .layer import AbstractLayerCoverage, CellValuesAt, Layer, ValuesAt, check_layer_and_xy
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, Bool, Float, Int
 
 
 class SampledCoverage(AbstractLayerCoverage):

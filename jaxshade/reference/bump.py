@@ -14,8 +14,12 @@ flipped N to the front of a mirrored uv map).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from jaxtyping import Float
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 def _check_table(table) -> np.ndarray:

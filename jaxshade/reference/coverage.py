@@ -19,12 +19,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from jaxtyping import Float, Int
 
 from ..cores import usable_cores
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float, Int
 
 # pixel squares (all polygons together) from which the GEOS tests run in threads; below it a
 # thread pool costs more than it saves

@@ -15,15 +15,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from jaxtyping import Float
 
 from ..scene import DirectionalLight, Light, PointLight, Scene
 from .camera import pinhole_frame, pixel_centre_directions, project, ray_plane
 from .coverage import image_polygon, pixel_coverage_many
 from .shading import ambient_term, direct_term, facing, shading_normals
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 FragmentKind = Literal["visible", "vislit"]
 

@@ -24,11 +24,14 @@ linear interpolation along the edge). Only the outer ring carries normals.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from ..scene import DirectionalLight, Light, Material, PointLight, Polygon, polygon_plane
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 @dataclass(frozen=True, eq=False)

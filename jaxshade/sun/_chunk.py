@@ -14,13 +14,16 @@ also cut into receiver tiles (:mod:`._tiles`); a task is then one tile under one
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float, Int
 
 from ..errors import InputError
 from ..scene import DirectionalLight, Scene
 from ._tiles import MAX_RECEIVERS_PER_TILE, casters_of, receiver_tiles, sub_scene
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float, Int
 
 FRACTION_SLACK = 1e-9  # lit/area may exceed [0, 1] by rounding; more than this is a bug
 

@@ -8,12 +8,15 @@ A; a directional light's ``direction`` is the way its light travels, the opposit
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from jaxtyping import Bool, Float
 
 from ..errors import InputError
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Bool, Float
 
 
 def check_site(lat: float, lon: float) -> None:

@@ -6,10 +6,10 @@ import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from jaxtyping import Float
 
 from ..progress import ProgressBar
 from ..scene import Scene
@@ -19,6 +19,9 @@ from ._solar import check_site, sun_directions
 from ._store import ResumeStore
 from ._tiles import MAX_RECEIVERS_PER_TILE
 from ._times import step_grid
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 DEFAULT_CHUNK = 8  # suns per chunk: fixed, so chunking never depends on the cluster
 

@@ -11,11 +11,14 @@ is the same in the sub-scene as in the whole scene.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float, Int
 
 from ..scene import Scene, SceneObject
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float, Int
 
 MAX_RECEIVERS_PER_TILE = 20_000  # the 721- and 10,001-polygon sites stay one tile
 PAD = 1e-6  # × scene diagonal, around the projected boxes (the clipper pads by 1e-9)

@@ -17,11 +17,17 @@ to build its plane for the planes table (see :mod:`jaxshade.topology.types` and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
+from ..scene import dot3, norm3
 from .polygon_data import PolyData, cross
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from collections.abc import Callable
+
+    from jaxtyping import Float
 
 
 @dataclass(frozen=True)
@@ -65,51 +71,124 @@ class RawPlane:
 LineSpec = EdgePlane | SourceEdgePlane | PolygonPlane | RawPlane
 
 
+class _Traces:
+    """One :meth:`LineSet.add` call's lines, made on first use (then kept): the traces of
+    planes w·x = rhs in the frame (u, v). Most receivers a light's shadows cover wholly, or
+    that something hides from the eye, never read their lines (they have no part to label):
+    their traces are never made. ``specs`` may be a callable giving the list."""
+
+    __slots__ = ("args", "abc", "seg", "spec")
+
+    def __init__(self, w, rhs, seg, specs, u, v) -> None:
+        self.args = (w, rhs, seg, specs, u, v)
+        self.abc = self.seg = self.spec = None
+
+    def made(self) -> _Traces:
+        if self.args is not None:
+            w, rhs, seg, specs, u, v = self.args
+            self.args = None
+            if callable(specs):
+                specs = specs()
+            w = np.atleast_2d(w)
+            a = w @ u
+            b = w @ v
+            nrm = np.hypot(a, b)
+            ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
+            if ok.all():  # the usual case: no copies, no filtering
+                self.abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
+                self.seg, self.spec = np.asarray(seg), list(specs)
+            else:
+                nrm = np.where(ok, nrm, 1.0)
+                abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
+                self.abc, self.seg = abc[ok], np.asarray(seg)[ok]
+                self.spec = [s for s, k in zip(specs, ok.tolist(), strict=True) if k]
+        return self
+
+
+class _Made:
+    """Lines whose traces are made already."""
+
+    __slots__ = ("abc", "seg", "spec")
+
+    def __init__(self, abc: np.ndarray, seg: np.ndarray, spec: list[LineSpec]) -> None:
+        self.abc, self.seg, self.spec = abc, seg, spec
+
+    def made(self) -> _Made:
+        return self
+
+
 class LineSet:
-    """Append-only columns of candidate lines for one receiver."""
+    """Append-only columns of candidate lines for one receiver.
+
+    The lines are kept as chunks, in order, each made on first read (:attr:`abc`,
+    :attr:`seg`, :attr:`spec`, :meth:`arrays`): :meth:`add` only records its arguments, so
+    a receiver that never reads its lines does not pay for their traces, and the same lines
+    come out, bit for bit. A chunk is any object whose ``made()`` returns one with ``abc``
+    (k, 3), ``seg`` (k, 2, 2) and ``spec`` (k specs); sets made by :meth:`extend` or
+    :func:`joined` share their chunks.
+    """
 
     def __init__(self) -> None:
-        self.abc: list[np.ndarray] = []
-        self.seg: list[np.ndarray] = []
-        self.spec: list[LineSpec] = []
+        self.chunks: list = []
+        self._read = 0  # chunks[:_read] are in the columns below
+        self._abc: list[np.ndarray] = []
+        self._seg: list[np.ndarray] = []
+        self._spec: list[LineSpec] = []
 
-    def add(self, w: np.ndarray, rhs: np.ndarray, seg: np.ndarray, specs: list[LineSpec],
-            u: np.ndarray, v: np.ndarray) -> None:
+    def add(self, w: np.ndarray, rhs: np.ndarray, seg: np.ndarray,
+            specs: list[LineSpec] | Callable[[], list[LineSpec]], u: np.ndarray,
+            v: np.ndarray) -> None:
         """Add the traces of planes w·x = rhs (x relative to the receiver's origin).
 
-        w: (k, 3) plane normals, rhs: (k,), seg: (k, 2, 2) 2D segments. Planes (nearly)
-        parallel to the receiver (no trace) are skipped.
+        w: (k, 3) plane normals, rhs: (k,), seg: (k, 2, 2) 2D segments; ``specs`` (or a
+        function giving them, called when the lines are read). Planes (nearly) parallel to
+        the receiver (no trace) are skipped. The arrays must not change afterwards (they are
+        read when the lines are).
         """
-        w = np.atleast_2d(w)
-        a = w @ u
-        b = w @ v
-        nrm = np.hypot(a, b)
-        ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
-        if ok.all():  # the usual case: no copies, no filtering
-            self.abc.append(np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1))
-            self.seg.append(np.asarray(seg))
-            self.spec.extend(specs)
-            return
-        if not np.any(ok):
-            return
-        nrm = np.where(ok, nrm, 1.0)
-        abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
-        self.abc.append(abc[ok])
-        self.seg.append(np.asarray(seg)[ok])
-        self.spec.extend(s for s, k in zip(specs, ok.tolist(), strict=True) if k)
+        self.chunks.append(_Traces(w, rhs, seg, specs, u, v))
+
+    def append_made(self, abc: np.ndarray, seg: np.ndarray, specs: list[LineSpec]) -> None:
+        """Add lines whose traces are made already: (k, 3) rows (a, b, c), (k, 2, 2)."""
+        self.chunks.append(_Made(abc, seg, specs))
 
     def extend(self, *others: LineSet) -> None:
         """Append the lines of ``others``, in order."""
         for other in others:
-            self.abc.extend(other.abc)
-            self.seg.extend(other.seg)
-            self.spec.extend(other.spec)
+            self.chunks.extend(other.chunks)
+
+    def _columns(self) -> None:
+        for ch in self.chunks[self._read :]:
+            ch = ch.made()
+            if ch.spec:  # a call whose planes are all parallel to the receiver adds none
+                self._abc.append(ch.abc)
+                self._seg.append(ch.seg)
+                self._spec.extend(ch.spec)
+        self._read = len(self.chunks)
+
+    @property
+    def abc(self) -> list[np.ndarray]:
+        """The lines' rows (a, b, c), in blocks."""
+        self._columns()
+        return self._abc
+
+    @property
+    def seg(self) -> list[np.ndarray]:
+        """The lines' 2D segments, in blocks."""
+        self._columns()
+        return self._seg
+
+    @property
+    def spec(self) -> list[LineSpec]:
+        """The lines' specs, in order."""
+        self._columns()
+        return self._spec
 
     def arrays(self) -> tuple[Float[np.ndarray, "L 3"], Float[np.ndarray, "L 2 2"]]:
         """(abc, seg): every line's (A, B, C) and its 2D segment."""
-        if not self.abc:
+        self._columns()
+        if not self._abc:
             return np.zeros((0, 3)), np.zeros((0, 2, 2))
-        return np.concatenate(self.abc), np.concatenate(self.seg)
+        return np.concatenate(self._abc), np.concatenate(self._seg)
 
 
 def joined(*sets: LineSet) -> LineSet:
@@ -122,9 +201,9 @@ def joined(*sets: LineSet) -> LineSet:
 def trace(w: np.ndarray, rhs: float, u: np.ndarray, v: np.ndarray):
     """The trace (a, b, r, ok) of the plane w·x = rhs in the frame (u, v): a s + b t = r with
     (a, b) unit; ok False (zeros) when the plane is (nearly) parallel to the receiver."""
-    a, b = float(w @ u), float(w @ v)
+    a, b = dot3(w, u), dot3(w, v)
     nrm = np.hypot(a, b)
-    if nrm <= 1e-12 * np.linalg.norm(w):
+    if nrm <= 1e-12 * norm3(w):
         return 0.0, 0.0, 0.0, False
     return a / nrm, b / nrm, float(rhs) / nrm, True
 
@@ -169,10 +248,8 @@ def own_edge_lines(pd: PolyData, polygons: np.ndarray | None = None) -> list[Lin
             keep = ok[q]
             if not np.any(keep):
                 continue
-            ls = out[i]
-            ls.abc.append(abc[q][keep])
-            ls.seg.append(seg[q][keep])
-            ls.spec.extend(EdgePlane(i, int(x)) for x in e[q][keep])
+            out[i].append_made(abc[q][keep], seg[q][keep],
+                               [EdgePlane(i, int(x)) for x in e[q][keep]])
     return out
 
 

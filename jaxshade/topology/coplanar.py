@@ -86,7 +86,7 @@ def coplanar_below_many(pd: PolyData, rows: list[int], cands: list[np.ndarray],
             continue
         cand = cand[np.abs(pd.n[cand] @ pd.n[i]) > 1.0 - 1e-9]
         c, u, v, n = pd.c[i], pd.u[i], pd.v[i], pd.n[i]
-        x0, y0, x1, y1 = pd.own2d[i].bounds
+        x0, y0, x1, y1 = pd.own_bounds[i]
         for j in cand.tolist():
             P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
             if np.max(np.abs(P @ n)) > tol_h:

@@ -16,14 +16,17 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from jaxtyping import Float
 
 from .candidate_lines import LineSet, LineSpec
 from .ragged import ragged_index
 from .types import TopologyError
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 # lines closer to parallel than this cannot make a corner (see _merge_collinear)
 PARALLEL = 1e-9

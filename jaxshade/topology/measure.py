@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from jaxtyping import Float
 
-from ..scene import LitRegion, Scene, SceneObject, newell_normals, row_dots
+from ..scene import LitRegion, Scene, SceneObject, newell_normals, row_dots, row_norms
 from .types import LIT, Topology
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 def fragment_polygons(
@@ -22,15 +24,14 @@ def fragment_polygons(
 
 
 def _unit(n: np.ndarray) -> np.ndarray:
-    """Each row over its norm (rows of 3: ``np.linalg.norm(..., axis=1)`` rounds as the
-    one-vector norm, so the areas are those of the polygon-by-polygon code of earlier
-    releases: checked on the 11,352 rings of data/ and the 10,001-polygon site)."""
-    return n / np.linalg.norm(n, axis=1)[:, None] if len(n) else n
+    """Each row over its norm (:func:`~jaxshade.scene.row_norms`: each row's
+    :func:`~jaxshade.scene.norm3`, so the polygon-by-polygon formula's numbers)."""
+    return n / row_norms(n)[:, None] if len(n) else n
 
 
 def _half_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """0.5 a_i·b_i for every row (:func:`~jaxshade.scene.row_dots`: the one-row dot
-    products' numbers, so the areas of earlier releases)."""
+    """0.5 a_i·b_i for every row (:func:`~jaxshade.scene.row_dots`: each row's
+    :func:`~jaxshade.scene.dot3`, so the polygon-by-polygon formula's numbers)."""
     return 0.5 * row_dots(a, b)
 
 

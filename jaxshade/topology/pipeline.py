@@ -155,7 +155,7 @@ def _compute_topology(scene: Scene, camera: bool, shadows: Topology | None, work
     pd = polygons.pd
     cl = _clipper(scene, polygons, camera, shadows)
     planes = PlaneTable(pd)
-    receiver_plane = np.array([planes.intern(PolygonPlane(i)) for i in range(pd.n_polygons)],
+    receiver_plane = np.array(planes.intern_many([PolygonPlane(i) for i in range(pd.n_polygons)]),
                               dtype=np.int64)
     frags = map_receivers(receiver_block, cl, pd.n_polygons, int(workers))
     topo = assemble(scene, pd, planes, receiver_plane, frags, cl.near)
@@ -186,7 +186,6 @@ def receiver_block(cl: _Clipper, lo: int, hi: int) -> list[Fragment]:
     """The fragments of receivers lo..hi-1 in order, as :func:`receiver_fragments` of each
     gives them; their labels are made together (:func:`.labels.label_many`)."""
     block = _Block(cl.polys)
-    cl.polys.make_lines(range(lo, hi))
     depth = {} if cl.eye is None else {i: _eye_depths(cl, i) for i in range(lo, hi)
                                        if int(cl.eye_side[i]) != 0}  # fmt: skip
     seen_rows = [i for i, z in depth.items() if not np.all(z < cl.near)]
@@ -332,6 +331,8 @@ class _Block:
 
     def fragments(self) -> list[Fragment]:
         todo = [j for j in range(len(self.jobs)) if j not in self.ready]
+        # the receivers' own edge lines, made together for the jobs that will read them
+        self.polys.make_lines_of([self.jobs[j].lines for j in todo if self.jobs[j].parts])
         labelled = dict(self.ready)
         labelled.update(zip(todo, label_many([self.jobs[j] for j in todo]), strict=True))
         for i, j in self.whole_job.items():

@@ -44,7 +44,8 @@ def plane_row(spec: LineSpec, pd: PolyData) -> RawPlane:
 def plane_rows(specs: list[LineSpec], pd: PolyData) -> list[RawPlane]:
     """``[plane_row(s, pd) for s in specs]``, the same rows: the edge planes' normals made
     for all edge specs at once (the cross product is elementwise; each offset is still the
-    one-plane dot product)."""
+    one-plane dot product), the polygon and source-edge planes' numbers read for all at
+    once (``tolist`` gives the floats ``float()`` does)."""
     out: list[RawPlane | None] = [None] * len(specs)
     edge = [k for k, s in enumerate(specs) if isinstance(s, EdgePlane)]
     if edge:
@@ -54,6 +55,11 @@ def plane_rows(specs: list[LineSpec], pd: PolyData) -> list[RawPlane]:
         n = cross(pd.n[r], b - a)
         for k, nk, ak in zip(edge, n, a, strict=True):
             out[k] = RawPlane(FIXED, -1, (*nk.tolist(), float(nk @ ak)), _Z3, _Z3)
+    own = [k for k, s in enumerate(specs) if isinstance(s, PolygonPlane)]
+    if own:
+        p = np.array([specs[k].polygon for k in own], dtype=np.int64)
+        for k, nk, ok in zip(own, pd.n[p].tolist(), pd.o[p].tolist(), strict=True):
+            out[k] = RawPlane(FIXED, -1, (*nk, ok), _Z3, _Z3)
     src = [k for k, s in enumerate(specs) if isinstance(s, SourceEdgePlane)]
     if src:
         e = np.array([specs[k].edge for k in src], dtype=np.int64)

@@ -10,12 +10,15 @@ makes the 1e6-offset scenes exact to the last bits.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from jaxtyping import Bool, Float, Int
 
-from ..scene import Scene, newell_normals, ring_means
+from ..scene import Scene, newell_normals, norm3, ring_means, row_dots, row_norms
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Bool, Float, Int
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -35,7 +38,7 @@ def frame_of(n: Float[np.ndarray, "3"]) -> tuple[np.ndarray, np.ndarray]:
     axis = np.zeros(3)
     axis[int(np.argmin(np.abs(n)))] = 1.0
     u = cross(axis, n)
-    u /= np.linalg.norm(u)
+    u /= norm3(u)
     return u, cross(n, u)
 
 
@@ -61,6 +64,8 @@ class PolyData:
     diag: float
     bbox_center: Float[np.ndarray, "3"]
     own2d: list  # per polygon: shapely Polygon in its own (u, v) frame about c
+    # per polygon: own2d's bounds (x0, y0, x1, y1), the floats ``own2d[i].bounds`` gives
+    own_bounds: list[tuple[float, float, float, float]]
     # object index of each polygon (the planes' provenance, see plane_table.py)
     poly_obj: Int[np.ndarray, " N"] | None = None
 
@@ -74,12 +79,12 @@ def _plane_frames(outer: list[np.ndarray]):
     normal (:func:`~jaxshade.scene.newell_normals`, batched), the centroid, the frame of
     :func:`frame_of` for all polygons at once — bit-identical to ``scene.polygon_plane``."""
     n = newell_normals(outer)
-    n /= np.linalg.norm(n, axis=1)[:, None]
+    n /= row_norms(n)[:, None]
     c = ring_means(outer)  # as polygon_plane: numpy's own mean, bit for bit
     axis = np.zeros_like(n)
     axis[np.arange(n.shape[0]), np.argmin(np.abs(n), axis=1)] = 1.0
     u = cross(axis, n)
-    u /= np.linalg.norm(u, axis=1)[:, None]
+    u /= row_norms(u)[:, None]
     return n, c, u, cross(n, u)
 
 
@@ -106,13 +111,15 @@ def poly_data(scene: Scene) -> PolyData:
     loc = np.stack([np.einsum("ij,ij->i", d, u[vert_poly]),
                     np.einsum("ij,ij->i", d, v[vert_poly])], axis=1)  # fmt: skip
     own2d = shapely.polygons(shapely.linearrings(loc, indices=vert_ring),
-                             indices=ring_poly).tolist()  # fmt: skip
+                             indices=ring_poly)  # fmt: skip
+    own_bounds = [tuple(b) for b in shapely.bounds(own2d).tolist()]
+    own2d = own2d.tolist()
     lo = np.minimum.reduceat(vert, poly_vstart[:-1], axis=0)
     hi = np.maximum.reduceat(vert, poly_vstart[:-1], axis=0)
     glo, ghi = lo.min(axis=0), hi.max(axis=0)
     return PolyData(
         n=n,
-        o=np.asarray([float(a @ b) for a, b in zip(n, c, strict=True)]),  # as polygon_plane
+        o=row_dots(n, c),  # as polygon_plane
         c=c,
         u=u,
         v=v,
@@ -131,5 +138,6 @@ def poly_data(scene: Scene) -> PolyData:
         diag=float(np.linalg.norm(ghi - glo)),
         bbox_center=0.5 * (glo + ghi),
         own2d=own2d,
+        own_bounds=own_bounds,
         poly_obj=np.asarray([oi for oi, _, _, _ in flat], dtype=np.int64),
     )

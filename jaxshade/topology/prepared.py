@@ -19,6 +19,26 @@ from .polygon_data import PolyData, poly_data
 from .snap import on_grid_many
 
 
+class _OwnEdges:
+    """A receiver's own edge lines as a :class:`~.candidate_lines.LineSet` chunk, made by
+    :meth:`Polygons.make_lines` (with other receivers') or, when read first, alone."""
+
+    __slots__ = ("polys", "i", "done", "abc", "seg", "spec")
+
+    def __init__(self, polys: Polygons, i: int) -> None:
+        self.polys, self.i, self.done = polys, i, False
+        self.abc = self.seg = self.spec = None
+
+    def fill(self, lines: LineSet) -> None:
+        self.abc, self.seg = lines.arrays()
+        self.spec, self.done = list(lines.spec), True
+
+    def made(self) -> _OwnEdges:
+        if not self.done:
+            self.polys.make_lines([self.i])
+        return self
+
+
 class Polygons:
     """A scene's :class:`PolyData` and its receivers' edge lines (made on first use).
 
@@ -33,23 +53,35 @@ class Polygons:
         self.whole_labelled = 0  # receivers labelled whole (kept for reuse), for the tests
 
     def receiver_lines(self, i: int) -> LineSet:
-        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`),
-        made on first use (:meth:`make_lines`)."""
+        """Receiver i's FIXED edge-plane lines (:func:`.candidate_lines.edge_plane_lines`):
+        the same LineSet each time, its lines made when first read — with those of every
+        receiver :meth:`make_lines` is given, else alone."""
         got = self._lines[i]
         if got is None:
-            self.make_lines(range(i, i + 1))
-            got = self._lines[i]
+            got = self._lines[i] = LineSet()
+            got.chunks.append(_OwnEdges(self, i))
         return got
 
     def make_lines(self, receivers) -> None:
         """Make the edge lines of ``receivers`` not made yet, all at once
-        (:func:`.candidate_lines.own_edge_lines`; the clipper asks for a block's, so each
-        worker makes those of its own receivers)."""
-        todo = np.array([i for i in receivers if self._lines[i] is None], dtype=np.int64)
-        if todo.size:
-            made = own_edge_lines(self.pd, todo)
-            for i in todo.tolist():
-                self._lines[i] = made[i]
+        (:func:`.candidate_lines.own_edge_lines`, bit for bit the lines of one receiver
+        alone): the clipper asks, before it labels a block, for the receivers whose lines
+        its labels read — not those that have no part to label, nor those whose labels
+        are kept (:meth:`whole_labels`)."""
+        todo = [i for i in dict.fromkeys(receivers) if not self._own(i).done]
+        if todo:
+            made = own_edge_lines(self.pd, np.array(todo, dtype=np.int64))
+            for i in todo:
+                self._own(i).fill(made[i])
+
+    def make_lines_of(self, sets: list[LineSet]) -> None:
+        """:meth:`make_lines` of the receivers whose own lines are among ``sets``' (the line
+        sets a block is about to label)."""
+        self.make_lines([ch.i for ls in sets for ch in ls.chunks
+                         if type(ch) is _OwnEdges and ch.polys is self and not ch.done])
+
+    def _own(self, i: int) -> _OwnEdges:
+        return self.receiver_lines(i).chunks[0]
 
     def whole_parts(self, i: int, g: float) -> list:
         """Receiver i whole — nothing cast on it, nothing hides it: R on its grid ``g`` as

@@ -11,15 +11,18 @@ plane (the precise path).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from jaxtyping import Bool, Float, Int
 
 from .clip import grown_box
 from .polygon_data import PolyData
 from .ragged import ragged_index
 from .sources import Source
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Bool, Float, Int
 
 SLAB_DELTA = 1e-9  # keep occluder parts below (1 - δ) of a point source's height over R
 # fast path: projected vertices within R's bbox grown by BIG × its diagonal. Float error of a
@@ -44,7 +47,7 @@ class ReceiverFrame:
 
 def receiver_frame(pd: PolyData, i: int, sgn: int) -> ReceiverFrame:
     """Receiver i's frame for a source on side ``sgn`` (±1) of its plane."""
-    rb = pd.own2d[i].bounds
+    rb = pd.own_bounds[i]
     return ReceiverFrame(i, pd.c[i], pd.u[i], pd.v[i], sgn * pd.n[i], grown_box(rb, 0.1),
                          grown_box(rb, BIG), float(np.hypot(rb[2] - rb[0], rb[3] - rb[1])))
 

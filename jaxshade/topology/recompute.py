@@ -10,13 +10,16 @@ their last bits.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float
 
 from ..errors import SingularVertexError as SingularVertexError  # re-exported
 from ..scene import DirectionalLight, Scene
 from .types import FIXED, NEAR, SHADOW, SIGHT, Planes, Topology
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float
 
 
 def _light_params(scene: Scene, lights) -> list[tuple[bool, np.ndarray]]:

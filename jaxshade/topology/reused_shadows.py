@@ -100,7 +100,7 @@ def _segment_of(pd: PolyData, i: int, pl: Planes, p: int, abc, srcs, box) -> np.
             X = P - (h / float(n @ src.p))[:, None] * src.p
         if X is not None:
             xy = np.stack([X @ pd.u[i], X @ pd.v[i]], axis=1)
-            big = grown_box(pd.own2d[i].bounds, BIG)
+            big = grown_box(pd.own_bounds[i], BIG)
             if np.all((xy[:, 0] >= big[0]) & (xy[:, 0] <= big[2]) & (xy[:, 1] >= big[1])
                       & (xy[:, 1] <= big[3])):
                 return xy
@@ -145,7 +145,7 @@ def _gather(scene: Scene, pd: PolyData, t: Topology, specs) -> dict[tuple[int, i
     for f in np.nonzero(t.frag_kind == LIT)[0].tolist():
         i, k = int(t.frag_polygon[f]), int(t.frag_light[f])
         c, u, v = pd.c[i], pd.u[i], pd.v[i]
-        g = grid_of(pd.own2d[i].bounds)
+        g = grid_of(pd.own_bounds[i])
         part, rings2d = [], []
         for ring in t.rings_of(f):
             X = snapped[ring] - c
@@ -182,7 +182,7 @@ def _lines(pd: PolyData, i: int, pl: Planes, lines_of: dict, specs, srcs) -> Lin
         return ls
     ps = sorted(lines_of)
     abc = np.array([[*lines_of[p][0], lines_of[p][1]] for p in ps])
-    box = grown_box(pd.own2d[i].bounds, 0.1)
+    box = grown_box(pd.own_bounds[i], 0.1)
     segs = []
     for r, p in enumerate(ps):
         # the clipper's segment, stretched over the LIT vertices on the line: a merged

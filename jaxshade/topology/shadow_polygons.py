@@ -24,6 +24,7 @@ Each shadow brings its candidate lines (:mod:`.shadow_lines`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -215,33 +216,47 @@ def _straddle_many(pd: PolyData, rfs: list[ReceiverFrame], recv: np.ndarray, js:
     """The fast path's straddlers (polygons js cutting the planes of receivers ``recv``,
     pairs ks): the half-planes in front of R (object array of polygons), and their plane
     traces added to each receiver's lines — as :func:`_fast_shadows` makes them, bit for
-    bit: :func:`.candidate_lines.trace`, :func:`.clip.halfplane_poly` and
-    :func:`.candidate_lines.line_in_box` in elementwise arithmetic, in the same order."""
+    bit: :func:`.candidate_lines.trace` (``dot3``, ``norm3``), :func:`.clip.halfplane_poly`
+    and :func:`.candidate_lines.line_in_box` in elementwise arithmetic, in the same order."""
     c = np.array([rf.c for rf in rfs])[recv]
     u, v = np.array([rf.u for rf in rfs])[recv], np.array([rf.v for rf in rfs])[recv]
     w = pd.n[js]
     rhs = np.einsum("ij,ij->i", w, pd.c[js] - c)
-    a0 = w[:, 0] * u[:, 0] + w[:, 1] * u[:, 1] + w[:, 2] * u[:, 2]  # float(w @ u), exactly
+    a0 = w[:, 0] * u[:, 0] + w[:, 1] * u[:, 1] + w[:, 2] * u[:, 2]  # dot3(w, u), exactly
     b0 = w[:, 0] * v[:, 0] + w[:, 1] * v[:, 1] + w[:, 2] * v[:, 2]
     nrm = np.hypot(a0, b0)
     okc = ~(nrm <= 1e-12 * np.sqrt(w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1] + w[:, 2] * w[:, 2]))
     nrm = np.where(okc, nrm, 1.0)
     a, b, r = a0 / nrm, b0 / nrm, rhs / nrm
-    # the highest vertex (first of the maxima) of each straddler says which side is in front
-    top = np.array([offs[k] + int(np.argmax(h[offs[k] : offs[k + 1]])) for k in ks.tolist()])
+    # the highest vertex (first of the maxima, as argmax) of each straddler says which side
+    # is in front
+    top = _first_max(h, offs[ks], offs[ks + 1] - offs[ks])
     sg = np.where(a * xy[top, 0] + b * xy[top, 1] - r > 0, 1.0, -1.0)
     big = np.array([rf.big for rf in rfs])[recv]
     halves = _halfplanes_in_boxes(-sg * a, -sg * b, -sg * r, big)
     halves[~okc] = shapely.Polygon()
     box = np.array([rf.box for rf in rfs])[recv]
     segs = _lines_in_boxes(a, b, r, box)
-    for q in np.unique(recv).tolist():
-        m = np.flatnonzero((recv == q) & okc)
-        if m.size:
-            rf = rfs[q]
-            lines[q].add(w[m], rhs[m], segs[m], [PolygonPlane(int(j)) for j in js[m]],
-                         rf.u, rf.v)
+    # each receiver's traces, its pairs in order, receivers in increasing order
+    ok = np.flatnonzero(okc)
+    ok = ok[np.argsort(recv[ok], kind="stable")]
+    cuts = np.flatnonzero(np.diff(recv[ok])) + 1
+    for m in np.split(ok, cuts) if ok.size else ():
+        q = int(recv[m[0]])
+        lines[q].add(w[m], rhs[m], segs[m], [PolygonPlane(j) for j in js[m].tolist()],
+                     rfs[q].u, rfs[q].v)
     return halves
+
+
+def _first_max(h: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per range ``starts[k] : starts[k] + counts[k]`` (none empty) of ``h``, the index of
+    its first maximum (``starts[k] + np.argmax(...)``; h has no NaN)."""
+    idx, offs = ragged_index(starts, counts)
+    hv = h[idx]
+    top = np.repeat(np.maximum.reduceat(hv, offs[:-1]), counts)
+    hit = np.flatnonzero(hv == top)
+    rng = np.repeat(np.arange(counts.size), counts)[hit]
+    return idx[hit[np.r_[True, rng[1:] != rng[:-1]]]]
 
 
 def _halfplanes_in_boxes(a, b, c, box) -> np.ndarray:
@@ -316,12 +331,13 @@ def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: n
     rhs = np.einsum("ij,ij->i", w, A)
     shift = np.repeat(offs[used] - pd.poly_vstart[js], ne)
     seg = np.stack([xy[ea + shift], xy[eb + shift]], axis=1)
-    specs = src.edge_specs(eidx.tolist())
     e_off = np.r_[0, np.cumsum(np.bincount(recv, weights=ne, minlength=len(rfs)))].astype(int)
     for r in np.flatnonzero(np.diff(e_off)).tolist():
         a, b = e_off[r], e_off[r + 1]
-        # fresh arrays, as edge_shadow_lines gives them (BLAS rounding may see the layout)
-        lines[r].add(w[a:b].copy(), rhs[a:b].copy(), seg[a:b], specs[a:b], rfs[r].u, rfs[r].v)
+        # fresh arrays, as edge_shadow_lines gives them (BLAS rounding may see the layout);
+        # the specs made only if the lines are read (LineSet.add)
+        lines[r].add(w[a:b].copy(), rhs[a:b].copy(), seg[a:b],
+                     functools.partial(src.edge_specs, eidx[a:b].tolist()), rfs[r].u, rfs[r].v)
 
 
 def _fast_polygons(pd: PolyData, pr: Projection, fast: np.ndarray) -> np.ndarray:

@@ -45,11 +45,14 @@ clockwise (the same convention as the scene).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float, Int
 
 from ..errors import TopologyError as TopologyError  # re-exported
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float, Int
 
 FIXED, SHADOW, SIGHT, NEAR = 0, 1, 2, 3
 SHARED_OBJ = -2  # Planes.obj of a row that planes of two objects share (coincident planes)

@@ -11,12 +11,15 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections import defaultdict
+from typing import TYPE_CHECKING
 
 import numpy as np
-from jaxtyping import Float, Int
 
 from ..scene import Polygon
 from .messages import vec
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Float, Int
 
 
 class Rings:
