@@ -43,7 +43,7 @@ def assert_same_topology(a, b):
 
 def _plain_eye(monkeypatch):
     """The pipeline with the eye's plain candidate list (the code before the culling)."""
-    monkeypatch.setattr(pipeline_mod, "eye_candidates",
+    monkeypatch.setattr(pipeline_mod, "EyeCandidates",
                         lambda pd, eye, near, side: occluder_candidates(pd, eye, side))
 
 
@@ -99,6 +99,33 @@ def test_culled_eye_candidates_give_the_plain_topology(data_dir, monkeypatch):
             assert_same_topology(t, compute_topology(s))
         except AssertionError as e:
             raise AssertionError(f"{name}: {e}") from None
+
+
+def test_eye_candidates_by_block_are_those_of_all_receivers(data_dir):
+    """The clipper's workers make the eye's lists of their own blocks (EyeCandidates
+    .prefetch) from what every receiver shares: blocks of 1, 7 and 256 receivers, in any
+    order, and a pickled copy (a spawned worker's) give each receiver the list that all
+    receivers at once give, bit for bit."""
+    import pickle
+
+    from jaxshade.topology.broad_phase import EyeCandidates
+
+    scenes = [site_scene_with_polygons(600, seed=3), load_scene(data_dir / "cyclic.json")]
+    for scene in scenes:
+        pd = poly_data(scene)
+        eye, near = eye_source(scene, pd)
+        side = sides(pd, eye)
+        whole = eye_candidates(pd, eye, near, side)
+        N = pd.n_polygons
+        for size in (1, 7, 256):
+            cands = EyeCandidates(pd, eye, near, side)
+            cands = pickle.loads(pickle.dumps(cands)) if size == 7 else cands
+            starts = list(range(0, N, size))[::-1]  # the last block first
+            for lo in starts:
+                cands.prefetch(range(lo, min(lo + size, N)))
+            for i in range(N):
+                got = cands[i]
+                assert got.dtype == whole[i].dtype and np.array_equal(got, whole[i]), (size, i)
 
 
 def test_eye_candidates_are_a_subsequence_of_the_plain_list():

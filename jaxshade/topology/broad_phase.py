@@ -9,6 +9,8 @@ its docstring): the topology is the same, bit for bit, with a fraction of the wo
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 import shapely
 
@@ -153,15 +155,46 @@ def _receiver_image_boxes(pd: PolyData, eye: Source, near: float, rows: np.ndarr
 MAX_PLANE_GROUPS = 64  # straddle search: normal directions searched one by one (else plain list)
 
 
-def _straddle_pairs(pd: PolyData, rows: np.ndarray):
-    """(receiver, polygon) pairs, receivers from ``rows``, whose polygon's vertices may lie on
-    both sides of the receiver's plane (conservative), and the receivers not searched.
+@dataclass(eq=False)
+class _StraddleIndex:
+    """The straddle search of :func:`_straddle_pairs` for receivers ``rows``, made once:
+    per receiver (position in ``rows``) its group and its plane's offset along the group's
+    direction; per searched group, the polygons' widened extents along it (one 1D interval
+    tree, made on first query and rebuilt after pickling)."""
 
-    Receivers are grouped by normal direction (up to sign, to ~1e-6); a group's planes are
+    grp: np.ndarray  # (R,) group of each receiver
+    searched: np.ndarray  # (R,) whether its group is searched
+    offset: np.ndarray  # (R,) its plane's offset along its group's direction (searched only)
+    extents: dict[int, tuple[np.ndarray, np.ndarray]]  # group -> (lo, hi) per polygon
+    _trees: dict = field(default_factory=dict, repr=False)
+
+    def query(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(receiver position, polygon) pairs of the receivers at positions ``pos`` (each
+        receiver's pairs are its own, whatever receivers are asked with it)."""
+        qs, ts = [], []
+        for g, (lo, hi) in self.extents.items():
+            sub = pos[self.grp[pos] == g]
+            if not sub.size:
+                continue
+            tree = self._trees.get(g)
+            if tree is None:
+                tree = self._trees[g] = shapely.STRtree(shapely.box(lo, -1.0, hi, 1.0))
+            o = self.offset[sub]
+            qi, ti = tree.query(shapely.points(o, np.zeros_like(o)))
+            qs.append(sub[qi])
+            ts.append(ti)
+        cat = (lambda a: np.concatenate(a) if a else np.zeros(0, np.int64))
+        return cat(qs), cat(ts)
+
+    def __getstate__(self):
+        return {**self.__dict__, "_trees": {}}
+
+
+def _straddle_index(pd: PolyData, rows: np.ndarray) -> _StraddleIndex:
+    """Receivers are grouped by normal direction (up to sign, to ~1e-6); a group's planes are
     searched with one 1D interval index of the polygons' vertex extents along the group's
     direction, widened by the group's spread of directions over the scene's radius. Only the
-    :data:`MAX_PLANE_GROUPS` largest groups are searched.
-    """
+    :data:`MAX_PLANE_GROUPS` largest groups are searched."""
     C = pd.bbox_center
     Y = pd.vert - C
     rmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", Y, Y)))) + 1e-300
@@ -173,22 +206,26 @@ def _straddle_pairs(pd: PolyData, rows: np.ndarray):
     grp = grp.reshape(-1)
     searched = np.argsort(-cnt, kind="stable")[:MAX_PLANE_GROUPS]
     st = pd.poly_vstart[:-1]
-    qs, ts = [], []
-    for g in searched:
+    offset = np.zeros(rows.size)
+    extents = {}
+    for g in searched.tolist():
         mem = np.nonzero(grp == g)[0]
         dbar = m[mem[0]]
         eps = float(np.max(np.linalg.norm(m[mem] - dbar, axis=1)))
         slack = 4.0 * (eps + 1e-12) * rmax + 1e-9 * pd.diag
         val = Y @ dbar
-        lo, hi = np.minimum.reduceat(val, st) - slack, np.maximum.reduceat(val, st) + slack
-        o = np.einsum("ij,ij->i", m[mem], pd.c[rows[mem]] - C)
-        tree = shapely.STRtree(shapely.box(lo, -1.0, hi, 1.0))
-        qi, ti = tree.query(shapely.points(o, np.zeros_like(o)))
-        qs.append(mem[qi])
-        ts.append(ti)
-    done = np.isin(grp, searched)
-    cat = (lambda a: np.concatenate(a) if a else np.zeros(0, np.int64))
-    return cat(qs), cat(ts), ~done
+        extents[g] = (np.minimum.reduceat(val, st) - slack, np.maximum.reduceat(val, st) + slack)
+        offset[mem] = np.einsum("ij,ij->i", m[mem], pd.c[rows[mem]] - C)
+    return _StraddleIndex(grp, np.isin(grp, searched), offset, extents)
+
+
+def _straddle_pairs(pd: PolyData, rows: np.ndarray):
+    """(receiver, polygon) pairs, receivers from ``rows``, whose polygon's vertices may lie on
+    both sides of the receiver's plane (conservative), and the receivers not searched
+    (:func:`_straddle_index`)."""
+    index = _straddle_index(pd, rows)
+    qs, ts = index.query(np.arange(rows.size))
+    return qs, ts, ~index.searched
 
 
 def _seen_by_eye(pd: PolyData, eye: Source, near: float) -> np.ndarray:
@@ -207,9 +244,13 @@ def _seen_by_eye(pd: PolyData, eye: Source, near: float) -> np.ndarray:
     return z >= near
 
 
-def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> list[np.ndarray]:
-    """:func:`occluder_candidates` for the eye, less the polygons that cannot change a
-    receiver's VISIBLE fragments; the kept ones in the same order.
+class EyeCandidates:
+    """:func:`eye_candidates`' lists, receiver by receiver (``cands[i]``), made for a block of
+    receivers at a time (:meth:`prefetch`): what is common to all receivers (the trees, the
+    image boxes, the straddle index) is made here once, and each receiver's list from them
+    alone, so a block's lists are those of the whole at once, bit for bit — and the
+    clipper's workers make the lists of their own receivers (0.8 s of a 10,001-polygon
+    camera set-up, most of it the pairs).
 
     For a receiver R seen by the eye (every corner of its grown box at depth ≥ ``near``) a
     candidate O is kept when (a) the image-plane box of O's part beyond half the near distance
@@ -220,36 +261,98 @@ def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> 
     fragments are those of the full list. Other receivers (behind or across the near plane, or
     in planes not searched) keep the full list; receivers the eye cannot see get none.
     """
-    N = pd.n_polygons
-    tree, lo, hi, qlo, qhi = _point_boxes(pd, eye)
-    seen = np.nonzero((side != 0) & _seen_by_eye(pd, eye, near))[0]
-    obox, has, r, up = _image_boxes(pd, eye, 0.5 * near)
-    rbox, ok = _receiver_image_boxes(pd, eye, near, seen, r, up)
-    vis = np.nonzero(has)[0]
-    oq, ot = shapely.STRtree(shapely.box(*obox[vis].T)).query(shapely.box(*rbox.T))
-    sq, st, unsearched = _straddle_pairs(pd, seen)
-    qi = np.concatenate([oq, sq])
-    ti = np.concatenate([vis[ot], st])
-    full = ~ok | unsearched
-    keep = ~full[qi]
-    qi, ti = seen[qi[keep]], ti[keep]
-    # the plain test, exactly as candidates() computes it, and the order of its STRtree
-    inside = ((lo[ti, 0] <= qhi[qi, 0]) & (hi[ti, 0] >= qlo[qi, 0])
-              & (lo[ti, 1] <= qhi[qi, 1]) & (hi[ti, 1] >= qlo[qi, 1])
-              & (lo[ti, 2] <= qhi[qi, 2]) & (hi[ti, 2] >= qlo[qi, 2]) & (side[ti] != 0))
-    key = sorted_unique(qi[inside] * N + ti[inside])
-    qi, ti = key // N, key % N
-    everything = tree.query(shapely.box(*(np.r_[lo.min(0)[:2], hi.max(0)[:2]]
-                                          + np.array([-1.0, -1.0, 1.0, 1.0]))))
-    if everything.size != N:  # not one leaf order to follow: the plain list
-        return occluder_candidates(pd, eye, side)
-    rank = np.empty(N, np.int64)
-    rank[everything] = np.arange(N)
-    order = np.lexsort((rank[ti], qi))
-    out = _groups(qi[order], ti[order], N)
-    rows = seen[full]
-    if rows.size:
-        fq, ft = _point_query(tree, lo, hi, qlo, qhi, rows)
-        for i, c in zip(rows.tolist(), _groups(fq, ft, rows.size), strict=True):
-            out[i] = c[side[c] != 0]
-    return out
+
+    def __init__(self, pd: PolyData, eye: Source, near: float, side: np.ndarray) -> None:
+        N = pd.n_polygons
+        self.pd, self.eye, self.side = pd, eye, side
+        self.lists: dict[int, np.ndarray] = {}
+        _, lo, hi, qlo, qhi = _point_boxes(pd, eye)
+        self._boxes = (lo, hi, qlo, qhi)
+        self.seen = np.nonzero((side != 0) & _seen_by_eye(pd, eye, near))[0]
+        self._pos = np.full(N, -1, np.int64)  # receiver -> its position in seen
+        self._pos[self.seen] = np.arange(self.seen.size)
+        obox, has, r, up = _image_boxes(pd, eye, 0.5 * near)
+        self._rbox, ok = _receiver_image_boxes(pd, eye, near, self.seen, r, up)
+        self._vis = np.nonzero(has)[0]
+        self._obox = obox[self._vis]
+        self._straddle = _straddle_index(pd, self.seen)
+        self._full = ~ok | ~self._straddle.searched
+        self._trees: dict = {}
+        everything = self._tree("point").query(shapely.box(*(
+            np.r_[lo.min(0)[:2], hi.max(0)[:2]] + np.array([-1.0, -1.0, 1.0, 1.0]))))
+        self._plain = everything.size != N  # not one leaf order to follow: the plain lists
+        if self._plain:
+            self.lists = dict(enumerate(occluder_candidates(pd, eye, side)))
+        else:
+            self._rank = np.empty(N, np.int64)
+            self._rank[everything] = np.arange(N)
+
+    def _tree(self, which: str):
+        """The point-source test's STRtree or the image boxes' (made on first use: a worker
+        that unpickles this makes its own)."""
+        tree = self._trees.get(which)
+        if tree is None:
+            if which == "point":
+                lo, hi = self._boxes[0], self._boxes[1]
+                tree = shapely.STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+            else:
+                tree = shapely.STRtree(shapely.box(*self._obox.T))
+            self._trees[which] = tree
+        return tree
+
+    def __getstate__(self):
+        return {**self.__dict__, "_trees": {}}
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        got = self.lists.get(i)
+        if got is None:
+            self.prefetch([i])
+            got = self.lists[i]
+        return got
+
+    def prefetch(self, receivers) -> None:
+        """Make the lists of ``receivers`` not made yet, all at once."""
+        todo = np.array([i for i in receivers if i not in self.lists], dtype=np.int64)
+        if not todo.size:
+            return
+        N = self.pd.n_polygons
+        lo, hi, qlo, qhi = self._boxes
+        side = self.side
+        pos = self._pos[todo]
+        pos = pos[pos >= 0]  # the receivers the eye may see; the others get none
+        for i in todo.tolist():
+            self.lists[i] = np.zeros(0, np.int64)
+        if not pos.size:
+            return
+        oq, ot = self._tree("image").query(shapely.box(*self._rbox[pos].T))
+        sq, st = self._straddle.query(pos)
+        qi = np.concatenate([pos[oq], sq])
+        ti = np.concatenate([self._vis[ot], st])
+        keep = ~self._full[qi]
+        qi, ti = self.seen[qi[keep]], ti[keep]
+        # the plain test, exactly as candidates() computes it, and the order of its STRtree
+        inside = ((lo[ti, 0] <= qhi[qi, 0]) & (hi[ti, 0] >= qlo[qi, 0])
+                  & (lo[ti, 1] <= qhi[qi, 1]) & (hi[ti, 1] >= qlo[qi, 1])
+                  & (lo[ti, 2] <= qhi[qi, 2]) & (hi[ti, 2] >= qlo[qi, 2]) & (side[ti] != 0))
+        key = sorted_unique(qi[inside] * N + ti[inside])
+        qi, ti = key // N, key % N
+        order = np.lexsort((self._rank[ti], qi))
+        qi, ti = qi[order], ti[order]
+        rows = self.seen[pos]
+        cuts = np.searchsorted(qi, rows, side="left"), np.searchsorted(qi, rows, side="right")
+        for i, a, b in zip(rows.tolist(), cuts[0].tolist(), cuts[1].tolist(), strict=True):
+            self.lists[i] = ti[a:b]
+        full = rows[self._full[pos]]
+        if full.size:
+            fq, ft = _point_query(self._tree("point"), lo, hi, qlo, qhi, full)
+            for i, c in zip(full.tolist(), _groups(fq, ft, full.size), strict=True):
+                self.lists[i] = c[side[c] != 0]
+
+
+def eye_candidates(pd: PolyData, eye: Source, near: float, side: np.ndarray) -> list[np.ndarray]:
+    """:func:`occluder_candidates` for the eye, less the polygons that cannot change a
+    receiver's VISIBLE fragments; the kept ones in the same order (:class:`EyeCandidates`,
+    every receiver's list at once)."""
+    cands = EyeCandidates(pd, eye, near, side)
+    cands.prefetch(range(pd.n_polygons))
+    return [cands[i] for i in range(pd.n_polygons)]

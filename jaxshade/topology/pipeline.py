@@ -22,7 +22,7 @@ import shapely
 
 from ..scene import Scene
 from .assemble import Fragment, assemble
-from .broad_phase import eye_candidates, in_front, occluder_candidates
+from .broad_phase import EyeCandidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
 from .clip import grown_box, halfplane_poly
 from .coplanar import coplanar_below_many, coplanar_candidates
@@ -69,7 +69,7 @@ class _Clipper:
     reused: dict[tuple[int, int], ReusedLit] | None
     eye: Source | None
     eye_side: np.ndarray | None
-    eye_cands: list[np.ndarray] | None
+    eye_cands: EyeCandidates | list[np.ndarray] | None  # per receiver: cands[i]
     near: float
     grids: np.ndarray  # per receiver: its snap grid (snap.grid_of)
 
@@ -95,7 +95,8 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
     if camera:
         eye, near = eye_source(scene, pd)
         eye_side = sides(pd, eye)
-        eye_cands = eye_candidates(pd, eye, near, eye_side)
+        # each worker makes its own receivers' lists (EyeCandidates.prefetch)
+        eye_cands = EyeCandidates(pd, eye, near, eye_side)
     grids = grids_of(shapely.bounds(np.asarray(pd.own2d, dtype=object)))
     return _Clipper(polys, tol_h, srcs, side, cands, reused, eye, eye_side, eye_cands,
                     near, grids)
@@ -186,6 +187,9 @@ def receiver_block(cl: _Clipper, lo: int, hi: int) -> list[Fragment]:
     """The fragments of receivers lo..hi-1 in order, as :func:`receiver_fragments` of each
     gives them; their labels are made together (:func:`.labels.label_many`)."""
     block = _Block(cl.polys)
+    prefetch = getattr(cl.eye_cands, "prefetch", None)  # a plain list (tests) has none
+    if prefetch is not None:
+        prefetch(range(lo, hi))
     depth = {} if cl.eye is None else {i: _eye_depths(cl, i) for i in range(lo, hi)
                                        if int(cl.eye_side[i]) != 0}  # fmt: skip
     seen_rows = [i for i, z in depth.items() if not np.all(z < cl.near)]
