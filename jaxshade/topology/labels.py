@@ -446,6 +446,9 @@ def _best_pair(sa: frozenset, sb: frozenset, abc) -> tuple[float, tuple[int, int
     """(|sin|, (a, b)): the best-conditioned pair of a line of ``sa`` and one of ``sb``;
     among pairs within 2x of the best, the first in creation order, so that a small parameter
     change does not flip the choice (stable signature)."""
+    if len(sa) == 1 and len(sb) == 1:  # most vertices: one line on either side
+        (a,), (b,) = sa, sb
+        return abs(abc[a][0] * abc[b][1] - abc[a][1] * abc[b][0]), (a, b)
     pairs = [(abs(abc[a][0] * abc[b][1] - abc[a][1] * abc[b][0]), a, b)
              for a in sorted(sa) for b in sorted(sb)]
     top = max(p[0] for p in pairs)
