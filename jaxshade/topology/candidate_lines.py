@@ -84,24 +84,25 @@ class _Traces:
         self.abc = self.seg = self.spec = None
 
     def made(self) -> _Traces:
-        if self.args is not None:
-            w, rhs, seg, specs, u, v = self.args
-            self.args = None
-            if callable(specs):
-                specs = specs()
-            w = np.atleast_2d(w)
-            a = w @ u
-            b = w @ v
-            nrm = np.hypot(a, b)
-            ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
-            if ok.all():  # the usual case: no copies, no filtering
-                self.abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
-                self.seg, self.spec = np.asarray(seg), list(specs)
-            else:
-                nrm = np.where(ok, nrm, 1.0)
-                abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
-                self.abc, self.seg = abc[ok], np.asarray(seg)[ok]
-                self.spec = [s for s, k in zip(specs, ok.tolist(), strict=True) if k]
+        if self.args is None:
+            return self
+        w, rhs, seg, specs, u, v = self.args
+        if callable(specs):
+            specs = specs()
+        w = np.atleast_2d(w)
+        a = w @ u
+        b = w @ v
+        nrm = np.hypot(a, b)
+        ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
+        if ok.all():  # the usual case: no copies, no filtering
+            self.abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
+            self.seg, self.spec = np.asarray(seg), list(specs)
+        else:
+            nrm = np.where(ok, nrm, 1.0)
+            abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
+            self.abc, self.seg = abc[ok], np.asarray(seg)[ok]
+            self.spec = [s for s, k in zip(specs, ok.tolist(), strict=True) if k]
+        self.args = None  # last: whoever sees None sees the columns
         return self
 
 
