@@ -109,8 +109,8 @@ def test_batched_differences_parts_and_labels_are_one_receivers(clippers):
         together = label_many(jobs)
         for job, lab in zip(jobs, together, strict=True):
             alone = label_many([job])[0]
-            assert [[[(v.planes, v.position.tolist(), v.sin) for v in r] for r in p]
-                    for p in lab] == [[[(v.planes, v.position.tolist(), v.sin) for v in r]
+            assert [[[(v.planes, v.position, v.sin) for v in r] for r in p]
+                    for p in lab] == [[[(v.planes, v.position, v.sin) for v in r]
                                        for r in p] for p in alone], job.where
 
 

@@ -38,13 +38,14 @@ DENSE_PAIRS = 4096  # up to this many (edge, line) pairs, test them all (else an
 class LabelledVertex:
     """A fragment vertex: the two line specs whose planes (with the receiver's) meet there.
 
-    position: the clipper's snapped 2D point in the receiver's frame; sin: |sin| of the angle
-    between the two lines; snapped: the snapped 3D point when known directly (a vertex reused
-    from another topology), else None (``position`` in the receiver's frame).
+    position: the clipper's snapped 2D point in the receiver's frame, as two floats (a tuple
+    pickles in half the time of a 2-vector, and the workers send every vertex back); sin: |sin|
+    of the angle between the two lines; snapped: the snapped 3D point when known directly (a
+    vertex reused from another topology), else None (``position`` in the receiver's frame).
     """
 
     planes: tuple[LineSpec, LineSpec]
-    position: Float[np.ndarray, "2"]
+    position: tuple[float, float]
     sin: float
     snapped: Float[np.ndarray, "3"] | None = None
 
@@ -233,8 +234,8 @@ def _canonical(ring: list[RingVertex], specs: list[LineSpec]) -> list[LabelledVe
     """Start at the smallest label pair (shapely's choice of first vertex must not change the
     topology's signature) and name the lines by their specs."""
     r0 = min(range(len(ring)), key=lambda r: ring[r].lines)
-    return [LabelledVertex((specs[v.lines[0]], specs[v.lines[1]]), v.position, v.sin)
-            for v in ring[r0:] + ring[:r0]]
+    return [LabelledVertex((specs[v.lines[0]], specs[v.lines[1]]), tuple(v.position.tolist()),
+                           v.sin) for v in ring[r0:] + ring[:r0]]
 
 
 def _junction(abc, p: int, q: int, points: tuple[RingVertex, ...], g: float) -> Junction:

@@ -157,7 +157,8 @@ def _gather(scene: Scene, pd: PolyData, t: Topology, specs) -> dict[tuple[int, i
             nab = np.maximum(np.linalg.norm(ab, axis=-1), 1e-300)
             ab, qq = ab / nab[..., None], qq / nab
             sin = np.abs(ab[:, 0, 0] * ab[:, 1, 1] - ab[:, 0, 1] * ab[:, 1, 0])
-            part.append([LabelledVertex((specs[a], specs[b]), xy[r], float(sin[r]),
+            pos = xy.tolist()
+            part.append([LabelledVertex((specs[a], specs[b]), tuple(pos[r]), float(sin[r]),
                                         snapped[ring[r]])
                          for r, (a, b) in enumerate(vp[:, 1:].tolist())])
             rings2d.append((xy, vp[:, 1:], ab, qq))
