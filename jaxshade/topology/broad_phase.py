@@ -157,10 +157,11 @@ MAX_PLANE_GROUPS = 64  # straddle search: normal directions searched one by one 
 
 @dataclass(eq=False)
 class _StraddleIndex:
-    """The straddle search of :func:`_straddle_pairs` for receivers ``rows``, made once:
-    per receiver (position in ``rows``) its group and its plane's offset along the group's
-    direction; per searched group, the polygons' widened extents along it (one 1D interval
-    tree, made on first query and rebuilt after pickling)."""
+    """The search for (receiver, polygon) pairs, receivers from ``rows``, whose polygon's
+    vertices may lie on both sides of the receiver's plane (conservative), made once
+    (:func:`_straddle_index`): per receiver (position in ``rows``) its group and its plane's
+    offset along the group's direction; per searched group, the polygons' widened extents
+    along it (one 1D interval tree, made on first query and rebuilt after pickling)."""
 
     grp: np.ndarray  # (R,) group of each receiver
     searched: np.ndarray  # (R,) whether its group is searched
@@ -217,15 +218,6 @@ def _straddle_index(pd: PolyData, rows: np.ndarray) -> _StraddleIndex:
         extents[g] = (np.minimum.reduceat(val, st) - slack, np.maximum.reduceat(val, st) + slack)
         offset[mem] = np.einsum("ij,ij->i", m[mem], pd.c[rows[mem]] - C)
     return _StraddleIndex(grp, np.isin(grp, searched), offset, extents)
-
-
-def _straddle_pairs(pd: PolyData, rows: np.ndarray):
-    """(receiver, polygon) pairs, receivers from ``rows``, whose polygon's vertices may lie on
-    both sides of the receiver's plane (conservative), and the receivers not searched
-    (:func:`_straddle_index`)."""
-    index = _straddle_index(pd, rows)
-    qs, ts = index.query(np.arange(rows.size))
-    return qs, ts, ~index.searched
 
 
 def _seen_by_eye(pd: PolyData, eye: Source, near: float) -> np.ndarray:
