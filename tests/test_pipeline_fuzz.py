@@ -248,6 +248,21 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
         check_topology(scene, compute_topology(scene))
 
 
+def test_fuzz_regression_floating_overlay_lost_a_part():
+    """Campaign seed 20261221, case 3180 ('random boxes'): a box face lit by light 0 over
+    0.197 of its 1.350 units² got no LIT fragment. The quick test for a receiver its shadows
+    cover wholly (``snap.covered_many``: R less one shadow at a time, in floating precision)
+    reached nothing because GEOS returned an empty difference of the 0.197-unit² rest and a
+    shadow that misses it (its intersection said the same; the robust ``covers`` predicate
+    did not). The step that leaves nothing must now be explained by ``covers``. Checked: the
+    face's lit area, and the whole case as above (the ray-cast oracle disagreed at 2 points)."""
+    from jaxshade.topology import compute_shadows, lit_areas
+
+    scene, _ = _regression_passes("covered-overlay-lost-a-part")
+    lit = lit_areas(scene, compute_shadows(scene))
+    assert 0.19 < lit[3, 0] < 0.20, lit[3]
+
+
 @pytest.mark.parametrize("name", ["piercing-holes-share-an-edge", "piercing-holes-share-an-edge-2"])
 def test_fuzz_regression_holes_sharing_an_edge_are_joined(name, monkeypatch):
     """Piercing campaign (``--family piercing``), cases 6470 and 8447: a quad pierces the floor;

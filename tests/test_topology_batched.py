@@ -214,7 +214,7 @@ def test_covered_receivers_have_no_parts_either_way(clippers):
             flat = [x for p in polys for x in p]
             S = on_grid_many(flat, np.repeat(g, [len(p) for p in polys]))
             off = np.r_[0, np.cumsum([len(p) for p in polys])]
-            skipped += int(covered_many(R, S, off).sum()) if keep else 0
+            skipped += int(covered_many(R, S, off, g).sum()) if keep else 0
     assert skipped > 100
 
 
@@ -228,7 +228,7 @@ def test_covered_many_needs_the_whole_receiver_covered():
     gap = shapely.box(0.51, -1, 2, 2)
     S = np.array([left, right, left, left, gap], dtype=object)
     off = np.array([0, 2, 3, 5])
-    assert covered_many(R, S, off).tolist() == [True, False, False]
+    assert covered_many(R, S, off, np.full(3, 2.0**-32)).tolist() == [True, False, False]
 
 
 def test_batched_polygon_planes_are_polygon_plane(data_dir):

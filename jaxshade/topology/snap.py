@@ -81,7 +81,7 @@ def subtract_many(Rs, polys: list[list], gs, *, covered_empty: bool = False) -> 
         out[empty] = shapely.set_precision(R[empty], gs[empty])
     full = ~empty
     if covered_empty:
-        cov = covered_many(R, S, off) & full
+        cov = covered_many(R, S, off, gs) & full
         out[cov] = shapely.Polygon()
         full &= ~cov
     full = np.flatnonzero(full)
@@ -97,15 +97,23 @@ def subtract_many(Rs, polys: list[list], gs, *, covered_empty: bool = False) -> 
 COVER_MAX = 64  # covered_many tries receivers with at most this many shadows
 
 
-def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray) -> np.ndarray:
+def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray, gs: np.ndarray) -> np.ndarray:
     """Per receiver k, whether its shadows ``S[off[k] : off[k + 1]]`` cover ``R[k]`` wholly
-    (all on its grid), by differences in floating precision: R less one shadow at a time,
+    (all on its grid ``gs[k]``), by differences in floating precision: R less one shadow at a time,
     the largest first, for every receiver at once, until nothing is left.
 
     Nothing left means no piece of R is wider than the overlay's rounding (ulps), some ten
     thousand times finer than the grid, so the snap-rounded R − ∪ shadows has no part
     either. A receiver with more than :data:`COVER_MAX` shadows, or an overlay GEOS refuses,
     counts as not covered (the caller then computes it exactly).
+
+    The floating overlay can also fail silently: it returned an empty difference of a
+    0.197-unit² polygon and a shadow that misses it (fuzz campaign seed 20261221, case 3180,
+    ``tests/fuzz_regressions/covered-overlay-lost-a-part.json``), and the receiver lost its lit
+    part. So the step that leaves nothing must be explained: the shadow must cover what was
+    left (``shapely.covers``, a robust predicate), or, where rounding left an edge of the rest
+    ulps outside it, the shadow grown by two grid units must (a part of R − ∪ shadows that
+    thin is no part: ``labels.THIN``); where neither does, the receiver counts as not covered.
     """
     counts = np.diff(off)
     cur = R.copy()
@@ -119,14 +127,22 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray) -> np.ndarray:
         if rows.size == 0:
             break
         b = S[order[off[rows] + step]]
+        before = cur[rows]
         try:
-            cur[rows] = shapely.difference(cur[rows], b)
+            cur[rows] = shapely.difference(before, b)
         except shapely.errors.GEOSException:  # one bad pair: go one receiver at a time
             for k, bk in zip(rows.tolist(), b, strict=True):
                 try:
                     cur[k] = shapely.difference(cur[k], bk)
                 except shapely.errors.GEOSException:
                     live[k] = tried[k] = False
-        live[rows] &= ~shapely.is_empty(cur[rows])
+        gone = shapely.is_empty(cur[rows])
+        if np.any(gone):  # nothing left: only if this shadow covers what was left ...
+            lost = np.flatnonzero(gone)
+            lost = lost[~shapely.covers(b[lost], before[lost])]
+            if lost.size:  # ... to within two grid units (rounding leaves its edges ulps out)
+                grown = shapely.buffer(b[lost], 2.0 * gs[rows[lost]], quad_segs=1)
+                tried[rows[lost[~shapely.covers(grown, before[lost])]]] = False
+        live[rows] &= ~gone
         step += 1
     return tried & shapely.is_empty(cur)
