@@ -61,7 +61,7 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
         xs = np.einsum("ij,ij->i", d, pd.u[owner])
         ys = np.einsum("ij,ij->i", d, pd.v[owner])
         st = offs[:-1]
-        b = shapely.bounds(np.asarray(pd.own2d, dtype=object)[recv[sel]])
+        b = np.array([pd.own_bounds[i] for i in recv[sel].tolist()]).reshape(-1, 4)
         m = 1e-12 * pd.diag
         apart = ((np.minimum.reduceat(xs, st) >= b[:, 2] + m)
                  | (np.maximum.reduceat(xs, st) <= b[:, 0] - m)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from ..scene import row_dots, row_norms
 from .candidate_lines import LineSet, PolygonPlane, line_in_box, trace
 from .clip import clip_own_plane, clip_rect, frustum, halfplane_poly
 from .polygon_data import PolyData, cross
@@ -222,10 +223,9 @@ def _straddle_many(pd: PolyData, rfs: list[ReceiverFrame], recv: np.ndarray, js:
     u, v = np.array([rf.u for rf in rfs])[recv], np.array([rf.v for rf in rfs])[recv]
     w = pd.n[js]
     rhs = np.einsum("ij,ij->i", w, pd.c[js] - c)
-    a0 = w[:, 0] * u[:, 0] + w[:, 1] * u[:, 1] + w[:, 2] * u[:, 2]  # dot3(w, u), exactly
-    b0 = w[:, 0] * v[:, 0] + w[:, 1] * v[:, 1] + w[:, 2] * v[:, 2]
+    a0, b0 = row_dots(w, u), row_dots(w, v)  # each row's dot3, as trace makes them
     nrm = np.hypot(a0, b0)
-    okc = ~(nrm <= 1e-12 * np.sqrt(w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1] + w[:, 2] * w[:, 2]))
+    okc = ~(nrm <= 1e-12 * row_norms(w))
     nrm = np.where(okc, nrm, 1.0)
     a, b, r = a0 / nrm, b0 / nrm, rhs / nrm
     # the highest vertex (first of the maxima, as argmax) of each straddler says which side
