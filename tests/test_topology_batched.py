@@ -135,18 +135,70 @@ def test_topology_does_not_depend_on_the_block_size(data_dir, monkeypatch, camer
             assert_same_topology(compute_topology(s, camera=camera), w)
 
 
+def _interned_one_at_a_time(specs, pd):
+    """The table's definition, one spec at a time: rows (``plane_row``, compared as values:
+    -0.0 equals 0.0) in order of first use, each row's first spec and its provenance
+    (``SHARED_OBJ`` once specs of two objects name it)."""
+    from jaxshade.topology.plane_table import plane_row, spec_object
+    from jaxshade.topology.types import SHARED_OBJ
+
+    rows, obj, first, index, by_row, by_spec = [], [], [], [], {}, {}
+    for s in specs:
+        if s in by_spec:  # a spec met before: its row, whatever its provenance says
+            index.append(by_spec[s])
+            continue
+        row, ob = plane_row(s, pd), spec_object(s, pd)
+        k = by_row.get(row)
+        if k is None:
+            k = by_row[row] = len(rows)
+            rows.append(row)
+            obj.append(ob)
+            first.append(s)
+        elif obj[k] != ob:
+            obj[k] = SHARED_OBJ
+        index.append(by_spec.setdefault(s, k))
+    return index, rows, obj, first
+
+
 def test_batched_plane_rows_and_interning_are_one_at_a_times(clippers):
-    """Every spec of a topology's fragments interned together (``intern_many``) gives the
-    table and indices of interning them one by one."""
+    """Every spec of a topology's fragments interned in batches (``intern_many``, the rows
+    made as arrays and compared as bytes) gives the table and indices of interning them one
+    by one as values; a spec's row is ``plane_row``'s, bit for bit."""
     from jaxshade.topology.plane_table import PlaneTable, plane_row, plane_rows
 
     for cl in clippers[-3:]:
         frags = pipeline_mod.receiver_block(cl, 0, cl.pd.n_polygons)
         specs = [s for f in frags for r in f.rings for v in r for s in v.planes]
         assert plane_rows(specs, cl.pd) == [plane_row(s, cl.pd) for s in specs]
-        one, many = PlaneTable(cl.pd), PlaneTable(cl.pd)
-        assert [one.intern(s) for s in specs] == many.intern_many(specs)
-        assert one.rows == many.rows and one.obj == many.obj and one.specs == many.specs
+        index, rows, obj, first = _interned_one_at_a_time(specs, cl.pd)
+        many = PlaneTable(cl.pd)
+        half = len(specs) // 2  # two batches: the second meets rows the first made
+        assert many.intern_many(specs[:half]) + many.intern_many(specs[half:]) == index
+        assert many.rows == rows and many.obj == obj and many.specs == first
+
+
+def test_planes_equal_but_for_the_sign_of_zero_are_one_row():
+    """Rows are compared as numbers: a raw row with -0.0 where another has 0.0 names the
+    same plane (bytes alone would make two), and the table keeps the first one's numbers.
+    A raw spec equal to one met before (its provenance is no part of its identity) is that
+    spec; a different spec of another object naming the row makes it shared."""
+    from jaxshade.topology.candidate_lines import RawPlane
+    from jaxshade.topology.plane_table import PlaneTable
+    from jaxshade.topology.polygon_data import poly_data
+    from jaxshade.topology.types import FIXED, SHARED_OBJ
+
+    pd = poly_data(site_scene_with_polygons(30, seed=1))
+    a = RawPlane(FIXED, -1, (0.0, -0.0, 1.0, 2.0), (0.0,) * 3, (0.0,) * 3, obj=3)
+    b = RawPlane(FIXED, -1, (-0.0, 0.0, 1.0, 2.0), (0.0,) * 3, (0.0,) * 3, obj=4)
+    c = RawPlane(FIXED, -1, (0.0, 0.0, 1.0, 2.5), (0.0,) * 3, (0.0,) * 3, obj=3)
+    t = PlaneTable(pd)
+    assert t.intern_many([a]) + t.intern_many([b, c, a]) == [0, 0, 1, 0]
+    assert t.table().obj.tolist() == [3, 3]  # b is a (equal specs)
+    d = RawPlane(FIXED, 2, (-0.0, -0.0, 1.0, 2.0), (0.0,) * 3, (0.0,) * 3, obj=4)  # light
+    assert d != a and t.intern_many([d]) == [0]  # ... of a FIXED row is -1: the same row
+    table = t.table()
+    assert np.signbit(table.fixed[0, 1]) and not np.signbit(table.fixed[0, 0])
+    assert table.obj.tolist() == [SHARED_OBJ, 3] and table.light.tolist() == [-1, -1]
 
 
 def test_coplanar_candidates_keep_every_coincident_polygon():

@@ -3,7 +3,8 @@
 A line is ``A s + B t = C`` in the receiver's local (u, v) frame with (A, B) unit, plus a 2D
 segment (the part of the line where an output edge can legitimately lie) and a *spec* saying how
 to build its plane for the planes table (see :mod:`jaxshade.topology.types` and
-:mod:`.plane_table`). The specs are frozen (hashable) dataclasses:
+:mod:`.plane_table`). The specs are immutable, hashable values (named tuples; a frozen
+dataclass for explicit rows):
 
 * :class:`EdgePlane` ``(receiver, edge)``: FIXED edge plane of a receiver through its ring edge;
 * :class:`SourceEdgePlane` ``(kind, light, edge)``: SHADOW/SIGHT plane through a source and a
@@ -17,7 +18,7 @@ to build its plane for the planes table (see :mod:`jaxshade.topology.types` and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -30,16 +31,18 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Float
 
 
-@dataclass(frozen=True)
-class EdgePlane:
+# The three specs named by indices are named tuples, not dataclasses: a topology interns and
+# pickles some 40,000 of them at 10,000 polygons, and a tuple's hash, equality and pickling
+# are C code where a dataclass's are Python (0.05 s of the main process's serial time). Their
+# lengths differ (2, 3, 1), so no two kinds compare equal.
+class EdgePlane(NamedTuple):
     """FIXED plane through ring edge ``edge`` of polygon ``receiver``, normal n_R × edge."""
 
     receiver: int
     edge: int
 
 
-@dataclass(frozen=True)
-class SourceEdgePlane:
+class SourceEdgePlane(NamedTuple):
     """Plane of kind ``kind`` (SHADOW or SIGHT) through a source and scene edge ``edge``."""
 
     kind: int
@@ -47,8 +50,7 @@ class SourceEdgePlane:
     edge: int
 
 
-@dataclass(frozen=True)
-class PolygonPlane:
+class PolygonPlane(NamedTuple):
     """FIXED: polygon ``polygon``'s own plane."""
 
     polygon: int
