@@ -124,6 +124,27 @@ def test_batched_grids_and_rounding_are_one_geometrys(clippers):
                            [on_grid([r], gi)[0] for r, gi in zip(pd.own2d, g, strict=True)])
 
 
+def test_grids_are_the_rounded_logarithm_of_the_diagonal():
+    """grids_of reads round(log2 d) off d's exponent; it must be the scalar definition
+    2^(round(log2 d) - GRID_BITS) everywhere, squares (log2 d rounds to exactly k + 0.5,
+    round() to even) and diagonals within ulps of 2^(k + 1/2) included."""
+    from jaxshade.topology.snap import GRID_BITS
+
+    rng = np.random.default_rng(5)
+    d = np.concatenate([
+        np.exp(rng.uniform(-25.0, 25.0, 20000)),
+        np.sqrt(0.5) * 2.0 ** np.arange(-40.0, 40.0)[:, None] * (1 + 1.1e-16 * np.arange(-6, 7)),
+    ], axis=None)
+    sq = 2.0 ** np.arange(-30.0, 30.0)
+    x1 = np.concatenate([d, sq, 3.0 * sq])
+    y1 = np.concatenate([np.zeros(d.size), sq, 3.0 * sq])
+    b = np.column_stack([np.zeros(x1.size), np.zeros(x1.size), x1, y1])
+    want = [2.0 ** (round(np.log2(float(np.hypot(x, y)))) - GRID_BITS)
+            for x, y in zip(x1.tolist(), y1.tolist(), strict=True)]
+    assert grids_of(b).tolist() == want
+    assert [grid_of(r) for r in b[::97].tolist()] == want[::97]
+
+
 @pytest.mark.parametrize("camera", [False, True])
 def test_topology_does_not_depend_on_the_block_size(data_dir, monkeypatch, camera):
     """Blocks of 1 receiver (the one-receiver clipper), 7 and 256: the same topology."""

@@ -75,10 +75,10 @@ def lit_areas(
     owner = np.repeat(recv, [ids.size for ids in ring_ids])
     nr = newell_normals(rings)
     signed = _half_dots(nr, normals[np.searchsorted(lit_polys, owner)])
-    pos = 0
+    pos, signed = 0, signed.tolist()
+    poly, light = topo.frag_polygon.tolist(), topo.frag_light.tolist()
     for f, ids in zip(frags.tolist(), ring_ids, strict=True):
-        out[int(topo.frag_polygon[f]), int(topo.frag_light[f])] += sum(
-            signed[pos : pos + ids.size].tolist())
+        out[poly[f], light[f]] += sum(signed[pos : pos + ids.size])
         pos += ids.size
     return out
 
@@ -114,13 +114,14 @@ def areas_document(
     (N, K, 3) (:func:`jaxshade.lit_area.lit_area_gradients`) each row also has
     ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``.
     """
-    la = lit_areas(scene, shadows)
-    pa = polygon_areas(scene)
+    la = lit_areas(scene, shadows).tolist()  # Python floats, as float() of each
+    pa = polygon_areas(scene).tolist()
+    dl = None if d_lit is None else np.asarray(d_lit).tolist()
+    names = [o.name for o in scene.objects]
     rows = []
     for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
-        row = {"object": scene.objects[oi].name, "index": pi, "area": float(pa[g]),
-               "lit": [float(x) for x in la[g]]}
-        if d_lit is not None:
-            row["d_lit"] = [[float(v) for v in d_lit[g, k]] for k in range(la.shape[1])]
+        row = {"object": names[oi], "index": pi, "area": pa[g], "lit": la[g]}
+        if dl is not None:
+            row["d_lit"] = dl[g]
         rows.append(row)
     return {"polygons": rows}

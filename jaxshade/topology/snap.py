@@ -2,22 +2,39 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 
 GRID_BITS = 32  # grid = 2^-32 × the receiver's 2D bbox diagonal (a power of two)
 
 
+_SQRT_HALF = math.sqrt(0.5)
+
+
 def grid_of(bounds) -> float:
-    """The snap grid of a receiver with 2D bounds (x0, y0, x1, y1): a power of two."""
-    d = float(np.hypot(bounds[2] - bounds[0], bounds[3] - bounds[1]))
-    return float(2.0 ** (round(np.log2(d)) - GRID_BITS))
+    """The snap grid of a receiver with 2D bounds (x0, y0, x1, y1): a power of two,
+    2^(round(log2 d) - GRID_BITS) for the bounds' diagonal d (:func:`grids_of`)."""
+    return float(grids_of(np.asarray(bounds, dtype=np.float64).reshape(1, 4))[0])
 
 
 def grids_of(bounds: np.ndarray) -> np.ndarray:
-    """:func:`grid_of` of each row of ``bounds`` (n, 4), one at a time (a vectorised log2
-    may round differently from the scalar one)."""
-    return np.array([grid_of(b) for b in np.asarray(bounds).tolist()], dtype=np.float64)
+    """:func:`grid_of` of each row of ``bounds`` (n, 4), all at once.
+
+    round(log2 d) is read off d's binary exponent, not computed by a logarithm (numpy's
+    vectorised log2 may round differently from its scalar one): with d = m 2^e, m in
+    [0.5, 1), it is e when m > 2^-0.5, else e − 1. Where m is within 1e-12 of 2^-0.5 (a
+    square's diagonal is one: its log2 rounds to exactly k + 0.5, and round() goes to even)
+    it is the scalar ``round(np.log2(d))`` (elsewhere that differs from k + 0.5 by far more
+    than log2's rounding, so both give the same)."""
+    b = np.asarray(bounds, dtype=np.float64).reshape(-1, 4)
+    d = np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])
+    m, e = np.frexp(d)
+    k = e - (m < _SQRT_HALF)
+    for i in np.flatnonzero(np.abs(m - _SQRT_HALF) < 1e-12).tolist():
+        k[i] = round(np.log2(float(d[i])))
+    return np.ldexp(1.0, k - GRID_BITS)
 
 
 def on_grid(geoms, g: float):
@@ -105,7 +122,9 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray, gs: np.ndarray) 
     Nothing left means no piece of R is wider than the overlay's rounding (ulps), some ten
     thousand times finer than the grid, so the snap-rounded R − ∪ shadows has no part
     either. A receiver with more than :data:`COVER_MAX` shadows, or an overlay GEOS refuses,
-    counts as not covered (the caller then computes it exactly).
+    counts as not covered (the caller then computes it exactly), and so does one with more
+    of R left than the area of its shadows not yet subtracted (then they cannot cover it:
+    this stops 3,600 of the 17,800 differences of a 10,001-polygon site's sun).
 
     The floating overlay can also fail silently: it returned an empty difference of a
     0.197-unit² polygon and a shadow that misses it (fuzz campaign seed 20261221, case 3180,
@@ -118,7 +137,15 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray, gs: np.ndarray) 
     counts = np.diff(off)
     cur = R.copy()
     # each receiver's shadows, largest first (ties in their order): one sort for all
-    order = np.lexsort((-shapely.area(S), np.repeat(np.arange(R.size), counts)))
+    area = shapely.area(S)
+    order = np.lexsort((-area, np.repeat(np.arange(R.size), counts)))
+    # the area of each receiver's shadows not yet subtracted (what is left of R must fit in
+    # it), summed per receiver and then decreased step by step: no receiver's sum depends on
+    # another's
+    area = area[order]
+    left = np.zeros(R.size)
+    has = counts > 0
+    left[has] = np.add.reduceat(area, off[:-1][has])
     live = (counts > 0) & (counts <= COVER_MAX)
     tried = live.copy()
     step = 0
@@ -126,7 +153,16 @@ def covered_many(R: np.ndarray, S: np.ndarray, off: np.ndarray, gs: np.ndarray) 
         rows = np.flatnonzero(live & (counts > step))
         if rows.size == 0:
             break
+        # more of R left than the remaining shadows' area: it cannot be covered (an early
+        # "no" only sends the receiver to the exact union, never changes a result)
+        full = shapely.area(cur[rows]) > (1.0 + 1e-6) * left[rows]
+        if np.any(full):
+            live[rows[full]] = tried[rows[full]] = False
+            rows = rows[~full]
+            if rows.size == 0:
+                break
         b = S[order[off[rows] + step]]
+        left[rows] -= area[off[rows] + step]
         before = cur[rows]
         try:
             cur[rows] = shapely.difference(before, b)
