@@ -124,6 +124,48 @@ def test_batched_grids_and_rounding_are_one_geometrys(clippers):
                            [on_grid([r], gi)[0] for r, gi in zip(pd.own2d, g, strict=True)])
 
 
+def test_clip_rects_keep_what_geos_clipping_gives():
+    """clip_rects skips GEOS for geometries strictly inside their box (kept) or outside it
+    (emptied): the same coordinates, in the same order, as clipping each box's geometries
+    with GEOS (``clip_rect``), for polygons inside, outside, crossing and touching their
+    boxes, either orientation, with holes."""
+    from jaxshade.topology.clip import clip_rect, clip_rects
+
+    rng = np.random.default_rng(11)
+    geoms, boxes, starts = [], [], [0]
+    for _ in range(60):
+        x0, y0 = rng.uniform(-2, 2, 2)
+        box = (x0, y0, x0 + rng.uniform(0.5, 3), y0 + rng.uniform(0.5, 3))
+        for _ in range(int(rng.integers(0, 6))):
+            c = rng.uniform(-3, 5, 2)
+            r = rng.uniform(0.05, 1.5)
+            t = np.sort(rng.uniform(0, 2 * np.pi, 5))[:: int(rng.choice([-1, 1]))]
+            ring = c + r * np.c_[np.cos(t), np.sin(t)]
+            hole = [c + 0.3 * r * np.c_[np.cos(t), np.sin(t)]] if rng.random() < 0.3 else []
+            if rng.random() < 0.15:  # on the box's edge
+                ring[:, 0] += box[0] - ring[:, 0].min()
+                hole = []
+            geoms.append(shapely.Polygon(ring, hole))
+        boxes.append(box)
+        starts.append(len(geoms))
+    # touching the box's edge from inside: GEOS rewrites the ring (here reversed)
+    geoms.append(shapely.Polygon([(0, 0.2), (0.5, 0.2), (0.5, 0.5), (0, 0.5)]))
+    boxes.append((0.0, 0.0, 1.0, 1.0))
+    starts.append(len(geoms))
+    got = clip_rects(np.array(geoms, dtype=object), boxes, starts)
+    n_kept = 0
+    for r, box in enumerate(boxes):
+        a, b = starts[r], starts[r + 1]
+        want = clip_rect(np.array(geoms[a:b], dtype=object), box)
+        for g, w, orig in zip(got[a:b], want, geoms[a:b], strict=True):
+            n_kept += g is orig
+            assert g.is_empty == w.is_empty
+            if not w.is_empty:
+                assert g.geom_type == w.geom_type and np.array_equal(
+                    shapely.get_coordinates(g), shapely.get_coordinates(w))
+    assert 0 < n_kept < len(geoms)
+
+
 def test_grids_are_the_rounded_logarithm_of_the_diagonal():
     """grids_of reads round(log2 d) off d's exponent; it must be the scalar definition
     2^(round(log2 d) - GRID_BITS) everywhere, squares (log2 d rounds to exactly k + 0.5,

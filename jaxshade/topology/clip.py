@@ -117,6 +117,38 @@ def frustum(src: Source, c, u, v, box) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def clip_rects(geoms: np.ndarray, boxes, starts) -> np.ndarray:
+    """:func:`clip_rect` of ``geoms[starts[r] : starts[r + 1]]`` by ``boxes[r]`` for every
+    box r, as a new array.
+
+    A geometry whose bounds are strictly inside its box is kept as it is: GEOS's rectangle
+    clipper returns such a one unchanged (the same coordinates in the same order), so the
+    result is the same without the call; one strictly outside becomes an empty polygon
+    (GEOS's result is an empty collection; either has no area). Only the others are clipped,
+    one GEOS call per box that has any (most of a site's shadows are wholly inside or
+    outside their receiver's box: the ground's 9,585).
+    """
+    out = np.array(geoms, dtype=object)
+    if out.size == 0:
+        return out
+    starts = np.asarray(starts, dtype=np.int64)
+    box = np.repeat(np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.diff(starts), axis=0)
+    b = shapely.bounds(out)  # NaN for empty geometries: neither inside nor outside
+    inside = ((b[:, 0] > box[:, 0]) & (b[:, 1] > box[:, 1]) & (b[:, 2] < box[:, 2])
+              & (b[:, 3] < box[:, 3]))
+    outside = ((b[:, 0] > box[:, 2]) | (b[:, 2] < box[:, 0]) | (b[:, 1] > box[:, 3])
+               | (b[:, 3] < box[:, 1]))
+    out[outside] = shapely.Polygon()
+    todo = np.flatnonzero(~inside & ~outside)
+    if todo.size:
+        owner = np.searchsorted(starts, todo, side="right") - 1
+        cuts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        for q0, q1 in zip(cuts.tolist(), [*cuts[1:].tolist(), todo.size], strict=True):
+            rows = todo[q0:q1]
+            out[rows] = clip_rect(out[rows], tuple(box[rows[0]].tolist()))
+    return out
+
+
 def clip_rect(geoms: np.ndarray, box) -> np.ndarray:
     """``shapely.clip_by_rect`` of each geometry, falling back to the general overlay.
 

@@ -32,7 +32,7 @@ import shapely
 
 from ..scene import row_dots, row_norms
 from .candidate_lines import LineSet, PolygonPlane, line_in_box, trace
-from .clip import clip_own_plane, clip_rect, frustum, halfplane_poly
+from .clip import clip_own_plane, clip_rects, frustum, halfplane_poly
 from .polygon_data import PolyData, cross
 from .project import (
     SLAB_DELTA,
@@ -110,11 +110,8 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
                                 offs, fast[srow], lines)
         geoms[srow] = shapely.intersection(geoms[srow], halves)
     # keep the union local: nothing outside the grown box can reach the receiver
-    f_off = np.searchsorted(pair_recv[fast], np.arange(len(rfs) + 1))
-    for r, rf in enumerate(rfs):
-        a, b = f_off[r], f_off[r + 1]
-        if b > a:
-            geoms[a:b] = clip_rect(geoms[a:b], rf.box)
+    geoms = clip_rects(geoms, [rf.box for rf in rfs],
+                       np.searchsorted(pair_recv[fast], np.arange(len(rfs) + 1)))
     alive = ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
     used = fast[alive]
     _edge_lines_many(pd, src, rfs, occ, used, pair_recv[used], xy, offs, lines)
@@ -388,7 +385,7 @@ def _fast_shadows(pd: PolyData, rf: ReceiverFrame, pr: Projection, fast: np.ndar
         lines.add(w[okc], rhs[okc], segs[okc], [PolygonPlane(int(j)) for j in js[okc]],
                   rf.u, rf.v)
     # keep the union local: nothing outside the grown box can reach the receiver
-    geoms = clip_rect(geoms, rf.box)
+    geoms = clip_rects(geoms, [rf.box], [0, geoms.size])
     alive = ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
     return geoms[alive].tolist(), fast[alive]
 
