@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
+from ..scene import dot3, row_dots
 from .clip import grown_box
 from .polygon_data import PolyData
 from .ragged import ragged_index
@@ -87,9 +88,17 @@ def height(X: np.ndarray, n: np.ndarray) -> np.ndarray:
     itself; its computed height is round-off, which a grazing source (projection amplified by
     ~1/cos) would turn into a visible offset from the exact trace line.
     """
-    h = X @ n
+    h = dots_with(X, n)
     noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", X, X))
     return np.where(np.abs(h) <= noise, 0.0, h)
+
+
+def dots_with(X: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """X_i · w for every row of X (m, 3) and one 3-vector w: elementwise arithmetic
+    (:func:`~jaxshade.scene.row_dots`), so that projecting one receiver's points and a whole
+    block's (each row with its receiver's frame) give the same numbers (a BLAS product's
+    rounding depends on the kernel and on the array's length)."""
+    return row_dots(X, np.broadcast_to(w, np.shape(X)))
 
 
 def project_candidates(pd: PolyData, rf: ReceiverFrame, src: Source, cand: np.ndarray,
@@ -112,18 +121,18 @@ def project_candidates(pd: PolyData, rf: ReceiverFrame, src: Source, cand: np.nd
     Lp = hL = None
     if src.point:
         Lp = src.p - c
-        hL = float(Lp @ n)
+        hL = dot3(Lp, n)
         X, bad = central_projection(P, h, Lp, hL)
     else:
         d = src.p
-        nd = float(n @ d)
+        nd = dot3(n, d)
         X = P - (h / nd)[:, None] * d
         bad = np.zeros(h.shape, bool)
-    xs, ys = X @ rf.u, X @ rf.v
+    xs, ys = dots_with(X, rf.u), dots_with(X, rf.v)
     big, box = rf.big, rf.box
     bad |= (xs < big[0]) | (xs > big[2]) | (ys < big[1]) | (ys > big[3])
     if src.near_f is not None:
-        bad |= (pd.vert[vidx] - src.near_p0) @ src.near_f < 0
+        bad |= dots_with(pd.vert[vidx] - src.near_p0, src.near_f) < 0
     # exact-ish prefilter: the projected bounding box must reach the receiver's grown box
     reach = (
         (np.minimum.reduceat(xs, st) <= box[2]) & (np.maximum.reduceat(xs, st) >= box[0])
@@ -153,11 +162,11 @@ def project_points(X: np.ndarray, rf: ReceiverFrame, src: Source) -> np.ndarray:
     h = height(X, n)
     if src.point:
         Lp = src.p - rf.c
-        hL = Lp @ n
+        hL = dot3(Lp, n)
         Y = Lp + (hL / (hL - h))[:, None] * (X - Lp)
     else:
-        Y = X - (h / (n @ src.p))[:, None] * src.p
-    return np.stack([Y @ rf.u, Y @ rf.v], axis=1)
+        Y = X - (h / dot3(n, src.p))[:, None] * src.p
+    return np.stack([dots_with(Y, rf.u), dots_with(Y, rf.v)], axis=1)
 
 
 def project_geometry(pd: PolyData, j: int, geom, src: Source, rf: ReceiverFrame):

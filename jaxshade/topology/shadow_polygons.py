@@ -39,6 +39,7 @@ from .project import (
     Projection,
     ReceiverFrame,
     central_projection,
+    dots_with,
     project_candidates,
     project_geometry,
     receiver_frame,
@@ -79,9 +80,9 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
                     cands: list[np.ndarray], tol_h: float) -> list[tuple[list, LineSet]]:
     """:func:`shadows_on` of receivers ``rows`` (sides ``sgns``, candidates ``cands``), the
     same result for each, bit for bit: the per-vertex and per-pair array work is done once
-    for all of them, only the dot products with a receiver's frame (BLAS, whose rounding
-    depends on the array's length) one receiver at a time, as :func:`shadows_on` does. A
-    receiver with a candidate on the precise path goes through :func:`shadows_on`.
+    for all of them (elementwise, the frames' dot products included), the edge lines' one
+    receiver at a time, as :func:`shadows_on` makes them. A receiver with a candidate on the
+    precise path goes through :func:`shadows_on`.
     """
     out: list[tuple[list, LineSet] | None] = [None] * len(rows)
     cl = [np.asarray(c)[np.asarray(c) != i] for c, i in zip(cands, rows, strict=True)]
@@ -143,36 +144,30 @@ def _block_projection(pd: PolyData, rfs: list[ReceiverFrame], occ: np.ndarray,
                       n_pair: np.ndarray, src: Source, tol_h: float) -> _BlockProjection:
     """project_candidates for the pairs of a block (receiver r's candidates are the next
     ``n_pair[r]`` of ``occ``), the same numbers: elementwise arithmetic for all pairs, the
-    dot products with each receiver's frame on a fresh array of its own vertices."""
+    dot products with each receiver's frame included (:func:`.project.dots_with`)."""
     pair_off = np.r_[0, np.cumsum(n_pair)]
     counts = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
     vidx, offs = ragged_index(pd.poly_vstart[occ], counts)
     st = offs[:-1]
     v_off = offs[pair_off]  # receiver r's vertices: v_off[r] : v_off[r + 1]
     nv = np.diff(v_off)
-    P = pd.vert[vidx] - np.repeat(np.array([rf.c for rf in rfs]), nv, axis=0)
-    h = np.empty(P.shape[0])
-    xs, ys = np.empty(P.shape[0]), np.empty(P.shape[0])
-    for r, rf in enumerate(rfs):
-        a, b = v_off[r], v_off[r + 1]
-        h[a:b] = P[a:b].copy() @ rf.n
+    c, n = np.array([rf.c for rf in rfs]), np.array([rf.n for rf in rfs])
+    P = pd.vert[vidx] - np.repeat(c, nv, axis=0)
+    h = row_dots(P, np.repeat(n, nv, axis=0))
     noise = 16.0 * np.finfo(np.float64).eps * np.sqrt(np.einsum("ij,ij->i", P, P))
     h = np.where(np.abs(h) <= noise, 0.0, h)  # as project.height
     if src.point:
-        Lp = [src.p - rf.c for rf in rfs]
-        hL = np.array([float(lp @ rf.n) for lp, rf in zip(Lp, rfs, strict=True)])
-        X, bad = central_projection(P, h, np.repeat(np.array(Lp), nv, axis=0),
-                                    np.repeat(hL, nv))
+        Lp = src.p - c
+        hL = row_dots(Lp, n)  # each dot3(Lp, n)
+        X, bad = central_projection(P, h, np.repeat(Lp, nv, axis=0), np.repeat(hL, nv))
     else:
-        nd_v = np.repeat(np.array([float(rf.n @ src.p) for rf in rfs]), nv)
+        nd_v = np.repeat(row_dots(n, np.broadcast_to(src.p, n.shape)), nv)
         X = P - (h / nd_v)[:, None] * src.p
         bad = np.zeros(h.shape, bool)
-    for r, rf in enumerate(rfs):
-        a, b = v_off[r], v_off[r + 1]
-        Xr = X[a:b].copy()
-        xs[a:b], ys[a:b] = Xr @ rf.u, Xr @ rf.v
-        if src.near_f is not None:
-            bad[a:b] |= (pd.vert[vidx[a:b]] - src.near_p0) @ src.near_f < 0
+    xs = row_dots(X, np.repeat(np.array([rf.u for rf in rfs]), nv, axis=0))
+    ys = row_dots(X, np.repeat(np.array([rf.v for rf in rfs]), nv, axis=0))
+    if src.near_f is not None:
+        bad |= dots_with(pd.vert[vidx] - src.near_p0, src.near_f) < 0
     big = np.repeat(np.array([rf.big for rf in rfs]), nv, axis=0)
     bad |= (xs < big[:, 0]) | (xs > big[:, 2]) | (ys < big[:, 1]) | (ys > big[:, 3])
     box = np.repeat(np.array([rf.box for rf in rfs]), n_pair, axis=0)
