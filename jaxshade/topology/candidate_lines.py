@@ -17,6 +17,8 @@ dataclass for explicit rows):
 
 from __future__ import annotations
 
+import bisect
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -28,7 +30,7 @@ from .polygon_data import PolyData, cross
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from collections.abc import Callable
 
-    from jaxtyping import Float
+    from jaxtyping import Float, Int
 
 
 # The three specs named by indices are named tuples, not dataclasses: a topology interns and
@@ -54,6 +56,25 @@ class PolygonPlane(NamedTuple):
     """FIXED: polygon ``polygon``'s own plane."""
 
     polygon: int
+
+
+class EdgeSpecs(Sequence):
+    """``[SourceEdgePlane(kind, light, e) for e in edges]`` as a sequence whose items are
+    made when read: a receiver has one line per edge of each occluder (38,000 for the ground
+    of a 10,001-polygon site), and its labels read the specs of a few hundred."""
+
+    __slots__ = ("kind", "light", "edges")
+
+    def __init__(self, kind: int, light: int, edges: Int[np.ndarray, " k"]) -> None:
+        self.kind, self.light, self.edges = kind, light, edges
+
+    def __len__(self) -> int:
+        return len(self.edges)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [SourceEdgePlane(self.kind, self.light, int(e)) for e in self.edges[k]]
+        return SourceEdgePlane(self.kind, self.light, int(self.edges[k]))
 
 
 @dataclass(frozen=True)
@@ -98,7 +119,7 @@ class _Traces:
         ok = nrm > 1e-12 * np.sqrt(np.add.reduce(w * w, axis=1))  # np.linalg.norm's sum
         if ok.all():  # the usual case: no copies, no filtering
             self.abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
-            self.seg, self.spec = np.asarray(seg), list(specs)
+            self.seg, self.spec = np.asarray(seg), specs
         else:
             nrm = np.where(ok, nrm, 1.0)
             abc = np.stack([a / nrm, b / nrm, np.asarray(rhs) / nrm], axis=1)
@@ -120,6 +141,46 @@ class _Made:
         return self
 
 
+class Specs(Sequence):
+    """The specs of a :class:`LineSet`'s lines, in order: its chunks' spec sequences (lists,
+    :class:`EdgeSpecs`) kept as they are, an item found by its chunk when read. Equal to
+    any sequence of the same specs."""
+
+    __slots__ = ("parts", "ends")
+
+    def __init__(self) -> None:
+        self.parts: list[Sequence[LineSpec]] = []
+        self.ends: list[int] = []  # cumulative lengths
+
+    def append_part(self, part: Sequence[LineSpec]) -> None:
+        self.parts.append(part)
+        self.ends.append((self.ends[-1] if self.ends else 0) + len(part))
+
+    def __len__(self) -> int:
+        return self.ends[-1] if self.ends else 0
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return list(self)[k]
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        q = bisect.bisect_right(self.ends, k)
+        return self.parts[q][k - (self.ends[q - 1] if q else 0)]
+
+    def __iter__(self):
+        for part in self.parts:
+            yield from part
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Sequence):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
+
+    __hash__ = None  # mutable (append_part)
+
+
 class LineSet:
     """Append-only columns of candidate lines for one receiver.
 
@@ -136,7 +197,7 @@ class LineSet:
         self._read = 0  # chunks[:_read] are in the columns below
         self._abc: list[np.ndarray] = []
         self._seg: list[np.ndarray] = []
-        self._spec: list[LineSpec] = []
+        self._spec = Specs()
 
     def add(self, w: np.ndarray, rhs: np.ndarray, seg: np.ndarray,
             specs: list[LineSpec] | Callable[[], list[LineSpec]], u: np.ndarray,
@@ -162,10 +223,10 @@ class LineSet:
     def _columns(self) -> None:
         for ch in self.chunks[self._read :]:
             ch = ch.made()
-            if ch.spec:  # a call whose planes are all parallel to the receiver adds none
+            if len(ch.spec):  # a call whose planes are all parallel to the receiver adds none
                 self._abc.append(ch.abc)
                 self._seg.append(ch.seg)
-                self._spec.extend(ch.spec)
+                self._spec.append_part(ch.spec)
         self._read = len(self.chunks)
 
     @property
@@ -181,8 +242,8 @@ class LineSet:
         return self._seg
 
     @property
-    def spec(self) -> list[LineSpec]:
-        """The lines' specs, in order."""
+    def spec(self) -> Specs:
+        """The lines' specs, in order (a sequence: ``spec[k]`` is line k's)."""
         self._columns()
         return self._spec
 

@@ -24,14 +24,13 @@ Each shadow brings its candidate lines (:mod:`.shadow_lines`).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 import shapely
 
 from ..scene import row_dots, row_norms
-from .candidate_lines import LineSet, PolygonPlane, line_in_box, trace
+from .candidate_lines import EdgeSpecs, LineSet, PolygonPlane, line_in_box, trace
 from .clip import clip_own_plane, clip_rects, frustum, halfplane_poly
 from .polygon_data import PolyData, cross
 from .project import (
@@ -327,9 +326,9 @@ def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: n
     for r in np.flatnonzero(np.diff(e_off)).tolist():
         a, b = e_off[r], e_off[r + 1]
         # fresh arrays, as edge_shadow_lines gives them (BLAS rounding may see the layout);
-        # the specs made only if the lines are read (LineSet.add)
+        # each spec made only if its line is read (EdgeSpecs)
         lines[r].add(w[a:b].copy(), rhs[a:b].copy(), seg[a:b],
-                     functools.partial(src.edge_specs, eidx[a:b].tolist()), rfs[r].u, rfs[r].v)
+                     EdgeSpecs(src.kind, src.light, eidx[a:b]), rfs[r].u, rfs[r].v)
 
 
 def _fast_polygons(pd: PolyData, pr: Projection, fast: np.ndarray) -> np.ndarray:

@@ -6,12 +6,11 @@ The camera is handled as one more source: what the eye cannot see on a receiver 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..scene import DirectionalLight, Scene
-from .candidate_lines import SourceEdgePlane
 from .polygon_data import PolyData
 from .types import SHADOW, SIGHT
 
@@ -35,19 +34,6 @@ class Source:
     light: int
     near_f: np.ndarray | None = None
     near_p0: np.ndarray | None = None
-    # its edge planes' specs, made once per edge (the clipper asks for them per receiver)
-    _edge_specs: dict[int, SourceEdgePlane] = field(default_factory=dict, repr=False)
-
-    def edge_specs(self, edges: list[int]) -> list[SourceEdgePlane]:
-        """``SourceEdgePlane(kind, light, e)`` for each scene edge e."""
-        memo, kind, light = self._edge_specs, self.kind, self.light
-        out = []
-        for e in edges:
-            got = memo.get(e)
-            if got is None:
-                got = memo[e] = SourceEdgePlane(kind, light, e)
-            out.append(got)
-        return out
 
 
 def light_sources(scene: Scene) -> list[Source]:
