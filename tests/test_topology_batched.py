@@ -124,6 +124,24 @@ def test_batched_grids_and_rounding_are_one_geometrys(clippers):
                            [on_grid([r], gi)[0] for r, gi in zip(pd.own2d, g, strict=True)])
 
 
+def test_batched_receiver_frames_are_receiver_frame(clippers):
+    """receiver_frames of many receivers (either side): each field of each frame is
+    receiver_frame's, bit for bit."""
+    import dataclasses
+
+    from jaxshade.topology.project import receiver_frame, receiver_frames
+
+    for cl in clippers:
+        rows = list(range(cl.pd.n_polygons))
+        sgns = [1 if i % 3 else -1 for i in rows]
+        for a, b in zip(receiver_frames(cl.pd, rows, sgns),
+                        [receiver_frame(cl.pd, i, s) for i, s in zip(rows, sgns, strict=True)],
+                        strict=True):
+            for f in dataclasses.fields(a):
+                x, y = getattr(a, f.name), getattr(b, f.name)
+                assert np.array_equal(x, y) and np.asarray(x).dtype == np.asarray(y).dtype
+
+
 def test_clip_rects_keep_what_geos_clipping_gives():
     """clip_rects skips GEOS for geometries strictly inside their box (kept) or outside it
     (emptied): the same coordinates, in the same order, as clipping each box's geometries

@@ -17,7 +17,7 @@ import numpy as np
 import shapely
 
 from ..scene import dot3, row_dots
-from .clip import grown_box
+from .clip import grown_box, grown_boxes
 from .polygon_data import PolyData
 from .ragged import ragged_index
 from .sources import Source
@@ -51,6 +51,21 @@ def receiver_frame(pd: PolyData, i: int, sgn: int) -> ReceiverFrame:
     rb = pd.own_bounds[i]
     return ReceiverFrame(i, pd.c[i], pd.u[i], pd.v[i], sgn * pd.n[i], grown_box(rb, 0.1),
                          grown_box(rb, BIG), float(np.hypot(rb[2] - rb[0], rb[3] - rb[1])))
+
+
+def receiver_frames(pd: PolyData, rows: list[int], sgns: list[int]) -> list[ReceiverFrame]:
+    """``[receiver_frame(pd, i, s) for i, s in zip(rows, sgns)]``, the same numbers (the
+    boxes by :func:`.clip.grown_boxes`: the same elementwise arithmetic), made together."""
+    if not len(rows):
+        return []
+    r = np.asarray(rows, dtype=np.int64)
+    rb = np.array([pd.own_bounds[i] for i in r.tolist()], dtype=np.float64)
+    box, big = grown_boxes(rb, 0.1).tolist(), grown_boxes(rb, BIG).tolist()
+    size = np.hypot(rb[:, 2] - rb[:, 0], rb[:, 3] - rb[:, 1]).tolist()
+    c, u, v = pd.c[r], pd.u[r], pd.v[r]
+    n = np.asarray(sgns, dtype=np.float64)[:, None] * pd.n[r]
+    return [ReceiverFrame(i, c[k], u[k], v[k], n[k], tuple(box[k]), tuple(big[k]), size[k])
+            for k, i in enumerate(r.tolist())]
 
 
 @dataclass(frozen=True, eq=False)

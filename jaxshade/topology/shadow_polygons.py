@@ -42,6 +42,7 @@ from .project import (
     project_candidates,
     project_geometry,
     receiver_frame,
+    receiver_frames,
 )
 from .ragged import ragged_index
 from .shadow_lines import cut_line, edge_shadow_lines, occluder_plane_line, plane_line_points
@@ -91,7 +92,7 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
             out[q] = ([], LineSet())
     if not todo:
         return out
-    rfs = [receiver_frame(pd, rows[q], sgns[q]) for q in todo]
+    rfs = receiver_frames(pd, [rows[q] for q in todo], [sgns[q] for q in todo])
     occ = np.concatenate([cl[q] for q in todo])
     n_pair = np.array([cl[q].size for q in todo])
     bp = _block_projection(pd, rfs, occ, n_pair, src, tol_h)
