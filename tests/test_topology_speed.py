@@ -348,8 +348,9 @@ def test_the_eye_sees_the_receivers_the_clipper_sees(data_dir):
 
 def test_frozen_heap_keeps_the_collector_away_and_restores_it():
     """workers.frozen_heap: inside, no cyclic collection and the heap frozen (also what a
-    nested block adds); after the outermost, unfrozen and the collector as it was; a process
-    that froze objects itself keeps its freeze and collector untouched."""
+    nested block adds); after the outermost, unfrozen (what it made in the oldest generation)
+    and the collector as it was; a process that froze objects itself keeps its freeze and
+    collector untouched."""
     import gc
 
     from jaxshade.topology.workers import frozen_heap
@@ -368,7 +369,12 @@ def test_frozen_heap_keeps_the_collector_away_and_restores_it():
                 with frozen_heap():
                     assert gc.get_freeze_count() >= outer + len(made)
                 assert not gc.isenabled() and gc.get_freeze_count() > 0  # still the outer's
+                late = [[i] for i in range(100)]  # made after the nested block
+                kept.append(late)
             assert gc.get_freeze_count() == 0 and gc.isenabled() == enabled
+            # what the block made is in the oldest generation: no young collection walks it
+            old = {id(x) for x in gc.get_objects(generation=2)}
+            assert all(id(x) in old for x in [made, late, *made, *late])
         gc.enable()
         gc.freeze()  # the process's own freeze
         mine = gc.get_freeze_count()

@@ -58,8 +58,9 @@ def frozen_heap() -> Iterator[None]:
     hundreds of thousands of acyclic objects (freed by their reference counts), and each
     collection would walk them and the whole scene; a forked worker's would also copy the
     scene's memory page by page (writing its objects' headers). At the end of the outermost
-    block the heap is unfrozen and the collector as it was: any cycle made meanwhile is
-    collected then. A process that froze objects itself is left as it is."""
+    block the heap is unfrozen, with what the block made, into the oldest generation, and the
+    collector is as it was: a cycle made meanwhile (the clipper makes none) is collected by
+    the next full collection. A process that froze objects itself is left as it is."""
     with _FREEZE_LOCK:
         if _FREEZE_DEPTH[0] == 0 and gc.get_freeze_count() > 0:  # someone else's freeze
             owner = None
@@ -77,6 +78,10 @@ def frozen_heap() -> Iterator[None]:
             with _FREEZE_LOCK:
                 _FREEZE_DEPTH[0] -= 1
                 if _FREEZE_DEPTH[0] == 0:
+                    # what the block made joins the oldest generation with the rest (freeze,
+                    # then unfreeze: two list splices), so the first young collection after
+                    # it does not walk the new topology's objects (0.11 s at 10,001 polygons)
+                    gc.freeze()
                     gc.unfreeze()
                     if _ENABLED[0]:
                         gc.enable()
