@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from ..scene import row_dots
 from .candidate_lines import LineSet, edge_plane_lines
 from .polygon_data import PolyData
 from .ragged import ragged_index
@@ -74,30 +75,48 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
 
 def coplanar_below_many(pd: PolyData, rows: list[int], cands: list[np.ndarray],
                         tol_h: float) -> list[tuple[list, LineSet]]:
-    """:func:`coplanar_below` of each receiver of ``rows`` with its candidates: each
-    candidate's own tests (dot products with the receiver's frame) one at a time, the
-    footprints' GEOS tests (validity, overlap of positive area) for all receivers at once,
-    so a receiver's footprints do not depend on the receivers beside it."""
+    """:func:`coplanar_below` of each receiver of ``rows`` with its candidates, every
+    (receiver, candidate) pair's tests made at once: the dot products with the receiver's
+    frame are elementwise (``row_dots``: a pair's numbers do not depend on the pairs beside
+    it), the footprints' GEOS tests (validity, overlap of positive area) one call for all."""
     out: list[tuple[list, LineSet]] = [([], LineSet()) for _ in rows]
+    cl = [np.asarray(c)[np.asarray(c) < i] for c, i in zip(cands, rows, strict=True)]
+    n_pair = np.array([c.size for c in cl], dtype=np.int64)
+    if n_pair.sum() == 0:
+        return out
+    q_of = np.repeat(np.arange(len(rows)), n_pair)
+    recv = np.asarray(rows, dtype=np.int64)[q_of]
+    occ = np.concatenate(cl)
+    sel = np.flatnonzero(np.abs(row_dots(pd.n[occ], pd.n[recv])) > 1.0 - 1e-9)  # parallel
+    if sel.size == 0:
+        return out
+    js, rs = occ[sel], recv[sel]
+    nv = pd.poly_vstart[js + 1] - pd.poly_vstart[js]
+    vidx, offs = ragged_index(pd.poly_vstart[js], nv)
+    owner = np.repeat(rs, nv)
+    P = pd.vert[vidx] - pd.c[owner]
+    st = offs[:-1]
+    # every vertex within tol_h of the receiver's plane ...
+    flat = np.maximum.reduceat(np.abs(row_dots(P, pd.n[owner])), st) <= tol_h
+    # ... and the outer ring's box meets the receiver's (touching is not meeting)
+    xs, ys = row_dots(P, pd.u[owner]), row_dots(P, pd.v[owner])
+    n_out = np.array([pd.rings[j][0].shape[0] for j in js.tolist()], dtype=np.int64)
+    outer = np.arange(vidx.size) - np.repeat(st, nv) < np.repeat(n_out, nv)
+    b = np.array([pd.own_bounds[i] for i in rs.tolist()], dtype=np.float64).reshape(-1, 4)
+    apart = ((np.minimum.reduceat(np.where(outer, xs, np.inf), st) >= b[:, 2])
+             | (np.maximum.reduceat(np.where(outer, xs, -np.inf), st) <= b[:, 0])
+             | (np.minimum.reduceat(np.where(outer, ys, np.inf), st) >= b[:, 3])
+             | (np.maximum.reduceat(np.where(outer, ys, -np.inf), st) <= b[:, 1]))
     pairs, fps = [], []  # (row, candidate) whose footprint is left to GEOS
-    for q, (i, cand) in enumerate(zip(rows, cands, strict=True)):
-        cand = cand[cand < i]
-        if cand.size == 0:
-            continue
-        cand = cand[np.abs(pd.n[cand] @ pd.n[i]) > 1.0 - 1e-9]
-        c, u, v, n = pd.c[i], pd.u[i], pd.v[i], pd.n[i]
-        x0, y0, x1, y1 = pd.own_bounds[i]
-        for j in cand.tolist():
-            P = pd.vert[pd.poly_vstart[j] : pd.poly_vstart[j + 1]] - c
-            if np.max(np.abs(P @ n)) > tol_h:
-                continue
-            outer = P[: pd.rings[j][0].shape[0]]
-            xs, ys = outer @ u, outer @ v
-            if xs.min() >= x1 or xs.max() <= x0 or ys.min() >= y1 or ys.max() <= y0:
-                continue
-            rings = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[j]]
-            pairs.append((q, j))
-            fps.append(shapely.Polygon(rings[0], rings[1:]))
+    xy = np.stack([xs, ys], axis=1)
+    for k in np.flatnonzero(flat & ~apart).tolist():
+        j, pos = int(js[k]), int(st[k])
+        rings = []
+        for r in pd.rings[j]:
+            rings.append(xy[pos : pos + r.shape[0]])
+            pos += r.shape[0]
+        pairs.append((int(q_of[sel[k]]), j))
+        fps.append(shapely.Polygon(rings[0], rings[1:]))
     if not pairs:
         return out
     fp = np.array(fps, dtype=object)
