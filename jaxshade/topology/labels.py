@@ -357,10 +357,17 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
                 break
             pa, pb = xy[a.first], xy[(b.last + 1) % m]
             pj = xy[b.first]
-            if any((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
-                   or (_sin(abc, x, y) < PARALLEL
-                       and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
-                   for x in a.lines for y in b.lines):
+            if len(a.lines) == 1 and len(b.lines) == 1:  # most runs: one pair, no generator
+                (x,), (y,) = a.lines, b.lines
+                hit = ((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
+                       or (_sin(abc, x, y) < PARALLEL
+                           and _dist(abc[x], pj) + _dist(abc[y], pj) <= short))
+            else:
+                hit = any((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
+                          or (_sin(abc, x, y) < PARALLEL
+                              and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
+                          for x in a.lines for y in b.lines)
+            if hit:
                 one = _run_lines(a.lines | b.lines, pa, pb, abc, tol)
                 runs[r - 1] = Run(one, a.first, b.last)
                 del runs[r]
