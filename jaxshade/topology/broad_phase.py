@@ -50,6 +50,11 @@ def candidates(pd: PolyData, src: Source) -> list[np.ndarray]:
     overlap (STRtree). Point: 3D bounding boxes overlap bbox(receiver ∪ {source}) (STRtree on
     x, y, then a z test).
     """
+    return _groups(*_candidate_pairs(pd, src), pd.n_polygons)
+
+
+def _candidate_pairs(pd: PolyData, src: Source) -> tuple[np.ndarray, np.ndarray]:
+    """(receiver, candidate) pairs of :func:`candidates`, in the trees' query order."""
     N = pd.n_polygons
     pad = 1e-9 * pd.diag
     if not src.point:
@@ -58,15 +63,17 @@ def candidates(pd: PolyData, src: Source) -> list[np.ndarray]:
         st = pd.poly_vstart[:-1]
         boxes = shapely.box(np.minimum.reduceat(x, st) - pad, np.minimum.reduceat(y, st) - pad,
                             np.maximum.reduceat(x, st) + pad, np.maximum.reduceat(y, st) + pad)
-        qi, ti = shapely.STRtree(boxes).query(boxes)
-        return _groups(qi, ti, N)
+        return shapely.STRtree(boxes).query(boxes)
     tree, lo, hi, qlo, qhi = _point_boxes(pd, src)
-    return _groups(*_point_query(tree, lo, hi, qlo, qhi, np.arange(N)), N)
+    return _point_query(tree, lo, hi, qlo, qhi, np.arange(N))
 
 
 def occluder_candidates(pd: PolyData, src: Source, side: np.ndarray) -> list[np.ndarray]:
-    """:func:`candidates` without the polygons the source grazes (``side`` 0, see sides())."""
-    return [c[side[c] != 0] for c in candidates(pd, src)]
+    """:func:`candidates` without the polygons the source grazes (``side`` 0, see sides()):
+    the pairs dropped before they are grouped (the same lists, in the same order)."""
+    qi, ti = _candidate_pairs(pd, src)
+    keep = side[ti] != 0
+    return _groups(qi[keep], ti[keep], pd.n_polygons)
 
 
 def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: float,
