@@ -406,3 +406,23 @@ def test_grown_boxes_are_each_rows_grown_box(data_dir):
             got = grown_boxes(b, k)
             for row, want in zip(got, (grown_box(bb, k) for bb in b), strict=True):
                 assert tuple(row.tolist()) == tuple(float(x) for x in want)
+
+
+def test_line_specs_are_a_sequence_made_when_read():
+    """LineSet.spec keeps its chunks' spec sequences (EdgeSpecs make theirs when read): it
+    indexes, iterates, slices and compares like the flat list of the same specs."""
+    from jaxshade.topology.candidate_lines import EdgePlane, EdgeSpecs, SourceEdgePlane, Specs
+    from jaxshade.topology.types import SHADOW
+
+    lazy = EdgeSpecs(SHADOW, 2, np.array([7, 3, 9]))
+    flat = [EdgePlane(0, 1), *[SourceEdgePlane(SHADOW, 2, e) for e in (7, 3, 9)], EdgePlane(0, 2)]
+    s = Specs()
+    for part in ([EdgePlane(0, 1)], lazy, [], [EdgePlane(0, 2)]):
+        s.append_part(part)
+    assert len(s) == 5 and list(s) == flat and s == flat and s[1:4] == flat[1:4]
+    assert [s[k] for k in range(-5, 5)] == flat + flat
+    assert type(s[2].edge) is int and hash(s[2]) == hash(flat[2])
+    for k in (5, -6):
+        with pytest.raises(IndexError):
+            s[k]
+    assert len(Specs()) == 0 and list(Specs()) == []

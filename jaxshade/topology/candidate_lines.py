@@ -162,12 +162,13 @@ class Specs(Sequence):
     def __getitem__(self, k):
         if isinstance(k, slice):
             return list(self)[k]
+        ends = self.ends
         if k < 0:
             k += len(self)
-        if not 0 <= k < len(self):
+        q = bisect.bisect_right(ends, k)
+        if k < 0 or q == len(ends):
             raise IndexError(k)
-        q = bisect.bisect_right(self.ends, k)
-        return self.parts[q][k - (self.ends[q - 1] if q else 0)]
+        return self.parts[q][k - ends[q - 1]] if q else self.parts[0][k]
 
     def __iter__(self):
         for part in self.parts:
