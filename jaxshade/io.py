@@ -22,7 +22,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import images, patterns
 from .atomic import atomic_write_text
 from .scene import (
     FORMAT,
@@ -229,6 +228,8 @@ def read_table(
     if isinstance(spec, str):
         table = _read_image_table(spec, source, where, base_dir)
     elif isinstance(spec, dict):
+        from . import patterns  # only for scenes with a pattern table (importlib.resources)
+
         try:
             table = np.asarray(patterns.from_spec(dict(spec)), dtype=np.float64)
         except (ValueError, TypeError) as e:
@@ -247,6 +248,8 @@ def read_table(
 
 def _read_image_table(rel: str, source: str, where: str, base_dir: str | None) -> np.ndarray:
     """A table image through :func:`jaxshade.images.read_gray` (its RGB and alpha rules)."""
+    from . import images  # only for scenes with a table image
+
     path = rel if os.path.isabs(rel) else os.path.join(base_dir or os.getcwd(), rel)
     if not os.path.isfile(path):
         raise fail(source, where, f"table image {rel!r} not found (looked at {path})")

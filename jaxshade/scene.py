@@ -242,7 +242,7 @@ def newell_normals(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "
     frames and areas took seconds ring by ring)."""
     counts = np.asarray([len(r) for r in rings], dtype=np.int64)
     out = np.zeros((len(rings), 3))
-    for k in np.unique(counts):
+    for k in sorted(set(counts.tolist())):  # (np.unique imports numpy.ma: 15 ms)
         rows = np.nonzero(counts == k)[0]
         ring = np.stack([np.asarray(rings[q], dtype=np.float64) for q in rows])  # (m, k, 3)
         r = ring - ring[:, :1]
@@ -284,7 +284,7 @@ def ring_means(rings: list[Float[np.ndarray, "k 3"]]) -> Float[np.ndarray, "R 3"
     for bit (checked on 19,366 rings, data/, two sites and random ones offset by 1e6)."""
     counts = np.asarray([len(r) for r in rings], dtype=np.int64)
     out = np.zeros((len(rings), 3))
-    for k in np.unique(counts):
+    for k in sorted(set(counts.tolist())):  # (np.unique imports numpy.ma: 15 ms)
         rows = np.nonzero(counts == k)[0]
         out[rows] = np.stack([np.asarray(rings[q], dtype=np.float64) for q in rows]).mean(axis=1)
     return out

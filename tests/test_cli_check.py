@@ -142,9 +142,10 @@ def test_console_script(data_dir, bad_scenes_dir):
 ROOT = Path(__file__).resolve().parent.parent
 
 # Runs each verb through jaxshade.cli.main in one fresh process and reports, after each, the
-# exit status and which of JAX / optimistix / jaxtyping are imported by then (jaxtyping
-# costs 0.1 s and is only needed for annotations, which stay strings; stdout of the verbs is
-# swallowed; the report is the last line).
+# exit status and which of JAX / optimistix / jaxtyping (0.1 s, only needed for annotations,
+# which stay strings) / numpy.ma (15 ms, imported by numpy 2's first plain np.unique) /
+# jaxshade.patterns (importlib.resources: only scenes with a pattern table need it) are
+# imported by then (stdout of the verbs is swallowed; the report is the last line).
 _IMPORT_PROBE = """
 import contextlib, io, json, sys
 from jaxshade.cli import main
@@ -152,8 +153,8 @@ report = []
 for argv in json.loads(sys.argv[1]):
     with contextlib.redirect_stdout(io.StringIO()):
         rc = main(argv)
-    report.append([argv[0], rc, [m for m in ("jax", "optimistix", "jaxtyping")
-                                   if m in sys.modules]])
+    report.append([argv[0], rc, [m for m in ("jax", "optimistix", "jaxtyping", "numpy.ma",
+                                             "jaxshade.patterns") if m in sys.modules]])
 print(json.dumps(report))
 """
 
@@ -190,7 +191,8 @@ def test_verbs_without_jax_do_not_import_it(tmp_path, data_dir):
     assert [r[0] for r in report] == [v[0] for v in verbs]
     for verb, rc, heavy in report:
         assert rc == 0, (verb, done.stderr)
-        assert heavy == [], f"jaxshade {verb} imported {heavy}"
+        allowed = {"numpy.ma"} if verb == "render" else set()  # its coverage uses np.unique
+        assert set(heavy) <= allowed, f"jaxshade {verb} imported {heavy}"
     assert np.load(tmp_path / "ref.npy").shape == (16, 16, 3)  # the render did run
 
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..scene import dot3, norm3
 from .polygon_data import PolyData, cross
+from .ragged import sorted_unique
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from collections.abc import Callable
@@ -295,7 +296,7 @@ def own_edge_lines(pd: PolyData, polygons: np.ndarray | None = None) -> list[Lin
     out: list = [None] * pd.n_polygons
     for i in which.tolist():
         out[i] = LineSet()
-    for k in np.unique(counts[which]):
+    for k in sorted_unique(counts[which]).tolist():
         rows = which[counts[which] == k]
         e = pd.poly_estart[rows][:, None] + np.arange(k)  # (m, k) edge indices
         c, u, v = pd.c[rows][:, None], pd.u[rows][:, :, None], pd.v[rows][:, :, None]

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..scene import LitRegion, Scene, SceneObject, newell_normals, row_dots, row_norms
+from .ragged import sorted_unique
 from .types import LIT, Topology
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -70,7 +71,7 @@ def lit_areas(
     rr = np.concatenate(ring_ids)
     rings = [xyz[topo.ring_start[r] : topo.ring_start[r + 1]] for r in rr.tolist()]
     recv = topo.frag_polygon[frags]
-    lit_polys = np.unique(recv)
+    lit_polys = sorted_unique(recv)
     normals = _unit(newell_normals([flat[i][2].vertices for i in lit_polys.tolist()]))
     owner = np.repeat(recv, [ids.size for ids in ring_ids])
     nr = newell_normals(rings)

@@ -20,8 +20,9 @@ def ragged_index(
 
 
 def sorted_unique(x: Int[np.ndarray, " M"]) -> Int[np.ndarray, " K"]:
-    """``np.unique(x)`` of a 1D integer array by sorting: numpy 2's hash-based unique took
-    3.3 s where this takes 0.07 s on 3 million keys (the eye's candidate pairs of a
-    10,000-polygon site)."""
+    """``np.unique(x)`` of a 1D array of integers (or floats, no NaN) by sorting: numpy 2's
+    hash-based unique took 3.3 s where this takes 0.07 s on 3 million keys (the eye's
+    candidate pairs of a 10,000-polygon site), and its first call imports ``numpy.ma``
+    (15 ms of a command's start)."""
     s = np.sort(x)
     return s[np.r_[True, s[1:] != s[:-1]]] if s.size else s

@@ -19,6 +19,7 @@ from .clip import grown_box
 from .labels import LabelledVertex
 from .polygon_data import PolyData
 from .project import BIG, SLAB_DELTA
+from .ragged import sorted_unique
 from .recompute import plane_equations, recompute_vertices
 from .snap import grid_of
 from .sources import Source
@@ -45,7 +46,7 @@ def check_shadows(scene: Scene, pd: PolyData, shadows) -> None:
     if n_sh != N:
         raise ValueError(f"shadows has {n_sh} polygons, the scene {N}")
     lit = shadows.frag_kind == LIT
-    used = np.unique(shadows.frag_light[lit])
+    used = sorted_unique(shadows.frag_light[lit])
     if used.size and (used.min() < 0 or used.max() >= K):
         raise ValueError(f"shadows has LIT fragments of light {int(used.max())}, the scene has "
                          f"{K} lights")

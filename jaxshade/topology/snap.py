@@ -7,6 +7,8 @@ import math
 import numpy as np
 import shapely
 
+from .ragged import sorted_unique
+
 GRID_BITS = 32  # grid = 2^-32 × the receiver's 2D bbox diagonal (a power of two)
 
 
@@ -105,7 +107,7 @@ def subtract_many(Rs, polys: list[list], gs, *, covered_empty: bool = False) -> 
     U = np.empty(full.size, dtype=object)
     for q, k in enumerate(full.tolist()):
         U[q] = shapely.union_all(S[off[k] : off[k + 1]])
-    for g in np.unique(gs[full]).tolist():
+    for g in sorted_unique(gs[full]).tolist():
         m = gs[full] == g
         out[full[m]] = shapely.difference(R[full[m]], U[m], grid_size=g)
     return out.tolist()
