@@ -86,6 +86,8 @@ def load_scene(path_or_dict: str | os.PathLike | dict, *, base_dir: str | None =
         raise fail(path, "", f"duplicate key {e.args[0]!r} in a JSON object") from None
     except RecursionError:
         raise fail(path, "", "invalid JSON: nested too deeply") from None
+    except ValueError as e:  # an integer of more digits than Python converts (4300)
+        raise fail(path, "", f"invalid JSON: {e}") from None
     bd = base_dir if base_dir is not None else os.path.dirname(os.path.abspath(path))
     return scene_from_dict(doc, source=path, base_dir=bd)
 

@@ -401,3 +401,34 @@ def test_save_scene_failure_keeps_existing_file(tmp_path, data_dir):
         save_scene(bad, target)
     assert target.read_text() == "keep me"
     assert [p.name for p in Path(tmp_path).iterdir()] == ["s.json"]
+
+
+def test_the_first_flaw_is_reported_when_finiteness_is_checked_in_one_pass(data_dir):
+    """The document pass checks the points' finiteness for all lists at once, after their
+    shapes and types: the reported flaw is still the first in document order — a NaN
+    vertex of polygon 0 before a missing field of polygon 1, a missing field of polygon 0
+    before a NaN of polygon 1, a string component after an earlier polygon's infinity."""
+    base = json.loads((data_dir / "cube-on-floor.json").read_text())
+
+    def first(*edits):
+        d = json.loads(json.dumps(base))
+        polys = [p for o in d["objects"] for p in o["polygons"]]
+        for k, path, value in edits:
+            if value is None:
+                del polys[k][path]
+            else:
+                polys[k]["vertices"][path[0]][path[1]] = value
+        with pytest.raises(SceneError) as e:
+            scene_from_dict(d)
+        return str(e.value)
+
+    names = [f"object {o['name']!r} polygon {i}" for o in base["objects"]
+             for i in range(len(o["polygons"]))]
+    got = first((0, (1, 2), math.nan), (1, "vertices", None))
+    assert names[0] in got and "vertex 1 component 2 is nan, not finite" in got
+    got = first((0, "vertices", None), (1, (0, 0), math.inf))
+    assert names[0] in got and "missing required field 'vertices'" in got
+    got = first((1, (2, 1), math.inf), (3, (0, 0), "x"))
+    assert names[1] in got and "vertex 2 component 1 is inf, not finite" in got
+    got = first((2, (0, 1), 10**400))
+    assert names[2] in got and "vertex 0 component 1 is 1000" in got and "not finite" in got

@@ -43,7 +43,22 @@ def check_document(doc: Any, source: str = "<dict>") -> None:
         doc: the value of ``json.load`` (anything).
         source: the file name used in messages.
     """
-    DocumentWalker(source).document(doc)
+    walker = DocumentWalker(source)
+    try:
+        walker.document(doc)
+    except SceneError:
+        walker.finite_points()  # a non-finite point seen before this flaw is the first flaw
+        raise
+    walker.finite_points()
+
+
+def _finite(x: float) -> bool:
+    """math.isfinite of a JSON number; an integer beyond float64's range is not finite
+    (JSON integers have no size limit: math.isfinite would raise OverflowError)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 class DocumentWalker:
@@ -57,6 +72,9 @@ class DocumentWalker:
     def __init__(self, source: str):
         self.src = source
         self.n_vertices = 0
+        # point lists of the right shape and types whose finiteness is not checked yet:
+        # (points, dim, where, name), in the order met (finite_points checks them at once)
+        self._unchecked: list[tuple[list, int, str, str]] = []
 
     def err(self, where: str, msg: str) -> SceneError:
         return fail(self.src, where, msg)
@@ -79,8 +97,8 @@ class DocumentWalker:
         # bool is an int subclass in Python but not a number in the format
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.err(where, f"{name} must be a number, got {json_type(v)} {show(v)}")
-        if not math.isfinite(v):
-            raise self.err(where, f"{name} must be finite, got {v!r}")
+        if not _finite(v):
+            raise self.err(where, f"{name} must be finite, got {show(v)}")
         return float(v)
 
     def integer(self, v: Any, where: str, name: str) -> int:
@@ -116,16 +134,37 @@ class DocumentWalker:
                 raise self.err(
                     where, f"too many vertices: more than {limits.MAX_VERTICES} in the scene (cap)"
                 )
-        # fast path (one pass in C-speed comprehensions, finiteness in numpy); the loop in
-        # _point_flaw only runs to word the message once something is wrong
+        # fast path (one pass in C-speed comprehensions; finiteness later, in one numpy call
+        # for all lists: finite_points); the loop in _point_flaw only runs to word the
+        # message once something is wrong
         if (
             all(type(p) is list and len(p) == dim for p in v)
             and {type(x) for p in v for x in p} <= {int, float}
-            and (not v or np.isfinite(np.array(v, dtype=np.float64)).all())
         ):
+            self._unchecked.append((v, dim, where, name))
             return len(v)
+        self.finite_points()  # an earlier list's non-finite point comes first
         self._point_flaw(v, dim, where, name)
         return len(v)
+
+    def finite_points(self) -> None:
+        """Check the point lists met so far for non-finite numbers, all at once; raise for
+        the first (in the order met) that has one."""
+        todo, self._unchecked = self._unchecked, []
+        for dim in (2, 3):
+            lists = [t for t in todo if t[1] == dim]
+            flat = [x for v, *_ in lists for p in v for x in p]
+            try:
+                ok = np.isfinite(np.array(flat, dtype=np.float64)).all()
+            except OverflowError:  # an integer beyond float64
+                ok = False
+            if not ok:
+                todo = [t for t in todo if not all(_finite(x) for p in t[0] for x in p)]
+                break
+        else:
+            return
+        v, dim, where, name = todo[0]
+        self._point_flaw(v, dim, where, name)
 
     def _point_flaw(self, v: list, dim: int, where: str, name: str) -> None:
         """Raise for the first point of ``v`` that is not a ``dim``-vector of finite numbers."""
@@ -143,8 +182,8 @@ class DocumentWalker:
                         f"{what} {i} component {j} must be a number, "
                         f"got {json_type(x)} {show(x)}",
                     )
-                if not math.isfinite(x):
-                    raise self.err(where, f"{what} {i} component {j} is {x!r}, not finite")
+                if not _finite(x):
+                    raise self.err(where, f"{what} {i} component {j} is {show(x)}, not finite")
 
     def rings(self, v: Any, where: str, name: str) -> list[int]:
         self.list_(v, where, name)

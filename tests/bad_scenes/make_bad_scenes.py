@@ -147,6 +147,15 @@ CASES = {
         setp(("lights", 0, "intensity"), float("inf")),
         "intensity must be finite",
     ),
+    # JSON integers have no size limit; one beyond float64 is no finite coordinate
+    "huge-int-vertex.json": (
+        setp(FLOOR + ("vertices", 1, 0), 10**400),
+        F + "vertex 1 component 0 is 1" + "0" * 36 + "..., not finite",
+    ),
+    "huge-int-intensity.json": (
+        setp(("lights", 0, "intensity"), 10**400),
+        "intensity must be finite",
+    ),
     "huge-coordinate.json": (
         setp(FLOOR + ("vertices", 1, 0), 1e13),
         F + "vertex 1 component 0 is beyond ±1e+12: 1e+13",
@@ -359,6 +368,11 @@ RAW = {
     ),
     "whitespace.json": (b"  \n\n", "the file is empty"),
     "string-document.json": (b'"jaxshade.scene/1"\n', "the document is a JSON string"),
+    # Python refuses to read an integer of more than 4300 digits (a ValueError, no JSON error)
+    "integer-digits.json": (
+        b'{"format": "jaxshade.scene/1", "ambient": 1' + b"0" * 5000 + b"}\n",
+        "invalid JSON: Exceeds the limit (4300 digits)",
+    ),
 }
 
 
