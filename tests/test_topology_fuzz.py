@@ -11,12 +11,13 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 from builders import box, make_scene, quad
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from jaxshade.testing.visibility_oracle import oracle_check
-from jaxshade.topology import compute_topology, lit_areas, polygon_areas
+from jaxshade.topology import TopologyError, compute_topology, lit_areas, polygon_areas
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 size = st.floats(0.1, 1.5, allow_nan=False)
@@ -126,4 +127,26 @@ def test_regression_shadow_edge_a_grid_step_from_a_receiver_edge():
                (0.0, 0.83002823586608343, -0.22586322580773704))]],
         [("dir", (-3.98735600e-01, 8.16789169e-19, -1.0), 1.0)],
     )
+    _check_scene(s, 300)
+
+
+_NEAR_GRAZING = pytest.mark.xfail(
+    strict=True, raises=TopologyError,
+    reason="known gap (found 2026-12-21): a sun 4e-8 off two walls' planes (grazed: they cast "
+    "nothing) lays the shadow lines of the boxes' other edges a few grid units apart at "
+    "angles of 6e-8; the camera-and-light fragment's labels end between parallel lines")
+
+
+@_NEAR_GRAZING
+def test_regression_near_grazing_sun_vislit_labels_do_not_match():
+    s = make_scene([[FLOOR], box((0, 0, 0), (1, 1, 1)), box((0, 2, 0.25), (1, 3, 1.25))],
+                   [("dir", (-5.960464477539063e-08, 1.0, -1.0), 1.0)])
+    _check_scene(s, 300)
+
+
+@_NEAR_GRAZING
+def test_regression_near_grazing_sun_vislit_vertex_between_parallel_lines():
+    s = make_scene([[FLOOR], box((0, 0, 0), (1, 1, 1)),
+                    box((0, 2, 0.265625), (1, 3, 0.453125))],
+                   [("dir", (-5.960464477539063e-08, -1.0, -1.0), 1.0)])
     _check_scene(s, 300)
