@@ -150,3 +150,21 @@ def test_regression_near_grazing_sun_vislit_vertex_between_parallel_lines():
                     box((0, 2, 0.265625), (1, 3, 0.453125))],
                    [("dir", (-5.960464477539063e-08, -1.0, -1.0), 1.0)])
     _check_scene(s, 300)
+
+
+# Guards for a fix of the gap above: calling lines parallel up to |sin| < 1e-6 (instead of
+# 1e-9) labels both of those scenes, but breaks these two, which hypothesis found at once
+# (a box 1e-7 off the floor's grid lines under an overhead sun; a point light 1e-7 off the
+# plane y = 0 of a box's wall): merged runs then pick a line 1.5e-7 from the vertex.
+
+
+def test_guard_box_a_hair_off_the_axis_under_an_overhead_sun():
+    s = make_scene([[FLOOR], box((1e-07, 0, 0), (1.0000001, 1, 1))],
+                   [("dir", (0.0, 0.0, -1.0), 1.0)])
+    _check_scene(s, 300)
+
+
+def test_guard_point_light_a_hair_off_a_wall_plane():
+    s = make_scene([[FLOOR], box((1, 0, 1), (2, 1, 2)), [quad((0, 0, 1), (1, 0, 0), (0, 1, 0))]],
+                   [("point", (0.0, 1e-07, 3.0), 1.0), ("dir", (0.0, 0.0, -1.0), 1.0)])
+    _check_scene(s, 300)
