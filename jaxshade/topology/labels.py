@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import shapely
@@ -34,14 +34,15 @@ THIN = 8.0  # drop output pieces (and holes) with area < THIN × grid × perimet
 DENSE_PAIRS = 4096  # up to this many (edge, line) pairs, test them all (else an STRtree)
 
 
-@dataclass(frozen=True, eq=False)
-class LabelledVertex:
+class LabelledVertex(NamedTuple):
     """A fragment vertex: the two line specs whose planes (with the receiver's) meet there.
 
     position: the clipper's snapped 2D point in the receiver's frame, as two floats (a tuple
     pickles in half the time of a 2-vector, and the workers send every vertex back); sin: |sin|
     of the angle between the two lines; snapped: the snapped 3D point when known directly (a
     vertex reused from another topology), else None (``position`` in the receiver's frame).
+    A named tuple, not a dataclass: made in the workers and unpickled in the main process,
+    16,702 of them at 10,001 polygons, in half the time (and made in an eighth).
     """
 
     planes: tuple[LineSpec, LineSpec]
