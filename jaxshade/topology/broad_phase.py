@@ -145,7 +145,7 @@ def _receiver_image_boxes(pd: PolyData, eye: Source, near: float, rows: np.ndarr
     """Image boxes of the receivers' grown boxes (the ones the clipper's frustum and fast-path
     box use, grown a little more), padded; and which receivers have every corner at z ≥ near
     (the others keep the plain candidate list)."""
-    b = np.array([pd.own_bounds[i] for i in rows.tolist()]).reshape(-1, 4)
+    b = pd.own_box[rows]
     gb = grown_boxes(b, 0.1 * 1.01)
     xs, ys = gb[:, [0, 2, 2, 0]], gb[:, [1, 1, 3, 3]]
     corners = (pd.c[rows, None, :] + xs[..., None] * pd.u[rows, None, :]

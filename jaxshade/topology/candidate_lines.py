@@ -29,8 +29,6 @@ from .polygon_data import PolyData, cross
 from .ragged import sorted_unique
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
-    from collections.abc import Callable
-
     from jaxtyping import Float, Int
 
 
@@ -99,7 +97,8 @@ class _Traces:
     """One :meth:`LineSet.add` call's lines, made on first use (then kept): the traces of
     planes w·x = rhs in the frame (u, v). Most receivers a light's shadows cover wholly, or
     that something hides from the eye, never read their lines (they have no part to label):
-    their traces are never made. ``specs`` may be a callable giving the list."""
+    their traces are never made. ``specs`` is any sequence (:class:`EdgeSpecs` makes its
+    items when read)."""
 
     __slots__ = ("args", "abc", "seg", "spec")
 
@@ -111,8 +110,6 @@ class _Traces:
         if self.args is None:
             return self
         w, rhs, seg, specs, u, v = self.args
-        if callable(specs):
-            specs = specs()
         w = np.atleast_2d(w)
         a = w @ u
         b = w @ v
@@ -202,12 +199,11 @@ class LineSet:
         self._spec = Specs()
 
     def add(self, w: np.ndarray, rhs: np.ndarray, seg: np.ndarray,
-            specs: list[LineSpec] | Callable[[], list[LineSpec]], u: np.ndarray,
-            v: np.ndarray) -> None:
+            specs: Sequence[LineSpec], u: np.ndarray, v: np.ndarray) -> None:
         """Add the traces of planes w·x = rhs (x relative to the receiver's origin).
 
-        w: (k, 3) plane normals, rhs: (k,), seg: (k, 2, 2) 2D segments; ``specs`` (or a
-        function giving them, called when the lines are read). Planes (nearly) parallel to
+        w: (k, 3) plane normals, rhs: (k,), seg: (k, 2, 2) 2D segments, ``specs`` their k
+        specs (a list, or :class:`EdgeSpecs`). Planes (nearly) parallel to
         the receiver (no trace) are skipped. The arrays must not change afterwards (they are
         read when the lines are).
         """

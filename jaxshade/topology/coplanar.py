@@ -62,7 +62,7 @@ def coplanar_candidates(pd: PolyData, rows: list[int], cands: list[np.ndarray],
         xs = np.einsum("ij,ij->i", d, pd.u[owner])
         ys = np.einsum("ij,ij->i", d, pd.v[owner])
         st = offs[:-1]
-        b = np.array([pd.own_bounds[i] for i in recv[sel].tolist()]).reshape(-1, 4)
+        b = pd.own_box[recv[sel]]
         m = 1e-12 * pd.diag
         apart = ((np.minimum.reduceat(xs, st) >= b[:, 2] + m)
                  | (np.maximum.reduceat(xs, st) <= b[:, 0] - m)
@@ -102,7 +102,7 @@ def coplanar_below_many(pd: PolyData, rows: list[int], cands: list[np.ndarray],
     xs, ys = row_dots(P, pd.u[owner]), row_dots(P, pd.v[owner])
     n_out = np.array([pd.rings[j][0].shape[0] for j in js.tolist()], dtype=np.int64)
     outer = np.arange(vidx.size) - np.repeat(st, nv) < np.repeat(n_out, nv)
-    b = np.array([pd.own_bounds[i] for i in rs.tolist()], dtype=np.float64).reshape(-1, 4)
+    b = pd.own_box[rs]
     apart = ((np.minimum.reduceat(np.where(outer, xs, np.inf), st) >= b[:, 2])
              | (np.maximum.reduceat(np.where(outer, xs, -np.inf), st) <= b[:, 0])
              | (np.minimum.reduceat(np.where(outer, ys, np.inf), st) >= b[:, 3])

@@ -97,7 +97,7 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
         eye_side = sides(pd, eye)
         # each worker makes its own receivers' lists (EyeCandidates.prefetch)
         eye_cands = EyeCandidates(pd, eye, near, eye_side)
-    grids = grids_of(pd.own_bounds)
+    grids = grids_of(pd.own_box)
     return _Clipper(polys, tol_h, srcs, side, cands, reused, eye, eye_side, eye_cands,
                     near, grids)
 

@@ -66,6 +66,7 @@ class PolyData:
     own2d: list  # per polygon: shapely Polygon in its own (u, v) frame about c
     # per polygon: own2d's bounds (x0, y0, x1, y1), the floats ``own2d[i].bounds`` gives
     own_bounds: list[tuple[float, float, float, float]]
+    own_box: Float[np.ndarray, "N 4"]  # the same numbers as one array (for many rows at once)
     # object index of each polygon (the planes' provenance, see plane_table.py)
     poly_obj: Int[np.ndarray, " N"] | None = None
 
@@ -112,7 +113,8 @@ def poly_data(scene: Scene) -> PolyData:
                     np.einsum("ij,ij->i", d, v[vert_poly])], axis=1)  # fmt: skip
     own2d = shapely.polygons(shapely.linearrings(loc, indices=vert_ring),
                              indices=ring_poly)  # fmt: skip
-    own_bounds = [tuple(b) for b in shapely.bounds(own2d).tolist()]
+    own_box = shapely.bounds(own2d)
+    own_bounds = [tuple(b) for b in own_box.tolist()]
     own2d = own2d.tolist()
     lo = np.minimum.reduceat(vert, poly_vstart[:-1], axis=0)
     hi = np.maximum.reduceat(vert, poly_vstart[:-1], axis=0)
@@ -139,5 +141,6 @@ def poly_data(scene: Scene) -> PolyData:
         bbox_center=0.5 * (glo + ghi),
         own2d=own2d,
         own_bounds=own_bounds,
+        own_box=own_box,
         poly_obj=np.asarray([oi for oi, _, _, _ in flat], dtype=np.int64),
     )

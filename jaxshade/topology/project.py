@@ -59,7 +59,7 @@ def receiver_frames(pd: PolyData, rows: list[int], sgns: list[int]) -> list[Rece
     if not len(rows):
         return []
     r = np.asarray(rows, dtype=np.int64)
-    rb = np.array([pd.own_bounds[i] for i in r.tolist()], dtype=np.float64)
+    rb = pd.own_box[r]
     box, big = grown_boxes(rb, 0.1).tolist(), grown_boxes(rb, BIG).tolist()
     size = np.hypot(rb[:, 2] - rb[:, 0], rb[:, 3] - rb[:, 1]).tolist()
     c, u, v = pd.c[r], pd.u[r], pd.v[r]
