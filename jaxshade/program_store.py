@@ -39,6 +39,12 @@ program. A program with custom calls (LAPACK) gets no executable: see
 :func:`_save_executable`; nor does one this process read from the persistent cache instead of
 compiling it (XLA:CPU would serialise it without its kernels: see :func:`_caller`).
 
+**Read ahead.** Loading an executable (XLA rebuilding it) takes 0.2-0.4 s of a warm render,
+but runs without the GIL: a command run again starts reading the executables its command
+line used last time in a thread, while it computes the rest (:func:`prefetch`,
+:mod:`jaxshade.program_prefetch`); the store takes such a result only for the file its own
+key names.
+
 **Outputs** of a stored program are a flat tuple of arrays; callers rebuild their structure.
 """
 
@@ -59,14 +65,15 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from . import program_prefetch
 from .atomic import atomic_write_bytes
 from .xla_options import jit as xla_jit
 
 SUFFIX = ".jaxexport"
 SUFFIX_EXECUTABLE = ".xlaexec"
-# "exported", "loaded", "unstable", "failed"; "executable_saved", "executable_loaded",
-# "executable_failed", "executable_refused", "executable_not_compiled_here",
-# "executable_broken": observed by tests
+# "exported", "loaded", "unstable", "failed"; "executable_saved", "executable_loaded" (of
+# them "executable_prefetched": read ahead by a thread), "executable_failed",
+# "executable_refused", "executable_not_compiled_here", "executable_broken": observed by tests
 STATS: Counter = Counter()
 _FOLDER: list[Path | None] = [None]
 _MEMO: dict[str, Callable] = {}
@@ -262,23 +269,40 @@ def executable_key(key: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def read_executable(path: Path) -> Any:
+    """The compiled executable stored at ``path``, loaded (OSError when there is none; any
+    other exception when it does not load). Runs without the GIL for most of its time (XLA
+    rebuilding the executable): :mod:`jaxshade.program_prefetch` calls it from a thread."""
+    from jax.experimental import serialize_executable
+
+    blob, in_tree, out_tree = pickle.loads(zlib.decompress(path.read_bytes()))
+    return serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
+
+
+def prefetch(tag: str) -> int:
+    """Read ahead, in a background thread, the executables that the last process with
+    ``tag`` (a command line) used (:mod:`jaxshade.program_prefetch`); nothing when the store
+    is off. Returns how many reads were started."""
+    return program_prefetch.begin(tag, read_executable)
+
+
 def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | None:
     """The executable stored at ``path`` as a callable, or ``None`` when there is none or it
     does not load; ``lowered()`` makes the lowered program's callable, used (once) for
     arguments of other types than the executable's."""
-    from jax.experimental import serialize_executable
-
-    try:
-        data = path.read_bytes()
-    except OSError:
-        return None
-    try:
-        blob, in_tree, out_tree = pickle.loads(zlib.decompress(data))
-        aot = serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
-    except Exception:  # interrupted or foreign writer, another jaxlib's format: lower again
-        STATS["executable_failed"] += 1
-        return None
+    aot = program_prefetch.take(path)  # read ahead by a thread (a command run again)
+    if aot is not None:
+        STATS["executable_prefetched"] += 1
+    else:
+        try:
+            aot = read_executable(path)
+        except OSError:
+            return None
+        except Exception:  # interrupted or foreign writer, another jaxlib's format: lower again
+            STATS["executable_failed"] += 1
+            return None
     STATS["executable_loaded"] += 1
+    program_prefetch.note_used(path)
     fallback: list[Callable] = []  # the lowered program, once the executable is left
     ran: list[bool] = []
 
@@ -355,6 +379,7 @@ def _save_executable(path: Path | None, aot: Any) -> None:
     except OSError:
         return  # a read-only cache
     STATS["executable_saved"] += 1
+    program_prefetch.note_used(path)
 
 
 def _load(path: Path, example: Sequence[Any], binary: Path | None) -> Callable | None:

@@ -17,8 +17,8 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-import jax.numpy as jnp
 import jax.tree_util as jtu
+import numpy as np
 import optimistix as optx
 
 from ..errors import FitError as FitError  # re-exported
@@ -131,7 +131,8 @@ def _positive_int(x: object, name: str, minimum: int) -> int:
 
 
 def _all_finite(tree: PyTree[Array]) -> bool:
-    return all(bool(jnp.all(jnp.isfinite(x))) for x in jtu.tree_leaves(tree))
+    # on the host: a jnp test would compile two small programs in every process
+    return all(bool(np.all(np.isfinite(np.asarray(x)))) for x in jtu.tree_leaves(tree))
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ import jax.flatten_util
 import jax.numpy as jnp
 import jax.tree_util as jtu
 import lineax as lx
+import numpy as np
 import optimistix as optx
 
 from ..xla_options import jit as xla_jit
@@ -270,8 +271,10 @@ class _Compiled:
 
 
 def _result(value) -> optx.RESULTS:
-    """An ``optx.RESULTS`` item from its value (a stored program's flat output)."""
-    return jtu.tree_unflatten(jtu.tree_structure(optx.RESULTS.successful), [value])
+    """An ``optx.RESULTS`` item from its value (a stored program's flat output), held on the
+    host: the solve loop's ``result == RESULTS.successful`` is then a NumPy comparison, not a
+    small program compiled in every process."""
+    return jtu.tree_unflatten(jtu.tree_structure(optx.RESULTS.successful), [np.asarray(value)])
 
 
 _TAGS = frozenset()

@@ -271,7 +271,9 @@ class Renderer:
         there, ``slot_margin`` head room): ``self`` when every layer still fits, else a new
         renderer of equal :attr:`signature` (its :meth:`split` key differs: one compilation for
         the new bucket). No clipper run: pair it with :meth:`refresh` / :meth:`holds`."""
-        xyz = np.asarray(self.vertices(params), dtype=np.float64)
+        # sliced on the host (the slice of a JAX array would compile a program of its own)
+        n_v = self.topology.vertex_planes.shape[0]
+        xyz = np.asarray(_vertices(self._arrays.planes, params), dtype=np.float64)[:n_v]
         return self._fitting(xyz, params)
 
     def widened(self, params: RenderParams, factor: float = 2.0) -> Renderer:
@@ -320,7 +322,9 @@ class Renderer:
         topo = self._clip(params)
         if topo.signature() != self.signature:
             raise TopologyError("Renderer.check: the topology at these parameters differs")
-        xyz = np.asarray(self.vertices(params), dtype=np.float64)
+        # sliced on the host (the slice of a JAX array would compile a program of its own)
+        n_v = self.topology.vertex_planes.shape[0]
+        xyz = np.asarray(_vertices(self._arrays.planes, params), dtype=np.float64)[:n_v]
         err = float(np.max(np.abs(xyz - topo.vertex_xyz), initial=0.0))
         tol = rtol * self.scene.diagonal
         if not err <= tol:

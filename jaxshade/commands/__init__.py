@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from typing import Any
 
@@ -75,10 +76,15 @@ def add_json_flag(parser: Any) -> None:
     )
 
 
-def use_jax() -> None:
+def use_jax(args: Any = None) -> None:
     """Set JAX up for a verb that computes with it: float64, and the persistent compilation
     cache (:func:`jaxshade.compile_cache.enable_compilation_cache`; ``JAXSHADE_CACHE_DIR``);
-    a bad ``JAXSHADE_XLA`` (:mod:`jaxshade.xla_options`) is an input error, before any work."""
+    a bad ``JAXSHADE_XLA`` (:mod:`jaxshade.xla_options`) is an input error, before any work.
+
+    With the verb's parsed ``args``, the stored executables that the same command line used
+    last time are read ahead in a thread (:func:`jaxshade.program_store.prefetch`) while the
+    verb goes on: call it after any process pool of the clipper has run (a fork after JAX has
+    started its threads is unsafe), as early as that allows."""
     import jax
 
     from ..xla_options import setting
@@ -88,7 +94,17 @@ def use_jax() -> None:
     except ValueError as e:
         raise InputError(str(e)) from None
     jax.config.update("jax_enable_x64", True)
-    enable_compilation_cache()
+    if enable_compilation_cache() is not None and args is not None:
+        from .. import program_store
+
+        program_store.prefetch(command_tag(args))
+
+
+def command_tag(args: Any) -> str:
+    """A command line as the read-ahead's hint knows it: the verb's parsed arguments (not the
+    function it runs) and the working folder (relative paths name other files elsewhere)."""
+    items = sorted((k, repr(v)) for k, v in vars(args).items() if k != "func")
+    return json.dumps([os.getcwd(), items])
 
 
 def read_targets(scene: Any, paths: list[str]) -> list[Any]:

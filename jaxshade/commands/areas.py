@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     shadows = compute_shadows(scene, workers=auto_workers(len(scene.flat_polygons())))
     d_lit = None
     if args.gradient:
-        use_jax()
+        use_jax(args)
         from ..lit_area import lit_area_gradients
 
         d_lit = lit_area_gradients(scene, shadows)[1]

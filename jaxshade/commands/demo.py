@@ -156,7 +156,7 @@ def _report_lines(scene: Scene, areas: dict[str, Any], report: dict[str, Any]) -
 
 
 def run(args: argparse.Namespace) -> int:
-    use_jax()
+    use_jax(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     scene = demo_scene()

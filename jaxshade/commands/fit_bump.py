@@ -154,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
     m = _check_args(scene, args)
     targets = read_targets(scene, args.targets)
 
-    use_jax()
+    use_jax(args)
     from .._fit.verdict import images_verdict
 
     res = _fit(scene, m, targets, args)

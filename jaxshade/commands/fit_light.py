@@ -250,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
     start = _start_scene(scene, ks, args.init)
     (target,) = read_targets(scene, [args.target])
 
-    use_jax()
+    use_jax(args)
     import jax.numpy as jnp
 
     from .._fit.search import search_fit

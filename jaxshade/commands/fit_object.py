@@ -58,7 +58,7 @@ def _check(scene, args):
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     _check(scene, args)
-    use_jax()
+    use_jax(args)
     from .._fit.object_fit import fit_object, fit_parts
     from ..progress import Progress
 

@@ -15,7 +15,6 @@ from ..imagefile import write_image
 from ..io import load_scene
 from ..reference import render_reference
 from ..scene import PointLight, Scene
-from ..svg import hidden_line_svg
 from ..topology import Topology, compute_topology
 from ..topology.workers import auto_workers
 from . import InputError, add_json_flag, emit_json, parse_vector, use_jax, verb_parser
@@ -66,8 +65,8 @@ def apply_light_positions(scene: Scene, overrides: list[str]) -> Scene:
     return scene
 
 
-def _jax_image(scene: Scene, topo: Topology, coverage: str) -> np.ndarray:
-    use_jax()
+def _jax_image(scene: Scene, topo: Topology, coverage: str, args: Any = None) -> np.ndarray:
+    use_jax(args)  # after the topology: its process pool forks, which JAX's threads forbid
     from .._render import Renderer
     from ..raster import parse_coverage
 
@@ -79,8 +78,10 @@ def _jax_image(scene: Scene, topo: Topology, coverage: str) -> np.ndarray:
     return np.asarray(r(r.params0), dtype=np.float64)
 
 
-def render_image(scene: Scene, path: str, coverage: str) -> tuple[np.ndarray, Topology, float]:
-    """(image (H, W, 3) float64, topology, seconds) on the chosen path."""
+def render_image(scene: Scene, path: str, coverage: str,
+                 args: argparse.Namespace | None = None) -> tuple[np.ndarray, Topology, float]:
+    """(image (H, W, 3) float64, topology, seconds) on the chosen path; ``args``, the verb's
+    own, let the JAX path read its stored program ahead (:func:`use_jax`)."""
     t0 = time.perf_counter()
     topo = compute_topology(scene, workers=auto_workers(len(scene.flat_polygons())))
     if path == "reference":
@@ -88,19 +89,21 @@ def render_image(scene: Scene, path: str, coverage: str) -> tuple[np.ndarray, To
             raise InputError("--coverage: the reference path computes exact coverage only")
         img = render_reference(scene, topo)
     else:
-        img = _jax_image(scene, topo, coverage)
+        img = _jax_image(scene, topo, coverage, args)
     return img, topo, time.perf_counter() - t0
 
 
 def run(args: argparse.Namespace) -> int:
     scene = apply_light_positions(load_scene(args.scene), args.light_position)
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".png")
-    img, topo, seconds = render_image(scene, args.path, args.coverage)
+    img, topo, seconds = render_image(scene, args.path, args.coverage, args)
     doc = {"image": str(out), "path": args.path, "coverage": args.coverage,
            "shape": list(img.shape), "seconds": round(seconds, 4)}
     if args.svg:
         # both outputs or neither: the drawing is made and both temporaries are written
         # before either is renamed into place, so a failing --svg leaves no image behind
+        from ..svg import hidden_line_svg  # here: 0.05 s of imports a render without --svg skips
+
         text = hidden_line_svg(scene, topo)
         with atomic_output(out) as tmp_img, atomic_output(args.svg) as tmp_svg:
             Path(tmp_svg).write_text(text, encoding="utf-8")
