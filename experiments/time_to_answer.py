@@ -80,13 +80,13 @@ if uses_jax:
         elif name == "/jax/compilation_cache/cache_misses":
             stages["misses"] += 1
     setup, listening = cmds.use_jax, []
-    def use_jax():
+    def use_jax(*args, **kwargs):
         import jax
         if not listening:
             jax.monitoring.register_event_duration_secs_listener(on_duration)
             jax.monitoring.register_event_listener(on_event)
             listening.append(True)
-        setup()
+        setup(*args, **kwargs)
     cmds.use_jax = use_jax  # before the verbs' modules import it
 from jaxshade.cli import main
 if argv and argv[0] not in ("--help", "check"):
