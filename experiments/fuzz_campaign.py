@@ -207,10 +207,12 @@ def main(argv=None) -> int:
     ap.add_argument("--oracle-every", type=int, default=10)
     ap.add_argument("--oracle-points", type=int, default=12)
     ap.add_argument("--only", type=int, default=None, help="rerun one case, show traceback")
-    ap.add_argument("--family", choices=("random", "piercing", "perturbed", "corrupted"),
+    ap.add_argument("--family", choices=("random", "piercing", "grazing", "perturbed",
+                                         "corrupted"),
                     default=None, help="run every case from this family (default: the mix "
                     "40 %% random, 35 %% perturbed, 25 %% corrupted); 'piercing': polygons "
-                    "cutting through the floor and one another, outside the mix")
+                    "cutting through the floor and one another, 'grazing': boxes on a dyadic grid "
+                    "under a sun grazing their walls; both outside the mix")
     args = ap.parse_args(argv)
 
     import jax

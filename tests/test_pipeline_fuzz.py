@@ -11,11 +11,13 @@ on every ``JAX_EVERY``-th valid case whose padded sizes fall in an already compi
 while the bucket budget lasts.
 
 Families: random scenes (:data:`GENERATORS`), piercing scenes (:func:`gen_piercing`:
-polygons cutting through the floor and one another), perturbed data scenes, corruptions.
+polygons cutting through the floor and one another), grazing-sun scenes (:func:`gen_grazing`:
+boxes on a dyadic grid under a sun grazing their walls' planes), perturbed data scenes,
+corruptions.
 
 Counts (read at import time): ``JAXSHADE_FUZZ_EXAMPLES`` (default 60) is the number of
-hypothesis examples of the random and of the perturbed test (the piercing test runs half as
-many, the corrupted test three times as many: they are cheap);
+hypothesis examples of the random and of the perturbed test (the piercing and grazing tests
+run half as many, the corrupted test three times as many: they are cheap);
 ``JAXSHADE_FUZZ_JAX_BUCKETS`` (default 1) the number of distinct JAX compilations allowed in
 this module (each costs 15–30 s on 2 cores).
 The long campaign: ``.venv/bin/python experiments/fuzz_campaign.py --cases 100000``.
@@ -23,6 +25,7 @@ The long campaign: ``.venv/bin/python experiments/fuzz_campaign.py --cases 10000
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -91,6 +94,13 @@ def test_random_scenes_end_to_end(case):
 @settings(FUZZ, max_examples=max(EXAMPLES // 2, 1))
 @given(cases("piercing"))
 def test_piercing_scenes_end_to_end(case):
+    doc, corrupted, base, _ = case
+    assert _run(doc, corrupted, base).outcome == "ok"
+
+
+@settings(FUZZ, max_examples=max(EXAMPLES // 2, 1))
+@given(cases("grazing"))
+def test_grazing_sun_scenes_end_to_end(case):
     doc, corrupted, base, _ = case
     assert _run(doc, corrupted, base).outcome == "ok"
 
@@ -246,6 +256,47 @@ def test_fuzz_regression_occluder_pierces_receiver(monkeypatch):
     monkeypatch.setattr(labels, "_collapse_concurrent", lambda ring, *args: ring)
     with pytest.raises(CaseFailure, match="zero_length_edge"):
         check_topology(scene, compute_topology(scene))
+
+
+def test_fuzz_regression_grazing_sun_step_between_shadow_lines():
+    """Grazing family, seed 20261226, case 25 (one of 43 TopologyErrors in its 3,000 cases
+    before the fix): a sun 6e-8 off the boxes' x walls' planes lays their shadow lines on the
+    floor a few grid units apart; the lit ring steps between two such nearly parallel lines
+    along a short edge, and the labeller gave the junction the two lines' corner, tenths of a
+    unit away (``labels._step_through`` now makes it the step's two corners)."""
+    _regression_passes("grazing-sun-step-between-shadow-lines")
+
+
+def test_fuzz_regression_grazing_sun_step_on_a_box_top_is_an_edge():
+    """Grazing family, seed 20261226, case 2860: such a step on a box top is 1.06e-9 long, 4.6
+    grid units of that small receiver (a finer grid than the floor's). It is a real edge
+    between well-conditioned corners, not two labels of one point: the zero-length rule
+    counts in the receiver's grid units (:data:`~jaxshade.testing.fuzz.cases.ZERO_EDGE`), and
+    the old rule, 1e-10 of the scene diagonal, flagged it."""
+    from jaxshade.io import load_scene
+    from jaxshade.testing.fuzz.cases import shortest_ring_edge
+    from jaxshade.topology import compute_topology
+
+    path = ROOT / "tests" / "fuzz_regressions" / "grazing-sun-step-on-a-box-top.json"
+    scene = load_scene(path)
+    topo = compute_topology(scene)
+    check_topology(scene, topo, oracle_points=400)
+    _projected_fragments_valid(scene, topo)
+    assert 2.0 < shortest_ring_edge(topo) < 10.0  # the step, a few grid units
+    absolute = dataclasses.replace(topo, vertex_grid=None)  # the old rule's lengths
+    assert shortest_ring_edge(absolute) < 1e-10 * scene.diagonal
+
+
+@pytest.mark.xfail(strict=True, raises=(ValueError, AssertionError),
+                   reason="known gap (found 2026-12-21, the code before fails it too): a sun "
+                   "2.3e-10 off the boxes' walls; a camera fragment of the floor projects "
+                   "to a self-intersecting polygon, which the reference path refuses")
+def test_fuzz_regression_grazing_sun_camera_fragment_self_intersects():
+    """Grazing family, seed 20261228, case 7194: the one failure in that run's 8,000 cases.
+    The floor's VISIBLE fragment has holes (the boxes' hidden regions) whose projected rings
+    cross at a vertex (image point (4.34, 3.57)); the clipper's invariants hold, and the
+    reference renderer raises instead of rendering a folded fragment."""
+    _regression_passes("grazing-camera-fragment-self-intersects")
 
 
 def test_fuzz_regression_floating_overlay_lost_a_part():

@@ -11,13 +11,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pytest
 from builders import box, make_scene, quad
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from jaxshade.testing.visibility_oracle import oracle_check
-from jaxshade.topology import TopologyError, compute_topology, lit_areas, polygon_areas
+from jaxshade.topology import compute_topology, lit_areas, polygon_areas
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 size = st.floats(0.1, 1.5, allow_nan=False)
@@ -130,21 +129,19 @@ def test_regression_shadow_edge_a_grid_step_from_a_receiver_edge():
     _check_scene(s, 300)
 
 
-_NEAR_GRAZING = pytest.mark.xfail(
-    strict=True, raises=TopologyError,
-    reason="known gap (found 2026-12-21): a sun 4e-8 off two walls' planes (grazed: they cast "
-    "nothing) lays the shadow lines of the boxes' other edges a few grid units apart at "
-    "angles of 6e-8; the camera-and-light fragment's labels end between parallel lines")
+# A sun 4e-8 off two walls' planes (grazed: they cast nothing) lays the shadow lines of the
+# boxes' other edges a few grid units apart at angles of 6e-8, joined by real steps shorter
+# than the labeller's short-edge length (found 2026-12-21). The junctions between such nearly
+# parallel runs are now the two corners of the step (labels._step_through), and such runs are
+# no longer merged as a sub-grid step (labels._real_step).
 
 
-@_NEAR_GRAZING
 def test_regression_near_grazing_sun_vislit_labels_do_not_match():
     s = make_scene([[FLOOR], box((0, 0, 0), (1, 1, 1)), box((0, 2, 0.25), (1, 3, 1.25))],
                    [("dir", (-5.960464477539063e-08, 1.0, -1.0), 1.0)])
     _check_scene(s, 300)
 
 
-@_NEAR_GRAZING
 def test_regression_near_grazing_sun_vislit_vertex_between_parallel_lines():
     s = make_scene([[FLOOR], box((0, 0, 0), (1, 1, 1)),
                     box((0, 2, 0.265625), (1, 3, 0.453125))],
@@ -152,7 +149,20 @@ def test_regression_near_grazing_sun_vislit_vertex_between_parallel_lines():
     _check_scene(s, 300)
 
 
-# Guards for a fix of the gap above: calling lines parallel up to |sin| < 1e-6 (instead of
+def test_regression_three_shadow_lines_meet_and_a_short_step_turns_the_ring():
+    # a sun 3e-8 off the x walls' planes: three shadow lines on the floor meet at one point,
+    # and the lit ring leaves it along the middle one (1.2e-5 long, at |sin| 2e-3 to the
+    # next) and turns onto the last across a step of 6 grid units on a fourth line; the
+    # junction was the first and last lines' corner at the mean position, 6e-6 from it
+    # (found by a grazing-sun search, 2026-12-21, seed 1 case 258)
+    s = make_scene([[FLOOR], box((1.0, -0.75, 0), (1.25, -0.375, 0.8125)),
+                    box((-0.625, 0.5, 0.25), (-0.125, 1.5, 1.25)),
+                    box((-0.75, -0.375, 0), (-0.625, 0.625, 0.3125))],
+                   [("dir", (-2.9802322387695312e-08, 1.52587890625e-05, -1.0), 1.0)])
+    _check_scene(s, 300)
+
+
+# Guards for a fix of the two above: calling lines parallel up to |sin| < 1e-6 (instead of
 # 1e-9) labels both of those scenes, but breaks these two, which hypothesis found at once
 # (a box 1e-7 off the floor's grid lines under an overhead sun; a point light 1e-7 off the
 # plane y = 0 of a box's wall): merged runs then pick a line 1.5e-7 from the vertex.

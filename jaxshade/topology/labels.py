@@ -4,7 +4,9 @@ Edges are labelled, not vertices: an output edge gets every candidate line whose
 endpoints lie within ``tol`` of. Edges shorter than ``short`` (snap-rounding artefacts near a
 point where several lines meet) are collapsed; consecutive edges sharing a line are merged; a
 vertex is then the pair of lines of the two runs that meet there, the best-conditioned pair
-(largest |sin| of the angle between the lines) when a run matches several lines.
+(largest |sin| of the angle between the lines) when a run matches several lines. Between two
+nearly parallel runs (|sin| < CONCURRENT_SIN) a short edge can be a real step, not an
+artefact: the junction is then its two corners on a line that crosses both runs.
 
 Data: a run of edges is a :class:`Run`; while a ring is labelled its vertices are
 :class:`RingVertex` (two line indices into the receiver's :class:`LineSet`); where two lines
@@ -330,7 +332,7 @@ def _sin(abc, x, y) -> float:
     return abs(abc[x][0] * abc[y][1] - abc[x][1] * abc[y][0])
 
 
-def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
+def _merge_collinear(runs: list[Run], xy, abc, tol, short, sets) -> list[Run]:
     """Merge neighbouring runs on coincident lines (collinear edges of different polygons,
     e.g. the shadows of two aligned box tops): the vertex between them is not a corner.
 
@@ -368,6 +370,8 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
                           or (_sin(abc, x, y) < PARALLEL
                               and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
                           for x in a.lines for y in b.lines)
+            if hit and _real_step(a, b, xy, abc, tol, sets):
+                hit = False
             if hit:
                 one = _run_lines(a.lines | b.lines, pa, pb, abc, tol)
                 runs[r - 1] = Run(one, a.first, b.last)
@@ -379,6 +383,21 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short) -> list[Run]:
         at = (merged - 1) % len(runs)  # where the merged run now is
         start = 0 if at in (0, len(runs) - 1) else at
     return runs
+
+
+def _real_step(a: Run, b: Run, xy, abc, tol, sets) -> bool:
+    """Whether runs ``a`` and ``b``, on parallel lines at least a grid unit (``tol / 4``)
+    apart, are joined by a real step: a short edge between them on a line crossing both
+    (:func:`_step_through`), not the slanted edge snap rounding makes of a sub-grid step."""
+    m = len(xy)
+    if (a.last + 1) % m == b.first:
+        return False
+    pj = xy[b.first]
+    if min(_dist(abc[x], pj) + _dist(abc[y], pj) for x in a.lines for y in b.lines) < tol / 4:
+        return False
+    lines = _between(sets, a.last, b.first, m)
+    return _step_through(a.lines, b.lines, lines, xy[(a.last + 1) % m], pj, abc, tol,
+                         0.0) is not None  # fmt: skip
 
 
 def _run_lines(cands, p0, p1, abc, tol) -> frozenset:
@@ -465,6 +484,64 @@ def _best_pair(sa: frozenset, sb: frozenset, abc) -> tuple[float, tuple[int, int
     return bs, (ba, bb)
 
 
+def _between(sets: list[frozenset], la: int, fb: int, m: int) -> frozenset:
+    """The lines of the short (dropped) edges after edge ``la`` and before edge ``fb``."""
+    out: frozenset = frozenset()
+    k = (la + 1) % m
+    while k != fb:
+        out |= sets[k]
+        k = (k + 1) % m
+    return out
+
+
+def _far_corner(abc, pair: tuple[int, int], sin: float, pos, tol: float) -> bool:
+    """Whether the lines of ``pair`` meet too far from the snapped junction ``pos`` to be its
+    corner: nearly parallel (|sin| < CONCURRENT_SIN), or meeting more than 16 ``tol`` away
+    (a snapped corner is within ``tol`` of both lines: of its meeting point, ~tol / |sin|)."""
+    if sin < CONCURRENT_SIN:
+        return True
+    x, y = _meet_xy(abc, *pair)
+    return np.hypot(x - pos[0], y - pos[1]) > 16.0 * tol
+
+
+def _step_through(sa, sb, lines, p_end, p_start, abc, tol, sin) -> list[RingVertex] | None:
+    """Two vertices for a junction between runs (``sa``, ``sb``) whose best pair of lines,
+    of |sin| ``sin``, meets far from it (:func:`_far_corner`), that the short edges between
+    them turn across; else None.
+
+    Short edges are dropped as snap-rounding artefacts where lines meet, but where the runs'
+    own lines do not meet at the junction a short edge can be real: the shadow of a wall the
+    sun grazes steps a few grid units sideways to another nearly parallel shadow line, whose
+    meeting point with the first line is far away (tenths of a unit); or three shadow lines
+    meet at one point, and the snapped ring leaves it along the middle one and comes back
+    along a short edge on a fourth line. The junction is then two corners, on a line ``c`` of
+    the short edges that crosses both runs better than they cross each other: (a, c) at the
+    end of the first run (``p_end``) and (c, b) at the start of the next (``p_start``), each
+    within the vertex check's distance of where its lines meet. Among such lines, the
+    best-conditioned (the largest smaller |sin|; within 2x of it, the first in creation order,
+    as _best_pair)."""
+    found = []
+    for c in sorted(lines - sa - sb):
+        s1, (a, _) = _best_pair(sa, frozenset([c]), abc)
+        s2, (_, b) = _best_pair(frozenset([c]), sb, abc)
+        if min(s1, s2) < CONCURRENT_SIN or min(s1, s2) <= sin:
+            continue
+        x1, x2 = _meet_xy(abc, a, c), _meet_xy(abc, c, b)
+        if (np.hypot(x1[0] - p_end[0], x1[1] - p_end[1]) > 6.0 * tol / s1 + 2.0 * tol
+                or np.hypot(x2[0] - p_start[0], x2[1] - p_start[1]) > 6.0 * tol / s2 + 2.0 * tol
+                # a step shorter than a grid unit is no step: a, b and c meet at one point
+                # (the step's two corners would be one point with two labels)
+                or np.hypot(x1[0] - x2[0], x1[1] - x2[1]) < 0.25 * tol):
+            continue
+        found.append((min(s1, s2), c, (a, s1), (b, s2)))
+    if not found:
+        return None
+    top = max(f[0] for f in found)
+    _, c, (a, s1), (b, s2) = next(f for f in found if f[0] >= 0.5 * top)
+    return [RingVertex((a, c), np.array(p_end, dtype=np.float64), s1),
+            RingVertex((c, b), np.array(p_start, dtype=np.float64), s2)]
+
+
 def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVertex] | None:
     """One ring's vertices from its snapped points ``xy`` (m, 2), the line set of each edge
     and the edge lengths; None when the ring collapses under the grid."""
@@ -488,7 +565,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
     if start is None:
         return None  # all edges on one line: a degenerate sliver
     runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy.tolist(), abc, tol,
-                            short)
+                            short, sets)
     if len(runs) < 3:
         return None
     ring = []
@@ -500,6 +577,11 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
         p_start = xy[fb]
         pos = 0.5 * (p_end + p_start)
         bs, best = _best_pair(sa, sb, abc)
+        if (la + 1) % m != fb and _far_corner(abc, best, bs, pos, tol):
+            step = _step_through(sa, sb, _between(sets, la, fb, m), p_end, p_start, abc, tol, bs)
+            if step is not None:
+                ring += step
+                continue
         if bs < 1e-12:
             raise TopologyError(
                 f"{where}: vertex near {pos.tolist()} is between parallel lines "

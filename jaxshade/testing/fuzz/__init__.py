@@ -2,8 +2,8 @@
 reference image and (sampled) the JAX image and its gradient.
 
 * :mod:`.draw`: the :class:`Draw` protocol (numpy :class:`RngDraw`, hypothesis :class:`HypDraw`);
-* :mod:`.scenes`: the generators (:data:`GENERATORS`, :func:`gen_piercing`) and valid
-  perturbations of the data scenes (:func:`perturb`);
+* :mod:`.scenes`: the generators (:data:`GENERATORS`, :func:`gen_piercing`,
+  :func:`gen_grazing`) and valid perturbations of the data scenes (:func:`perturb`);
 * :mod:`.corrupt`: documents every reading of the format rejects (:func:`corrupt`);
 * :mod:`.cases`: one case end to end (:func:`run_case`, :func:`make_case`) and its checks.
 
@@ -34,6 +34,7 @@ from .scenes import (
     data_doc,
     gen_boxes,
     gen_concave_holes,
+    gen_grazing,
     gen_piercing,
     gen_quads,
     perturb,
@@ -61,6 +62,7 @@ __all__ = [
     "data_doc",
     "gen_boxes",
     "gen_concave_holes",
+    "gen_grazing",
     "gen_piercing",
     "gen_quads",
     "make_case",

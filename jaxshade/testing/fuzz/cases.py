@@ -5,8 +5,8 @@ Per case:
 1. ``scene_from_dict``: a corrupted document must raise exactly ``SceneError``; a valid one
    must load;
 2. ``compute_topology``; invariants (:func:`check_topology`): polygon areas positive,
-   0 ≤ lit area ≤ area, finite vertices, no ring edge shorter than :data:`ZERO_EDGE` × the
-   scene diagonal; the ray-cast oracle at ``oracle_points`` points where asked;
+   0 ≤ lit area ≤ area, finite vertices, no ring edge shorter than :data:`ZERO_EDGE` grid
+   units of its receiver; the ray-cast oracle at ``oracle_points`` points where asked;
 3. the reference image at :data:`~.scenes.SIZE` ² pixels: finite and non-negative;
 4. where a :class:`JaxChecker` is given: the JAX image and its Jacobian with respect to light 0
    (position or direction), one compiled ``jacfwd`` per renderer size bucket; the image must
@@ -32,6 +32,7 @@ from .scenes import (
     LIGHT_SCENES,
     SIZE,
     data_doc,
+    gen_grazing,
     gen_piercing,
     perturb,
 )
@@ -130,19 +131,29 @@ class JaxChecker:
         return "ok"
 
 
-# no ring edge may be shorter than this, x the scene diagonal, in exact coordinates: the
-# shortest in 300 fuzz scenes and the 11 data scenes is 8.8e-6; the clipper's grid is ~2e-10
-ZERO_EDGE = 1e-10
+# no ring edge may be shorter than this many grid units of its receiver, in exact
+# coordinates: the clipper resolves nothing finer, so two vertices closer than that are one
+# point with two labels, where rounding can fold the ring (case 26545: 1e-16 of the
+# diagonal). Until 2026-12-21 the rule was 1e-10 of the scene diagonal (about half of a
+# floor-sized receiver's grid), which also flagged real steps of a few grid units on small
+# receivers, whose grids are finer (a box top's step of 4.6 of its units, 1.06e-9: the
+# grazing family's case 2860 of seed 20261226).
+ZERO_EDGE = 0.5
 
 
 def shortest_ring_edge(topo) -> float:
-    """The shortest edge of any fragment ring (closing edges included), exact coordinates."""
+    """The shortest edge of any fragment ring (closing edges included), exact coordinates,
+    in grid units of its receiver (``topo.vertex_grid``; absolute units where a topology has
+    no grid)."""
     x, rs = topo.vertex_xyz, np.asarray(topo.ring_start)
     if x.shape[0] == 0:
         return np.inf
     nxt = np.arange(1, x.shape[0] + 1)
     nxt[rs[1:] - 1] = rs[:-1]  # the last vertex of each ring closes to its first
-    return float(np.min(np.linalg.norm(x[nxt] - x, axis=1)))
+    edge = np.linalg.norm(x[nxt] - x, axis=1)
+    if topo.vertex_grid is not None:
+        edge = edge / np.asarray(topo.vertex_grid, dtype=np.float64)
+    return float(np.min(edge))
 
 
 def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
@@ -160,10 +171,10 @@ def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
         raise CaseFailure("lit_area", f"polygon {i}: lit {la[i].tolist()} area {pa[i]}")
     if not np.all(np.isfinite(topo.vertex_xyz)):
         raise CaseFailure("vertices", "non-finite fragment vertices")
-    short = shortest_ring_edge(topo) / scene.diagonal
+    short = shortest_ring_edge(topo)
     if short < ZERO_EDGE:
         # two labels for one point (case 26545): rounding can fold the ring there
-        raise CaseFailure("zero_length_edge", f"a ring edge of {short:.3g} x the scene diagonal")
+        raise CaseFailure("zero_length_edge", f"a ring edge of {short:.3g} grid units")
     if oracle_points:
         from ..visibility_oracle import oracle_check
 
@@ -212,11 +223,14 @@ def make_case(d: Draw, family: str) -> tuple[dict, bool, str | None, str]:
     """A case of one family: ``(doc, corrupted, base_dir, description)``.
 
     Families: ``random`` (one of :data:`GENERATORS`), ``piercing`` (:func:`gen_piercing`),
+    ``grazing`` (:func:`gen_grazing`),
     ``perturbed`` (a light data scene, valid perturbations), ``corrupted`` (any data scene or
     a random one, one corruption after optional perturbations).
     """
     if family == "piercing":
         return gen_piercing(d), False, None, "piercing"
+    if family == "grazing":
+        return gen_grazing(d), False, None, "grazing"
     if family == "random":
         g = d.choice(sorted(GENERATORS))
         return GENERATORS[g](d), False, None, f"random {g}"

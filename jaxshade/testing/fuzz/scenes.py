@@ -224,8 +224,41 @@ def gen_piercing(d: Draw) -> dict:
     return _document(objs, d)
 
 
-# the mixed "random" family; gen_piercing is a family of its own ("piercing"), so that adding
-# it left the campaign's case numbering unchanged
+def _grazing_component(d: Draw) -> float:
+    """A sun direction's horizontal component that grazes axis-aligned walls: 0, or ±2^-k
+    (k in 10..40: a few grid units to a thousandth of a radian off the walls' planes)."""
+    if d.bool(0.2):
+        return 0.0
+    return (1.0 if d.bool() else -1.0) * 2.0 ** -d.int(10, 40)
+
+
+def gen_grazing(d: Draw) -> dict:
+    """Axis-aligned boxes on a dyadic grid (eighths; heights in sixteenths, some lifted off
+    the floor) under one sun that grazes their walls' planes.
+
+    The shadow lines of such walls lie a few grid units from each other, from the walls' own
+    lines and from the eye's, at angles down to 1e-12: the labeller's short steps between
+    nearly parallel runs, and three shadow lines meeting at one point (the scenes of
+    ``tests/test_topology_fuzz.py::test_regression_near_grazing_*``, which hypothesis found
+    once in a few thousand random scenes, come up here about once in 300)."""
+    objs = [_floor()]
+    for k in range(d.int(1, 3)):
+        x, y = d.int(-8, 8) / 8, d.int(-8, 8) / 8
+        z = d.int(0, 16) / 64 if d.bool(0.3) else 0.0
+        w, dep, h = d.int(1, 8) / 8, d.int(1, 8) / 8, d.int(1, 16) / 16
+        objs.append({"name": f"box{k}", "material": "m",
+                     "polygons": box_docs((x, y, z), (x + w, y + dep, z + h))})
+    doc = _document(objs, d)
+    g = _grazing_component(d)
+    other = d.choice((1.0, -1.0, 0.5, _grazing_component(d), d.float(-1.0, 1.0)))
+    direction = [g, other, -1.0] if d.bool() else [other, g, -1.0]
+    doc["lights"] = [{"type": "directional", "direction": direction,
+                      "irradiance": d.float(0.2, 1.5)}]
+    return doc
+
+
+# the mixed "random" family; gen_piercing and gen_grazing are families of their own
+# ("piercing", "grazing"), so that adding them left the campaign's case numbering unchanged
 GENERATORS = {"boxes": gen_boxes, "quads": gen_quads, "concave_holes": gen_concave_holes}
 
 
