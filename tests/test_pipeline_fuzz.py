@@ -288,14 +288,18 @@ def test_fuzz_regression_grazing_sun_step_on_a_box_top_is_an_edge():
 
 
 @pytest.mark.xfail(strict=True, raises=(ValueError, AssertionError),
-                   reason="known gap (found 2026-12-21, the code before fails it too): a sun "
-                   "2.3e-10 off the boxes' walls; a camera fragment of the floor projects "
-                   "to a self-intersecting polygon, which the reference path refuses")
+                   reason="known gap (found 2026-12-21, the code before fails it too): two "
+                   "holes of the floor's camera fragment cross by a sliver of 1.4e-18 units² "
+                   "in exact coordinates; the reference path refuses the folded fragment")
 def test_fuzz_regression_grazing_sun_camera_fragment_self_intersects():
-    """Grazing family, seed 20261228, case 7194: the one failure in that run's 8,000 cases.
-    The floor's VISIBLE fragment has holes (the boxes' hidden regions) whose projected rings
-    cross at a vertex (image point (4.34, 3.57)); the clipper's invariants hold, and the
-    reference renderer raises instead of rendering a folded fragment."""
+    """Grazing family, seed 20261228, case 7194: the one failure in that run's 8,000 cases,
+    from the camera view, not the sun. A lifted box's bottom edge (z = 0.109) and a floor
+    box's top edge (z = 0.125) both run along y = -0.25, so the floor regions the two boxes
+    hide from the eye end on nearly coincident sight lines (slope -0.204 on the floor). The
+    snapped output keeps the two holes a grid unit apart; with their exact vertices they
+    cross at two points 0.013 apart, overlapping by 1.4e-18 units². The clipper's invariants
+    hold; the reference renderer raises instead of rendering a folded fragment (the JAX path
+    would count the sliver twice: an error of that area, not of a pixel)."""
     _regression_passes("grazing-camera-fragment-self-intersects")
 
 
