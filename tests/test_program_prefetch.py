@@ -66,12 +66,11 @@ def test_a_command_run_again_reads_its_executable_ahead(store, data_dir):
     _as_new_process()
     assert hint.stat().st_mtime_ns == mtime  # the same executables: the hint is not rewritten
 
-    # another command line has a hint of its own (none yet): nothing read ahead
-    assert program_store.prefetch("render two-lights at 20") == 0
-    # a guess the store never asks for is dropped: another scene's render reads its own file
-    other = _image(scene.with_size(20))
-    assert delta("executable_prefetched") == 1 and delta("executable_saved") == 2
-    assert other.shape == (20, 20, 3)
+    # another command line has a hint of its own (none yet): nothing read ahead, the store
+    # reads the file itself
+    assert program_store.prefetch("render two-lights, another -o") == 0
+    np.testing.assert_array_equal(_image(scene), first)
+    assert delta("executable_prefetched") == 1 and delta("executable_loaded") == 2
 
 
 def test_a_wrong_hint_costs_nothing_but_the_read(store, data_dir):
