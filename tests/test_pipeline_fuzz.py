@@ -299,7 +299,12 @@ def test_fuzz_regression_grazing_sun_camera_fragment_self_intersects():
     snapped output keeps the two holes a grid unit apart; with their exact vertices they
     cross at two points 0.013 apart, overlapping by 1.4e-18 units². The clipper's invariants
     hold; the reference renderer raises instead of rendering a folded fragment (the JAX path
-    would count the sliver twice: an error of that area, not of a pixel)."""
+    would count the sliver twice: an error of that area, not of a pixel). Two forms need
+    fixing: in the floor's LIT fragment two holes cross (their union, spliced at the two
+    lines' ends, is valid: tried); in its camera-and-light fragment one hole ring crosses
+    itself, so that the grid-unit channel which joined a small lit and visible island
+    (x in [0, 0.089], y in [-0.268, -0.141]) to the rest closes in exact coordinates: the
+    island must become a part of its own."""
     _regression_passes("grazing-camera-fragment-self-intersects")
 
 
