@@ -287,24 +287,19 @@ def test_fuzz_regression_grazing_sun_step_on_a_box_top_is_an_edge():
     assert shortest_ring_edge(absolute) < 1e-10 * scene.diagonal
 
 
-@pytest.mark.xfail(strict=True, raises=(ValueError, AssertionError),
-                   reason="known gap (found 2026-12-21, the code before fails it too): two "
-                   "holes of the floor's camera fragment cross by a sliver of 1.4e-18 units² "
-                   "in exact coordinates; the reference path refuses the folded fragment")
 def test_fuzz_regression_grazing_sun_camera_fragment_self_intersects():
-    """Grazing family, seed 20261228, case 7194: the one failure in that run's 8,000 cases,
-    from the camera view, not the sun. A lifted box's bottom edge (z = 0.109) and a floor
-    box's top edge (z = 0.125) both run along y = -0.25, so the floor regions the two boxes
-    hide from the eye end on nearly coincident sight lines (slope -0.204 on the floor). The
-    snapped output keeps the two holes a grid unit apart; with their exact vertices they
-    cross at two points 0.013 apart, overlapping by 1.4e-18 units². The clipper's invariants
-    hold; the reference renderer raises instead of rendering a folded fragment (the JAX path
-    would count the sliver twice: an error of that area, not of a pixel). Two forms need
-    fixing: in the floor's LIT fragment two holes cross (their union, spliced at the two
-    lines' ends, is valid: tried); in its camera-and-light fragment one hole ring crosses
-    itself, so that the grid-unit channel which joined a small lit and visible island
-    (x in [0, 0.089], y in [-0.268, -0.141]) to the rest closes in exact coordinates: the
-    island must become a part of its own."""
+    """Grazing family, seed 20261228, case 7194: the one failure in that run's 8,000 cases
+    (the code before fails it too), from the camera view, not the sun. A lifted box's bottom
+    edge (z = 0.109) and a floor box's top edge (z = 0.125) both run along y = -0.25, so the
+    floor regions the two boxes hide from the eye end on nearly coincident sight lines (slope
+    -0.204 on the floor). The snapped output keeps them a grid unit apart; with the exact
+    vertices they cross, in two forms: in the floor's LIT fragment two holes overlap by 1.4e-18
+    units² (now joined into one, ``labels._splice_overlap``); in its camera-and-light fragment
+    one hole ring crosses itself, closing the grid-unit channel that joined a small lit and
+    visible island (x in [0, 0.089], y in [-0.268, -0.141]) to the rest (now split there: the
+    island is a part of its own, ``labels._split_self_overlap``). The reference renderer had
+    refused the folded fragments; now every projected fragment is valid and the whole case
+    passes (invariants, 400 oracle points, the reference, JAX to 1e-9)."""
     _regression_passes("grazing-camera-fragment-self-intersects")
 
 

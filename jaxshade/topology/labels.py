@@ -229,8 +229,13 @@ def _label_job(job: LabelJob, abc: list, P: np.ndarray, length: np.ndarray,
             continue
         if not dropped[pi]:
             out[pi].append(ring)
-    return [[_canonical(r, specs) for r in _merge_touching_rings(p, abc, g)]
-            for p, d in zip(out, dropped, strict=True) if p and not d]
+    parts = []
+    for p, d in zip(out, dropped, strict=True):
+        if p and not d:
+            islands: list[list[RingVertex]] = []
+            parts.append([_canonical(r, specs) for r in _merge_touching_rings(p, abc, g, islands)])
+            parts += [[_canonical(r, specs)] for r in islands]
+    return parts
 
 
 def _canonical(ring: list[RingVertex], specs: list[LineSpec]) -> list[LabelledVertex]:
@@ -256,7 +261,8 @@ def _junction(abc, p: int, q: int, points: tuple[RingVertex, ...], g: float) -> 
     return Junction(Meeting.CORNER, RingVertex((p, q), pos, _sin(abc, p, q)))
 
 
-def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float):
+def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float,
+                          islands: list | None = None):
     """Join two rings of one part that share an edge (reversed) in exact coordinates.
 
     Where an occluder pierces the receiver, its shadow (on one side of the piercing line) and
@@ -266,6 +272,15 @@ def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float):
     union of the two is one ring: traverse the first up to the shared edge, the second from
     it, and make each end of the shared edge one vertex on the lines before and after it.
     """
+    if islands is not None:  # holes that cross themselves in exact coordinates (rare)
+        for a in range(len(rings) - 1, 0, -1):
+            split = _split_self_overlap(rings[a], abc, g)
+            if split is not None:
+                rings[a], island, second = split
+                if island is not None:
+                    islands.append(island)
+                if second is not None:
+                    rings.append(second)
     changed = True
     while changed and len(rings) > 1:
         changed = False
@@ -273,6 +288,8 @@ def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float):
         for a in range(len(rings)):
             for b in range(a + 1, len(rings)):
                 merged = _splice(rings[a], rings[b], xs[a], xs[b], abc, g)
+                if merged is None and a > 0:  # two holes (ring 0 is the outer ring)
+                    merged = _splice_overlap(rings[a], rings[b], xs[a], xs[b], abc, g)
                 if merged is not None:
                     rings[a] = _collapse_concurrent(merged, abc, g)
                     del rings[b]
@@ -281,6 +298,133 @@ def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float):
             if changed:
                 break
     return rings
+
+
+def _overlapping_edges(xa, xb, la, lb, g):
+    """(i, j) pairs of an edge xa[i] -> xa[i+1] (on line la[i]) and an edge xb[j] -> xb[j+1]
+    (on lb[j]) that lie on nearly one line, antiparallel (each edge's ends within ``g`` of
+    the other's line) and overlap by more than ``g`` along it."""
+    xa1, xb1 = np.roll(xa, -1, axis=0), np.roll(xb, -1, axis=0)
+
+    def dist(pts, lines):  # |a x + b y - c| of every point (n, 2) to every line (m, 3): (m, n)
+        return np.abs(lines[:, :1] * pts[None, :, 0] + lines[:, 1:2] * pts[None, :, 1]
+                      - lines[:, 2:])  # fmt: skip
+
+    near = ((dist(xb, la) < g) & (dist(xb1, la) < g)
+            & (dist(xa, lb).T < g) & (dist(xa1, lb).T < g))  # (na, nb)
+    out = []
+    for i, j in np.argwhere(near).tolist():
+        da, db = xa1[i] - xa[i], xb1[j] - xb[j]
+        len_a = float(np.hypot(*da))
+        if len_a < g or float(np.dot(da, db)) >= 0.0:
+            continue
+        u = da / len_a
+        t0, t1 = float(np.dot(xb[j] - xa[i], u)), float(np.dot(xb1[j] - xa[i], u))
+        if min(len_a, max(t0, t1)) - max(0.0, min(t0, t1)) > g:
+            out.append((i, j))
+    return out
+
+
+def _edge_lines(ring, abc) -> np.ndarray:
+    return np.array([abc[v.lines[1]] for v in ring], dtype=np.float64)
+
+
+def _cross_ends(ra, i, rb, j, abc, g):
+    """The two vertices that end the stretch where edge i of ``ra`` and edge j of ``rb`` lie
+    on nearly one line: (at rb[j+1]: ra's edge line and rb[j+1]'s next line; at ra[i+1]: rb's
+    edge line and ra[i+1]'s next line), or None when either is no corner."""
+    nb, na = len(rb), len(ra)
+    at_b = _junction(abc, ra[i].lines[1], rb[(j + 1) % nb].lines[1], (rb[(j + 1) % nb],), g)
+    at_a = _junction(abc, rb[j].lines[1], ra[(i + 1) % na].lines[1], (ra[(i + 1) % na],), g)
+    if at_b.meeting is not Meeting.CORNER or at_a.meeting is not Meeting.CORNER:
+        return None
+    return at_b.vertex, at_a.vertex
+
+
+def _simple(ring, abc) -> bool:
+    import shapely
+
+    return len(ring) >= 3 and shapely.LinearRing([_meet(abc, *v.lines) for v in ring]).is_simple
+
+
+def _splice_overlap(ra, rb, xa, xb, abc, g):
+    """Two holes that cross in exact coordinates along a stretch where an edge of each lies
+    on nearly one line, antiparallel (:func:`_overlapping_edges`), joined into one; else None.
+
+    Two occluders whose edges the eye sees along nearly one sight line (a lifted box's bottom
+    edge and a floor box's top edge at the same y) hide floor regions that end on nearly
+    coincident lines: the snapped holes are a grid unit apart, but with their exact vertices
+    they can cross, overlapping by a sliver (1e-18 units²), which is no valid polygon. Their
+    union: ra up to ra[i], a vertex where rb[j+1]'s next line leaves ra's line, rb from
+    rb[j+2] up to rb[j], a vertex where ra[i+1]'s next line leaves rb's line. Only holes whose
+    exact rings cross are joined (holes a sliver apart are a valid polygon), into a simple
+    ring."""
+    lo, hi = np.maximum(xa.min(0), xb.min(0)), np.minimum(xa.max(0), xb.max(0))
+    if np.any(lo > hi + g):
+        return None
+    pairs = _overlapping_edges(xa, xb, _edge_lines(ra, abc), _edge_lines(rb, abc), g)
+    if not pairs:
+        return None
+    import shapely  # a rare case: only where an edge pair lies on nearly one line
+
+    if not shapely.LinearRing(xa).intersects(shapely.LinearRing(xb)):
+        return None
+    na, nb = len(ra), len(rb)
+    for i, j in pairs:
+        ends = _cross_ends(ra, i, rb, j, abc, g)
+        if ends is None:
+            continue
+        ring = ([ra[(i + 1 + k) % na] for k in range(1, na)] + [ends[0]]
+                + [rb[(j + 1 + k) % nb] for k in range(1, nb)] + [ends[1]])  # fmt: skip
+        if _simple(ring, abc):
+            return ring
+    return None
+
+
+def _split_self_overlap(ring, abc, g):
+    """A hole ring that crosses itself in exact coordinates along a stretch where two of its
+    edges lie on nearly one line, antiparallel: (the hole, an island or None, a second hole);
+    else None.
+
+    The snapped ring ran along both edges a grid unit apart, through a channel that joined
+    the loop between them to the rest; in exact coordinates the channel closes. The ring
+    splits there into two rings, each closed by a vertex where a nearly coincident edge's
+    line meets the line after the other's end: the one of the hole's orientation stays a
+    hole, the other, of the opposite orientation, is an island (a region inside the hole that
+    belongs to the fragment: a part of its own) — or, of the hole's orientation too, a second
+    hole."""
+    import shapely
+
+    x = np.array([_meet(abc, *v.lines) for v in ring])
+    lines = _edge_lines(ring, abc)
+    pairs = [(i, j) for i, j in _overlapping_edges(x, x, lines, lines, g)
+             if i < j and (j - i) % len(ring) not in (1, len(ring) - 1)]  # fmt: skip
+    if not pairs or shapely.LinearRing(x).is_simple:
+        return None
+    n = len(ring)
+    sign = -1.0  # holes are clockwise (polygon_parts_many)
+    for i, j in pairs:
+        ends = _cross_ends(ring, i, ring, j, abc, g)
+        if ends is None:
+            continue
+        one = [ring[(j + 1 + k) % n] for k in range(1, (i - j) % n)] + [ends[0]]  # j+2 .. i
+        two = [ring[(i + 1 + k) % n] for k in range(1, (j - i) % n)] + [ends[1]]  # i+2 .. j
+        if not (_simple(one, abc) and _simple(two, abc)):
+            continue
+        s1 = np.sign(_signed_area(np.array([_meet(abc, *v.lines) for v in one])))
+        s2 = np.sign(_signed_area(np.array([_meet(abc, *v.lines) for v in two])))
+        if s1 == sign and s2 == sign:
+            return one, None, two
+        if s1 == sign:
+            return one, two, None
+        if s2 == sign:
+            return two, one, None
+    return None
+
+
+def _signed_area(x: np.ndarray) -> float:
+    """The shoelace signed area of a ring (n, 2): positive counter-clockwise."""
+    return 0.5 * float(np.sum(x[:, 0] * np.roll(x[:, 1], -1) - np.roll(x[:, 0], -1) * x[:, 1]))
 
 
 def _splice(ra, rb, xa, xb, abc, g):
