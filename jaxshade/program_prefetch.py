@@ -25,8 +25,6 @@ while Python finalises) and the hint written.
 from __future__ import annotations
 
 import atexit
-import hashlib
-import os
 import re
 import threading
 from collections.abc import Callable
@@ -65,33 +63,18 @@ _STATE: dict[str, Any] = {"hint": None, "listed": [], "used": [], "ahead": None,
 _LOCK = threading.Lock()
 
 
-def hint_path(folder: Path, tag: str) -> Path:
-    """Where the hint of ``tag`` lives in the store's ``folder``: keyed by the tag, jaxshade's
-    source and the pinned libraries (another version needs other executables) and the XLA
-    settings from the environment (they name other files)."""
-    from .program_store import _source_hash, _versions
-
-    text = "\n".join([tag, _versions(), _source_hash(), os.environ.get("JAXSHADE_XLA", ""),
-                      os.environ.get("XLA_FLAGS", "")])  # fmt: skip
-    return folder / f"hint-{hashlib.sha256(text.encode()).hexdigest()[:40]}{SUFFIX_HINT}"
-
-
-def begin(tag: str, load: Callable[[Path], Any]) -> int:
-    """Start reading the executables the last process with ``tag`` used, with ``load(path)``
-    (the store's reader, returning the loaded executable), in a background thread; from now
-    on note the executables this process uses, for the next. The store must be on (its
-    folder set). Returns how many reads were started (0: no hint, or none of its files left).
-    Once per process: a second call changes nothing."""
-    from .program_store import _FOLDER
-
-    folder = _FOLDER[0]
+def begin(hint: Path, load: Callable[[Path], Any]) -> int:
+    """Start reading the executables that the file ``hint`` lists (beside it, in the store's
+    folder: the last process with the same command line used them), with ``load(path)`` (the
+    store's reader, returning the loaded executable), in a background thread; from now on note
+    the executables this process uses, for the next. Returns how many reads were started (0:
+    no hint, or none of its files left). Once per process: a second call changes nothing."""
     with _LOCK:
-        if folder is None or _STATE["hint"] is not None:
+        if _STATE["hint"] is not None:
             return 0
-        path = hint_path(folder, tag)
-        _STATE["hint"] = path
+        _STATE["hint"] = hint
         try:
-            listed = path.read_text(encoding="utf-8").split()
+            listed = hint.read_text(encoding="utf-8").split()
         except (OSError, UnicodeDecodeError):
             listed = []
         listed = [n for n in listed if _NAME.fullmatch(n)]
@@ -99,7 +82,7 @@ def begin(tag: str, load: Callable[[Path], Any]) -> int:
         if not _STATE["at_exit"]:
             atexit.register(_finish)
             _STATE["at_exit"] = True
-        there = [folder / n for n in listed if (folder / n).is_file()]
+        there = [hint.parent / n for n in listed if (hint.parent / n).is_file()]
         if there:
             _STATE["ahead"] = _Ahead(there, load)
         return len(there)

@@ -279,11 +279,26 @@ def read_executable(path: Path) -> Any:
     return serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
 
 
+def hint_path(tag: str) -> Path | None:
+    """Where the read-ahead's hint of ``tag`` (a command line) lives in the store's folder
+    (``None`` when the store is off): keyed by the tag, jaxshade's source and the pinned
+    libraries (another version needs other executables) and the XLA settings from the
+    environment (they name other files)."""
+    where = _FOLDER[0]
+    if where is None:
+        return None
+    text = "\n".join([tag, _versions(), _source_hash(), os.environ.get("JAXSHADE_XLA", ""),
+                      os.environ.get("XLA_FLAGS", "")])  # fmt: skip
+    key = hashlib.sha256(text.encode()).hexdigest()
+    return where / f"hint-{key[:40]}{program_prefetch.SUFFIX_HINT}"
+
+
 def prefetch(tag: str) -> int:
     """Read ahead, in a background thread, the executables that the last process with
     ``tag`` (a command line) used (:mod:`jaxshade.program_prefetch`); nothing when the store
     is off. Returns how many reads were started."""
-    return program_prefetch.begin(tag, read_executable)
+    hint = hint_path(tag)
+    return 0 if hint is None else program_prefetch.begin(hint, read_executable)
 
 
 def _load_executable(path: Path, lowered: Callable[[], Callable]) -> Callable | None:

@@ -81,7 +81,7 @@ def test_a_wrong_hint_costs_nothing_but_the_read(store, data_dir):
     first = _image(scene)
     _as_new_process()
     (binary,) = folder.glob("render-*" + program_store.SUFFIX_EXECUTABLE)
-    hint = pf.hint_path(folder, "render")
+    hint = program_store.hint_path("render")
     hint.write_text(f"../../etc/passwd\nnot-there.xlaexec\n{binary.name}\n")
     binary.write_bytes(b"not an executable")
     assert program_store.prefetch("render") == 1  # only the one file of the folder that exists

@@ -213,6 +213,12 @@ class Renderer:
         n_v = self.topology.vertex_planes.shape[0]
         return _vertices(self._arrays.planes, params)[:n_v]
 
+    def _host_vertices(self, params: RenderParams) -> np.ndarray:
+        """:meth:`vertices` as a float64 NumPy array (V, 3), sliced on the host: the slice of
+        a JAX array would compile a small program of its own in every process."""
+        n_v = self.topology.vertex_planes.shape[0]
+        return np.asarray(_vertices(self._arrays.planes, params), dtype=np.float64)[:n_v]
+
     def validity(self, params: RenderParams) -> Validity:
         """Cheap necessary conditions for this renderer to hold at ``params``, as traced
         values (:class:`~jaxshade._render.image.Validity`: per-layer slot need and overflow,
@@ -271,9 +277,7 @@ class Renderer:
         there, ``slot_margin`` head room): ``self`` when every layer still fits, else a new
         renderer of equal :attr:`signature` (its :meth:`split` key differs: one compilation for
         the new bucket). No clipper run: pair it with :meth:`refresh` / :meth:`holds`."""
-        # sliced on the host (the slice of a JAX array would compile a program of its own)
-        n_v = self.topology.vertex_planes.shape[0]
-        xyz = np.asarray(_vertices(self._arrays.planes, params), dtype=np.float64)[:n_v]
+        xyz = self._host_vertices(params)
         return self._fitting(xyz, params)
 
     def widened(self, params: RenderParams, factor: float = 2.0) -> Renderer:
@@ -322,9 +326,7 @@ class Renderer:
         topo = self._clip(params)
         if topo.signature() != self.signature:
             raise TopologyError("Renderer.check: the topology at these parameters differs")
-        # sliced on the host (the slice of a JAX array would compile a program of its own)
-        n_v = self.topology.vertex_planes.shape[0]
-        xyz = np.asarray(_vertices(self._arrays.planes, params), dtype=np.float64)[:n_v]
+        xyz = self._host_vertices(params)
         err = float(np.max(np.abs(xyz - topo.vertex_xyz), initial=0.0))
         tol = rtol * self.scene.diagonal
         if not err <= tol:

@@ -261,9 +261,10 @@ def _junction(abc, p: int, q: int, points: tuple[RingVertex, ...], g: float) -> 
     return Junction(Meeting.CORNER, RingVertex((p, q), pos, _sin(abc, p, q)))
 
 
-def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float,
-                          islands: list | None = None):
-    """Join two rings of one part that share an edge (reversed) in exact coordinates.
+def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float, islands: list):
+    """Join two rings of one part that share an edge (reversed) in exact coordinates; and
+    mend holes that cross in exact coordinates (:func:`_split_self_overlap`, whose islands
+    are appended to ``islands``: parts of their own; :func:`_splice_overlap`).
 
     Where an occluder pierces the receiver, its shadow (on one side of the piercing line) and
     the region it hides from the eye (on the other) both end on that line, between the same two
@@ -272,19 +273,18 @@ def _merge_touching_rings(rings: list[list[RingVertex]], abc, g: float,
     union of the two is one ring: traverse the first up to the shared edge, the second from
     it, and make each end of the shared edge one vertex on the lines before and after it.
     """
-    if islands is not None:  # holes that cross themselves in exact coordinates (rare)
-        for a in range(len(rings) - 1, 0, -1):
-            split = _split_self_overlap(rings[a], abc, g)
-            if split is not None:
-                rings[a], island, second = split
-                if island is not None:
-                    islands.append(island)
-                if second is not None:
-                    rings.append(second)
+    for a in range(len(rings) - 1, 0, -1):  # holes that cross themselves (rare)
+        split = _split_self_overlap(rings[a], abc, g)
+        if split is not None:
+            rings[a], island, second = split
+            if island is not None:
+                islands.append(island)
+            if second is not None:
+                rings.append(second)
     changed = True
     while changed and len(rings) > 1:
         changed = False
-        xs = [np.array([_meet(abc, *v.lines) for v in r]) for r in rings]
+        xs = [_exact(r, abc) for r in rings]
         for a in range(len(rings)):
             for b in range(a + 1, len(rings)):
                 merged = _splice(rings[a], rings[b], xs[a], xs[b], abc, g)
@@ -341,10 +341,13 @@ def _cross_ends(ra, i, rb, j, abc, g):
     return at_b.vertex, at_a.vertex
 
 
-def _simple(ring, abc) -> bool:
-    import shapely
+def _exact(ring: list[RingVertex], abc) -> np.ndarray:
+    """The exact positions (n, 2) of a ring's vertices: where their two lines meet."""
+    return np.array([_meet(abc, *v.lines) for v in ring])
 
-    return len(ring) >= 3 and shapely.LinearRing([_meet(abc, *v.lines) for v in ring]).is_simple
+
+def _simple(ring, abc) -> bool:
+    return len(ring) >= 3 and shapely.LinearRing(_exact(ring, abc)).is_simple
 
 
 def _splice_overlap(ra, rb, xa, xb, abc, g):
@@ -365,8 +368,6 @@ def _splice_overlap(ra, rb, xa, xb, abc, g):
     pairs = _overlapping_edges(xa, xb, _edge_lines(ra, abc), _edge_lines(rb, abc), g)
     if not pairs:
         return None
-    import shapely  # a rare case: only where an edge pair lies on nearly one line
-
     if not shapely.LinearRing(xa).intersects(shapely.LinearRing(xb)):
         return None
     na, nb = len(ra), len(rb)
@@ -393,16 +394,13 @@ def _split_self_overlap(ring, abc, g):
     hole, the other, of the opposite orientation, is an island (a region inside the hole that
     belongs to the fragment: a part of its own) — or, of the hole's orientation too, a second
     hole."""
-    import shapely
-
-    x = np.array([_meet(abc, *v.lines) for v in ring])
+    x = _exact(ring, abc)
     lines = _edge_lines(ring, abc)
     pairs = [(i, j) for i, j in _overlapping_edges(x, x, lines, lines, g)
              if i < j and (j - i) % len(ring) not in (1, len(ring) - 1)]  # fmt: skip
     if not pairs or shapely.LinearRing(x).is_simple:
         return None
     n = len(ring)
-    sign = -1.0  # holes are clockwise (polygon_parts_many)
     for i, j in pairs:
         ends = _cross_ends(ring, i, ring, j, abc, g)
         if ends is None:
@@ -411,20 +409,15 @@ def _split_self_overlap(ring, abc, g):
         two = [ring[(i + 1 + k) % n] for k in range(1, (j - i) % n)] + [ends[1]]  # i+2 .. j
         if not (_simple(one, abc) and _simple(two, abc)):
             continue
-        s1 = np.sign(_signed_area(np.array([_meet(abc, *v.lines) for v in one])))
-        s2 = np.sign(_signed_area(np.array([_meet(abc, *v.lines) for v in two])))
-        if s1 == sign and s2 == sign:
+        # holes are clockwise (polygon_parts_many); a counter-clockwise loop is an island
+        hole1, hole2 = (not shapely.is_ccw(shapely.LinearRing(_exact(r, abc))) for r in (one, two))
+        if hole1 and hole2:
             return one, None, two
-        if s1 == sign:
+        if hole1:
             return one, two, None
-        if s2 == sign:
+        if hole2:
             return two, one, None
     return None
-
-
-def _signed_area(x: np.ndarray) -> float:
-    """The shoelace signed area of a ring (n, 2): positive counter-clockwise."""
-    return 0.5 * float(np.sum(x[:, 0] * np.roll(x[:, 1], -1) - np.roll(x[:, 0], -1) * x[:, 1]))
 
 
 def _splice(ra, rb, xa, xb, abc, g):
