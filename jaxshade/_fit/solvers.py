@@ -417,28 +417,28 @@ def forms_jacobian(solver: object, y0: PyTree[Array]) -> bool:
 def with_dense_jacobian(residual: Callable[[PyTree[Array], Any], Array], y: PyTree[Array],
                         a: Any) -> Array:
     """``residual(y, a)``, whose derivative in ``y`` is its Jacobian J (R × n), formed with
-    one batched forward-mode pass where it is differentiated (``jax.jvp``, ``jax.linearize``).
+    one batched forward-mode pass (``jax.jacfwd``) at ``y``.
 
     Why: optimistix's LM linearises the residual and then applies the linear map twice per
     step (batched over the n unknowns to materialise J for QR, and once more for the trust
     region's predicted reduction), so the compiled step held two copies of the image's
     tangent program. With J formed here, the linear map is ``J @ t``: one copy, a smaller
     step to trace, lower and compile (the numbers: ``experiments/README.md``, "Time to first
-    answer"). Not differentiable in ``a`` (the data), which the solvers never need.
+    answer").
+
+    How: ``r + J @ (y - stop_gradient(y))`` with ``(J, r)`` formed at ``stop_gradient(y)``:
+    the value is ``r`` (the product is of J with exact zeros) and the derivative ``J``. The
+    pass itself then carries no tangent of the linearisation around it, so JAX's linearise
+    stages it once as plain code, where a ``custom_jvp`` rule holding the same pass was
+    partially evaluated equation by equation (measured: a cold ``fit-light``'s step traced,
+    lowered and compiled 1.0-2.5 s faster, 4 runs alternating). Consequences, none of which a
+    Gauss–Newton-family solver meets: evaluated without differentiation it still forms J,
+    and its second derivative in ``y`` is zero, not the residual's.
     """
     flat, unravel = jax.flatten_util.ravel_pytree(y)
-
-    @jax.custom_jvp
-    def r_of(f):
-        return residual(unravel(f), a)
-
-    @r_of.defjvp
-    def r_jvp(primals, tangents):
-        (f,), (t,) = primals, tangents
-        jac, r = jax.jacfwd(lambda x: (residual(unravel(x), a),) * 2, has_aux=True)(f)
-        return r, jnp.tensordot(jac, t, axes=1)
-
-    return r_of(flat)
+    at = jax.lax.stop_gradient(flat)
+    jac, r = jax.jacfwd(lambda x: (residual(unravel(x), a),) * 2, has_aux=True)(at)
+    return r + jac @ (flat - at)
 
 
 def run_solve(
