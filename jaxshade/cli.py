@@ -14,6 +14,8 @@ on stderr naming the file and the problem; 1 internal error, one line plus a hin
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import importlib
 import os
 import sys
@@ -88,8 +90,33 @@ def _say(prefix: str, message: str) -> None:
     print(f"{prefix}: {' '.join(str(message).split())}", file=sys.stderr)
 
 
+# Python's default first-generation threshold (700 allocations) makes a JAX verb collect
+# hundreds of times while it imports and traces (building JAX's trace objects allocates
+# millions), each full collection walking every imported object: 0.75 s of a cold
+# `fit-light` (5 full collections, 0.56 s of it; measured with gc.callbacks). 10,000 leaves
+# 0.2 s and no full collection, at the same peak memory (480 MB vs 494 MB).
+_GC_THRESHOLD = (10_000, 10, 10)
+
+
+@contextlib.contextmanager
+def _fewer_collections():
+    """The command's own garbage-collector thresholds, restored after it (``main`` also runs
+    in-process: in tests, in scripts)."""
+    before = gc.get_threshold()
+    gc.set_threshold(*_GC_THRESHOLD)
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (the console script exits with it)."""
+    with _fewer_collections():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     prog = "jaxshade"
     try:
         argv = _vector_values(sys.argv[1:] if argv is None else list(argv))
@@ -131,5 +158,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def console_main() -> int:
+    """The ``jaxshade`` console script (and ``python -m jaxshade.cli``): :func:`main`, then the
+    interpreter's exit is spared its garbage collections over the heap the verb leaves (JAX's
+    caches of traced programs: millions of objects). ``gc.freeze`` moves every object to the
+    permanent generation, which the collections at exit skip; they took 0.7-0.8 s of a cold
+    `fit-light` (teardown 0.88 s, 0.19 s after the freeze). Objects are still freed by
+    reference count, and files are closed by the verbs that open them; what the freeze skips
+    is only garbage in reference cycles, which the operating system takes back with the
+    process. Not in ``main``, which also runs in-process (tests, scripts) and returns."""
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

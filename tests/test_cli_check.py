@@ -137,6 +137,45 @@ def test_console_script(data_dir, bad_scenes_dir):
     assert "Traceback" not in bad.stderr
 
 
+def test_console_script_entry_is_console_main():
+    # The installed script calls console_main (the heap frozen before the interpreter's exit),
+    # not main: a stale install (`make venv` re-installs when pyproject.toml changes) or an
+    # entry point edited back would silently lose it.
+    text = _console_script().read_text()
+    assert "console_main" in text
+
+
+def test_console_main_freezes_the_heap_after_the_verb(monkeypatch):
+    calls = []
+    monkeypatch.setattr(cli, "main", lambda: calls.append("main") or 7)
+    monkeypatch.setattr(cli.gc, "freeze", lambda: calls.append("freeze"))
+    assert cli.console_main() == 7
+    assert calls == ["main", "freeze"]  # after the verb, never before: it still allocates
+
+
+def test_verb_runs_with_fewer_collections_and_restores_them(monkeypatch, capsys):
+    # Inside a verb the first-generation threshold is 10,000 (JAX's tracing allocates millions
+    # of objects); main also runs in-process, so the caller's thresholds come back, on an
+    # error exit too.
+    import jaxshade.commands.check as check
+
+    seen = []
+
+    def boom(*a, **k):
+        seen.append(cli.gc.get_threshold())
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(check, "load_scene", boom)
+    before = cli.gc.get_threshold()
+    cli.gc.set_threshold(700, 10, 10)
+    try:
+        rc, _, _ = _run(capsys, "check", "anything.json")
+        assert rc == 1 and seen == [cli._GC_THRESHOLD]
+        assert cli.gc.get_threshold() == (700, 10, 10)
+    finally:
+        cli.gc.set_threshold(*before)
+
+
 # -- what the command line imports, and the compilation cache -------------------------------
 
 ROOT = Path(__file__).resolve().parent.parent
