@@ -72,7 +72,7 @@ def _image(spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: Render
         return surf.albedo[poly] * params.ambient
 
     layer = vis.layer(vis.edges[0], vis.edge_frag[0])
-    cov = spec.coverage.layer_coverage(layer, xy)
+    cov = spec.coverage.layer_coverage(layer, _eye_xy(spec, arrays, params))
     fpoly = vis.frag_polygon[0]
     image, covered = cov.shade(lambda f, c, r: ambient(fpoly[f], c, r), dtype)
     overflow = cov.overflow
@@ -81,6 +81,23 @@ def _image(spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: Render
         image = image + lit.sum(axis=0)
         overflow = overflow | jnp.any(lit_overflow)
     return image + (1.0 - covered)[..., None] * params.background, overflow
+
+
+def _eye_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):
+    """The vertex positions (V, 2) that the eye's layer (VISIBLE) reads: :func:`image_xy`'s
+    values, with no derivative in the lights.
+
+    Why: that layer is the eye's hidden-surface removal, which no light enters: its
+    vertices lie on polygon, sight and near planes only (tested on every data scene:
+    ``tests/test_render_eye_layer.py``). Solved with the whole plane table, their positions
+    would still carry a derivative in the lights — zero, but JAX cannot know it — and a fit
+    of a light would trace, compile and run the tangent of this layer's whole coverage for
+    nothing. Solved again with the lights' derivative stopped, that tangent is known to be
+    zero and none is formed (the camera's and the motions' derivatives are kept).
+    Undifferentiated, the second solve is the first one's values, and XLA computes them
+    once."""
+    fixed = eqx.tree_at(lambda p: p.lights, params, jax.lax.stop_gradient(params.lights))
+    return image_xy(spec, arrays, fixed)
 
 
 def _light_images(spec, lit: LayerGroup, surf: Surface, params: RenderParams, xy):

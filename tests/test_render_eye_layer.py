@@ -1,0 +1,80 @@
+"""The eye's layer (VISIBLE) carries no derivative in the lights (``_render.image._eye_xy``).
+
+The render solves the eye's layer's vertex positions a second time with the lights'
+derivative stopped, so that a light fit forms no tangent of that layer's coverage. That is
+right only because no vertex of a real (non-padding) VISIBLE edge lies on a shadow plane:
+checked here on every data scene, then the mechanism itself (the linear map in the lights is
+empty, the camera's derivative is kept). That the image's light derivative is still the
+reference path's finite difference is ``tests/test_render.py``'s gradient tests.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxshade import Renderer
+from jaxshade._render.image import _eye_xy, image_xy
+from jaxshade.io import load_scene
+from jaxshade.topology.types import SHADOW
+
+jax.config.update("jax_enable_x64", True)
+
+SCENES = ("bump-plane", "bump-sphere", "cube-on-floor", "cyclic", "demo", "four-lights", "holes",
+          "interpenetrating", "three-lights", "two-lights",
+          pytest.param("site", marks=pytest.mark.slow))  # fmt: skip
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_no_visible_edge_ends_on_a_shadow_plane(data_dir, name):
+    r = Renderer(load_scene(data_dir / f"{name}.json").with_size(32))
+    planes, vis = r._arrays.planes, r._arrays.visible
+    on_shadow = np.any(np.asarray(planes.kind)[np.asarray(planes.vertex_planes)] == SHADOW,
+                       axis=1)  # fmt: skip
+    real = np.asarray(vis.edge_frag) >= 0  # padding edges name no fragment
+    ends = np.asarray(vis.edges)[real]
+    assert ends.size > 0
+    assert not on_shadow[ends].any()
+    if r._arrays.lit is not None:  # the check can fail: light layers do end on shadow planes
+        lit = np.asarray(r._arrays.lit.edges)[np.asarray(r._arrays.lit.edge_frag) >= 0]
+        assert on_shadow[lit].any()
+
+
+def _renderer(data_dir):
+    return Renderer(load_scene(data_dir / "two-lights.json").with_size(32))
+
+
+def test_eye_layer_has_no_tangent_in_the_lights(data_dir):
+    r = _renderer(data_dir)
+    p0 = r.params0
+
+    def eye(lights):
+        return _eye_xy(r._spec, r._arrays, eqx.tree_at(lambda p: p.lights, p0, lights))
+
+    def every(lights):
+        return image_xy(r._spec, r._arrays, eqx.tree_at(lambda p: p.lights, p0, lights))
+
+    np.testing.assert_array_equal(eye(p0.lights), every(p0.lights))  # the same values
+    _, lin_eye = jax.linearize(eye, p0.lights)
+    _, lin_all = jax.linearize(every, p0.lights)
+    # the linear map of the eye's positions is a constant zero: no equation reads the tangent
+    tangent_eqns = jax.make_jaxpr(lin_eye)(p0.lights).jaxpr.eqns
+    assert all(e.primitive.name == "broadcast_in_dim" for e in tangent_eqns), tangent_eqns
+    assert len(jax.make_jaxpr(lin_all)(p0.lights).jaxpr.eqns) > 10  # the plain solve has one
+
+
+def test_eye_layer_keeps_the_cameras_derivative(data_dir):
+    r = _renderer(data_dir)
+    p0 = r.params0
+
+    def at(f, eye):
+        return f(r._spec, r._arrays, eqx.tree_at(lambda p: p.camera.eye, p0, eye))
+
+    t = jnp.array([0.3, -0.2, 0.1])
+    _, d_eye = jax.jvp(lambda e: at(_eye_xy, e), (p0.camera.eye,), (t,))
+    _, d_all = jax.jvp(lambda e: at(image_xy, e), (p0.camera.eye,), (t,))
+    assert np.abs(np.asarray(d_eye)).max() > 0
+    np.testing.assert_array_equal(np.asarray(d_eye), np.asarray(d_all))
