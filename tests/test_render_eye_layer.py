@@ -1,11 +1,15 @@
-"""The eye's layer (VISIBLE) carries no derivative in the lights (``_render.image._eye_xy``).
+"""The eye's layer (VISIBLE) depends on no light: what the render and the fits build on it.
 
-The render solves the eye's layer's vertex positions a second time with the lights'
-derivative stopped, so that a light fit forms no tangent of that layer's coverage. That is
-right only because no vertex of a real (non-padding) VISIBLE edge lies on a shadow plane:
-checked here on every data scene, then the mechanism itself (the linear map in the lights is
-empty, the camera's derivative is kept). That the image's light derivative is still the
-reference path's finite difference is ``tests/test_render.py``'s gradient tests.
+1. The render solves that layer's vertex positions a second time with the lights' derivative
+   stopped (``_render.image._eye_xy``), so a differentiated render forms no tangent of its
+   coverage. That is right only because no vertex of a real (non-padding) VISIBLE edge lies
+   on a shadow plane: checked here on every data scene, then the mechanism itself (the
+   linear map in the lights is empty, the camera's derivative is kept). That the image's
+   light derivative is still the reference path's finite difference is
+   ``tests/test_render.py``'s gradient tests.
+2. A fit whose unknowns reach no input of that layer renders it once per solve
+   (``Renderer.split_over_eye``, ``_fit.refresh._reaches_eye``): the image so made equals
+   the whole render to rounding, and only light and bump-table selections take that path.
 """
 
 from __future__ import annotations
@@ -16,7 +20,17 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxshade import Renderer
+from jaxshade import (
+    Renderer,
+    select_ambient,
+    select_bump_table,
+    select_light_direction,
+    select_light_intensity,
+    select_light_position,
+)
+from jaxshade._fit.parameterisations import Identity
+from jaxshade._fit.refresh import _reaches_eye
+from jaxshade._fit.select import Selection
 from jaxshade._render.image import _eye_xy, image_xy
 from jaxshade.io import load_scene
 from jaxshade.topology.types import SHADOW
@@ -78,3 +92,45 @@ def test_eye_layer_keeps_the_cameras_derivative(data_dir):
     _, d_all = jax.jvp(lambda e: at(image_xy, e), (p0.camera.eye,), (t,))
     assert np.abs(np.asarray(d_eye)).max() > 0
     np.testing.assert_array_equal(np.asarray(d_eye), np.asarray(d_all))
+
+
+@pytest.mark.parametrize("name", ["two-lights", "bump-sphere", "holes"])
+def test_image_over_the_eye_layer_is_the_whole_render(data_dir, name):
+    r = Renderer(load_scene(data_dir / f"{name}.json").with_size(32))
+    _, dyn, eye_fn, apply_over, _ = r.split_over_eye()
+    _, dyn_full, apply_full, _ = r.split_flagged()
+    p0 = r.params0
+    eye, overflow = eye_fn(dyn, p0)
+    assert not bool(overflow)
+    whole = np.asarray(apply_full(dyn_full, p0))
+    # the same arithmetic in another program: XLA may fuse it otherwise (rounding, float64)
+    tight = {"rtol": 1e-14, "atol": 1e-15}
+    np.testing.assert_allclose(np.asarray(apply_over(dyn, eye, p0)), whole, **tight)
+    # at other light values, the eye's layer made at p0 still gives the whole render there
+    lt = p0.lights[0]
+    leaf = "position" if hasattr(lt, "position") else "direction"
+    moved = eqx.tree_at(lambda p: getattr(p.lights[0], leaf), p0,
+                        getattr(lt, leaf) * (1 + 1e-3))  # fmt: skip
+    np.testing.assert_allclose(np.asarray(apply_over(dyn, eye, moved)),
+                               np.asarray(apply_full(dyn_full, moved)), **tight)  # fmt: skip
+    assert not np.array_equal(np.asarray(apply_full(dyn_full, moved)), whole)
+
+
+def test_only_light_and_bump_selections_skip_the_eye_layer(data_dir):
+    r = Renderer(load_scene(data_dir / "bump-sphere.json").with_size(16))
+    p0 = r.params0
+    point = next(k for k, lt in enumerate(p0.lights) if hasattr(lt, "position"))
+    for sel in (select_light_position(point), select_light_intensity(point),
+                select_bump_table(0)):  # fmt: skip
+        assert not _reaches_eye(sel, p0), sel
+    assert _reaches_eye(select_ambient(), p0)
+    for fn in (lambda p: p.camera.eye, lambda p: p.background,
+               lambda p: (p.lights[point].position, p.camera.fov_y_deg),
+               lambda p: p.lights[point].position * 2.0):  # arithmetic: cannot tell
+        assert _reaches_eye(Selection("by hand", fn, Identity()), p0)
+
+
+def test_directional_light_selection_skips_the_eye_layer(data_dir):
+    r = Renderer(load_scene(data_dir / "two-lights.json").with_size(16))
+    k = next(k for k, lt in enumerate(r.params0.lights) if hasattr(lt, "direction"))
+    assert not _reaches_eye(select_light_direction(k), r.params0)

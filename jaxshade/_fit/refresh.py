@@ -171,6 +171,30 @@ def _residual_problem(pb: _Problem, loop: _Loop):
     """``(residual_fn, args, cache_key, overflow_fn)`` for one fixed-topology solve of
     ``loop.model`` (``overflow_fn`` is ``None`` unless the model has ``split_flagged``)."""
     model, unknowns = loop.model, pb.unknowns
+    over_eye = getattr(model, "split_over_eye", None)
+    if over_eye is not None and not _reaches_eye(pb.select, loop.params):
+        # The unknowns are light or bump-table values: the eye's layer is the same at every
+        # trial point, so it is rendered here, once per solve, and passed in as data; the
+        # compiled step renders only the lights' layers (a third smaller, and faster to run).
+        static_key, dynamic, eye_fn, apply, overflow = over_eye()
+        t0 = time.perf_counter()
+        eye, eye_overflow = eye_fn(dynamic, loop.params)
+        # its compile (or its read from the program store) is this fit's compile time too
+        loop.compile_seconds += time.perf_counter() - t0
+        if not bool(eye_overflow):
+
+            def residual_fn(z, args):
+                d, base, anc, dyn, eye = args
+                return d(apply(dyn, eye, unknowns.params(z, base, anc)))
+
+            def overflow_fn(z, args):
+                _, base, anc, dyn, _ = args
+                return overflow(dyn, unknowns.params(z, base, anc))
+
+            return residual_fn, (pb.data, loop.params, loop.anchor, dynamic, eye), (
+                static_key, "over-eye", pb.select, pb.parameterisation), overflow_fn
+        # else: the eye's layer outgrew its slots here already; the full path below flags
+        # it at its first step and re-buckets (the one place that handles it)
     flagged = getattr(model, "split_flagged", None)
     if flagged is not None:
         # As below, and the slot overflow comes back as a value (no host callback in the
@@ -207,6 +231,32 @@ def _residual_problem(pb: _Problem, loop: _Loop):
     # Same model object and selection => same computation: reuse its compiled steps.
     return residual_fn, (pb.data, loop.params, loop.anchor), (
         id(model), pb.select, pb.parameterisation), None
+
+
+class _Leaf:
+    """A stand-in for one leaf of a RenderParams (:func:`_reaches_eye`)."""
+
+    def __init__(self, index: int):
+        self.index = index
+
+
+def _reaches_eye(select: Callable[[RenderParams], PyTree[Array]], params: RenderParams) -> bool:
+    """Whether the arrays ``select`` picks include an input of the eye's layer (the camera,
+    an object motion, the ambient or the background term): ``select`` is called on a copy of
+    ``params`` whose leaves are stand-ins, as ``eqx.tree_at`` calls its ``where``. True also
+    when that cannot tell (``select`` computes instead of picking): the full render is then
+    always right."""
+    leaves, treedef = jtu.tree_flatten(params)
+    stand_ins = jtu.tree_unflatten(treedef, [_Leaf(i) for i in range(len(leaves))])
+    try:
+        picked = jtu.tree_leaves(select(stand_ins), is_leaf=lambda x: isinstance(x, _Leaf))
+    except Exception:  # noqa: BLE001 - a select that does arithmetic: cannot tell
+        return True
+    if not all(isinstance(x, _Leaf) for x in picked):
+        return True
+    eye = (stand_ins.camera, stand_ins.motions, stand_ins.ambient, stand_ins.background)
+    eye_ids = {x.index for x in jtu.tree_leaves(eye, is_leaf=lambda x: isinstance(x, _Leaf))}
+    return any(x.index in eye_ids for x in picked)
 
 
 MAX_WIDEN = 4  # re-buckets with doubled slot head room allowed per solve (16x at most)

@@ -4,8 +4,10 @@ One jitted function, :func:`render_image`, keyed by the static :class:`RenderSpe
 topology's arrays (:class:`RenderArrays`) and the shading constants (:class:`Surface`) are
 traced arguments, so a new topology of the same padded sizes reuses the compiled program.
 Layer 0 holds the VISIBLE fragments (ambient ρ·a, and the background where nothing is
-visible); layer k + 1 the VISLIT fragments of light k (its diffuse and specular term), all
-light layers in one ``lax.map`` body (compile time independent of the number of lights).
+visible: :func:`eye_image`); layer k + 1 the VISLIT fragments of light k (its diffuse and
+specular term), all light layers in one ``lax.map`` body (compile time independent of the
+number of lights: :func:`lit_image`). The image is their sum; a fit that moves no input of
+layer 0 computes it once per solve (:func:`render_eye_flagged`, :func:`render_over_eye`).
 """
 
 from __future__ import annotations
@@ -59,28 +61,72 @@ def render_image_flagged(
     return _image(spec, arrays, surf, params)
 
 
+@functools.partial(xla_jit, static_argnums=0)
+def render_eye_flagged(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
+) -> tuple[Float[Array, "H W 3"], Bool[Array, ""]]:
+    """(the eye's layer's image, its slot overflow): :func:`eye_image` as a program. A fit
+    whose unknowns are light or bump-table values computes it once per solve
+    (``_fit.refresh``), and its steps render only the lights (:func:`render_over_eye`)."""
+    return eye_image(spec, arrays, surf, params)
+
+
+@functools.partial(xla_jit, static_argnums=0)
+def render_over_eye(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams,
+    eye: Float[Array, "H W 3"],
+) -> Float[Array, "H W 3"]:
+    """``eye`` plus the lights' layers at ``params``: :func:`render_image`'s image (the same
+    arithmetic; equal to rounding, as XLA fuses the two programs apart) when ``eye`` is
+    :func:`eye_image`'s at parameters that agree with ``params`` on the camera, the object
+    motions, the ambient and the background. Jitted as the whole render is: inside a fit
+    step's trace it is one nested program, so its trace and its tangent are made once and
+    reused by the solver's init and step."""
+    lit, _ = lit_image(spec, arrays, surf, params)
+    return eye if lit is None else eye + lit
+
+
 def _image(spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams):
-    """(image, overflow of any layer): the body of both jitted functions."""
+    """(image, overflow of any layer): the body of both jitted functions, the eye's layer
+    plus the lights' (:func:`eye_image`, :func:`lit_image`)."""
     TRACE_COUNT[0] += 1  # a Python side effect: runs at trace time only
-    if params.motions:  # static: the objects move (planes in image_xy, shading data here)
-        surf = moved_surface(surf, params.motions)
-    xy = image_xy(spec, arrays, params)
-    dtype = xy.dtype
+    eye, overflow = eye_image(spec, arrays, surf, params)
+    lit, lit_overflow = lit_image(spec, arrays, surf, params)
+    return (eye, overflow) if lit is None else (eye + lit, overflow | lit_overflow)
+
+
+def _moved(surf: Surface, params: RenderParams) -> Surface:
+    # static: the objects move (planes in image_xy, shading data here)
+    return moved_surface(surf, params.motions) if params.motions else surf
+
+
+def eye_image(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
+) -> tuple[Float[Array, "H W 3"], Bool[Array, ""]]:
+    """(image (H, W, 3), overflow): layer 0 alone, the VISIBLE fragments' ambient ρ·a and
+    the background where nothing is visible. It reads the camera, the object motions, the
+    ambient and the background; no light and no bump table (its vertices:
+    :func:`_eye_xy`; its shading: albedo times ambient)."""
+    surf = _moved(surf, params)
+    xy = _eye_xy(spec, arrays, params)
     vis = arrays.visible
-
-    def ambient(poly, cols, rows):
-        return surf.albedo[poly] * params.ambient
-
-    layer = vis.layer(vis.edges[0], vis.edge_frag[0])
-    cov = spec.coverage.layer_coverage(layer, _eye_xy(spec, arrays, params))
+    cov = spec.coverage.layer_coverage(vis.layer(vis.edges[0], vis.edge_frag[0]), xy)
     fpoly = vis.frag_polygon[0]
-    image, covered = cov.shade(lambda f, c, r: ambient(fpoly[f], c, r), dtype)
-    overflow = cov.overflow
-    if arrays.lit is not None:
-        lit, lit_overflow = _light_images(spec, arrays.lit, surf, params, xy)
-        image = image + lit.sum(axis=0)
-        overflow = overflow | jnp.any(lit_overflow)
-    return image + (1.0 - covered)[..., None] * params.background, overflow
+    image, covered = cov.shade(lambda f, c, r: surf.albedo[fpoly[f]] * params.ambient,
+                               xy.dtype)  # fmt: skip
+    return image + (1.0 - covered)[..., None] * params.background, cov.overflow
+
+
+def lit_image(
+    spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
+) -> tuple[Float[Array, "H W 3"] | None, Bool[Array, ""]]:
+    """(image (H, W, 3), overflow of any light's layer): the light layers' diffuse and
+    specular terms summed; ``(None, False)`` for a scene without lights."""
+    if arrays.lit is None:
+        return None, jnp.asarray(False)
+    xy = image_xy(spec, arrays, params)
+    lit, overflow = _light_images(spec, arrays.lit, _moved(surf, params), params, xy)
+    return lit.sum(axis=0), jnp.any(overflow)
 
 
 def _eye_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):

@@ -36,8 +36,10 @@ from ..topology.types import Topology
 from ..xla_options import jit as xla_jit
 from .image import (
     Validity,
+    render_eye_flagged,
     render_image,
     render_image_flagged,
+    render_over_eye,
     slot_overflow,
     validity,
     vertices,
@@ -203,6 +205,20 @@ class Renderer:
         return (quiet, (self._arrays, self._surface), functools.partial(_apply, quiet),
                 functools.partial(_overflow, quiet))  # fmt: skip
 
+    def split_over_eye(self):
+        """(static key, dynamic arrays, eye, apply, overflow): :meth:`split_flagged` for a
+        fit whose unknowns reach no input of the eye's layer (the camera, object motions,
+        ambient, background: a light or bump-table fit). ``eye(arrays, params)`` computes
+        that layer's image once, eagerly (from the program store when it is on), as
+        ``(image, overflow)``; ``apply(arrays, eye_image, params)`` (traced) adds the lights'
+        layers to it, the image of ``apply`` of :meth:`split_flagged` to rounding. The fit's
+        compiled step then holds, and runs, no coverage of the eye's layer (on the
+        cube-on-floor image and its Jacobian: 8,313 HLO instructions instead of 12,012)."""
+        quiet = dataclasses.replace(self._spec, coverage=self.coverage.quiet())
+        return (quiet, (self._arrays, self._surface), functools.partial(_eye, quiet),
+                functools.partial(_apply_over_eye, quiet),
+                functools.partial(_overflow, quiet))  # fmt: skip
+
     @property
     def image_shape(self) -> tuple[int, int, int]:
         """(height, width, 3): the shape of every image this renderer makes (no tracing)."""
@@ -349,6 +365,19 @@ def clip_at(scene: Scene, params: RenderParams, *, camera: bool = True) -> Topol
 def _apply(spec, dynamic, params: RenderParams):
     arrays, surf = dynamic
     return render_image(spec, arrays, surf, params)
+
+
+def _eye(spec, dynamic, params: RenderParams):
+    arrays, surf = dynamic
+    dyn = (arrays, surf, params)
+    call = program_store.stored("render-eye", functools.partial(render_eye_flagged, spec), spec,
+                                dyn)  # fmt: skip
+    return render_eye_flagged(spec, *dyn) if call is None else call(*dyn)
+
+
+def _apply_over_eye(spec, dynamic, eye, params: RenderParams):
+    arrays, surf = dynamic
+    return render_over_eye(spec, arrays, surf, params, eye)
 
 
 def _overflow(spec, dynamic, params: RenderParams):
