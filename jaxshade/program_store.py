@@ -77,7 +77,12 @@ SUFFIX_EXECUTABLE = ".xlaexec"
 STATS: Counter = Counter()
 _FOLDER: list[Path | None] = [None]
 _MEMO: dict[str, Callable] = {}
+# _LOCK guards the two dicts; each key's own lock is held while its program is read or made,
+# so one thread's compile never waits on another's of a different program (a fit compiles
+# the eye's layer in a thread while it traces its solver: ``_fit.refresh``), and two threads
+# asking for one program make it once.
 _LOCK = threading.Lock()
+_KEY_LOCKS: dict[str, threading.Lock] = {}
 
 
 def use_folder(folder: str | os.PathLike | None) -> Path | None:
@@ -109,7 +114,8 @@ def write_note(path: Path) -> None:
 
 def clear_memo() -> None:
     """Forget the programs this process has loaded (the files stay)."""
-    _MEMO.clear()
+    with _LOCK:
+        _MEMO.clear()
 
 
 @functools.cache
@@ -222,6 +228,11 @@ def stored(
         hit = _MEMO.get(key)
         if hit is not None:
             return hit
+        lock = _KEY_LOCKS.setdefault(key, threading.Lock())
+    with lock:
+        hit = _MEMO.get(key)  # made by another thread while this one waited
+        if hit is not None:
+            return hit
         path = where / f"{name}-{key[:40]}{SUFFIX}"
         binary = where / f"{name}-{executable_key(key)[:40]}{SUFFIX_EXECUTABLE}"
         example = jax.tree_util.tree_leaves(tuple(args))
@@ -236,7 +247,8 @@ def stored(
         if call is None:
             call = lowered(binary)
         if call is not None:
-            _MEMO[key] = call
+            with _LOCK:
+                _MEMO[key] = call
         return call
 
 

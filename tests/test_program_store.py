@@ -384,3 +384,46 @@ def test_a_broken_executable_falls_back_to_the_lowered_program(tmp_path, data_di
     assert third == first == second and saved == 0 and loaded == 1
     if broken:  # (this XLA: always) the broken file is gone; the lowered program ran
         assert not binary.exists()
+
+
+def test_programs_of_different_keys_are_made_concurrently_and_one_key_once(store):
+    """A fit makes the eye layer's program in a thread while it makes its solver's: a thread
+    making one program must not hold up another thread's different one (each key has its
+    own lock), and two threads asking for one program make it once."""
+    import threading
+
+    folder, delta = store
+    tracing = threading.Event()
+    release = threading.Event()
+
+    def slow(s, a):
+        tracing.set()
+        assert release.wait(60), "the other program was held up behind this one"
+        return (s * a,)
+
+    x = jnp.arange(3.0)
+    out = {}
+    t = threading.Thread(target=lambda: out.setdefault(
+        "slow", program_store.stored("slow", slow, "slow-v1", (jnp.asarray(2.0), x))))
+    t.start()
+    assert tracing.wait(60)
+    fast = program_store.stored("scale", _scale, "scale-v1", (jnp.asarray(3.0), x))
+    np.testing.assert_array_equal(fast(jnp.asarray(3.0), x)[0], 3.0 * np.arange(3.0))
+    release.set()
+    t.join(60)
+    np.testing.assert_array_equal(out["slow"](jnp.asarray(2.0), x)[0], 2.0 * np.arange(3.0))
+    assert delta("exported") == 2
+
+    # one key from two threads at once: one export, one callable
+    program_store.clear_memo()
+    for f in folder.glob("*"):
+        f.unlink()
+    calls = []
+    both = [threading.Thread(target=lambda: calls.append(program_store.stored(
+        "scale", _scale, "scale-v1", (jnp.asarray(3.0), x)))) for _ in range(2)]
+    for b in both:
+        b.start()
+    for b in both:
+        b.join(60)
+    assert len(calls) == 2 and calls[0] is calls[1]
+    assert delta("exported") == 3

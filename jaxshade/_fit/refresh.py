@@ -29,6 +29,7 @@ from .residuals import ResidualData, residual_data
 from .solvers import (
     COMPILED_STEPS,
     CompiledSteps,
+    PendingArray,
     default_solver,
     is_least_squares_solver,
     run_solve,
@@ -177,24 +178,24 @@ def _residual_problem(pb: _Problem, loop: _Loop):
         # trial point, so it is rendered here, once per solve, and passed in as data; the
         # compiled step renders only the lights' layers (a third smaller, and faster to run).
         static_key, dynamic, eye_fn, apply, overflow = over_eye()
-        t0 = time.perf_counter()
-        eye, eye_overflow = eye_fn(dynamic, loop.params)
-        # its compile (or its read from the program store) is this fit's compile time too
-        loop.compile_seconds += time.perf_counter() - t0
-        if not bool(eye_overflow):
+        params = loop.params
+        # In a thread: its compile (when its program is not stored yet) overlaps the trace
+        # and compile of the solver's init on the other core. Its slot overflow needs no
+        # look: the step's overflow flag covers every layer, the eye's too, at the first
+        # step already (y_eval is the start), and the solve then re-buckets.
+        eye = PendingArray(lambda: eye_fn(dynamic, params)[0], model.image_shape,
+                           model.image_dtype)  # fmt: skip
 
-            def residual_fn(z, args):
-                d, base, anc, dyn, eye = args
-                return d(apply(dyn, eye, unknowns.params(z, base, anc)))
+        def residual_fn(z, args):
+            d, base, anc, dyn, eye = args
+            return d(apply(dyn, eye, unknowns.params(z, base, anc)))
 
-            def overflow_fn(z, args):
-                _, base, anc, dyn, _ = args
-                return overflow(dyn, unknowns.params(z, base, anc))
+        def overflow_fn(z, args):
+            _, base, anc, dyn, _ = args
+            return overflow(dyn, unknowns.params(z, base, anc))
 
-            return residual_fn, (pb.data, loop.params, loop.anchor, dynamic, eye), (
-                static_key, "over-eye", pb.select, pb.parameterisation), overflow_fn
-        # else: the eye's layer outgrew its slots here already; the full path below flags
-        # it at its first step and re-buckets (the one place that handles it)
+        return residual_fn, (pb.data, params, loop.anchor, dynamic, eye), (
+            static_key, "over-eye", pb.select, pb.parameterisation), overflow_fn
     flagged = getattr(model, "split_flagged", None)
     if flagged is not None:
         # As below, and the slot overflow comes back as a value (no host callback in the

@@ -16,6 +16,8 @@ inverse Hessian (128 MiB for a 64 × 64 table), so it is for tens, not thousands
 
 from __future__ import annotations
 
+import contextvars
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
@@ -441,6 +443,47 @@ def with_dense_jacobian(residual: Callable[[PyTree[Array], Any], Array], y: PyTr
     return r + jac @ (flat - at)
 
 
+class PendingArray(jax.ShapeDtypeStruct):
+    """An array of ``args`` still being computed by ``fn()`` in a thread: its shape and
+    dtype, which are all that tracing, lowering and compiling a solver need, and
+    :meth:`result`, its value (the thread joined; its exception raised here).
+
+    :func:`run_solve` takes the value only when the solver's init first runs, so the thread's
+    work overlaps the solver's own compile (a fit computes the eye's layer so:
+    ``_fit.refresh``). ``fn`` runs in a copy of the caller's context (the XLA setting a
+    :func:`jaxshade.xla_options.preferring` chose holds there too)."""
+
+    def __init__(self, fn: Callable[[], Array], shape, dtype):
+        super().__init__(shape, dtype)
+        self._out: list = []
+        ctx = contextvars.copy_context()
+
+        def work():
+            try:
+                self._out.append((True, ctx.run(fn)))
+            except BaseException as e:  # noqa: BLE001 - raised in the caller by result()
+                self._out.append((False, e))
+
+        self._thread = threading.Thread(target=work, name="jaxshade-pending", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Array:
+        self._thread.join()
+        ok, value = self._out[0]
+        if not ok:
+            raise value
+        if (jnp.shape(value), jnp.result_type(value)) != (self.shape, self.dtype):
+            # the solver was compiled for the announced type: a mismatch is a bug upstream
+            raise TypeError(f"PendingArray: announced {self.dtype}{list(self.shape)}, got "
+                            f"{jnp.result_type(value)}{list(jnp.shape(value))}")
+        return value
+
+
+def _resolved(args: Any) -> Any:
+    """``args`` with each :class:`PendingArray` replaced by its value."""
+    return jtu.tree_map(lambda x: x.result() if isinstance(x, PendingArray) else x, args)
+
+
 def run_solve(
     residual_fn: Callable[[PyTree[Array], Any], Array],
     solver: optx.AbstractLeastSquaresSolver | optx.AbstractMinimiser,
@@ -458,7 +501,8 @@ def run_solve(
     """Minimise ``0.5 * sum(residual_fn(y, args)**2)`` from ``y0`` with ``solver``.
 
     ``residual_fn`` and everything it closes over are baked into the compiled steps (so a
-    model need not be a pytree); ``args`` (arrays only) are passed at run time.
+    model need not be a pytree); ``args`` (arrays only, or :class:`PendingArray`) are passed
+    at run time.
     ``on_step(step, loss, y)`` is called after every step (``step`` counts from 1).
     ``cache_key``: when given, it must identify ``residual_fn``'s computation (given the
     structure of ``y0`` and ``args``); compiled steps are then reused across calls.
@@ -505,6 +549,7 @@ def run_solve(
             cache.solves.put(key, compiled, keep_alive)
     to_model = bridge.to_model
 
+    args = _resolved(args)  # only now: a pending value was computed while the init compiled
     leaves, terminate, result = compiled.init(y0, args)
     y, losses, n = y0, [], 0
     while not bool(terminate) and bool(result == optx.RESULTS.successful) and n < max_steps:

@@ -224,6 +224,11 @@ class Renderer:
         """(height, width, 3): the shape of every image this renderer makes (no tracing)."""
         return (self._spec.height, self._spec.width, 3)
 
+    @property
+    def image_dtype(self) -> np.dtype:
+        """The dtype of every image this renderer makes at its own parameters' dtype."""
+        return self.dtype
+
     def vertices(self, params: RenderParams) -> Float[Array, "V 3"]:
         """World positions of the topology's vertices at ``params`` (JAX, differentiable)."""
         n_v = self.topology.vertex_planes.shape[0]
