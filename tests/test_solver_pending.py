@@ -81,3 +81,22 @@ def test_thread_error_is_raised_in_the_caller():
 def test_value_of_another_type_than_announced_is_refused():
     with pytest.raises(TypeError, match="announced float32"):
         _solve(PendingArray(lambda: DATA, DATA.shape, jnp.float32))
+
+
+def test_failed_compile_waits_for_the_pending_thread(monkeypatch):
+    import time
+
+    done = []
+
+    def slow():
+        time.sleep(0.2)
+        done.append(True)
+        return DATA
+
+    def broken(self, *a, **k):
+        raise RuntimeError("trace failed")
+
+    monkeypatch.setattr(solvers._Compiled, "__init__", broken)
+    with pytest.raises(RuntimeError, match="trace failed"):
+        _solve(PendingArray(slow, DATA.shape, DATA.dtype))
+    assert done == [True]  # joined before the error left the solve

@@ -467,8 +467,12 @@ class PendingArray(jax.ShapeDtypeStruct):
         self._thread = threading.Thread(target=work, name="jaxshade-pending", daemon=True)
         self._thread.start()
 
-    def result(self) -> Array:
+    def wait(self) -> None:
+        """Wait for the thread, its outcome unread."""
         self._thread.join()
+
+    def result(self) -> Array:
+        self.wait()
         ok, value = self._out[0]
         if not ok:
             raise value
@@ -477,6 +481,13 @@ class PendingArray(jax.ShapeDtypeStruct):
             raise TypeError(f"PendingArray: announced {self.dtype}{list(self.shape)}, got "
                             f"{jnp.result_type(value)}{list(jnp.shape(value))}")
         return value
+
+
+def _join_pending(args: Any) -> None:
+    """Wait for the threads of ``args``' pending values, their outcome unread."""
+    for x in jtu.tree_leaves(args):
+        if isinstance(x, PendingArray):
+            x.wait()
 
 
 def _resolved(args: Any) -> Any:
@@ -543,8 +554,12 @@ def run_solve(
     if compiled is None:
         # the in-process key describes the computation across processes too (it is
         # hashable, so it holds no arrays; program_store refuses what it cannot pin)
-        compiled = _Compiled(fn, solver_residual, solver, y0, args, options, solver_overflow,
-                             store_key=key)  # fmt: skip
+        try:
+            compiled = _Compiled(fn, solver_residual, solver, y0, args, options,
+                                 solver_overflow, store_key=key)  # fmt: skip
+        except BaseException:
+            _join_pending(args)  # no thread of a pending value outlives the solve that failed
+            raise
         if key is not None:
             cache.solves.put(key, compiled, keep_alive)
     to_model = bridge.to_model
