@@ -122,15 +122,15 @@ def test_only_light_and_bump_selections_skip_the_eye_layer(data_dir):
     point = next(k for k, lt in enumerate(p0.lights) if hasattr(lt, "position"))
     for sel in (select_light_position(point), select_light_intensity(point),
                 select_bump_table(0)):  # fmt: skip
-        assert not _reaches_eye(sel, p0), sel
-    assert _reaches_eye(select_ambient(), p0)
+        assert not _reaches_eye(sel, p0, Renderer.eye_inputs), sel
+    assert _reaches_eye(select_ambient(), p0, Renderer.eye_inputs)
     for fn in (lambda p: p.camera.eye, lambda p: p.background,
                lambda p: (p.lights[point].position, p.camera.fov_y_deg),
                lambda p: p.lights[point].position * 2.0):  # arithmetic: cannot tell
-        assert _reaches_eye(Selection("by hand", fn, Identity()), p0)
+        assert _reaches_eye(Selection("by hand", fn, Identity()), p0, Renderer.eye_inputs)
 
 
 def test_directional_light_selection_skips_the_eye_layer(data_dir):
     r = Renderer(load_scene(data_dir / "two-lights.json").with_size(16))
     k = next(k for k, lt in enumerate(r.params0.lights) if hasattr(lt, "direction"))
-    assert not _reaches_eye(select_light_direction(k), r.params0)
+    assert not _reaches_eye(select_light_direction(k), r.params0, Renderer.eye_inputs)

@@ -173,7 +173,7 @@ def _residual_problem(pb: _Problem, loop: _Loop):
     ``loop.model`` (``overflow_fn`` is ``None`` unless the model has ``split_flagged``)."""
     model, unknowns = loop.model, pb.unknowns
     over_eye = getattr(model, "split_over_eye", None)
-    if over_eye is not None and not _reaches_eye(pb.select, loop.params):
+    if over_eye is not None and not _reaches_eye(pb.select, loop.params, model.eye_inputs):
         # The unknowns are light or bump-table values: the eye's layer is the same at every
         # trial point, so it is rendered here, once per solve, and passed in as data; the
         # compiled step renders only the lights' layers (a third smaller, and faster to run).
@@ -241,12 +241,13 @@ class _Leaf:
         self.index = index
 
 
-def _reaches_eye(select: Callable[[RenderParams], PyTree[Array]], params: RenderParams) -> bool:
-    """Whether the arrays ``select`` picks include an input of the eye's layer (the camera,
-    an object motion, the ambient or the background term): ``select`` is called on a copy of
-    ``params`` whose leaves are stand-ins, as ``eqx.tree_at`` calls its ``where``. True also
-    when that cannot tell (``select`` computes instead of picking): the full render is then
-    always right."""
+def _reaches_eye(select: Callable[[RenderParams], PyTree[Array]], params: RenderParams,
+                 eye_inputs: Callable[[RenderParams], PyTree[Array]]) -> bool:
+    """Whether the arrays ``select`` picks include an input of the eye's layer (what
+    ``eye_inputs`` returns: the model's ``eye_inputs``, e.g. ``Renderer.eye_inputs``):
+    both are called on a copy of ``params`` whose leaves are stand-ins, as ``eqx.tree_at``
+    calls its ``where``. True also when that cannot tell (``select`` computes instead of
+    picking): the full render is then always right."""
     leaves, treedef = jtu.tree_flatten(params)
     stand_ins = jtu.tree_unflatten(treedef, [_Leaf(i) for i in range(len(leaves))])
     try:
@@ -255,8 +256,8 @@ def _reaches_eye(select: Callable[[RenderParams], PyTree[Array]], params: Render
         return True
     if not all(isinstance(x, _Leaf) for x in picked):
         return True
-    eye = (stand_ins.camera, stand_ins.motions, stand_ins.ambient, stand_ins.background)
-    eye_ids = {x.index for x in jtu.tree_leaves(eye, is_leaf=lambda x: isinstance(x, _Leaf))}
+    eye_ids = {x.index for x in jtu.tree_leaves(eye_inputs(stand_ins),
+                                                 is_leaf=lambda x: isinstance(x, _Leaf))}
     return any(x.index in eye_ids for x in picked)
 
 

@@ -100,13 +100,19 @@ def _moved(surf: Surface, params: RenderParams) -> Surface:
     return moved_surface(surf, params.motions) if params.motions else surf
 
 
+def eye_inputs(params: RenderParams) -> tuple:
+    """The parts of ``params`` that :func:`eye_image` reads: the camera, the object motions,
+    the ambient and the background terms; no light and no bump table (its vertices:
+    :func:`_eye_xy`; its shading: albedo times ambient). Structure only, so it also runs on
+    a tree of stand-in leaves (``_fit.refresh._reaches_eye``)."""
+    return (params.camera, params.motions, params.ambient, params.background)
+
+
 def eye_image(
     spec: RenderSpec, arrays: RenderArrays, surf: Surface, params: RenderParams
 ) -> tuple[Float[Array, "H W 3"], Bool[Array, ""]]:
     """(image (H, W, 3), overflow): layer 0 alone, the VISIBLE fragments' ambient ρ·a and
-    the background where nothing is visible. It reads the camera, the object motions, the
-    ambient and the background; no light and no bump table (its vertices:
-    :func:`_eye_xy`; its shading: albedo times ambient)."""
+    the background where nothing is visible; it reads :func:`eye_inputs` of ``params``."""
     surf = _moved(surf, params)
     xy = _eye_xy(spec, arrays, params)
     vis = arrays.visible

@@ -36,6 +36,7 @@ from ..topology.types import Topology
 from ..xla_options import jit as xla_jit
 from .image import (
     Validity,
+    eye_inputs,
     render_eye_flagged,
     render_image,
     render_image_flagged,
@@ -218,6 +219,12 @@ class Renderer:
         return (quiet, (self._arrays, self._surface), functools.partial(_eye, quiet),
                 functools.partial(_apply_over_eye, quiet),
                 functools.partial(_overflow, quiet))  # fmt: skip
+
+    @staticmethod
+    def eye_inputs(params: RenderParams) -> tuple:
+        """The parts of ``params`` the eye's layer reads (:meth:`split_over_eye` is for fits
+        whose unknowns lie outside them; :func:`~jaxshade._render.image.eye_inputs`)."""
+        return eye_inputs(params)
 
     @property
     def image_shape(self) -> tuple[int, int, int]:
