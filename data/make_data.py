@@ -2,10 +2,9 @@
 
     .venv/bin/python data/make_data.py
 
-Every scene is built with :mod:`jaxshade.generators`, validated, written with
-:func:`jaxshade.io.save_scene` (canonical form), then read back to check that it loads and
-round-trips. ``data/README.md`` says what each file shows.
-"""
+Every scene is built with :mod:`jaxshade.scene.generators`, validated, written with
+:func:`jaxshade.scene.document.save_scene` (canonical form), then read back to check that it loads
+and round-trips. ``data/README.md`` says what each file shows. """
 
 from __future__ import annotations
 
@@ -15,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxshade import generators as g
-from jaxshade.atomic import atomic_output, atomic_write_text
-from jaxshade.io import dumps, load_scene, read_table, save_scene, scene_to_dict
-from jaxshade.scene import Bump, DirectionalLight, PointLight, Polygon, Scene, SceneObject
+from jaxshade.io.atomic import atomic_output, atomic_write_text
+from jaxshade.scene import generators as g
+from jaxshade.scene.document import dumps, load_scene, read_table, save_scene, scene_to_dict
+from jaxshade.scene.model import Bump, DirectionalLight, PointLight, Polygon, Scene, SceneObject
 
 DATA = Path(__file__).resolve().parent
 
@@ -234,7 +233,7 @@ def main() -> int:
         if scene_to_dict(back) != scene_to_dict(scene):
             raise SystemExit(f"{fname}: does not round-trip")
         print(f"{fname}: {sum(len(o.polygons) for o in scene.objects)} polygons", file=sys.stderr)
-    # the demo keeps its bump as a pattern spec; loading it needs jaxshade.patterns
+    # the demo keeps its bump as a pattern spec; loading it needs jaxshade.scene.patterns
     atomic_write_text(DATA / "demo.json", dumps(g.demo_document()))
     print("demo.json: written from generators.demo_document()", file=sys.stderr)
     return 0

@@ -28,7 +28,7 @@ import numpy as np
 
 
 def make_layer(size: int, n_edges: int, seed: int = 0):
-    from jaxshade.raster import layer_from_rings
+    from jaxshade.rendering.raster import layer_from_rings
 
     rng = np.random.default_rng(seed)
     per = max(3, n_edges // 16)
@@ -72,10 +72,7 @@ def main(argv=None):
         jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
-    from jaxshade.raster import (
-        ExactCoverage,
-        SupersampledCoverage,
-    )
+    from jaxshade.rendering.raster import ExactCoverage, SupersampledCoverage
 
     dtype = jnp.float64 if a.x64 else jnp.float32
     print(f"jax {jax.__version__}, backend {jax.default_backend()}, dtype {jnp.dtype(dtype).name}")

@@ -80,8 +80,8 @@ def machine_header() -> list[str]:
 # ---- scenes and parameters -----------------------------------------------------------------
 def load_bench_scene(name: str):
     """``demo`` (the embedded demo, with its bump), or a data scene by file stem (``site``)."""
-    from jaxshade.generators import demo_scene
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
+    from jaxshade.scene.generators import demo_scene
 
     if name == "demo":
         return demo_scene()
@@ -290,7 +290,7 @@ def profile_stages(scene, size: int, dtype, repeat: int) -> list[dict]:
     Each stage's gradient is of Σ(output · fixed random cotangent) w.r.t. its input.
     """
     from jaxshade import Renderer
-    from jaxshade.geometry import project
+    from jaxshade.rendering.camera import project
     from jaxshade.topology import compute_topology
 
     scene = scene.with_size(size)

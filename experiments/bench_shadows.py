@@ -27,8 +27,8 @@ import time
 import numpy as np
 import shapely
 
-from jaxshade.generators import site_scene_with_polygons
-from jaxshade.scene import DirectionalLight
+from jaxshade.scene.generators import site_scene_with_polygons
+from jaxshade.scene.model import DirectionalLight
 from jaxshade.topology import compute_topology
 
 

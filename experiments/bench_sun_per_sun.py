@@ -22,7 +22,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from jaxshade.io import load_scene
+from jaxshade.scene.document import load_scene
 from jaxshade.sun import plan_study
 from jaxshade.sun._chunk import chunk_fractions
 

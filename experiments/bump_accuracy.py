@@ -43,7 +43,8 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from jaxshade import bump, patterns  # noqa: E402
+from jaxshade.rendering import bump  # noqa: E402
+from jaxshade.scene import patterns  # noqa: E402
 
 OUT = pathlib.Path(__file__).parent / "out"
 

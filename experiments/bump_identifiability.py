@@ -1,17 +1,17 @@
 """How much of a bump table do one-light images determine, and does the fit find that part?
 
-Question: (1) Identifiability — for the bump plane of ``jaxshade.scenes_bump`` (24 × 40
+Question: (1) Identifiability — for the bump plane of ``jaxshade.scene.bump_plane`` (24 × 40
 table, repeat (2, 3), three one-light targets), what fraction of the table's directions do
 the images determine (numerical rank of d images / d table, relative tolerance τ = 1e-6),
 as the view tilts from frontal (90°) to grazing, and as the texels per pixel grow (smaller
 images)? (2) Recovery — on issue 14's perspective case, the minimum-norm fit
-(``jaxshade._fit.min_norm``): iterations, wall time, whether it converges, the error of the
+(``jaxshade.fitting.min_norm``): iterations, wall time, whether it converges, the error of the
 determined part (the fit minus the truth projected on the determined subspace, RMS / range of
 the truth) and the whole error (null modes removed), and our rank count against an
 independent one (numpy SVD of the Jacobian formed column by column by JVPs).
 
 Method: the Jacobian is taken at the true table (a smooth random periodic table of range 1).
-Counts use :class:`jaxshade._fit.coloured.ColouredGram` (33 JVPs give the sparse J, whose
+Counts use :class:`jaxshade.fitting.coloured.ColouredGram` (33 JVPs give the sparse J, whose
 locality is verified; then JᵀJ and ``eigh``); the independent count forms the dense J
 (``DenseSVD(block=96)``) — no colouring, no Gram matrix.
 
@@ -55,22 +55,19 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshade._fit.coloured import ColouredGram, table_colouring  # noqa: E402
-from jaxshade._fit.identifiability import DenseSVD, identifiability  # noqa: E402
-from jaxshade._fit.min_norm import min_norm_least_squares  # noqa: E402
-from jaxshade.scenes_bump import (  # noqa: E402
-    bump_plane_scene,
-    one_light_targets,
-    smooth_table,
-)
+from jaxshade.fitting.coloured import ColouredGram, table_colouring  # noqa: E402
+from jaxshade.fitting.identifiability import DenseSVD, identifiability  # noqa: E402
+from jaxshade.fitting.min_norm import min_norm_least_squares  # noqa: E402
+from jaxshade.scene.bump_plane import bump_plane_scene, smooth_table  # noqa: E402
+from jaxshade.testing.bump_targets import one_light_targets  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def image_residual(scene, shape, targets=None):
     """x (flat table, (h·w,)) -> stacked one-light images of ``scene`` minus ``targets``."""
-    from jaxshade._render import Renderer
-    from jaxshade.params import params_from_scene
+    from jaxshade.rendering import Renderer
+    from jaxshade.rendering.params import params_from_scene
 
     parts = []
     for light in scene.lights:
@@ -112,7 +109,7 @@ def view_row(shape, repeat, size, elevation, truth):
 
 
 def _coloured(shape):
-    from jaxshade._fit.identifiability import GramEigh
+    from jaxshade.fitting.identifiability import GramEigh
 
     return GramEigh(gram=ColouredGram(tuple(int(c) for c in table_colouring(shape))))
 
@@ -144,7 +141,7 @@ def fit_case(shape, repeat, size, elevation, truth, dense_block=96):
 
 
 def _null_part(v, shape):
-    from jaxshade._fit import null_modes
+    from jaxshade.fitting import null_modes
 
     m = null_modes(shape).reshape(-1, v.size)
     return m.T @ (m @ v)

@@ -8,20 +8,20 @@ Question
     Shading micro-benchmark, on the plane of ``data/bump-plane.json`` (4×4 units, bricks table
     64², repeat 4×8, scale 0.03, one point light), given a specular material (ks 0.3,
     shininess 30) so that "Phong" means Phong. The per-pixel points x (pixel-centre ray ∩ the
-    plane), view vectors and uv are generated once (``jaxshade.shading.pixel_points`` and the
-    plane's affine uv map); then, on the same H×W pixels, one jitted function per variant
+    plane), view vectors and uv are generated once (``jaxshade.rendering.shading.pixel_points`` and
+    the plane's affine uv map); then, on the same H×W pixels, one jitted function per variant
     computes ambient + Lambert + Phong highlight for the light exactly as
-    ``jaxshade.shading.shade_light`` does (checked against it):
+    ``jaxshade.rendering.shading.shade_light`` does (checked against it):
 
     * ``phong``: the flat normal, constant albedo;
     * ``texture_rgb``: colour texture mapping: albedo = an RGB table (3 × 64², derived from the
-      bricks table) looked up at uv with ``jaxshade.bump.lookup`` (bilinear), one lookup per
-      channel; ``texture_gray``: one lookup, albedo = constant × F (an intensity texture);
-    * ``bump``: Blinn: ``jaxshade.bump.bump_normal`` (lookup, central differences, N + D)
+      bricks table) looked up at uv with ``jaxshade.rendering.bump.lookup`` (bilinear), one lookup
+      per channel; ``texture_gray``: one lookup, albedo = constant × F (an intensity texture);
+    * ``bump``: Blinn: ``jaxshade.rendering.bump.bump_normal`` (lookup, central differences, N + D)
       feeding the same Phong shading, constant albedo;
     * ``bump_elementwise``: the same, with the table lookup replaced by
       :func:`lookup_elementwise` (12 single gathers and lerps instead of a (4, 4) patch and
-      einsums; equal values): a candidate speed-up for ``jaxshade.bump.lookup``.
+      einsums; equal values): a candidate speed-up for ``jaxshade.rendering.bump.lookup``.
 
     Forward = the (H, W, 3) image; gradient = ∂ mean(image²) / ∂ (light position, the variant's
     table) (Phong: the light position only).
@@ -70,16 +70,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade.bump import bump_normal, lookup, perturbed_normal  # noqa: E402
-from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.params import PointLightParams, params_from_scene  # noqa: E402
-from jaxshade.scene import Scene  # noqa: E402
-from jaxshade.shading import (  # noqa: E402
-    SurfaceTable,
-    light_terms,
-    pixel_points,
-    shade_light,
-)
+from jaxshade.rendering.bump import bump_normal, lookup, perturbed_normal  # noqa: E402
+from jaxshade.rendering.params import PointLightParams, params_from_scene  # noqa: E402
+from jaxshade.rendering.shading import SurfaceTable, light_terms, pixel_points, shade_light  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
+from jaxshade.scene.model import Scene  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 OUT = pathlib.Path(__file__).resolve().parent / "out"
@@ -224,10 +219,10 @@ def make_variants(params, surf, px: Pixels, bump):
 
 
 def lookup_elementwise(table, uv, repeat):
-    """A candidate for ``jaxshade.bump.lookup`` (bilinear mode), written for speed: the 12 table
-    entries that bilinear F and its one-cell central differences use, gathered one by one from
-    the flattened table, combined with elementwise lerps (no (4, 4) patch, no einsum). Same
-    values as ``lookup`` (checked in :func:`check_elementwise`).
+    """A candidate for ``jaxshade.rendering.bump.lookup`` (bilinear mode), written for speed: the 12
+    table entries that bilinear F and its one-cell central differences use, gathered one by one from
+    the flattened table, combined with elementwise lerps (no (4, 4) patch, no einsum). Same values
+    as ``lookup`` (checked in :func:`check_elementwise`).
 
     Returns (F, Fu, Fv), each of uv's batch shape.
     """
@@ -255,7 +250,8 @@ def lookup_elementwise(table, uv, repeat):
 
 
 def check_elementwise(bump, px: Pixels) -> float:
-    """Max |lookup_elementwise − jaxshade.bump.lookup| over F, Fu, Fv at the pixels' uv."""
+    """Max |lookup_elementwise − jaxshade.rendering.bump.lookup| over F, Fu, Fv at the pixels'
+    uv."""
     rep = tuple(float(r) for r in bump.repeat)
     table = jnp.asarray(bump.table, dtype=jnp.float64)
     a = lookup(table, px.uv, repeat=rep)
@@ -264,7 +260,7 @@ def check_elementwise(bump, px: Pixels) -> float:
 
 
 def check_against_shade_light(params, surf, px: Pixels) -> float:
-    """Max |our Phong − ambient·ρ − jaxshade.shading.shade_light| over the pixels."""
+    """Max |our Phong − ambient·ρ − jaxshade.rendering.shading.shade_light| over the pixels."""
     n = surf.normal[px.poly]
     ref = surf.albedo[px.poly] * params.ambient + shade_light(
         params, surf, light0(params), px.poly, px.x, px.view, n
@@ -380,8 +376,9 @@ def main(argv=None) -> None:
     plot(rows, sizes, out / "bump_timing.png")
     print(head)
     for n, err, err_l in checks:
-        print(f"{n}²: our Phong vs jaxshade.shading.shade_light, max |diff| = {err:.2e}")
-        print(f"{n}²: lookup_elementwise vs jaxshade.bump.lookup, max |diff| = {err_l:.2e}")
+        print(f"{n}²: our Phong vs jaxshade.rendering.shading.shade_light, max |diff| = {err:.2e}")
+        print(f"{n}²: lookup_elementwise vs jaxshade.rendering.bump.lookup, "
+              f"max |diff| = {err_l:.2e}")
     print(md)
     print(f"wrote {out}")
 

@@ -17,7 +17,7 @@ backend compile (XLA):
 start 0.3 units off, including the Python loop around the steps).
 
 The persistent cache is off (``jax_compilation_cache_dir`` unset), so every compile is real.
-Each stage is compiled with jaxshade's XLA options (:mod:`jaxshade.xla_options`;
+Each stage is compiled with jaxshade's XLA options (:mod:`jaxshade.compilation.options`;
 ``JAXSHADE_XLA=default`` for XLA's own), as the renderer and the fit compile theirs.
 
     nice .venv/bin/python experiments/compile_stages.py                  # demo and site, 64²
@@ -40,12 +40,13 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxshade import Renderer, xla_options  # noqa: E402
-from jaxshade._fit.select import select_light_position  # noqa: E402
-from jaxshade._fit.solvers import run_solve  # noqa: E402
-from jaxshade._render.image import image_xy, render_image, slot_overflow  # noqa: E402
-from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.params import RenderParams  # noqa: E402
+from jaxshade import Renderer  # noqa: E402
+from jaxshade.compilation import options as xla_options  # noqa: E402
+from jaxshade.fitting.select import select_light_position  # noqa: E402
+from jaxshade.fitting.solvers import run_solve  # noqa: E402
+from jaxshade.rendering.image import image_xy, render_image, slot_overflow  # noqa: E402
+from jaxshade.rendering.params import RenderParams  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace",
@@ -98,7 +99,7 @@ def _solver(r: Renderer, target):
     """The fit's init+step compile, as ``fit`` builds it (one light position, LM)."""
     import optimistix as optx
 
-    from jaxshade._fit.residuals import residual_data
+    from jaxshade.fitting.residuals import residual_data
 
     select = select_light_position(0)
     key, dyn, apply, overflow = r.split_flagged()

@@ -56,7 +56,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade._fit import (  # noqa: E402
+from jaxshade.fitting import (  # noqa: E402
     StackedModel,
     build_problem,
     default_solver,
@@ -64,8 +64,8 @@ from jaxshade._fit import (  # noqa: E402
     null_modes,
     select_bump_table,
 )
-from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.scene import Bump, DirectionalLight, PointLight  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
+from jaxshade.scene.model import Bump, DirectionalLight, PointLight  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

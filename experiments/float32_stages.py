@@ -128,8 +128,8 @@ def float64_ops(fn, *args) -> list[str]:
 # ---- a float32-tolerant fit model -------------------------------------------------------------
 # ---- the pieces of one render, in either dtype ----------------------------------------------
 def _planes(table, params, dt):
-    from jaxshade._render.prepare import to_jax
-    from jaxshade.geometry import plane_equations
+    from jaxshade.rendering.geometry import plane_equations
+    from jaxshade.rendering.prepare import to_jax
 
     return plane_equations(to_jax(table, dt), params.lights, params.camera)
 
@@ -149,8 +149,8 @@ def _dense_coverage(lc, n_frag: int, h: int, w: int) -> np.ndarray:
 
 def _bump_fn(scene, tables):
     """The renderer's bump lookup (render.py ``_make_bump_fn``) from public pieces."""
-    from jaxshade.bump import bump_normal, filter_table
-    from jaxshade.params import bump_material_names
+    from jaxshade.rendering.bump import bump_normal, filter_table
+    from jaxshade.rendering.params import bump_material_names
 
     specs = [scene.materials[n].bump for n in bump_material_names(scene)]
     tabs = [filter_table(t, b.filter) if b.filter > 0 else t for t, b in zip(tables, specs,
@@ -172,9 +172,9 @@ def _bump_fn(scene, tables):
 
 
 def _shade(scene, params, surf, k, poly, cols, rows, dt):
-    from jaxshade.geometry import light_sources
-    from jaxshade.params import PointLightParams
-    from jaxshade.shading import pixel_points, shade_light, shading_normal
+    from jaxshade.rendering.geometry import light_sources
+    from jaxshade.rendering.params import PointLightParams
+    from jaxshade.rendering.shading import pixel_points, shade_light, shading_normal
 
     cam = scene.camera
     src, is_point = light_sources(params.lights)
@@ -286,10 +286,12 @@ def _finite(*xs) -> bool:
 
 def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
     """All stage rows of one scene at ``size``² (with the fit row when ``with_fit``)."""
-    from jaxshade import Renderer, raster
-    from jaxshade.geometry import PlaneArrays, project
-    from jaxshade.params import bump_material_names
-    from jaxshade.shading import SurfaceTable
+    from jaxshade import Renderer
+    from jaxshade.rendering import raster
+    from jaxshade.rendering.camera import project
+    from jaxshade.rendering.geometry import PlaneArrays
+    from jaxshade.rendering.params import bump_material_names
+    from jaxshade.rendering.shading import SurfaceTable
     from jaxshade.topology import compute_topology
     from jaxshade.topology.types import VISIBLE, VISLIT
 
@@ -470,7 +472,7 @@ def stage_table(name: str, size: int, *, with_fit: bool = False) -> list[dict]:
 
     # bump normal on a uv grid of the first bump-mapped polygon
     if bump_names:
-        from jaxshade.bump import bump_normal
+        from jaxshade.rendering.bump import bump_normal
 
         poly_b = int(np.nonzero(st.bump == 0)[0][0])
         b = scene.materials[bump_names[0]].bump
@@ -508,8 +510,8 @@ def fit_row(name: str, size: int, b_img: float, offset: float = 0.05,
     import optimistix as optx
 
     from jaxshade import Renderer
-    from jaxshade._fit import fit
-    from jaxshade.params import scene_with_params
+    from jaxshade.fitting import fit
+    from jaxshade.rendering.params import scene_with_params
     from jaxshade.topology import compute_topology
 
     scene = resized(load_bench_scene(name), size)
@@ -549,7 +551,7 @@ def fit_row(name: str, size: int, b_img: float, offset: float = 0.05,
 
 
 def _light0_selection(scene):
-    from jaxshade._fit import select_light_direction, select_light_position
+    from jaxshade.fitting import select_light_direction, select_light_position
 
     return select_light_position(0) if hasattr(scene.lights[0], "position") else \
         select_light_direction(0)

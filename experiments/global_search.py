@@ -1,7 +1,7 @@
 """How often does a light fit find the true light on periodic occluders, local vs auto vs global?
 
 Question: on scenes whose shadows repeat (a pergola of slats under a sun, a picket fence under
-a point light, louvres in front of a wall under a sun; ``jaxshade.scenes_periodic``), from
+a point light, louvres in front of a wall under a sun; ``jaxshade.scene.periodic``), from
 random starts over the feasible set (directions: the hemisphere that lights the receivers;
 positions: the scene box grown by its diagonal), what fraction of fits recover the light to
 ≤ 1e-6 rad (directions) or ≤ 1e-6 × the scene diagonal (positions), with
@@ -60,13 +60,13 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshade import Renderer, enable_compilation_cache  # noqa: E402
-from jaxshade._fit.feasible import default_bounds, receiver_normal  # noqa: E402
-from jaxshade._fit.parameterisations import default_parameterisation  # noqa: E402
-from jaxshade._fit.search import GlobalSearch, LocalSearch, Problem  # noqa: E402
-from jaxshade._fit.search_stages import _sizes  # noqa: E402
-from jaxshade._fit.select_joint import select_lights  # noqa: E402
-from jaxshade.scene import DirectionalLight  # noqa: E402
-from jaxshade.scenes_periodic import louvre_scene, pergola_scene, picket_fence_scene  # noqa: E402
+from jaxshade.fitting.feasible import default_bounds, receiver_normal  # noqa: E402
+from jaxshade.fitting.parameterisations import default_parameterisation  # noqa: E402
+from jaxshade.fitting.search import GlobalSearch, LocalSearch, Problem  # noqa: E402
+from jaxshade.fitting.search_stages import _sizes  # noqa: E402
+from jaxshade.fitting.select_joint import select_lights  # noqa: E402
+from jaxshade.scene.model import DirectionalLight  # noqa: E402
+from jaxshade.scene.periodic import louvre_scene, pergola_scene, picket_fence_scene  # noqa: E402
 from jaxshade.sun import DaskCluster, InProcess  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"

@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from jaxshade.generators import site_scene_with_polygons
-from jaxshade.io import load_scene
+from jaxshade.scene.document import load_scene
+from jaxshade.scene.generators import site_scene_with_polygons
 from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import compute_shadows, compute_topology
 

@@ -39,16 +39,9 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
-from jaxshade.lit_area import LitAreas  # noqa: E402
-from jaxshade.params import params_from_scene  # noqa: E402
-from jaxshade.scene import (  # noqa: E402
-    Camera,
-    DirectionalLight,
-    Material,
-    Polygon,
-    Scene,
-    SceneObject,
-)
+from jaxshade.rendering.lit_area import LitAreas  # noqa: E402
+from jaxshade.rendering.params import params_from_scene  # noqa: E402
+from jaxshade.scene.model import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject  # noqa: E402
 from jaxshade.topology import compute_shadows, lit_areas  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"
@@ -128,7 +121,7 @@ def _design_params(p0, z):
 @eqx.filter_jit
 def _problem(areas_arrays, p0, z):
     """(objective, winter constraint g ≥ 0, their gradients) at design z = (h, d)."""
-    from jaxshade.lit_area import lit_areas_at
+    from jaxshade.rendering.lit_area import lit_areas_at
 
     def parts(z):
         a = lit_areas_at(areas_arrays, _design_params(p0, z))[0]  # window: (summer, winter)

@@ -64,18 +64,13 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade.generators import look_at_bounds, site_scene  # noqa: E402
-from jaxshade.imagefile import write_preview  # noqa: E402
-from jaxshade.io import load_scene  # noqa: E402
+from jaxshade.io.images import write_preview  # noqa: E402
 from jaxshade.reference.camera import pinhole_frame, project  # noqa: E402
-from jaxshade.scene import DirectionalLight, Scene, polygon_plane  # noqa: E402
-from jaxshade.svg import SHADOW_COLOURS, classify_segments, hidden_line_svg  # noqa: E402
-from jaxshade.topology import (  # noqa: E402
-    compute_shadows,
-    compute_topology,
-    lit_areas,
-    polygon_areas,
-)
+from jaxshade.reference.svg import SHADOW_COLOURS, classify_segments, hidden_line_svg  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
+from jaxshade.scene.generators import look_at_bounds, site_scene  # noqa: E402
+from jaxshade.scene.model import DirectionalLight, Scene, polygon_plane  # noqa: E402
+from jaxshade.topology import compute_shadows, compute_topology, lit_areas, polygon_areas  # noqa: E402
 from jaxshade.topology.types import VISIBLE, VISLIT, Topology, TopologyError  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent

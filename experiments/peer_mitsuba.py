@@ -3,7 +3,7 @@
 Question: a point light over ``data/cube-on-floor.json`` is moved by 25 % of the scene
 diagonal and recovered from a 64² image of the moved scene. How does the recovered-position
 error fall with wall time for jaxshade (exact coverage, analytic gradients, Levenberg–Marquardt
-through ``jaxshade._fit``) and for Mitsuba 3 (``llvm_ad_rgb``, a Monte Carlo differentiable
+through ``jaxshade.fitting``) and for Mitsuba 3 (``llvm_ad_rgb``, a Monte Carlo differentiable
 renderer: ``direct_projective`` integrator, 16 spp per gradient, Adam on the light's
 translation)? And across renderers: what does jaxshade recover from a target *Mitsuba*
 rendered (an independent renderer, so the model mismatch is real: a sphere light of finite
@@ -61,9 +61,9 @@ import numpy as np  # noqa: E402
 from bench_render import machine_header  # noqa: E402  (a sibling script: its folder is on sys.path)
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade._fit import fit, select_light_position  # noqa: E402
-from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.scene import PointLight, Scene  # noqa: E402
+from jaxshade.fitting import fit, select_light_position  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
+from jaxshade.scene.model import PointLight, Scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -55,15 +55,10 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshade import Renderer  # noqa: E402
-from jaxshade._fit import (  # noqa: E402
-    cramer_rao,
-    fit,
-    select_light_direction,
-    select_light_position,
-)
-from jaxshade.io import load_scene  # noqa: E402
-from jaxshade.params import params_from_scene  # noqa: E402
-from jaxshade.scene import DirectionalLight  # noqa: E402
+from jaxshade.fitting import cramer_rao, fit, select_light_direction, select_light_position  # noqa: E402
+from jaxshade.rendering.params import params_from_scene  # noqa: E402
+from jaxshade.scene.document import load_scene  # noqa: E402
+from jaxshade.scene.model import DirectionalLight  # noqa: E402
 from jaxshade.sun import DaskCluster  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

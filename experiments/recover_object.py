@@ -38,10 +38,10 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from jaxshade._fit.object_fit import fit_object  # noqa: E402
-from jaxshade.generators import box, floor  # noqa: E402
+from jaxshade.fitting.object_fit import fit_object  # noqa: E402
 from jaxshade.reference import render_reference  # noqa: E402
-from jaxshade.scene import Camera, DirectionalLight, Material, PointLight, Scene  # noqa: E402
+from jaxshade.scene.generators import box, floor  # noqa: E402
+from jaxshade.scene.model import Camera, DirectionalLight, Material, PointLight, Scene  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"
 T_DIR, W_DIR = np.array([0.6, -0.5, 0.3]), np.array([0.5, -0.4, 0.7])

@@ -127,7 +127,7 @@ def prepare_scene(name: str, size: int, offset: float, repeat: int) -> dict:
     """The yardsticks of one scene: the exact float64 renderer (its forward timed first), its
     image, the fitting target and the reference-FD gradient of the loss."""
     from jaxshade import Renderer
-    from jaxshade.params import scene_with_params
+    from jaxshade.rendering.params import scene_with_params
     from jaxshade.topology import compute_topology
 
     scene = resized(load_bench_scene(name), size)
@@ -154,7 +154,7 @@ def measure(ctx: dict, mode: str, dt: str, repeat: int) -> dict:
     The exact float64 row of a scene must come first: it sets the scene's exact gradient.
     """
     from jaxshade import Renderer
-    from jaxshade.raster import SupersampledCoverage
+    from jaxshade.rendering.raster import SupersampledCoverage
 
     dtype = jnp.dtype(dt)
     scene, topo, exact = ctx["scene"], ctx["topo"], ctx["exact"]
@@ -208,7 +208,7 @@ def analytic_bump_scene(n: int, size: int):
     """A 2 x 2 plane at z = 0 seen face on (filling the view: every pixel interior), uv = [0, 1]²,
     bump table T[r, c] = sin(2π c/n) sin(2π r/n) (one period), repeat 4, scale 0.04, one
     directional light; returns the Scene."""
-    from jaxshade.io import scene_from_dict
+    from jaxshade.scene.document import scene_from_dict
 
     g = np.arange(n) / n
     table = (np.sin(2 * np.pi * g)[:, None] * np.sin(2 * np.pi * g)[None, :]).tolist()
@@ -278,7 +278,7 @@ def analytic_bump_image(size: int, sub: int = 1) -> np.ndarray:
 def bump_rows(ns, size: int, repeat: int, samples=(1, 2, 4), sample_n: int = 64) -> list[dict]:
     """Study (c): one row per (interpolant, n), then per shading_samples m at n = ``sample_n``."""
     from jaxshade import Renderer
-    from jaxshade.bump import bump_normal
+    from jaxshade.rendering.bump import bump_normal
 
     uv1, n_exact = analytic_bump_points(size, 1)
     uv1, n_exact = uv1[:, :, 0], n_exact[:, :, 0]
@@ -326,8 +326,8 @@ def solver_rows(scenes, size: int, offset: float, max_steps: int) -> list[dict]:
     from float32_stages import _light0_selection
 
     from jaxshade import Renderer
-    from jaxshade._fit import fit, matrix_free_linear_solver
-    from jaxshade.params import scene_with_params
+    from jaxshade.fitting import fit, matrix_free_linear_solver
+    from jaxshade.rendering.params import scene_with_params
     from jaxshade.topology import compute_topology
 
     del lx  # (imported for its version in the header only)

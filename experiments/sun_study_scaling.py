@@ -42,7 +42,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from jaxshade.io import load_scene
+from jaxshade.scene.document import load_scene
 from jaxshade.sun import DaskCluster, InProcess, plan_study, run_study
 from jaxshade.sun._study import StudyPlan
 

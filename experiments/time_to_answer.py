@@ -67,7 +67,7 @@ if uses_jax:
     # JAX's listeners are registered when the verb sets JAX up (use_jax, before its first
     # compile), not here: importing JAX first would make the clipper's worker pool spawn
     # instead of fork, which the command itself does not do (its topology comes first)
-    import jaxshade.commands as cmds
+    import jaxshade.cli.common as cmds
     names = {"/jax/core/compile/jaxpr_trace_duration": "trace",
              "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
              "/jax/core/compile/backend_compile_duration": "compile"}
@@ -150,11 +150,11 @@ def _import_seconds(lines: list[str]) -> float:
 def prepare_scene(name: str, size: int, folder: Path) -> Path:
     """``data/NAME.json`` with its camera at ``size``², saved in ``folder``; ``site:N`` is the
     generated site of about N polygons (``site_scene_with_polygons(N, seed=0)``)."""
-    from jaxshade.io import load_scene, save_scene
+    from jaxshade.scene.document import load_scene, save_scene
 
     out = folder / f"{name.replace(':', '-')}-{size}.json"
     if name.startswith("site:"):
-        from jaxshade.generators import site_scene_with_polygons
+        from jaxshade.scene.generators import site_scene_with_polygons
 
         scene = site_scene_with_polygons(int(name[5:]), seed=0)
     else:
@@ -191,7 +191,7 @@ def cases(scenes: list[str], verbs: list[str], size: int, folder: Path):
 def fit_case(folder: Path) -> tuple[str, list[str], list[float], float]:
     """The judged fit: cube-on-floor at 128², the light 1.1 units off; the target rendered by
     the reference path at the true light. Returns (label, argv, truth, diagonal)."""
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
 
     sc = prepare_scene("cube-on-floor", FIT_SIZE, folder)
     scene = load_scene(sc)

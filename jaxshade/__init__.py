@@ -10,10 +10,8 @@ imports its module on first use, so the JAX-free work (reading and checking scen
 areas, the reference render) never imports JAX or optimistix (``shared/spec/cli.md``).
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import TYPE_CHECKING, Any
+import importlib as _importlib
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
@@ -27,22 +25,22 @@ _LAZY: dict[str, str] = {
     "SingularVertexError": ".errors",
     "FitError": ".errors",
     # scene model and I/O
-    "Bump": ".scene",
-    "Camera": ".scene",
-    "DirectionalLight": ".scene",
-    "Material": ".scene",
-    "PointLight": ".scene",
-    "Polygon": ".scene",
-    "Scene": ".scene",
-    "SceneObject": ".scene",
-    "load_scene": ".io",
-    "save_scene": ".io",
-    "scene_from_dict": ".io",
-    "scene_to_dict": ".io",
-    "validate_scene": ".validate",
-    "demo_scene": ".generators",
-    "site_scene": ".generators",
-    "site_scene_with_polygons": ".generators",
+    "Bump": ".scene.model",
+    "Camera": ".scene.model",
+    "DirectionalLight": ".scene.model",
+    "Material": ".scene.model",
+    "PointLight": ".scene.model",
+    "Polygon": ".scene.model",
+    "Scene": ".scene.model",
+    "SceneObject": ".scene.model",
+    "load_scene": ".scene.document",
+    "save_scene": ".scene.document",
+    "scene_from_dict": ".scene.document",
+    "scene_to_dict": ".scene.document",
+    "validate_scene": ".scene.validate",
+    "demo_scene": ".scene.generators",
+    "site_scene": ".scene.generators",
+    "site_scene_with_polygons": ".scene.generators",
     # exact topology: shadows in object space, camera visibility, plane labels
     "Topology": ".topology",
     "compute_shadows": ".topology",
@@ -54,117 +52,84 @@ _LAZY: dict[str, str] = {
     "recompute_vertices": ".topology",
     "shadowed_scene": ".topology",
     # differentiable rendering (JAX)
-    "enable_compilation_cache": ".compile_cache",
-    "CameraParams": ".params",
-    "DirectionalLightParams": ".params",
-    "PointLightParams": ".params",
-    "RenderParams": ".params",
-    "params_from_scene": ".params",
-    "scene_with_params": ".params",
-    "ObjectMotion": ".params",
-    "moved_scene": ".rigid",
+    "enable_compilation_cache": ".compilation.cache",
+    "CameraParams": ".rendering.params",
+    "DirectionalLightParams": ".rendering.params",
+    "PointLightParams": ".rendering.params",
+    "RenderParams": ".rendering.params",
+    "params_from_scene": ".rendering.params",
+    "scene_with_params": ".rendering.params",
+    "ObjectMotion": ".rendering.params",
+    "moved_scene": ".scene.rigid",
     # differentiable lit areas (JAX): derivatives w.r.t. lights and object motions
-    "LitAreas": ".lit_area",
-    "differentiable_lit_areas": ".lit_area",
-    "lit_area_gradients": ".lit_area",
-    "AbstractCoverage": ".raster",
-    "ExactCoverage": ".raster",
-    "SupersampledCoverage": ".raster",
-    "parse_coverage": ".raster",
-    "Renderer": "._render",
-    "render": "._render",
-    "bump_normal": ".bump",
-    "filter_table": ".bump",
-    "lookup": ".bump",
-    "perturbed_normal": ".bump",
-    "patterns": ".patterns",  # a module
+    "LitAreas": ".rendering.lit_area",
+    "differentiable_lit_areas": ".rendering.lit_area",
+    "lit_area_gradients": ".rendering.lit_area",
+    "AbstractCoverage": ".rendering.raster",
+    "ExactCoverage": ".rendering.raster",
+    "SupersampledCoverage": ".rendering.raster",
+    "parse_coverage": ".rendering.raster",
+    "Renderer": ".rendering",
+    "render": ".rendering",
+    "bump_normal": ".rendering.bump",
+    "filter_table": ".rendering.bump",
+    "lookup": ".rendering.bump",
+    "perturbed_normal": ".rendering.bump",
+    "patterns": ".scene.patterns",  # a module
     # fitting (optimistix)
-    "FitResult": "._fit",
-    "StepInfo": "._fit",
-    "cramer_rao": "._fit",
-    "cramer_rao_bound": "._fit",
-    "default_solver": "._fit",
-    "fit": "._fit",
-    "clear_caches": "._fit",
-    "select_ambient": "._fit",
-    "select_bump_table": "._fit",
-    "select_light_direction": "._fit",
-    "select_light_intensity": "._fit",
-    "select_light_position": "._fit",
-    "StackedModel": "._fit",
-    "build_problem": "._fit",
-    "null_modes": "._fit",
-    "remove_null": "._fit",
-    "select_lights": "._fit.select_joint",
-    "select_many": "._fit.select_joint",
-    "estimate_noise_sigma": "._fit.verdict",
-    "search_fit": "._fit.search",
-    "AutoSearch": "._fit.search",
-    "GlobalSearch": "._fit.search",
-    "LocalSearch": "._fit.search",
-    "SearchResult": "._fit.search",
-    "Progress": ".progress",
+    "FitResult": ".fitting",
+    "StepInfo": ".fitting",
+    "cramer_rao": ".fitting",
+    "cramer_rao_bound": ".fitting",
+    "default_solver": ".fitting",
+    "fit": ".fitting",
+    "clear_caches": ".fitting",
+    "select_ambient": ".fitting",
+    "select_bump_table": ".fitting",
+    "select_light_direction": ".fitting",
+    "select_light_intensity": ".fitting",
+    "select_light_position": ".fitting",
+    "StackedModel": ".fitting",
+    "build_problem": ".fitting",
+    "null_modes": ".fitting",
+    "remove_null": ".fitting",
+    "select_lights": ".fitting.select_joint",
+    "select_many": ".fitting.select_joint",
+    "estimate_noise_sigma": ".fitting.verdict",
+    "search_fit": ".fitting.search",
+    "AutoSearch": ".fitting.search",
+    "GlobalSearch": ".fitting.search",
+    "LocalSearch": ".fitting.search",
+    "SearchResult": ".fitting.search",
+    "Progress": ".io.progress",
     # reference path and outputs
     "render_reference": ".reference",
-    "hidden_line_svg": ".svg",
-    "write_image": ".imagefile",
+    "hidden_line_svg": ".reference.svg",
+    "write_image": ".io.images",
 }
 
 __all__ = list(_LAZY)
 _SUBMODULES = frozenset({"patterns"})  # names that are modules, not attributes of one
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    mod = importlib.import_module(module, __name__)
+    mod = _importlib.import_module(module, __name__)
     value = mod if name in _SUBMODULES else getattr(mod, name)
     globals()[name] = value  # later lookups skip this function
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    """The public names (and the subpackages already imported), not this module's helpers."""
+    loaded = {k for k, v in globals().items() if type(v) is type(_importlib)} - {"_importlib"}
+    return sorted(set(__all__) | {"__version__"} | loaded)
 
 
 if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
-    from . import patterns as patterns
-    from ._fit import (
-        FitResult as FitResult,
-        StackedModel as StackedModel,
-        StepInfo as StepInfo,
-        build_problem as build_problem,
-        clear_caches as clear_caches,
-        cramer_rao as cramer_rao,
-        cramer_rao_bound as cramer_rao_bound,
-        default_solver as default_solver,
-        fit as fit,
-        null_modes as null_modes,
-        remove_null as remove_null,
-        select_ambient as select_ambient,
-        select_bump_table as select_bump_table,
-        select_light_direction as select_light_direction,
-        select_light_intensity as select_light_intensity,
-        select_light_position as select_light_position,
-    )
-    from ._fit.search import (
-        AutoSearch as AutoSearch,
-        GlobalSearch as GlobalSearch,
-        LocalSearch as LocalSearch,
-        SearchResult as SearchResult,
-        search_fit as search_fit,
-    )
-    from ._fit.select_joint import select_lights as select_lights, select_many as select_many
-    from ._fit.verdict import estimate_noise_sigma as estimate_noise_sigma
-    from ._render import Renderer as Renderer, render as render
-    from .bump import (
-        bump_normal as bump_normal,
-        filter_table as filter_table,
-        lookup as lookup,
-        perturbed_normal as perturbed_normal,
-    )
-    from .compile_cache import enable_compilation_cache as enable_compilation_cache
+    from .compilation.cache import enable_compilation_cache as enable_compilation_cache
     from .errors import (
         FitError as FitError,
         InputError as InputError,
@@ -173,42 +138,76 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         SingularVertexError as SingularVertexError,
         TopologyError as TopologyError,
     )
-    from .generators import (
-        demo_scene as demo_scene,
-        site_scene as site_scene,
-        site_scene_with_polygons as site_scene_with_polygons,
+    from .fitting import (
+        build_problem as build_problem,
+        clear_caches as clear_caches,
+        cramer_rao as cramer_rao,
+        cramer_rao_bound as cramer_rao_bound,
+        default_solver as default_solver,
+        fit as fit,
+        FitResult as FitResult,
+        null_modes as null_modes,
+        remove_null as remove_null,
+        select_ambient as select_ambient,
+        select_bump_table as select_bump_table,
+        select_light_direction as select_light_direction,
+        select_light_intensity as select_light_intensity,
+        select_light_position as select_light_position,
+        StackedModel as StackedModel,
+        StepInfo as StepInfo,
     )
-    from .imagefile import write_image as write_image
-    from .io import (
+    from .fitting.search import (
+        AutoSearch as AutoSearch,
+        GlobalSearch as GlobalSearch,
+        LocalSearch as LocalSearch,
+        search_fit as search_fit,
+        SearchResult as SearchResult,
+    )
+    from .fitting.select_joint import select_lights as select_lights, select_many as select_many
+    from .fitting.verdict import estimate_noise_sigma as estimate_noise_sigma
+    from .io.images import write_image as write_image
+    from .io.progress import Progress as Progress
+    from .reference import render_reference as render_reference
+    from .reference.svg import hidden_line_svg as hidden_line_svg
+    from .rendering import render as render, Renderer as Renderer
+    from .rendering.bump import (
+        bump_normal as bump_normal,
+        filter_table as filter_table,
+        lookup as lookup,
+        perturbed_normal as perturbed_normal,
+    )
+    from .rendering.lit_area import (
+        differentiable_lit_areas as differentiable_lit_areas,
+        lit_area_gradients as lit_area_gradients,
+        LitAreas as LitAreas,
+    )
+    from .rendering.params import (
+        CameraParams as CameraParams,
+        DirectionalLightParams as DirectionalLightParams,
+        ObjectMotion as ObjectMotion,
+        params_from_scene as params_from_scene,
+        PointLightParams as PointLightParams,
+        RenderParams as RenderParams,
+        scene_with_params as scene_with_params,
+    )
+    from .rendering.raster import (
+        AbstractCoverage as AbstractCoverage,
+        ExactCoverage as ExactCoverage,
+        parse_coverage as parse_coverage,
+        SupersampledCoverage as SupersampledCoverage,
+    )
+    from .scene.document import (
         load_scene as load_scene,
         save_scene as save_scene,
         scene_from_dict as scene_from_dict,
         scene_to_dict as scene_to_dict,
     )
-    from .lit_area import (
-        LitAreas as LitAreas,
-        differentiable_lit_areas as differentiable_lit_areas,
-        lit_area_gradients as lit_area_gradients,
+    from .scene.generators import (
+        demo_scene as demo_scene,
+        site_scene as site_scene,
+        site_scene_with_polygons as site_scene_with_polygons,
     )
-    from .params import (
-        CameraParams as CameraParams,
-        DirectionalLightParams as DirectionalLightParams,
-        ObjectMotion as ObjectMotion,
-        PointLightParams as PointLightParams,
-        RenderParams as RenderParams,
-        params_from_scene as params_from_scene,
-        scene_with_params as scene_with_params,
-    )
-    from .progress import Progress as Progress
-    from .raster import (
-        AbstractCoverage as AbstractCoverage,
-        ExactCoverage as ExactCoverage,
-        SupersampledCoverage as SupersampledCoverage,
-        parse_coverage as parse_coverage,
-    )
-    from .reference import render_reference as render_reference
-    from .rigid import moved_scene as moved_scene
-    from .scene import (
+    from .scene.model import (
         Bump as Bump,
         Camera as Camera,
         DirectionalLight as DirectionalLight,
@@ -218,9 +217,10 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         Scene as Scene,
         SceneObject as SceneObject,
     )
-    from .svg import hidden_line_svg as hidden_line_svg
+    from .scene import patterns as patterns
+    from .scene.rigid import moved_scene as moved_scene
+    from .scene.validate import validate_scene as validate_scene
     from .topology import (
-        Topology as Topology,
         compute_shadows as compute_shadows,
         compute_topology as compute_topology,
         compute_view as compute_view,
@@ -228,5 +228,6 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         polygon_areas as polygon_areas,
         recompute_vertices as recompute_vertices,
         shadowed_scene as shadowed_scene,
+        Topology as Topology,
     )
     from .topology.measure import areas_document as areas_document

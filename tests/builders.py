@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxshade.scene import (
+from jaxshade.scene.model import (
     Camera,
     DirectionalLight,
     Material,

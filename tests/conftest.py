@@ -103,7 +103,7 @@ def _release_compiled_programs():
     The suite does not rely on programs compiled by another module.
     """
     yield
-    from jaxshade._fit import clear_caches
+    from jaxshade.fitting import clear_caches
 
     clear_caches()  # the fits' compiled steps and image shapes (their own cache)
     jax.clear_caches()

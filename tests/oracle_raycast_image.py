@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxshade.scene import DirectionalLight, PointLight, Scene
+from jaxshade.scene.model import DirectionalLight, PointLight, Scene
 
 _EPS = 1e-9  # relative parameter margin: the open segment to the light excludes its ends
 

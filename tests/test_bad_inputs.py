@@ -140,7 +140,7 @@ def test_bump_rgba16_is_refused_not_read_as_zeros(capsys):
 
 
 def test_bump_png16_rgb_gray_reads_exact_values(tmp_path):
-    from jaxshade.io import read_table
+    from jaxshade.scene.document import read_table
 
     vals = np.arange(64, dtype=np.uint16).reshape(8, 8) * 1000 + 7
     rgb = np.repeat(vals[:, :, None], 3, axis=2).reshape(8, 24)
@@ -167,7 +167,7 @@ def test_bad_scene_render_and_fit_light(name, capsys, tmp_path, target_npy):
 
 def test_vertex_cap_through_every_verb(capsys, tmp_path, target_npy, monkeypatch):
     """The 10^6-vertex cap, exercised cheaply by lowering it (the real size: slow test)."""
-    import jaxshade.validate.limits as limits
+    import jaxshade.scene.validate.limits as limits
 
     monkeypatch.setattr(limits, "MAX_VERTICES", 1000)
     for split in (False, True):

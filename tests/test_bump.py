@@ -1,4 +1,5 @@
-"""Blinn bump mapping: jaxshade.bump (JAX) against jaxshade.reference.bump (numpy) and analysis."""
+"""Blinn bump mapping: jaxshade.rendering.bump (JAX) against jaxshade.reference.bump (numpy) and
+analysis."""
 
 import jax
 
@@ -8,8 +9,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from jaxshade import bump  # noqa: E402
 from jaxshade.reference import bump as ref  # noqa: E402
+from jaxshade.rendering import bump  # noqa: E402
 
 SIZES = ((2, 2), (3, 5), (7, 4), (16, 16), (13, 31))
 REPEATS = ((1.0, 1.0), (2.0, 3.0), (0.5, -1.5))
@@ -286,7 +287,7 @@ def test_uv_frame_and_tangents():
     ref_pu, ref_pv = ref.uv_tangents(verts, uv)
     np.testing.assert_allclose(got_pu, ref_pu, atol=1e-9)
     # N follows the front (Newell) normal: ring order reversed => N flips, Pu and Pv don't
-    from jaxshade.scene import newell_normal
+    from jaxshade.scene.model import newell_normal
 
     for ring, ruv in ((verts, uv), (verts[::-1], uv[::-1])):
         big_n, a, b = bump.uv_frame(ring, ruv)

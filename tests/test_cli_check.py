@@ -30,7 +30,7 @@ def test_registry_lists_importable_verbs():
     assert "check" in cli.COMMANDS
     assert len(set(cli.COMMANDS)) == len(cli.COMMANDS)
     for name in cli.COMMANDS:
-        mod = importlib.import_module(f"jaxshade.commands.{name}")
+        mod = importlib.import_module(f"jaxshade.cli.{name}")
         assert callable(mod.add_parser) and callable(mod.run)
 
 
@@ -95,7 +95,7 @@ def test_check_missing_file(capsys, tmp_path):
 
 
 def test_internal_error_exit_1_with_hint(capsys, monkeypatch, data_dir):
-    import jaxshade.commands.check as check
+    import jaxshade.cli.check as check
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug")
@@ -157,7 +157,7 @@ def test_verb_runs_with_fewer_collections_and_restores_them(monkeypatch, capsys)
     # Inside a verb the first-generation threshold is 10,000 (JAX's tracing allocates millions
     # of objects); main also runs in-process, so the caller's thresholds come back, on an
     # error exit too.
-    import jaxshade.commands.check as check
+    import jaxshade.cli.check as check
 
     seen = []
 
@@ -183,7 +183,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # Runs each verb through jaxshade.cli.main in one fresh process and reports, after each, the
 # exit status and which of JAX / optimistix / jaxtyping (0.1 s, only needed for annotations,
 # which stay strings) / numpy.ma (15 ms, imported by numpy 2's first plain np.unique) /
-# jaxshade.patterns (importlib.resources: only scenes with a pattern table need it) are
+# jaxshade.scene.patterns (importlib.resources: only scenes with a pattern table need it) are
 # imported by then (stdout of the verbs is swallowed; the report is the last line).
 _IMPORT_PROBE = """
 import contextlib, io, json, sys
@@ -193,7 +193,7 @@ for argv in json.loads(sys.argv[1]):
     with contextlib.redirect_stdout(io.StringIO()):
         rc = main(argv)
     report.append([argv[0], rc, [m for m in ("jax", "optimistix", "jaxtyping", "numpy.ma",
-                                             "jaxshade.patterns") if m in sys.modules]])
+                                             "jaxshade.scene.patterns") if m in sys.modules]])
 print(json.dumps(report))
 """
 
@@ -236,7 +236,7 @@ def test_verbs_without_jax_do_not_import_it(tmp_path, data_dir):
 
 
 def test_compilation_cache_folder(monkeypatch, tmp_path):
-    from jaxshade.compile_cache import cache_dir
+    from jaxshade.compilation.cache import cache_dir
 
     monkeypatch.setenv("JAXSHADE_CACHE_DIR", "off")
     assert cache_dir() is None

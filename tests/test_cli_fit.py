@@ -18,9 +18,9 @@ import pytest
 
 from jaxshade import Renderer, null_modes
 from jaxshade.cli import main
-from jaxshade.imagefile import write_image
-from jaxshade.io import load_scene, save_scene
-from jaxshade.scene import Bump, PointLight
+from jaxshade.io.images import write_image
+from jaxshade.scene.document import load_scene, save_scene
+from jaxshade.scene.model import Bump, PointLight
 
 jax.config.update("jax_enable_x64", True)
 
@@ -279,7 +279,7 @@ def test_progress_only_on_a_terminal():
     import io
 
     from jaxshade import Progress
-    from jaxshade._fit import StepInfo
+    from jaxshade.fitting import StepInfo
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -338,6 +338,6 @@ def test_fit_light_steps_are_kept_in_the_persistent_cache(tmp_path, data_dir, ca
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=1800)
     assert second.returncode == 0, second.stderr
     rc, misses, hits = map(int, second.stdout.split()[-3:])
-    # the step (its QR is a LAPACK call: no stored executable, jaxshade.program_store) is read
+    # the step (its QR is a LAPACK call: no stored executable, jaxshade.compilation.store) is read
     # from the cache; the solver's init and postprocess may come as stored executables
     assert rc == 0 and misses == 0 and hits >= 1

@@ -1,6 +1,6 @@
 """``jaxshade fit-bump`` on tables the targets determine fully or only in part (issue 14).
 
-Targets are rendered at a known table on the bump plane of ``jaxshade.scenes_bump``. A
+Targets are rendered at a known table on the bump plane of ``jaxshade.scene.bump_plane``. A
 frontal view determines every direction but the lookup's null modes, so the fit must find
 the table (null modes removed) and each texel's determination is exactly 1 − k/n (each of
 the k orthonormal null modes has entries ±1/√n). A grazing view leaves texels that no pixel
@@ -21,13 +21,9 @@ import pytest
 
 from jaxshade import null_modes
 from jaxshade.cli import main
-from jaxshade.io import save_scene
-from jaxshade.scenes_bump import (
-    bump_plane_scene,
-    frontal_bump_scene,
-    one_light_targets,
-    smooth_table,
-)
+from jaxshade.scene.bump_plane import bump_plane_scene, frontal_bump_scene, smooth_table
+from jaxshade.scene.document import save_scene
+from jaxshade.testing.bump_targets import one_light_targets
 
 jax.config.update("jax_enable_x64", True)
 
@@ -90,8 +86,8 @@ def test_grazing_fit_leaves_unseen_texels_at_the_start(tmp_path, capsys):
     assert res["verdict"] == "converged" and res["undetermined"] > 4
 
     # independent count: numpy's SVD of the jax.jacfwd Jacobian of the three images
-    from jaxshade._render import Renderer
-    from jaxshade.params import params_from_scene
+    from jaxshade.rendering import Renderer
+    from jaxshade.rendering.params import params_from_scene
 
     parts = []
     for light in scene.lights:

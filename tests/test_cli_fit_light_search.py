@@ -19,9 +19,9 @@ import pytest
 
 from jaxshade import Renderer
 from jaxshade.cli import main
-from jaxshade.io import save_scene
-from jaxshade.scene import PointLight
-from jaxshade.scenes_periodic import pergola_scene, picket_fence_scene
+from jaxshade.scene.document import save_scene
+from jaxshade.scene.model import PointLight
+from jaxshade.scene.periodic import pergola_scene, picket_fence_scene
 
 jax.config.update("jax_enable_x64", True)
 

@@ -16,8 +16,8 @@ import pytest
 from builders import box, make_scene, poly, quad
 
 from jaxshade.cli import main
-from jaxshade.io import load_scene, save_scene
 from jaxshade.reference import render_reference
+from jaxshade.scene.document import load_scene, save_scene
 
 FLOOR = [quad((-3.0, -3.0, 0.0), (6.0, 0.0, 0.0), (0.0, 6.0, 0.0))]
 LIGHTS = [("point", (1.3, 0.7, 5.0), 20.0), ("dir", (0.3, 0.2, -1.0), 1.0)]
@@ -116,7 +116,7 @@ def test_fit_object_bad_input_exits_2_with_one_line(tmp_path, argv, words):
 
 
 def test_fit_parts_and_pose_starts():
-    from jaxshade._fit.object_fit import fit_parts, pose_starts
+    from jaxshade.fitting.object_fit import fit_parts, pose_starts
 
     assert fit_parts(None) == ("translation", "rotation")
     assert fit_parts("scale,translation") == ("translation", "scale")
@@ -136,7 +136,7 @@ def test_fit_parts_and_pose_starts():
 def test_global_pose_search_fits_every_start_and_keeps_the_best():
     """``search="global"``: the identity's fit plus one local fit per start (pose_starts), all
     kept as minima, lowest loss first; the best recovers the truth."""
-    from jaxshade._fit.object_fit import fit_object
+    from jaxshade.fitting.object_fit import fit_object
 
     scene = holed_scene(32)
     t = (0.06, 0.05, -0.04)

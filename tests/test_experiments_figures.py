@@ -94,7 +94,7 @@ def test_paper_figures_quick_vector_only(tmp_path):
 
 @pytest.mark.slow
 def test_paper_figures_quick_with_renders(tmp_path):
-    from jaxshade.imagefile import read_png
+    from jaxshade.io.images import read_png
 
     run_script("paper_figures.py", "--quick", "--out", str(tmp_path))
     check_timing(tmp_path, halftone=True)
@@ -125,10 +125,10 @@ def check_bump_tables(out: Path, renderer: bool, sizes: tuple[int, ...]) -> None
 def test_bump_timing_quick_no_renderer(tmp_path):
     stdout = run_script("bump_timing.py", "--quick", "--no-renderer", "--out", str(tmp_path))
     check_bump_tables(tmp_path, renderer=False, sizes=(24,))
-    # the micro-benchmark's Phong mirrors jaxshade.shading.shade_light
+    # the micro-benchmark's Phong mirrors jaxshade.rendering.shading.shade_light
     line = next(s for s in stdout.splitlines() if "shade_light, max |diff|" in s)
     assert float(line.rsplit("=", 1)[1]) < 1e-12
-    # the candidate lookup gives jaxshade.bump.lookup's F, Fu, Fv
+    # the candidate lookup gives jaxshade.rendering.bump.lookup's F, Fu, Fv
     line = next(s for s in stdout.splitlines() if "lookup_elementwise vs" in s)
     assert float(line.rsplit("=", 1)[1]) < 1e-9
 

@@ -47,7 +47,11 @@ def test_gradient_errors_by_hand():
 
 
 def test_light0_selects_position_or_direction():
-    from jaxshade.params import DirectionalLightParams, PointLightParams, params_from_scene
+    from jaxshade.rendering.params import (
+        DirectionalLightParams,
+        PointLightParams,
+        params_from_scene,
+    )
 
     params = params_from_scene(bench_render.load_bench_scene("demo"))
     assert isinstance(params.lights[0], PointLightParams)

@@ -170,7 +170,7 @@ def test_recover_light_real_basin_on_a_scheduler_matches_in_process(address):
     import recover_light
 
     from jaxshade import Renderer
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
 
     scene = load_scene(ROOT / "data" / "cube-on-floor.json").with_size(16)
     truth = np.asarray(scene.lights[0].position) + [0.3, -0.2, 0.1]

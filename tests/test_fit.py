@@ -1,4 +1,4 @@
-"""Tests for jaxshade._fit, against toy models of the RenderModel protocol (written here).
+"""Tests for jaxshade.fitting, against toy models of the RenderModel protocol (written here).
 
 The toys are small closed-form "renderers" whose parameter → image maps are known exactly,
 so every recovered value is checked against the value that made the target, never against
@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 import optimistix as optx  # noqa: E402
 import pytest  # noqa: E402
 
-from jaxshade._fit import (  # noqa: E402
+from jaxshade.fitting import (  # noqa: E402
     FitError,
     Identity,
     Positive,
@@ -33,7 +33,7 @@ from jaxshade._fit import (  # noqa: E402
     select_light_intensity,
     select_light_position,
 )
-from jaxshade.params import (  # noqa: E402
+from jaxshade.rendering.params import (  # noqa: E402
     CameraParams,
     DirectionalLightParams,
     PointLightParams,

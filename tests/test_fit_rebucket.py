@@ -14,8 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxshade._fit import fit, select_light_position
-from jaxshade.params import CameraParams, PointLightParams, RenderParams
+from jaxshade.fitting import fit, select_light_position
+from jaxshade.rendering.params import CameraParams, PointLightParams, RenderParams
 
 N = 16
 
@@ -98,7 +98,7 @@ class Flagged(Buffered):
 
 
 def test_a_flagged_overflow_re_buckets_without_recompiling():
-    from jaxshade._fit import CompiledSteps
+    from jaxshade.fitting import CompiledSteps
 
     cache = CompiledSteps()
     target = np.asarray(Buffered(0.0, 10.0).image(_params(0.5)))
@@ -123,8 +123,8 @@ def test_a_flagged_overflow_without_widened_is_an_error():
 def test_the_image_shape_comes_from_the_model_without_tracing(data_dir):
     """``fit`` asks a model's ``image_shape`` before tracing its image (seconds per process)."""
     from jaxshade import Renderer
-    from jaxshade._fit import CompiledSteps
-    from jaxshade.io import load_scene
+    from jaxshade.fitting import CompiledSteps
+    from jaxshade.scene.document import load_scene
 
     class Untraceable(Flagged):
         image_shape = (N, N, 3)

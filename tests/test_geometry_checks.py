@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from builders import box, make_scene, poly, quad
 
-from jaxshade._render import Renderer
-from jaxshade.lit_area import LitAreas
-from jaxshade.params import params_from_scene
 from jaxshade.reference import render_reference
+from jaxshade.rendering import Renderer
+from jaxshade.rendering.lit_area import LitAreas
+from jaxshade.rendering.params import params_from_scene
 from jaxshade.topology import compute_shadows, lit_areas
 
 FLOOR = [quad((-3.0, -3.0, 0.0), (6.0, 0.0, 0.0), (0.0, 6.0, 0.0))]

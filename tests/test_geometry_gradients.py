@@ -19,9 +19,9 @@ import pytest
 from builders import box, make_scene, poly, quad
 
 from jaxshade.cli import main
-from jaxshade.io import save_scene
-from jaxshade.lit_area import LitAreas, lit_area_gradients
-from jaxshade.params import params_from_scene
+from jaxshade.rendering.lit_area import LitAreas, lit_area_gradients
+from jaxshade.rendering.params import params_from_scene
+from jaxshade.scene.document import save_scene
 from jaxshade.topology import compute_shadows, lit_areas, polygon_areas
 from jaxshade.topology.measure import areas_document
 

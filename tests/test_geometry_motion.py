@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from builders import box, make_scene, poly, quad
 
-from jaxshade._render.renderer import Renderer, clip_at
-from jaxshade.geometry import PlaneArrays, vertices
-from jaxshade.motion import rotation_matrix
-from jaxshade.params import params_from_scene
-from jaxshade.rigid import object_centroid
-from jaxshade.rigid import rotation_matrix as rotation_matrix_np
+from jaxshade.rendering.geometry import PlaneArrays, vertices
+from jaxshade.rendering.motion import rotation_matrix
+from jaxshade.rendering.params import params_from_scene
+from jaxshade.rendering.renderer import Renderer, clip_at
+from jaxshade.scene.rigid import object_centroid
+from jaxshade.scene.rigid import rotation_matrix as rotation_matrix_np
 from jaxshade.topology import compute_shadows, compute_topology
 from jaxshade.topology.types import FIXED, SHADOW
 

@@ -1,4 +1,4 @@
-"""Tests for ``jaxshade._fit.identifiability`` and ``jaxshade._fit.min_norm``.
+"""Tests for ``jaxshade.fitting.identifiability`` and ``jaxshade.fitting.min_norm``.
 
 Toy residuals with a known rank and null space (a linear map built from chosen singular
 values, unknowns that no residual reads) check the rank, the determined subspace, the
@@ -18,8 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxshade._fit.coloured import ColouredGram, ColouringError, table_colouring
-from jaxshade._fit.identifiability import (
+from jaxshade.fitting.coloured import ColouredGram, ColouringError, table_colouring
+from jaxshade.fitting.identifiability import (
     BlockGram,
     DenseSVD,
     GramEigh,
@@ -27,7 +27,7 @@ from jaxshade._fit.identifiability import (
     identifiability,
     rank_from_singular_values,
 )
-from jaxshade._fit.min_norm import min_norm_least_squares
+from jaxshade.fitting.min_norm import min_norm_least_squares
 
 jax.config.update("jax_enable_x64", True)
 
@@ -184,8 +184,8 @@ def test_table_colouring_separates_a_4x4_stencil():
 # ------------------------------------------------------------------------ bump renders
 def bump_residual(scene, shape):
     """x (flat table) -> stacked one-light images of ``scene`` (residual against zero)."""
-    from jaxshade._render import Renderer
-    from jaxshade.params import params_from_scene
+    from jaxshade.rendering import Renderer
+    from jaxshade.rendering.params import params_from_scene
 
     parts = []
     for light in scene.lights:
@@ -205,7 +205,7 @@ def bump_residual(scene, shape):
 
 @pytest.mark.slow
 def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
-    from jaxshade.scenes_bump import frontal_bump_scene, smooth_table
+    from jaxshade.scene.bump_plane import frontal_bump_scene, smooth_table
 
     shape = (6, 6)
     scene = frontal_bump_scene(shape, size=(18, 18))
@@ -225,7 +225,7 @@ def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
 
 @pytest.mark.slow
 def test_unseen_texels_are_undetermined_and_methods_agree():
-    from jaxshade.scenes_bump import bump_plane_scene, smooth_table
+    from jaxshade.scene.bump_plane import bump_plane_scene, smooth_table
 
     # a grazing view (5° above the plane) of a fine table: rows of texels fall between pixel
     # centres. One light keeps the compile small: d_j = 0 exactly when column j of J is 0,

@@ -1,4 +1,4 @@
-"""The one image reader (jaxshade/images.py, docs/images.md): one RGB rule and one alpha rule
+"""The one image reader (jaxshade/io/images.py, docs/images.md): one RGB rule and one alpha rule
 for scene tables, targets and patterns.from_image.
 
 Expected values come from the integer samples written here with pypng (v / 255, v / 65535).
@@ -12,10 +12,10 @@ import numpy as np
 import png
 import pytest
 
-from jaxshade import images, patterns
 from jaxshade.errors import InputError, SceneError
-from jaxshade.io import read_table
-from jaxshade.targets import read_target
+from jaxshade.fitting.targets import read_target
+from jaxshade.scene import patterns
+from jaxshade.scene.document import images, read_table
 
 RNG = np.random.default_rng(5)
 GRAY = RNG.integers(0, 256, (4, 6), dtype=np.uint8)

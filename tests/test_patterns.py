@@ -5,7 +5,7 @@ import png
 import pytest
 import skimage.io
 
-from jaxshade import patterns
+from jaxshade.scene import patterns
 
 GENERATORS = (
     ("grid", dict(size=64, line_width=0.1, cells=2)),

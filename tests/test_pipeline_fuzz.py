@@ -135,7 +135,7 @@ def test_jax_stage_ran():
 def test_generators_make_valid_scenes_of_each_kind():
     """Each generator and perturbation yields loadable scenes (so 'valid_rejected' is a real
     finding), and the corruptions cover every operator."""
-    from jaxshade.io import scene_from_dict
+    from jaxshade.scene.document import scene_from_dict
 
     rng = RngDraw(np.random.default_rng(1))
     holes = 0
@@ -199,8 +199,8 @@ def test_fuzz_regression_jax_matches_reference(name):
     import jax.numpy as jnp
 
     from jaxshade import Renderer
-    from jaxshade.io import load_scene
     from jaxshade.reference import render_reference
+    from jaxshade.scene.document import load_scene
     from jaxshade.topology import compute_topology
 
     scene = load_scene(ROOT / "tests" / "fuzz_regressions" / f"{name}.json")
@@ -225,7 +225,7 @@ def _projected_fragments_valid(scene, topo) -> None:
 def _regression_passes(name: str):
     """Every projected fragment of ``tests/fuzz_regressions/<name>.json`` is a valid polygon,
     and the whole case passes (``run_case``: invariants, 400 oracle points, reference, JAX)."""
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
     from jaxshade.topology import compute_topology
 
     path = ROOT / "tests" / "fuzz_regressions" / f"{name}.json"
@@ -273,7 +273,7 @@ def test_fuzz_regression_grazing_sun_step_on_a_box_top_is_an_edge():
     between well-conditioned corners, not two labels of one point: the zero-length rule
     counts in the receiver's grid units (:data:`~jaxshade.testing.fuzz.cases.ZERO_EDGE`), and
     the old rule, 1e-10 of the scene diagonal, flagged it."""
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
     from jaxshade.testing.fuzz.cases import shortest_ring_edge
     from jaxshade.topology import compute_topology
 

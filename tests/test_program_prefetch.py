@@ -1,4 +1,4 @@
-"""Tests for ``jaxshade.program_prefetch``: a command run again reads its stored executables
+"""Tests for ``jaxshade.compilation.prefetch``: a command run again reads its stored executables
 ahead, in a thread, and the store uses them only when its own key asks for that file.
 
 In-process tests switch the store on in ``tmp_path`` and stand in for "a later process" by
@@ -17,9 +17,10 @@ import jax
 import numpy as np
 import pytest
 
-from jaxshade import Renderer, program_store
-from jaxshade import program_prefetch as pf
-from jaxshade.io import load_scene
+from jaxshade import Renderer
+from jaxshade.compilation import prefetch as pf
+from jaxshade.compilation import store as program_store
+from jaxshade.scene.document import load_scene
 
 jax.config.update("jax_enable_x64", True)
 
@@ -105,7 +106,7 @@ def test_the_store_off_reads_nothing_ahead(tmp_path):
 _CHILD = """
 import json, sys
 from jaxshade.cli import main
-from jaxshade import program_store
+from jaxshade.compilation import store as program_store
 rc = main(sys.argv[1:])
 print(json.dumps({"rc": rc, **program_store.STATS}))
 """
@@ -122,7 +123,7 @@ def _cli_child(tmp_path, args):
 def test_render_from_the_command_line_reads_ahead_the_second_time(tmp_path, data_dir):
     scene = load_scene(data_dir / "two-lights.json").with_size(14)
     path = tmp_path / "s.json"
-    from jaxshade.io import save_scene
+    from jaxshade.scene.document import save_scene
 
     save_scene(scene, path)
     args = ["render", str(path), "-o", "a.npy", "--path", "jax"]

@@ -1,9 +1,9 @@
-"""Tests for ``jaxshade.program_store`` (issue 15: a second process traces and lowers nothing)
+"""Tests for ``jaxshade.compilation.store`` (issue 15: a second process traces and lowers nothing)
 and for the fit's bucket floor (a refreshed renderer keeps its padded sizes).
 
 The store is switched on per test (``use_folder(tmp_path)``) and off again; the suite's
 compilation cache stays off (conftest). "Traced" is observed with
-``jaxshade._render.image.TRACE_COUNT``, which the render body increments at trace time only.
+``jaxshade.rendering.image.TRACE_COUNT``, which the render body increments at trace time only.
 The stored programs are the same StableHLO as the traced ones, so results are compared for
 equality (any difference would be a different program, not rounding).
 """
@@ -19,13 +19,14 @@ import numpy as np
 import optimistix as optx
 import pytest
 
-from jaxshade import Renderer, program_store
-from jaxshade._fit.parameterisations import Identity
-from jaxshade._fit.select import Selection, select_ambient
-from jaxshade._fit.solvers import clear_caches, run_solve
-from jaxshade._render.image import TRACE_COUNT
+from jaxshade import Renderer
 from jaxshade.cli import main
-from jaxshade.io import load_scene, save_scene
+from jaxshade.compilation import store as program_store
+from jaxshade.fitting.parameterisations import Identity
+from jaxshade.fitting.select import Selection, select_ambient
+from jaxshade.fitting.solvers import clear_caches, run_solve
+from jaxshade.rendering.image import TRACE_COUNT
+from jaxshade.scene.document import load_scene, save_scene
 
 jax.config.update("jax_enable_x64", True)
 
@@ -322,8 +323,8 @@ def test_a_stored_solve_counts_reading_its_step_and_postprocess_as_compile_time(
 _STORED_RENDER = """
 import sys, jax
 import jaxshade as js
-import jaxshade.program_store as ps
-from jaxshade.program_store import STATS
+import jaxshade.compilation.store as ps
+from jaxshade.compilation.store import STATS
 if sys.argv[3] == "old":  # as before the rule: store what the persistent cache gave
     ps._cache_hits = lambda: 0
 js.enable_compilation_cache(sys.argv[1])

@@ -1,4 +1,4 @@
-"""Tests of jaxshade.raster: exact sparse coverage vs shapely truth, gradients vs finite
+"""Tests of jaxshade.rendering.raster: exact sparse coverage vs shapely truth, gradients vs finite
 differences of that truth, the sparse decomposition, static buckets, and the ssK mode.
 
 Truth is always shapely: ``area(box(i, j, i+1, j+1) ∩ polygon)`` on the same (dtype-rounded)
@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import shapely  # noqa: E402
 
-from jaxshade.raster import (  # noqa: E402
+from jaxshade.rendering.raster import (  # noqa: E402
     AbstractCoverage,
     ExactCoverage,
     Layer,

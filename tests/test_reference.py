@@ -23,17 +23,12 @@ from builders import make_scene as build_scene
 from builders import rect as quad
 from oracle_raycast_image import project_points, raycast_image
 
-from jaxshade.io import load_scene
-from jaxshade.reference import (
-    Fragment,
-    fragments_from_topology,
-    render_fragments,
-    render_reference,
-)
+from jaxshade.reference import Fragment, fragments_from_topology, render_fragments, render_reference
 from jaxshade.reference.camera import pinhole_frame, project, ray_plane
 from jaxshade.reference.coverage import image_polygon, pixel_coverage
 from jaxshade.reference.shading import interpolate_vertex_values, mean_value_weights
-from jaxshade.scene import (
+from jaxshade.scene.document import load_scene
+from jaxshade.scene.model import (
     Bump,
     Camera,
     DirectionalLight,
@@ -520,11 +515,12 @@ def test_reference_render_time_cube(size, capsys):
 
 
 def test_reference_path_shares_no_code_with_the_jax_path():
-    # architecture.md: the cross-check proves nothing if the two paths share geometry/shading
+    # architecture: the cross-check proves nothing if the two paths share geometry/shading
     import ast
 
     root = Path(__file__).resolve().parent.parent
-    forbidden = ("geometry", "render", "raster", "shading", "bump", "params")
+    forbidden = ("rendering", "fitting", "compilation")  # the JAX stages and their programs
+    jax_libs = ("jax", "jaxlib", "equinox", "optimistix", "lineax")
     files = sorted((root / "jaxshade" / "reference").glob("*.py"))
     assert len(files) >= 5
     for path in files:
@@ -533,13 +529,17 @@ def test_reference_path_shares_no_code_with_the_jax_path():
                 mod = node.module or ""
                 absolute = mod.startswith("jaxshade.") and mod.split(".")[1] in forbidden
                 parent = node.level >= 2 and mod.split(".")[0] in forbidden
+                root_name = mod == "jaxshade" or (node.level >= 2 and not mod)
                 assert not (absolute or parent), f"{path.name} imports {mod!r}"
+                assert not root_name, f"{path.name} imports through the package root"
+                assert mod.split(".")[0] not in jax_libs, f"{path.name} imports {mod!r}"
             elif isinstance(node, ast.Import):
                 for alias in node.names:
-                    assert not alias.name.startswith("jax"), f"{path.name} imports {alias.name}"
+                    top = alias.name.split(".")[0]
+                    assert top not in jax_libs, f"{path.name} imports {alias.name}"
     oracle = ast.parse((root / "tests" / "oracle_raycast_image.py").read_text())
     mods = {n.module for n in ast.walk(oracle) if isinstance(n, ast.ImportFrom)}
-    assert mods <= {"__future__", "jaxshade.scene"}, mods
+    assert mods <= {"__future__", "jaxshade.scene", "jaxshade.scene.model"}, mods
 
 
 def test_batched_pixel_coverage_is_one_polygons():

@@ -3,7 +3,7 @@
 ``jaxshade.reference.bump.filter_table`` used to call ``scipy.ndimage.gaussian_filter``
 (``mode="grid-wrap"``, ``truncate=12``), which the project does not declare. It is now written
 out in numpy; where scipy is installed, this test proves the two agree to the last bit. The
-JAX path (``jaxshade.bump.filter_table``, FFTs) is compared with the reference in
+JAX path (``jaxshade.rendering.bump.filter_table``, FFTs) is compared with the reference in
 ``tests/test_bump.py``.
 """
 

@@ -28,9 +28,9 @@ import pytest
 from helpers import assert_allclose_with_report, central_fd
 
 from jaxshade import Renderer, TopologyError
-from jaxshade.io import load_scene
-from jaxshade.params import scene_with_params
 from jaxshade.reference import render_reference
+from jaxshade.rendering.params import scene_with_params
+from jaxshade.scene.document import load_scene
 from jaxshade.topology import compute_topology
 
 SMALL = 40  # image size for value tests: exactness does not depend on resolution
@@ -198,7 +198,7 @@ def test_gradient_continuous_intensity_and_ambient(scenes):
 
 def test_jit_compiles_once_per_bucket(scenes):
     """Moving the light re-uses the compiled function; so does a new topology of equal sizes."""
-    import jaxshade._render as render_mod
+    import jaxshade.rendering as render_mod
 
     scene = scenes["cube-on-floor"]
     r = Renderer(scene)
@@ -235,7 +235,7 @@ def test_jit_compiles_once_per_bucket(scenes):
 def test_min_sizes_let_different_scenes_share_one_compilation(scenes):
     """Two different scenes (different polygon counts and topologies) padded to common
     ``min_sizes`` trace ``_render`` once between them, and both still equal the reference."""
-    import jaxshade._render as render_mod
+    import jaxshade.rendering as render_mod
     holes, cube = scenes["holes"].with_size(16), scenes["cube-on-floor"].with_size(16)
     assert len(holes.flat_polygons()) != len(cube.flat_polygons())
     sizes = dict(polygons=32, planes=128, vertices=256, edges=256, fragments=64, slots=1024)
@@ -309,7 +309,7 @@ def test_first_render_is_one_compiled_program(scenes):
     """A first render compiles exactly one XLA program: the whole image (not op by op, as an
     eager one-off render did: ~35 compilations). The image size is one no other test uses, so
     the bucket is cold."""
-    import jaxshade._render as render_mod
+    import jaxshade.rendering as render_mod
 
     scene = scenes["two-lights"].with_size(18)
     compiles = []
@@ -369,7 +369,7 @@ def test_slot_overflow_is_a_value_and_rebucketing_fixes_it(scenes):
     """issue 14: zooming in (the topology holds) lengthens every edge in pixels past its slot
     bucket. validity() reports it as a traced value; rebucketed() gives a renderer whose
     slots suffice; an eager call re-buckets by itself and stays exact."""
-    from jaxshade.raster import ExactCoverage
+    from jaxshade.rendering.raster import ExactCoverage
 
     scene = scenes["cube-on-floor"].with_size(20)
     r = Renderer(scene, coverage=ExactCoverage(throw=False), slot_margin=1.0)
@@ -401,8 +401,8 @@ jax.monitoring.register_event_listener(lambda name, **kwargs: events.append(name
 jax.monitoring.register_event_duration_secs_listener(lambda name, s, **kw: events.append(name))
 r = js.Renderer(js.load_scene(sys.argv[2]).with_size(14))
 r(r.params0).block_until_ready()
-from jaxshade._render.image import TRACE_COUNT
-from jaxshade.program_store import STATS
+from jaxshade.rendering.image import TRACE_COUNT
+from jaxshade.compilation.store import STATS
 print(events.count("/jax/compilation_cache/cache_misses"),
       events.count("/jax/compilation_cache/cache_hits"),
       events.count("/jax/core/compile/jaxpr_to_mlir_module_duration"),
@@ -425,7 +425,7 @@ def test_eager_render_is_kept_in_the_persistent_cache(tmp_path, data_dir):
     misses, hits, lowered, loaded, traces = map(int, first.stdout.split()[-5:])
     assert misses >= 1 and hits == 0 and lowered >= 1 and loaded == 0 and traces >= 1
     assert any(p.name.startswith("jit_") for p in tmp_path.iterdir())
-    # the lowered program and its executable are kept too (jaxshade.program_store)
+    # the lowered program and its executable are kept too (jaxshade.compilation.store)
     assert list((tmp_path / "programs").glob("render-*.jaxexport"))
     assert list((tmp_path / "programs").glob("render-*.xlaexec"))
     second = subprocess.run(run, capture_output=True, text=True, env=env, timeout=600)

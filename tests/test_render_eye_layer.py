@@ -1,14 +1,14 @@
 """The eye's layer (VISIBLE) depends on no light: what the render and the fits build on it.
 
 1. The render solves that layer's vertex positions a second time with the lights' derivative
-   stopped (``_render.image._eye_xy``), so a differentiated render forms no tangent of its
+   stopped (``rendering.image._eye_xy``), so a differentiated render forms no tangent of its
    coverage. That is right only because no vertex of a real (non-padding) VISIBLE edge lies
    on a shadow plane: checked here on every data scene, then the mechanism itself (the
    linear map in the lights is empty, the camera's derivative is kept). That the image's
    light derivative is still the reference path's finite difference is
    ``tests/test_render.py``'s gradient tests.
 2. A fit whose unknowns reach no input of that layer renders it once per solve
-   (``Renderer.split_over_eye``, ``_fit.refresh._reaches_eye``): the image so made equals
+   (``Renderer.split_over_eye``, ``fitting.refresh._reaches_eye``): the image so made equals
    the whole render to rounding, and only light and bump-table selections take that path.
 """
 
@@ -28,11 +28,11 @@ from jaxshade import (
     select_light_intensity,
     select_light_position,
 )
-from jaxshade._fit.parameterisations import Identity
-from jaxshade._fit.refresh import _reaches_eye
-from jaxshade._fit.select import Selection
-from jaxshade._render.image import _eye_xy, image_xy
-from jaxshade.io import load_scene
+from jaxshade.fitting.parameterisations import Identity
+from jaxshade.fitting.refresh import _reaches_eye
+from jaxshade.fitting.select import Selection
+from jaxshade.rendering.image import _eye_xy, image_xy
+from jaxshade.scene.document import load_scene
 from jaxshade.topology.types import SHADOW
 
 jax.config.update("jax_enable_x64", True)

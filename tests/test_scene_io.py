@@ -12,10 +12,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxshade import generators as gen
-from jaxshade.atomic import atomic_output, atomic_write_bytes, atomic_write_text
-from jaxshade.io import dumps, load_scene, read_table, save_scene, scene_from_dict, scene_to_dict
-from jaxshade.scene import FORMAT, SceneError, newell_normal
+from jaxshade.io.atomic import atomic_output, atomic_write_bytes, atomic_write_text
+from jaxshade.scene import generators as gen
+from jaxshade.scene.document import (
+    dumps,
+    load_scene,
+    read_table,
+    save_scene,
+    scene_from_dict,
+    scene_to_dict,
+)
+from jaxshade.scene.model import FORMAT, SceneError, newell_normal
 
 DATA_SCENES = (
     "cube-on-floor.json",
@@ -29,13 +36,13 @@ DATA_SCENES = (
     "bump-plane.json",
     "bump-sphere.json",
 )
-# the demo's bump table is a pattern spec: loading it needs jaxshade.patterns
+# the demo's bump table is a pattern spec: loading it needs jaxshade.scene.patterns
 ALL_SCENES = DATA_SCENES + ("demo.json",)
 
 
 def _needs_patterns(name: str) -> None:
     if name == "demo.json":
-        pytest.importorskip("jaxshade.patterns")
+        pytest.importorskip("jaxshade.scene.patterns")
 
 
 def _mini_doc(**polygon) -> dict:
@@ -181,7 +188,7 @@ def test_demo_document_matches_data_file(data_dir):
 
 
 def test_demo_scene():
-    pytest.importorskip("jaxshade.patterns")
+    pytest.importorskip("jaxshade.scene.patterns")
     s = gen.demo_scene()
     assert (s.camera.width, s.camera.height) == (256, 256)
     assert {lt.type for lt in s.lights} == {"point", "directional"}
@@ -320,7 +327,7 @@ def test_inline_table_and_source_kept():
 
 
 def test_pattern_table_delegates_and_wraps_errors():
-    patterns = pytest.importorskip("jaxshade.patterns")
+    patterns = pytest.importorskip("jaxshade.scene.patterns")
     spec = {"pattern": "bricks"}
     b = scene_from_dict(_bump_doc(spec)).materials["m"].bump
     np.testing.assert_array_equal(b.table, patterns.from_spec(dict(spec)))

@@ -1,8 +1,9 @@
-"""The global light search (``jaxshade._fit.search``) on periodic occluders, and joint selections.
+"""The global light search (``jaxshade.fitting.search``) on periodic occluders, and joint
+selections.
 
 Fast tests: classifying selections, the pyramid's block averages, the feasible set, the
 screening ray cast against the exact renderer. The searched fits share one module-scoped
-:class:`~jaxshade._fit.search.AutoSearch` run on a small pergola (one compiled solver step):
+:class:`~jaxshade.fitting.search.AutoSearch` run on a small pergola (one compiled solver step):
 its local stage, forced from an aliasing start, must not say ``converged``; its global stage
 must recover the sun to 1e-6 rad. Point lights (a picket fence) and joint fits are ``slow``.
 """
@@ -22,19 +23,19 @@ from jaxshade import (
     select_light_intensity,
     select_light_position,
 )
-from jaxshade._fit import screen
-from jaxshade._fit.feasible import (
+from jaxshade.fitting import screen
+from jaxshade.fitting.feasible import (
     default_bounds,
     pyramid_factors,
     receiver_normal,
     selected_leaves,
     target_pyramid,
 )
-from jaxshade._fit.search import AutoSearch, GlobalSearch, LocalSearch, search_fit
-from jaxshade._fit.select_joint import select_lights, select_many
-from jaxshade.params import params_from_scene
-from jaxshade.scene import PointLight
-from jaxshade.scenes_periodic import louvre_scene, pergola_scene, picket_fence_scene
+from jaxshade.fitting.search import AutoSearch, GlobalSearch, LocalSearch, search_fit
+from jaxshade.fitting.select_joint import select_lights, select_many
+from jaxshade.rendering.params import params_from_scene
+from jaxshade.scene.model import PointLight
+from jaxshade.scene.periodic import louvre_scene, pergola_scene, picket_fence_scene
 
 SIZE = 32
 SUN = np.array([0.35, 0.15, -1.0]) / np.linalg.norm([0.35, 0.15, -1.0])
@@ -238,8 +239,8 @@ def test_global_search_refines_more_candidates_while_none_is_converged(monkeypat
     screening and the fits are stand-ins here: this tests the control flow only."""
     from types import SimpleNamespace
 
-    from jaxshade._fit import search as search_mod
-    from jaxshade._fit.search_stages import Minimum
+    from jaxshade.fitting import search as search_mod
+    from jaxshade.fitting.search_stages import Minimum
 
     asked, groups_refined = [], []
 

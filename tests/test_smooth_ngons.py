@@ -1,7 +1,7 @@
 """Smooth normals on polygons with more than three vertices, in the JAX path.
 
 The JAX renderer interpolates vertex normals with mean value coordinates
-(``jaxshade.shading.mean_value_weights``); the reference has its own implementation
+(``jaxshade.rendering.shading.mean_value_weights``); the reference has its own implementation
 (``jaxshade.reference.shading.mean_value_weights``, numpy, no shared code). Tolerances:
 
 * weights, float64: 1e-12 absolute — the same formula evaluated in another order; away from
@@ -21,10 +21,10 @@ import pytest
 from helpers import assert_allclose_with_report, central_fd
 
 from jaxshade import Renderer
-from jaxshade.io import scene_from_dict
 from jaxshade.reference import render_reference
 from jaxshade.reference.shading import mean_value_weights as ref_weights
-from jaxshade.shading import mean_value_weights
+from jaxshade.rendering.shading import mean_value_weights
+from jaxshade.scene.document import scene_from_dict
 from jaxshade.topology import compute_topology
 
 

@@ -1,4 +1,4 @@
-"""Tests for the fit step's formed Jacobian (``_fit.solvers.with_dense_jacobian``, issue 15:
+"""Tests for the fit step's formed Jacobian (``fitting.solvers.with_dense_jacobian``, issue 15:
 smaller programs): it is the residual's own derivative, its linear map is one matrix product
 (no second copy of the residual's tangent program in the step), it is used only by solvers
 that form J anyway, and a solve with it ends where the plain one does.
@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jaxshade._fit.solvers import (
+from jaxshade.fitting.solvers import (
     _DtypeBridge,
     forms_jacobian,
     matrix_free_linear_solver,
@@ -95,8 +95,8 @@ def test_solve_with_formed_jacobian_recovers_the_truth():
 def test_compiled_steps_are_kept_per_xla_setting(monkeypatch):
     # A local fit's steps compile with other XLA options than a global search's refinements:
     # the in-process cache must not hand one the other's program.
-    from jaxshade import xla_options
-    from jaxshade._fit.solvers import CompiledSteps
+    from jaxshade.compilation import options as xla_options
+    from jaxshade.fitting.solvers import CompiledSteps
 
     monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
     cache = CompiledSteps()

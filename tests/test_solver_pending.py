@@ -1,5 +1,5 @@
-"""``_fit.solvers.PendingArray``: an argument of a solve computed in a thread while the solver
-compiles (a light fit's eye layer, ``_fit.refresh``). The solve's outcome is the one with the
+"""``fitting.solvers.PendingArray``: an argument of a solve computed in a thread while the solver
+compiles (a light fit's eye layer, ``fitting.refresh``). The solve's outcome is the one with the
 value given directly; the value is taken only once the solver is compiled; the thread's
 error, or a value of another type than announced, is raised in the caller."""
 
@@ -11,8 +11,8 @@ import numpy as np
 import optimistix as optx
 import pytest
 
-from jaxshade._fit import solvers
-from jaxshade._fit.solvers import CompiledSteps, PendingArray, run_solve
+from jaxshade.fitting import solvers
+from jaxshade.fitting.solvers import CompiledSteps, PendingArray, run_solve
 
 jax.config.update("jax_enable_x64", True)
 

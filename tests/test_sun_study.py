@@ -24,16 +24,9 @@ from helpers import dask_processes
 
 from jaxshade.cli import main
 from jaxshade.errors import InputError
-from jaxshade.io import load_scene
-from jaxshade.scene import DirectionalLight
-from jaxshade.sun import (
-    DaskCluster,
-    chunk_fractions,
-    parse_time,
-    plan_study,
-    run_study,
-    study_csv,
-)
+from jaxshade.scene.document import load_scene
+from jaxshade.scene.model import DirectionalLight
+from jaxshade.sun import DaskCluster, chunk_fractions, parse_time, plan_study, run_study, study_csv
 from jaxshade.topology import compute_shadows
 from jaxshade.topology.measure import areas_document
 
@@ -334,9 +327,9 @@ def test_the_sun_study_code_imports_no_jax():
     import ast
 
     heavy = {"jax", "jaxlib", "equinox", "optimistix", "lineax"}
-    jaxy = {"_render", "_fit", "params", "raster", "shading", "bump", "geometry", "targets"}
+    jaxy = {"rendering", "fitting", "compilation"}
     files = [*(ROOT / "jaxshade" / "sun").glob("*.py"),
-             ROOT / "jaxshade" / "commands" / "sun_study.py"]
+             ROOT / "jaxshade" / "cli" / "sun_study.py"]
     assert len(files) >= 8
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):

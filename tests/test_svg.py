@@ -1,4 +1,4 @@
-"""The hidden-line SVG (jaxshade.svg): valid XML, the right lines in the right groups."""
+"""The hidden-line SVG (jaxshade.reference.svg): valid XML, the right lines in the right groups."""
 
 from __future__ import annotations
 
@@ -7,17 +7,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from jaxshade.scene import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject
-from jaxshade.svg import hidden_line_svg
-from jaxshade.topology.types import (
-    FIXED,
-    SHADOW,
-    VISIBLE,
-    VISLIT,
-    Planes,
-    Topology,
-    TopologyError,
-)
+from jaxshade.reference.svg import hidden_line_svg
+from jaxshade.scene.model import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject
+from jaxshade.topology.types import FIXED, SHADOW, VISIBLE, VISLIT, Planes, Topology, TopologyError
 
 NS = {"svg": "http://www.w3.org/2000/svg"}
 
@@ -142,7 +134,7 @@ def test_svg_cube_on_floor_counts():
     # along the hexagonal outline: 6 silhouette segments. The light casts a visible shadow.
     from pathlib import Path
 
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
     from jaxshade.topology import compute_topology
 
     scene = load_scene(Path(__file__).resolve().parent.parent / "data" / "cube-on-floor.json")

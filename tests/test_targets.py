@@ -1,4 +1,4 @@
-"""Tests for jaxshade.targets.read_target: PNG (8/16-bit, gray/RGB) and .npy target images.
+"""Tests for jaxshade.fitting.targets.read_target: PNG (8/16-bit, gray/RGB) and .npy target images.
 
 Expected values come from the integer samples written here (v / 255, v / 65535), never from
 the reader itself.
@@ -10,8 +10,8 @@ import numpy as np
 import png
 import pytest
 
-from jaxshade.commands import InputError
-from jaxshade.targets import read_target
+from jaxshade.cli.common import InputError
+from jaxshade.fitting.targets import read_target
 
 RNG = np.random.default_rng(7)
 

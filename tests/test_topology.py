@@ -11,7 +11,7 @@ import pytest
 import shapely
 from builders import box, make_scene, quad
 
-from jaxshade.io import load_scene
+from jaxshade.scene.document import load_scene
 from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import (
     LIT,
@@ -53,7 +53,7 @@ def test_oracle_data_scenes_many_points(name):
 
 
 def test_oracle_small_generated_site():
-    from jaxshade.generators import site_scene_with_polygons
+    from jaxshade.scene.generators import site_scene_with_polygons
 
     s = site_scene_with_polygons(100, seed=2)
     checked, _ = oracle_check(s, compute_topology(s), 1500, seed=3)

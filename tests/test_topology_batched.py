@@ -16,7 +16,7 @@ import pytest
 import shapely
 from test_topology_speed import _fuzz_scenes, _scenes, assert_same_topology
 
-from jaxshade.generators import site_scene_with_polygons
+from jaxshade.scene.generators import site_scene_with_polygons
 from jaxshade.topology import compute_topology
 from jaxshade.topology import pipeline as pipeline_mod
 from jaxshade.topology import workers as workers_mod
@@ -367,7 +367,7 @@ def test_covered_many_needs_the_whole_receiver_covered():
 def test_batched_polygon_planes_are_polygon_plane(data_dir):
     """The renderer's surface table takes every polygon's plane from ``polygon_planes``:
     bit for bit ``polygon_plane`` of each (data scenes, fuzz scenes, a site)."""
-    from jaxshade.scene import polygon_plane, polygon_planes
+    from jaxshade.scene.model import polygon_plane, polygon_planes
 
     for s in _cases(data_dir):
         polys = [p for _, _, p, _ in s.flat_polygons()]
@@ -381,7 +381,7 @@ def test_ring_means_are_each_rings_mean(data_dir):
     """``scene.ring_means`` (the clipper's centroids, the renderer's plane offsets) is each
     ring's ``mean(axis=0)`` bit for bit: data and fuzz scenes, a site, and random rings of
     3-40 vertices far from the origin."""
-    from jaxshade.scene import ring_means
+    from jaxshade.scene.model import ring_means
 
     rng = np.random.default_rng(11)
     sets = [[p.vertices for _, _, p, _ in s.flat_polygons()] for s in _cases(data_dir)]

@@ -8,8 +8,8 @@ import os
 
 import numpy as np
 
-from jaxshade.commands import areas, shadows
-from jaxshade.io import load_scene
+from jaxshade.cli import areas, shadows
+from jaxshade.scene.document import load_scene
 from jaxshade.topology import compute_shadows, lit_areas
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from builders import box, make_scene, quad
 
-from jaxshade.generators import site_scene_with_polygons
-from jaxshade.io import load_scene, scene_from_dict
-from jaxshade.scene import DirectionalLight
+from jaxshade.scene.document import load_scene, scene_from_dict
+from jaxshade.scene.generators import site_scene_with_polygons
+from jaxshade.scene.model import DirectionalLight
 from jaxshade.testing.fuzz import GENERATORS, gen_piercing
 from jaxshade.testing.fuzz.draw import RngDraw
 from jaxshade.topology import compute_shadows, compute_topology, compute_view, lit_areas
@@ -250,7 +250,7 @@ def test_batched_frames_and_edge_lines_match_the_per_polygon_ones(data_dir):
     """poly_data's batched planes are the scene's own (``polygon_plane``), bit for bit, and
     the batched own-edge lines equal ``edge_plane_lines`` per polygon (holes, a sphere, a
     site, fuzz scenes)."""
-    from jaxshade.scene import polygon_plane
+    from jaxshade.scene.model import polygon_plane
     from jaxshade.topology.candidate_lines import LineSet, edge_plane_lines, own_edge_lines
     from jaxshade.topology.polygon_data import frame_of
 
@@ -301,7 +301,7 @@ def test_batched_areas_are_the_ring_by_ring_ones(data_dir):
     """polygon_areas and lit_areas (batched Newell normals) equal the ring-by-ring formula
     (``newell_normal`` of each ring against its polygon's unit normal, by the one-vector
     ``dot3`` / ``norm3``: BLAS's ``@`` sums in a kernel's own order), bit for bit."""
-    from jaxshade.scene import dot3, newell_normal, norm3
+    from jaxshade.scene.model import dot3, newell_normal, norm3
     from jaxshade.topology import polygon_areas
     from jaxshade.topology.types import LIT
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import shapely
 
-from jaxshade.io import load_scene
 from jaxshade.reference.camera import pinhole_frame, project
-from jaxshade.scene import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject
-from jaxshade.svg import hidden_line_svg
+from jaxshade.reference.svg import hidden_line_svg
+from jaxshade.scene.document import load_scene
+from jaxshade.scene.model import Camera, DirectionalLight, Material, Polygon, Scene, SceneObject
 from jaxshade.topology import VISIBLE, compute_shadows, compute_topology, compute_view
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")

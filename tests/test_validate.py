@@ -12,10 +12,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from jaxshade import generators as gen
-from jaxshade.io import scene_from_dict
-from jaxshade.scene import FORMAT, SceneError, newell_normal
-from jaxshade.validate import validate_scene
+from jaxshade.scene import generators as gen
+from jaxshade.scene.document import scene_from_dict
+from jaxshade.scene.model import FORMAT, SceneError, newell_normal
+from jaxshade.scene.validate import validate_scene
 
 # ---- the catalogue --------------------------------------------------------------------------
 
@@ -39,14 +39,14 @@ def test_catalogue_is_large_and_complete(bad_scenes_dir):
 
 
 def test_catalogue_base_is_valid(bad_scenes_dir):
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
 
     load_scene(bad_scenes_dir / "base.json")
 
 
 @pytest.mark.parametrize("name", _catalogue_names())
 def test_bad_scene_message(name, bad_scenes_dir):
-    from jaxshade.io import load_scene
+    from jaxshade.scene.document import load_scene
 
     fragment = _catalogue(bad_scenes_dir)[name]
     path = str(bad_scenes_dir / name)
@@ -108,7 +108,7 @@ def test_site_polygon_count_formula(n_buildings, subdivide):
 
 
 def test_site_is_seeded():
-    from jaxshade.io import scene_to_dict
+    from jaxshade.scene.document import scene_to_dict
 
     a, b = gen.site_scene(9, seed=1), gen.site_scene(9, seed=1)
     assert scene_to_dict(a) == scene_to_dict(b)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from jaxshade._fit.verdict import (
+from jaxshade.fitting.verdict import (
     KAPPA,
     estimate_noise_sigma,
     fit_verdict,

@@ -1,4 +1,4 @@
-"""Tests for ``jaxshade.xla_options`` (issue 15: the programs are compiled with XLA options
+"""Tests for ``jaxshade.compilation.options`` (issue 15: the programs are compiled with XLA options
 that compile fast): the setting and its errors, that JAX accepts the options, that a program
 wrapped with them may be called inside another trace (JAX allows ``compiler_options`` on a
 top-level jit only), and that an image compiled with them equals XLA's defaults' to rounding.
@@ -11,8 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxshade import Renderer, xla_options
-from jaxshade.io import load_scene
+from jaxshade import Renderer
+from jaxshade.compilation import options as xla_options
+from jaxshade.scene.document import load_scene
 
 jax.config.update("jax_enable_x64", True)
 
@@ -117,7 +118,7 @@ def test_a_wrapped_function_compiles_once_per_setting(monkeypatch):
 
 
 def test_local_search_fits_with_fastest_compile_and_global_with_the_default(monkeypatch):
-    from jaxshade._fit import search
+    from jaxshade.fitting import search
 
     monkeypatch.delenv(xla_options.ENV_VAR, raising=False)
     seen = []
@@ -142,7 +143,7 @@ def test_the_options_probe_is_noted_in_the_program_store(tmp_path, monkeypatch):
     a later process (the in-process cache cleared) takes the options without probing (here:
     jax.jit fails if called), while without the store the probe runs and a refusal means
     XLA's defaults."""
-    from jaxshade import program_store
+    from jaxshade.compilation import store as program_store
 
     expected = tuple(xla_options.CPU_FAST_COMPILE.items())
     try:

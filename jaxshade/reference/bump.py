@@ -1,10 +1,10 @@
 """Reference Blinn bump mapping in plain numpy: slow, explicit, written to be read.
 
-It computes the same quantities as :mod:`jaxshade.bump` but shares no code with it (no imports
-either way), so that agreement between the two means something. The structure follows Blinn's
-own Fortran (section 3): a function FVAL(u, v) that interpolates the table with explicit
-``floor`` / ``%`` index arithmetic, and derivatives taken as FVAL differences one table cell
-apart; the bicubic option is the Catmull–Rom spline in Hermite form, one axis at a time.
+It computes the same quantities as :mod:`jaxshade.rendering.bump` but shares no code with it (no
+imports either way), so that agreement between the two means something. The structure follows
+Blinn's own Fortran (section 3): a function FVAL(u, v) that interpolates the table with explicit
+``floor`` / ``%`` index arithmetic, and derivatives taken as FVAL differences one table cell apart;
+the bicubic option is the Catmull–Rom spline in Hermite form, one axis at a time.
 
 Conventions (``shared/spec/scene-format.md``): ``table[r, c]`` is F at (u, v) = (c/w, r/h), one
 period; F is evaluated at (ru·u, rv·v) modulo 1. D = σ (Fu (N × Pv) − Fv (N × Pu)) / |N| with
@@ -97,7 +97,8 @@ def _catmull_rom(table, s, t):
 
 # ---------------------------------------------------------------------------- lookup
 def lookup(table, uv, repeat=(1.0, 1.0), interpolant="bilinear"):
-    """(F, Fu, Fv) at surface parameters uv (..., 2); see :mod:`jaxshade.bump` for the contract."""
+    """(F, Fu, Fv) at surface parameters uv (..., 2); see :mod:`jaxshade.rendering.bump` for the
+    contract."""
     table = _check_table(table)
     h, w = table.shape
     ru, rv = repeat

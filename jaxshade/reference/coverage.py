@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
-from ..cores import usable_cores
+from ..topology.workers import usable_cores
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Float, Int

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from ..scene import DirectionalLight, Light, PointLight, Scene
+from ..scene.model import DirectionalLight, Light, PointLight, Scene
 from .camera import pinhole_frame, pixel_centre_directions, project, ray_plane
 from .coverage import image_polygon, pixel_coverage_many
 from .shading import ambient_term, direct_term, facing, shading_normals

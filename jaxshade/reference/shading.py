@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..scene import DirectionalLight, Light, Material, PointLight, Polygon, polygon_plane
+from ..scene.model import DirectionalLight, Light, Material, PointLight, Polygon, polygon_plane
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Float

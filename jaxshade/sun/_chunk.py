@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
-from ..scene import DirectionalLight, Scene
+from ..scene.model import DirectionalLight, Scene
 from ._tiles import MAX_RECEIVERS_PER_TILE, casters_of, receiver_tiles, sub_scene
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import atomic_output
 from ..errors import InputError
+from ..io.atomic import atomic_output
 from ._chunk import check_fractions
 
 FORMAT = "jaxshade.sun-study-resume/1"

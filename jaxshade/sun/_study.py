@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from ..progress import ProgressBar
-from ..scene import Scene
+from ..io.progress import ProgressBar
+from ..scene.model import Scene
 from ._chunk import StudyScene, check_fractions, chunk_fractions, study_scene
 from ._engine import AbstractEngine, InProcess
 from ._solar import check_site, sun_directions

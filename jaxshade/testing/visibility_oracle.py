@@ -19,10 +19,10 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from jaxshade.scene import DirectionalLight, Scene
+from ..scene.model import DirectionalLight, Scene
 
 # only to read the topology under test (its fragments and their rings), never to compute
-from jaxshade.topology import LIT, VISIBLE, Topology, fragment_polygons
+from ..topology import LIT, VISIBLE, Topology, fragment_polygons
 
 # ----------------------------------------------------------------------------- geometry
 

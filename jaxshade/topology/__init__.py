@@ -13,33 +13,13 @@ from .pipeline import compute_view as compute_view
 from .recompute import SingularVertexError as SingularVertexError
 from .recompute import plane_equations as plane_equations
 from .recompute import recompute_vertices as recompute_vertices
-from .types import (
-    FIXED as FIXED,
-)
-from .types import (
-    LIT as LIT,
-)
-from .types import (
-    NEAR as NEAR,
-)
-from .types import (
-    SHADOW as SHADOW,
-)
-from .types import (
-    SIGHT as SIGHT,
-)
-from .types import (
-    VISIBLE as VISIBLE,
-)
-from .types import (
-    VISLIT as VISLIT,
-)
-from .types import (
-    Planes as Planes,
-)
-from .types import (
-    Topology as Topology,
-)
-from .types import (
-    TopologyError as TopologyError,
-)
+from .types import FIXED as FIXED
+from .types import LIT as LIT
+from .types import NEAR as NEAR
+from .types import SHADOW as SHADOW
+from .types import SIGHT as SIGHT
+from .types import VISIBLE as VISIBLE
+from .types import VISLIT as VISLIT
+from .types import Planes as Planes
+from .types import Topology as Topology
+from .types import TopologyError as TopologyError

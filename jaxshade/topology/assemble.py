@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import Scene
+from ..scene.model import Scene
 from .labels import LabelledVertex
 from .plane_table import PlaneTable
 from .polygon_data import PolyData

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..scene import dot3, norm3
+from ..scene.model import dot3, norm3
 from .polygon_data import PolyData, cross
 from .ragged import sorted_unique
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from ..scene import row_dots
+from ..scene.model import row_dots
 from .candidate_lines import LineSet, edge_plane_lines
 from .polygon_data import PolyData
 from .ragged import ragged_index

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..scene import LitRegion, Scene, SceneObject, newell_normals, row_dots, row_norms
+from ..scene.model import LitRegion, Scene, SceneObject, newell_normals, row_dots, row_norms
 from .ragged import sorted_unique
 from .types import LIT, Topology
 
@@ -112,7 +112,7 @@ def areas_document(
     ``shadows`` is :func:`jaxshade.compute_shadows` ``(scene)``. Returns
     ``{"polygons": [{"object": name, "index": i, "area": A, "lit": [A_0, A_1, ...]}, ...]}``
     (``shared/spec/cli.md``), areas in scene units², polygons in scene order. With ``d_lit``
-    (N, K, 3) (:func:`jaxshade.lit_area.lit_area_gradients`) each row also has
+    (N, K, 3) (:func:`jaxshade.rendering.lit_area.lit_area_gradients`) each row also has
     ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``.
     """
     la = lit_areas(scene, shadows).tolist()  # Python floats, as float() of each

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..scene import Scene
+from ..scene.model import Scene
 from .assemble import Fragment, assemble
 from .broad_phase import EyeCandidates, in_front, occluder_candidates
 from .candidate_lines import LineSet, PolygonPlane, RawPlane, joined, line_in_box
@@ -127,9 +127,9 @@ def compute_topology(
             between computations under other lights); built here when not given.
         base: ``scene`` before object motions (the same polygons, unmoved): the plane table
             is then written in ``base``'s coordinates (``PlaneTable.table(base)``), the ones
-            the motion parameters of :class:`~jaxshade.params.RenderParams` act on, while the
-            structure and ``vertex_xyz`` are ``scene``'s. With the structure unchanged the
-            table equals ``base``'s own, bit for bit (so signatures compare).
+            the motion parameters of :class:`~jaxshade.rendering.params.RenderParams` act on, while
+            the structure and ``vertex_xyz`` are ``scene``'s. With the structure unchanged the table
+            equals ``base``'s own, bit for bit (so signatures compare).
 
     Returns:
         A :class:`~jaxshade.topology.types.Topology`; ``vertex_xyz`` holds the exact vertices

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import dot3, row_dots
+from ..scene.model import dot3, row_dots
 from .candidate_lines import EdgePlane, LineSpec, PolygonPlane, RawPlane, SourceEdgePlane
 from .polygon_data import PolyData, cross
 from .types import FIXED, SHADOW, SHARED_OBJ, Planes

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
-from ..scene import Scene, newell_normals, norm3, ring_means, row_dots, row_norms
+from ..scene.model import Scene, newell_normals, norm3, ring_means, row_dots, row_norms
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Bool, Float, Int

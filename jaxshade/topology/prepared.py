@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from ..scene import Scene
+from ..scene.model import Scene
 from .candidate_lines import LineSet, own_edge_lines
 from .labels import polygon_parts_many
 from .polygon_data import PolyData, poly_data

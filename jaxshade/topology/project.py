@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
-from ..scene import dot3, row_dots
+from ..scene.model import dot3, row_dots
 from .clip import grown_box, grown_boxes
 from .polygon_data import PolyData
 from .ragged import ragged_index

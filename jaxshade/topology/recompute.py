@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import SingularVertexError as SingularVertexError  # re-exported
-from ..scene import DirectionalLight, Scene
+from ..scene.model import DirectionalLight, Scene
 from .types import FIXED, NEAR, SHADOW, SIGHT, Planes, Topology
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)

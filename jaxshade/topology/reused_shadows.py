@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..scene import Scene
+from ..scene.model import Scene
 from .candidate_lines import LineSet, RawPlane, line_in_box
 from .clip import grown_box
 from .labels import LabelledVertex

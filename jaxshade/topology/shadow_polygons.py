@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..scene import row_dots, row_norms
+from ..scene.model import row_dots, row_norms
 from .candidate_lines import EdgeSpecs, LineSet, PolygonPlane, line_in_box, trace
 from .clip import clip_own_plane, clip_rects, frustum, halfplane_poly
 from .polygon_data import PolyData, cross

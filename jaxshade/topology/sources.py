@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import DirectionalLight, Scene
+from ..scene.model import DirectionalLight, Scene
 from .polygon_data import PolyData
 from .types import SHADOW, SIGHT
 

@@ -1,8 +1,9 @@
 """The topology contract: fragments whose vertices are named by planes.
 
 This is the seam between the exact discrete clipper (numpy + shapely, never differentiated) and
-the continuous geometry (JAX, :mod:`jaxshade.geometry`; numpy, :func:`recompute_vertices`). See
-``docs/topology.md`` for the narrative and ``shared/design/architecture.md`` for the why.
+the continuous geometry (JAX, :mod:`jaxshade.rendering.geometry`; numpy,
+:func:`recompute_vertices`). See ``docs/topology.md`` for the narrative and
+``shared/design/architecture.md`` for the why.
 
 Planes
 ------

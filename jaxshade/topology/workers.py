@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import multiprocessing
+import os
 import sys
 import threading
 from collections.abc import Callable, Iterator
@@ -23,8 +24,6 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
-
-from ..cores import usable_cores
 
 CHUNKS_PER_WORKER = 8  # contiguous receiver ranges per worker (balances uneven receivers)
 MIN_RECEIVERS_PER_CHUNK = 16
@@ -35,6 +34,16 @@ AUTO_MAX_WORKERS = 4
 BLOCK = 256
 
 _STATE: dict[str, Any] = {}  # in a worker: the function and set-up of the current pool
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the platform tells it, as in
+    a container or under ``taskset``; else the machine's count), at least 1: what the worker
+    pools here and the reference path's threads size themselves to."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on every platform (macOS, Windows)
+        return os.cpu_count() or 1
 
 
 def _init(fn: Callable, setup: Any) -> None:

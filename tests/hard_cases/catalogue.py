@@ -17,7 +17,7 @@ import numpy as np
 from builders import box, make_scene, poly, quad
 from harness import Case
 
-from jaxshade.scene import Bump, Material, Polygon, Scene
+from jaxshade.scene.model import Bump, Material, Polygon, Scene
 from jaxshade.topology import lit_areas, polygon_areas
 
 FLOOR = quad((-4, -4, 0), (8, 0, 0), (0, 8, 0))
@@ -52,8 +52,8 @@ def inv_lit_fraction(polys, fraction: float, light: int = 0):
 
 def inv_bump_lookup_at_edges(scene, topo):
     """JAX and reference bump lookups agree at u, v exactly 0 and 1 (and just inside them)."""
-    from jaxshade import bump as jbump
     from jaxshade.reference import bump as rbump
+    from jaxshade.rendering import bump as jbump
 
     b = next(m.bump for m in scene.materials.values() if m.bump is not None)
     tiny = np.finfo(float).eps

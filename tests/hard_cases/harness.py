@@ -58,9 +58,9 @@ import numpy as np
 from helpers import assert_allclose_with_report
 
 from jaxshade import Renderer
-from jaxshade.params import RenderParams
 from jaxshade.reference import render_reference
-from jaxshade.scene import PointLight, Scene
+from jaxshade.rendering.params import RenderParams
+from jaxshade.scene.model import PointLight, Scene
 from jaxshade.testing.visibility_oracle import oracle_check
 from jaxshade.topology import Topology, compute_topology, lit_areas, polygon_areas
 from jaxshade.topology.types import VISIBLE

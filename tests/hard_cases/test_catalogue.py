@@ -32,7 +32,7 @@ from harness import (
 )
 
 from jaxshade import Renderer
-from jaxshade._fit import fit, select_light_position
+from jaxshade.fitting import fit, select_light_position
 from jaxshade.topology import compute_topology
 
 jax.config.update("jax_enable_x64", True)

@@ -89,8 +89,8 @@ class JaxChecker:
         import jax
         import jax.numpy as jnp
 
-        from jaxshade import Renderer
-        from jaxshade.scene import PointLight
+        from ... import Renderer
+        from ...scene.model import PointLight
 
         r = Renderer(scene, topo, dtype=jnp.float64, min_sizes=FUZZ_MIN_SIZES)
         key, dynamic, apply = r.split()
@@ -158,7 +158,7 @@ def shortest_ring_edge(topo) -> float:
 
 def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
     """The clipper's invariants (and the ray-cast oracle at ``oracle_points`` points)."""
-    from jaxshade.topology import lit_areas, polygon_areas
+    from ...topology import lit_areas, polygon_areas
 
     la, pa = lit_areas(scene, topo), polygon_areas(scene)
     if not (np.all(np.isfinite(pa)) and np.all(pa > 0)):
@@ -187,10 +187,10 @@ def check_topology(scene, topo, *, oracle_points: int = 0) -> None:
 def run_case(doc: dict, *, corrupted: bool, base_dir: str | None = None, oracle_points: int = 0,
              jax_checker: JaxChecker | None = None) -> CaseResult:
     """One end-to-end case (see the module docstring). Raises :class:`CaseFailure`."""
-    from jaxshade.io import scene_from_dict
-    from jaxshade.reference import render_reference
-    from jaxshade.scene import SceneError
-    from jaxshade.topology import compute_topology
+    from ...reference import render_reference
+    from ...scene.document import scene_from_dict
+    from ...scene.model import SceneError
+    from ...topology import compute_topology
 
     try:
         scene = scene_from_dict(doc, source="<fuzz>", base_dir=base_dir)

@@ -106,7 +106,7 @@ def _unknown_field(doc, d):
 
 
 def _type_confusion(doc, d):
-    from jaxshade.validate import _json_type  # the validator's own names of JSON types
+    from ...scene.validate import _json_type  # the validator's own names of JSON types
 
     nodes = [(x, k) for x, k in _nodes(doc) if _json_type(x[k]) in _OTHER_TYPE]
     x, k = d.choice(nodes)

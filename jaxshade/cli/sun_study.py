@@ -1,0 +1,107 @@
+"""``jaxshade sun-study SCENE --lat --lon --start --end --step``: sunlit fractions over time."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Any
+
+from .common import InputError, add_json_flag, emit_json, verb_parser
+
+
+def add_parser(subparsers: Any) -> None:
+    p = verb_parser(
+        subparsers,
+        __name__,
+        "Sunlit fraction (lit area / area) of every polygon for each time step in "
+        "[start, end) with the sun above the horizon; sun positions from pvlib; axes +x east, "
+        "+y north, +z up. Runs on a local Dask cluster or on --scheduler. See "
+        "docs/sun-study.md.",
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene JSON file")
+    p.add_argument("--lat", type=float, required=True, metavar="DEG", help="latitude, north +")
+    p.add_argument("--lon", type=float, required=True, metavar="DEG", help="longitude, east +")
+    p.add_argument("--start", required=True, metavar="T",
+                   help="first time, ISO 8601 (no offset = UTC), e.g. 2025-06-21T00:00+02:00")
+    p.add_argument("--end", required=True, metavar="T", help="end time (excluded), ISO 8601")
+    p.add_argument("--step", type=float, required=True, metavar="MIN", help="minutes per step")
+    p.add_argument("--format", choices=("csv", "energyplus"), default="csv",
+                   help="csv (default) or the Schedule:File:Shading CSV EnergyPlus imports")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local Dask worker processes (default: the cores; 0: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--resume", metavar="DIR",
+                   help="keep finished chunks in DIR; a rerun continues where it stopped")
+    p.add_argument("-o", "--output", metavar="OUT.csv",
+                   help="output file (written atomically); default: stdout")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def _engine(args: argparse.Namespace):
+    from ..sun import DaskCluster, InProcess
+
+    if args.workers is not None and args.workers < 0:
+        raise InputError(f"--workers {args.workers}: must be >= 0")
+    if args.scheduler is not None:
+        if not args.scheduler.strip():
+            raise InputError("--scheduler '': expected an address such as tcp://host:8786")
+        return DaskCluster(address=args.scheduler.strip())
+    if args.workers == 0:
+        return InProcess()
+    return DaskCluster(workers=args.workers or os.cpu_count() or 1)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..io.atomic import atomic_output
+    from ..scene.document import load_scene
+    from ..sun import energyplus_csv, parse_time, plan_study, run_study, study_csv
+
+    if args.output is not None and not str(args.output).strip():
+        raise InputError("-o OUT.csv must be a file name, got ''")
+    if args.json and args.output is None:
+        raise InputError("--json prints a summary on stdout; give -o OUT.csv for "
+                         "the table")
+    start, end = parse_time(args.start, "--start"), parse_time(args.end, "--end")
+    engine = _engine(args)
+    scene = load_scene(args.scene)
+    plan = plan_study(scene, lat=args.lat, lon=args.lon, start=start, end=end,
+                      step_min=args.step)
+    if args.format == "energyplus":
+        from ..sun import energyplus_layout
+
+        energyplus_layout(plan)  # refuse before the work, not after
+    t0 = time.perf_counter()
+    study = run_study(plan, engine=engine, resume=args.resume)
+    seconds = time.perf_counter() - t0
+    uncovered = 0
+    if args.format == "energyplus":
+        text, uncovered = energyplus_csv(study)
+    else:
+        text = study_csv(study)
+    if args.output is None:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        with atomic_output(args.output) as tmp:
+            tmp.write_text(text)
+    doc = {"output": args.output, "format": args.format, "steps": len(plan.grid),
+           "daylight_steps": len(plan.times), "polygons": len(plan.names),
+           "chunks": len(plan.chunks), "engine": engine.describe(), "seconds": seconds}
+    if args.format == "energyplus":
+        doc["uncovered_rows"] = uncovered
+        if uncovered:
+            print(f"jaxshade sun-study: warning: {uncovered} EnergyPlus timesteps of the year "
+                  "lie outside [start, end) and were written as 1 (unshaded)", file=sys.stderr)
+    if args.json:
+        emit_json(doc)
+    else:
+        where = args.output if args.output is not None else "stdout"
+        print(f"{where}: {doc['daylight_steps']} daylight steps of {doc['steps']} x "
+              f"{doc['polygons']} polygons ({args.format}), {doc['chunks']} chunks on "
+              f"{doc['engine']}, {seconds:.1f} s", file=sys.stderr if where == "stdout"
+              else sys.stdout)
+    return 0

@@ -1,0 +1,120 @@
+"""Ready-made selections of what to fit, each with the parameterisation that suits it.
+
+A selection is any function ``RenderParams -> pytree of arrays`` usable with
+``eqx.tree_at``. These helpers are such functions with a readable ``repr`` and a
+``default_parameterisation``, which :func:`jaxshade.fit` uses when its
+``parameterisation`` argument is left as ``None``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from ..rendering.params import DirectionalLightParams, PointLightParams, RenderParams
+from .parameterisations import AbstractParameterisation, Identity, Positive, UnitDirection
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Array, PyTree
+
+
+@dataclass(frozen=True, eq=False)
+class Selection:
+    """A named selection function: ``Selection(name, fn, default_parameterisation)(params)``.
+
+    Equal (and hashed) by ``name``, which the helpers below make unique to what they select,
+    so ``fit`` can reuse a compiled solve across calls that build the selection afresh.
+    ``pinned``: the helpers' own selections (their name says all their function does), which
+    the program store may key by name across processes (``jaxshade.compilation.store``); a
+    selection made by hand is not.
+    """
+
+    name: str
+    fn: Callable[[RenderParams], PyTree[Array]]
+    default_parameterisation: AbstractParameterisation
+    pinned: bool = field(default=False, compare=False)
+
+    def __program_store_pinned__(self) -> bool:
+        return self.pinned
+
+    def __call__(self, params: RenderParams) -> PyTree[Array]:
+        return self.fn(params)
+
+    def __repr__(self) -> str:
+        return self.name
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Selection) and other.name == self.name
+
+    def __hash__(self) -> int:
+        return hash(("Selection", self.name))
+
+
+def _light(params: RenderParams, k: int, kinds: tuple[type, ...], name: str):
+    # Runs on eqx.tree_at's placeholder tree too: only structure is inspected here.
+    if not 0 <= k < len(params.lights):
+        raise IndexError(f"{name}: light index {k} out of range for {len(params.lights)} lights")
+    light = params.lights[k]
+    if not isinstance(light, kinds):
+        wanted = " or ".join(t.__name__ for t in kinds)
+        raise TypeError(f"{name}: light {k} is a {type(light).__name__}, not a {wanted}")
+    return light
+
+
+def _index(k: object, what: str) -> int:
+    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+        raise ValueError(f"{what}: index must be a non-negative int, got {k!r}")
+    return k
+
+
+def select_light_position(k: int) -> Selection:
+    """The position (shape (3,), scene units) of point light ``k``. Default: ``Identity()``."""
+    k = _index(k, "select_light_position")
+    name = f"select_light_position({k})"
+    return Selection(
+        name, lambda p: _light(p, k, (PointLightParams,), name).position, Identity(), True
+    )
+
+
+def select_light_direction(k: int) -> Selection:
+    """The travel direction (shape (3,)) of directional light ``k``. Default:
+    ``UnitDirection()`` (two angles; the fitted direction comes back unit length)."""
+    k = _index(k, "select_light_direction")
+    name = f"select_light_direction({k})"
+    return Selection(
+        name, lambda p: _light(p, k, (DirectionalLightParams,), name).direction,
+        UnitDirection(), True,
+    )
+
+
+def select_light_intensity(k: int) -> Selection:
+    """Light ``k``'s strength (shape ()): a point light's ``intensity``, a directional
+    light's ``irradiance``. Default: ``Positive()``."""
+    k = _index(k, "select_light_intensity")
+    name = f"select_light_intensity({k})"
+
+    def fn(p):
+        light = _light(p, k, (PointLightParams, DirectionalLightParams), name)
+        return light.intensity if isinstance(light, PointLightParams) else light.irradiance
+
+    return Selection(name, fn, Positive(), True)
+
+
+def select_ambient() -> Selection:
+    """The ambient term (shape ()). Default: ``Identity()`` (zero ambient is a valid start)."""
+    return Selection("select_ambient()", lambda p: p.ambient, Identity(), True)
+
+
+def select_bump_table(m: int) -> Selection:
+    """Bump table ``m`` (shape (h, w), in ``params.bump_tables`` order). Default:
+    ``Identity()``. Thousands of unknowns: see :func:`jaxshade.fitting.default_solver`."""
+    m = _index(m, "select_bump_table")
+    name = f"select_bump_table({m})"
+
+    def fn(p):
+        if not m < len(p.bump_tables):
+            raise IndexError(f"{name}: only {len(p.bump_tables)} bump tables")
+        return p.bump_tables[m]
+
+    return Selection(name, fn, Identity(), True)
