@@ -1,7 +1,10 @@
 # Two commands do everything on a fresh machine:
 #   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
-#   make test   -- runs the test suite (bootstraps .venv on first use), in TEST_WORKERS processes
-#   make test-fast -- the quick tier: every module lightly, fewer fuzz examples (aimed at a few minutes)
+#   make test   -- runs the test suite and the docs' examples (bootstraps .venv on first use),
+#                  in TEST_WORKERS processes: everything but the `long` tests
+#   make test-fast -- the quick tier, `pytest -m "not slow"`: every module lightly (a few minutes)
+#   make test-long -- the `long` tests alone (campaigns, large images, peer tools)
+#   make docs   -- the documentation site, `mkdocs build --strict` (into site/)
 PYTHON ?= python3
 VENV   ?= .venv
 # pytest-xdist processes; whole test files go to one process (--dist loadfile), so module
@@ -10,12 +13,12 @@ TEST_WORKERS ?= 2
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint venv clean
+.PHONY: demo test test-fast test-long docs lint venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -e '.[dev,docs]'
 	@# an editable install compiles no bytecode (pip does for the other packages), and with
 	@# PYTHONDONTWRITEBYTECODE set no run writes it: every command would compile jaxshade's
 	@# source again (0.15-0.2 s of a warm `render --path jax`)
@@ -35,11 +38,18 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
 	JAXSHADE_FUZZ_EXAMPLES=10 $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile \
-	  -m "not slow and not heavy"; \
+	  -m "not slow"; \
 	  rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
+
+test-long: $(STAMP)
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m long; \
+	  rc=$$?; if [ $$rc -eq 5 ]; then rc=0; fi; exit $$rc
+
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) jaxshade-demo .pytest_cache .ruff_cache
+	rm -rf $(VENV) jaxshade-demo site .pytest_cache .ruff_cache

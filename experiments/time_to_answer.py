@@ -4,8 +4,9 @@ fresh process, with a cold and a warm persistent compilation cache, split into s
 Each case runs as a subprocess twice with one fresh ``JAXSHADE_CACHE_DIR`` (a temporary
 folder): the first run is *cold* (an empty cache: everything JAX needs is traced, lowered and
 compiled), the second *warm* (the same work in a new process: traced and lowered again, the
-compiled programs read from the cache). The child is ``python -X importtime`` running a small
-wrapper around ``jaxshade.cli.main`` that reports its stages on its last stderr line:
+compiled programs read from the cache). The child is the command itself, ``python -X
+importtime -m jaxshade.cli VERB ...``, with ``JAXSHADE_STAGE_TIMES`` set, so that it writes its
+stage times at exit (``jaxshade.io.stages``):
 
 - ``import``: the cumulative time of the top-level imports (``-X importtime``; the lazy
   imports inside a verb count too);
@@ -15,8 +16,8 @@ wrapper around ``jaxshade.cli.main`` that reports its stages on its last stderr 
 - ``other``: the rest of the child's wall time (the work itself, I/O, interpreter start).
 
 The verbs that never import JAX (``--help``, ``check``, ``areas``, ``shadows``, ``render --path
-reference``) are run without the JAX listeners, so they still import no JAX; the wrapper checks
-that and reports ``jax imported``.
+reference``) must not import it, and the others must set it up through jaxshade (where the
+stage listeners are registered): both are checked, and ``jax imported`` is reported.
 
 Cases: every verb on each ``--scenes`` scene (default: the small data scenes; ``site.json`` is
 721 polygons and slow to render; ``site:N`` is the generated site of about N polygons, e.g.
@@ -56,61 +57,6 @@ DEFAULT_SCENES = ("cube-on-floor", "two-lights")
 FIT_SIZE = 128
 FIT_OFFSET = (0.6, -0.5, 0.77)  # 1.1 units: |(0.6, -0.5, 0.77)| = 1.098
 
-# The child: report stages as one JSON line on stderr. argv: uses_jax verb-args...
-WRAPPER = r"""
-import json, sys, time
-t0 = time.perf_counter()
-uses_jax = sys.argv[1] == "1"
-argv = sys.argv[2:]
-stages = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "topology": 0.0, "hits": 0, "misses": 0}
-if uses_jax:
-    # JAX's listeners are registered when the verb sets JAX up (use_jax, before its first
-    # compile), not here: importing JAX first would make the clipper's worker pool spawn
-    # instead of fork, which the command itself does not do (its topology comes first)
-    import jaxshade.cli.common as cmds
-    names = {"/jax/core/compile/jaxpr_trace_duration": "trace",
-             "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
-             "/jax/core/compile/backend_compile_duration": "compile"}
-    def on_duration(name, secs, **kw):
-        if name in names:
-            stages[names[name]] += secs
-    def on_event(name, **kw):
-        if name == "/jax/compilation_cache/cache_hits":
-            stages["hits"] += 1
-        elif name == "/jax/compilation_cache/cache_misses":
-            stages["misses"] += 1
-    setup, listening = cmds.use_jax, []
-    def use_jax(*args, **kwargs):
-        import jax
-        if not listening:
-            jax.monitoring.register_event_duration_secs_listener(on_duration)
-            jax.monitoring.register_event_listener(on_event)
-            listening.append(True)
-        setup(*args, **kwargs)
-    cmds.use_jax = use_jax  # before the verbs' modules import it
-from jaxshade.cli import main
-if argv and argv[0] not in ("--help", "check"):
-    import jaxshade.topology as topo
-    import jaxshade.topology.pipeline as pipe
-    inner = pipe.compute_topology
-    def timed(*a, **k):
-        t = time.perf_counter()
-        try:
-            return inner(*a, **k)
-        finally:
-            stages["topology"] += time.perf_counter() - t
-    topo.compute_topology = pipe.compute_topology = timed
-try:
-    rc = main(argv)
-except SystemExit as e:
-    rc = e.code or 0
-if uses_jax and "jax" in sys.modules and not listening:
-    raise SystemExit("time_to_answer: the verb imported JAX without use_jax(): no stages")
-stages.update(rc=rc, wall=time.perf_counter() - t0, jax_imported="jax" in sys.modules)
-print("STAGES " + json.dumps(stages), file=sys.stderr)
-"""
-
-
 @dataclass
 class Run:
     wall: float
@@ -119,18 +65,27 @@ class Run:
 
 
 def run_child(uses_jax: bool, argv: list[str], cache: Path, cwd: Path) -> Run:
-    """One fresh process: ``python -X importtime`` + the wrapper; its wall time and stages."""
-    env = {**os.environ, "JAXSHADE_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-X", "importtime", "-c", WRAPPER, "1" if uses_jax else "0", *argv]
-    t = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd, timeout=1800)
-    wall = time.perf_counter() - t
-    lines = p.stderr.splitlines()
-    stages_line = [ln for ln in lines if ln.startswith("STAGES ")]
-    if p.returncode != 0 or not stages_line:
-        raise RuntimeError(f"{' '.join(argv)} failed ({p.returncode}):\n{p.stderr[-3000:]}")
-    stages = json.loads(stages_line[-1][len("STAGES "):])
-    stages["import"] = _import_seconds(lines)
+    """One fresh process: the command itself (``python -X importtime -m jaxshade.cli``), with
+    ``JAXSHADE_STAGE_TIMES`` set (``jaxshade.io.stages``: the process writes its topology and
+    JAX stage times at exit); its wall time and stages. ``uses_jax``: whether the verb is one
+    that computes with JAX (a verb that is not must not import it)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / "stages.json"
+        env = {**os.environ, "JAXSHADE_CACHE_DIR": str(cache), "JAXSHADE_STAGE_TIMES": str(report)}
+        cmd = [sys.executable, "-X", "importtime", "-m", "jaxshade.cli", *argv]
+        t = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd, timeout=1800)
+        wall = time.perf_counter() - t
+        if p.returncode != 0 or not report.exists():
+            raise RuntimeError(f"{' '.join(argv)} failed ({p.returncode}):\n{p.stderr[-3000:]}")
+        stages = json.loads(report.read_text())
+    if stages["jax_imported"] and not stages["jax_listened"]:
+        raise RuntimeError(f"{' '.join(argv)}: JAX was imported without jaxshade's set-up: "
+                           "its stages were not seen")  # fmt: skip
+    if stages["jax_imported"] and not uses_jax:
+        raise RuntimeError(f"{' '.join(argv)}: a verb without JAX imported it")
+    stages.update(rc=p.returncode, wall=wall)
+    stages["import"] = _import_seconds(p.stderr.splitlines())
     return Run(wall, stages, p.stdout)
 
 

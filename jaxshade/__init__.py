@@ -7,7 +7,7 @@ code) is :mod:`jaxshade.reference`.
 
 The names are loaded lazily (PEP 562): ``import jaxshade`` imports nothing heavy, and a name
 imports its module on first use, so the JAX-free work (reading and checking scenes, shadows,
-areas, the reference render) never imports JAX or optimistix (``shared/spec/cli.md``).
+areas, the reference render) never imports JAX or optimistix (``docs/cli.md``).
 """
 
 import importlib as _importlib
@@ -41,6 +41,14 @@ _LAZY: dict[str, str] = {
     "demo_scene": ".scene.generators",
     "site_scene": ".scene.generators",
     "site_scene_with_polygons": ".scene.generators",
+    # scenes built in code: polygons, solids, a material, a camera that frames them
+    "quad": ".scene.generators",
+    "box": ".scene.generators",
+    "floor": ".scene.generators",
+    "uv_sphere": ".scene.generators",
+    "material": ".scene.generators",
+    "make_scene": ".scene.generators",
+    "look_at_bounds": ".scene.generators",
     # exact topology: shadows in object space, camera visibility, plane labels
     "Topology": ".topology",
     "compute_shadows": ".topology",
@@ -101,7 +109,18 @@ _LAZY: dict[str, str] = {
     "GlobalSearch": ".fitting.search",
     "LocalSearch": ".fitting.search",
     "SearchResult": ".fitting.search",
+    # the commands' Python twins: a bump table with what the images determine, an object's pose
+    "fit_bump_table": ".fitting.bump_min_norm",
+    "BumpFit": ".fitting.bump_min_norm",
+    "fit_object": ".fitting.object_fit",
+    "ObjectFit": ".fitting.object_fit",
     "Progress": ".io.progress",
+    # sun studies (no JAX): sunlit fractions over a period, in this process or on Dask
+    "sun_study": ".sun",
+    "SunStudy": ".sun",
+    "InProcess": ".sun",
+    "DaskCluster": ".sun",
+    "parse_time": ".sun",
     # reference path and outputs
     "render_reference": ".reference",
     "hidden_line_svg": ".reference.svg",
@@ -156,6 +175,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         StackedModel as StackedModel,
         StepInfo as StepInfo,
     )
+    from .fitting.bump_min_norm import BumpFit as BumpFit, fit_bump_table as fit_bump_table
+    from .fitting.object_fit import fit_object as fit_object, ObjectFit as ObjectFit
     from .fitting.search import (
         AutoSearch as AutoSearch,
         GlobalSearch as GlobalSearch,
@@ -203,9 +224,16 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         scene_to_dict as scene_to_dict,
     )
     from .scene.generators import (
+        box as box,
         demo_scene as demo_scene,
+        floor as floor,
+        look_at_bounds as look_at_bounds,
+        make_scene as make_scene,
+        material as material,
+        quad as quad,
         site_scene as site_scene,
         site_scene_with_polygons as site_scene_with_polygons,
+        uv_sphere as uv_sphere,
     )
     from .scene.model import (
         Bump as Bump,
@@ -220,6 +248,13 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .scene import patterns as patterns
     from .scene.rigid import moved_scene as moved_scene
     from .scene.validate import validate_scene as validate_scene
+    from .sun import (
+        DaskCluster as DaskCluster,
+        InProcess as InProcess,
+        parse_time as parse_time,
+        sun_study as sun_study,
+        SunStudy as SunStudy,
+    )
     from .topology import (
         compute_shadows as compute_shadows,
         compute_topology as compute_topology,

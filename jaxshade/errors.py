@@ -1,8 +1,8 @@
 """Every error jaxshade raises on purpose, under one base class (shapely's ``errors.py`` model).
 
-Three tiers (``shared/design/style.md``): bad *arguments* to a Python call raise the built-in
-``ValueError`` / ``TypeError``; bad *input* (a scene, a target image, a command-line value) and
-outcomes of the pipeline raise one of the classes below, all subclasses of
+Three tiers (``docs/code-organisation.md``, "Errors"): bad *arguments* to a Python call raise the
+built-in ``ValueError`` / ``TypeError``; bad *input* (a scene, a target image, a command-line value)
+and outcomes of the pipeline raise one of the classes below, all subclasses of
 :class:`JaxshadeError`; solver outcomes come back as values (``FitResult.verdict``) unless
 ``throw=True``.
 

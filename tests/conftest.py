@@ -3,9 +3,12 @@
 * float64 everywhere (exactness tests compare to ~1e-12);
 * implicit rank promotion raises, so a broadcasting slip is an error rather than a wrong number;
 * ``data_dir``: the bundled scenes in ``data/``; ``bad_scenes_dir``: the malformed catalogue;
-* the quick tier: in the modules of :data:`QUICK_SUBSET` (the ones that compile many JAX
-  programs) every test but the few named there is marked ``heavy``, so
-  ``pytest -m "not slow and not heavy"`` (``make test-fast``) still touches every module.
+* the tiers: ``long`` tests (campaigns, large images, peers) run only when asked for
+  (``pytest -m long``); ``slow`` ones are left out of the quick tier, ``pytest -m "not slow"``
+  (``make test-fast``), and run in the full suite (``make test``, CI). A ``long`` test is
+  ``slow`` too. In the modules of :data:`QUICK_SUBSET` (the ones that compile many JAX
+  programs) every test but the few named there is ``slow``, so the quick tier still touches
+  every module.
 """
 
 from __future__ import annotations
@@ -65,12 +68,15 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark ``heavy`` the tests of :data:`QUICK_SUBSET`'s modules that it does not keep."""
-    heavy = pytest.mark.heavy
+    """``slow``: the ``long`` tests, and those of :data:`QUICK_SUBSET`'s modules that it does
+    not keep."""
+    slow = pytest.mark.slow
     for item in items:
         keep = QUICK_SUBSET.get(Path(item.path).resolve().relative_to(ROOT).as_posix())
         if keep is not None and item.name not in keep and item.originalname not in keep:
-            item.add_marker(heavy)
+            item.add_marker(slow)
+        elif item.get_closest_marker("long") is not None:
+            item.add_marker(slow)
 
 
 @pytest.fixture(scope="session")

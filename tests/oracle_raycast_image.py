@@ -1,4 +1,4 @@
-"""A ray-cast, supersampled renderer of ``shared/spec/image-model.md`` (test-only oracle).
+"""A ray-cast, supersampled renderer of ``docs/image-model.md`` (test-only oracle).
 
 Independent of both the topology (no clipping, no fragments) and ``jaxshade.reference`` (no
 shared camera, coverage or shading code): it reads only the scene model. Each pixel is split into

@@ -1,6 +1,6 @@
 """Malformed non-scene inputs of the command line, and bad scenes through every verb.
 
-Contract (``shared/spec/cli.md``): bad input exits with status 2 and one stderr line naming the
+Contract (``docs/cli.md``): bad input exits with status 2 and one stderr line naming the
 file (or option) and the problem, no traceback; outputs are written atomically, so a failed
 run leaves no requested output behind and an existing output byte-identical.
 
@@ -317,7 +317,7 @@ def test_console_huge_header_bump_bounded(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_console_more_bounded_inputs(tmp_path):
     npy = BAD / "targets" / "npy-huge-header.npy"
     _assert_console_bad(["fit-bump", SCENE, npy, "--material", "bumpy"], npy)
@@ -332,7 +332,7 @@ def test_console_png_bomb_target_is_refused_from_its_header(tmp_path):
     _assert_console_bad(["fit-light", SCENE, bomb], bomb, "300000000x1")
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("split", [False, True])
 def test_console_million_vertices(split, tmp_path):
     """10^6 + 1 vertices (one ring, or 250,001 quads): exit 2 with the cap named."""

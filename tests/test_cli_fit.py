@@ -4,7 +4,7 @@ Targets are rendered here at *known* parameters (a moved light, a chosen bump ta
 camera; the CLI must recover those parameters. Each fit compiles its solver once (~10-20 s on a
 loaded 2-core machine, up to a minute when it is shared), so the default run holds one fit
 (point light) and the input checks; the Cramér-Rao, directional-light, PNG-target and bump
-fits are ``slow`` (run them with ``pytest -m slow tests/test_cli_fit.py``).
+fits are ``long`` (run them with ``pytest -m long tests/test_cli_fit.py``).
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def test_fit_light_point_recovers_position(cube, capsys):
     assert "crb_std" not in res  # only with --noise-sigma
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_light_noise_sigma_reports_cramer_rao(cube, capsys):
     scene, d, truth, target = cube
     rc, out, err = run_cli(
@@ -103,7 +103,7 @@ def test_fit_light_noise_sigma_reports_cramer_rao(cube, capsys):
     np.testing.assert_allclose(std, fd_std, rtol=0.05)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_light_directional_recovers_direction(tmp_path, data_dir, capsys):
     scene = load_scene(data_dir / "two-lights.json").with_size(SIZE)
     save_scene(scene, tmp_path / "scene.json")
@@ -128,7 +128,7 @@ def test_fit_light_directional_recovers_direction(tmp_path, data_dir, capsys):
     assert "position" not in res
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_light_png_target(cube, capsys):
     # 16-bit quantisation (step 1/65535) limits the accuracy; the recovered position must
     # still be close, and far better than the start (0.6 away)
@@ -241,7 +241,7 @@ def bump3(bump_scene):
     return scene, d, truth, paths
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_bump_three_lights_recovers_table(bump3, capsys):
     scene, d, truth, paths = bump3
     out_path = d / "table.npy"
@@ -306,7 +306,7 @@ print(rc, events.count("/jax/compilation_cache/cache_misses"),
 """
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_light_steps_are_kept_in_the_persistent_cache(tmp_path, data_dir, capsys):
     """The compiled fit steps return the slot overflow as a value (no ``eqx.error_if`` host
     callback), so JAX writes them to the persistent compilation cache and a second

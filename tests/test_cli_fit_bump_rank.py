@@ -6,7 +6,7 @@ the table (null modes removed) and each texel's determination is exactly 1 − k
 the k orthonormal null modes has entries ±1/√n). A grazing view leaves texels that no pixel
 sees: their determination is 0, their value stays at the start (0), and ``determined``
 equals an independent count (numpy's SVD of the ``jax.jacfwd`` Jacobian). Each fit compiles
-its renders (minutes on a loaded machine), so those two are ``slow``.
+its renders (minutes on a loaded machine), so those two are ``long``.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def test_fit_bump_rank_options_checked(tmp_path, capsys):
         assert rc == 2 and opt in err and err.count("\n") == 1, err
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_frontal_fit_recovers_the_table_and_reports_full_rank(tmp_path, capsys):
     shape = (6, 6)
     scene = frontal_bump_scene(shape, size=(18, 18))
@@ -73,7 +73,7 @@ def test_frontal_fit_recovers_the_table_and_reports_full_rank(tmp_path, capsys):
     np.testing.assert_allclose(np.load(tmp_path / "u.npy"), 1 - 4 / 36, atol=1e-8)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_grazing_fit_leaves_unseen_texels_at_the_start(tmp_path, capsys):
     shape = (8, 12)
     scene = bump_plane_scene(shape, repeat=(2.0, 2.0), size=(16, 12), elevation_deg=5.0)

@@ -5,7 +5,7 @@ Targets are rendered here at known parameters. The default run holds the input c
 JAX) and one searched fit on a 32² pergola from the issue's aliasing start: ``--search
 local`` must not say ``converged`` there, ``--search auto`` must find the sun to 1e-6 rad
 (both fits share one compiled solver step). Joint fits, ``--light all`` and the far-start
-point-light fit are ``slow``.
+point-light fit are ``long``.
 """
 
 from __future__ import annotations
@@ -122,7 +122,7 @@ def test_auto_search_from_an_aliasing_start_finds_the_sun(pergola, capsys):
     assert any(m.get("verdict") == "local_minimum" for m in s["minima"])  # the local answer
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_joint_fit_of_position_intensity_and_ambient(fence, capsys):
     d, truth = fence
     pos = np.asarray(truth.lights[0].position)
@@ -138,7 +138,7 @@ def test_joint_fit_of_position_intensity_and_ambient(fence, capsys):
     assert res["verdict"] == "converged"
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_light_all_fits_every_light(fence, capsys, tmp_path):
     d, truth = fence
     two = dataclasses.replace(truth, lights=(*truth.lights, PointLight(np.array([-1.5, -2.0,
@@ -155,7 +155,7 @@ def test_light_all_fits_every_light(fence, capsys, tmp_path):
     np.testing.assert_allclose(res["lights"][1]["position"], [-1.5, -2.0, 3.0], atol=1e-8)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_a_long_move_from_a_far_start_does_not_crash(fence, capsys):
     d, truth = fence
     far = np.asarray(truth.lights[0].position) + np.array([-4.0, -3.0, 3.0])

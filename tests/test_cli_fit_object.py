@@ -71,7 +71,7 @@ def _fit_case(tmp_path, scene, motion, fit):
 
 
 # each recovery compiles the fit's solver step once (minutes on a loaded 2-core machine)
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_object_recovers_a_moved_box(tmp_path):
     t, w = (0.05, -0.04, 0.03), (0.04, -0.03, 0.06)
     doc = _fit_case(tmp_path, box_scene(48), dict(translation=t, rotation=w), None)
@@ -80,7 +80,7 @@ def test_fit_object_recovers_a_moved_box(tmp_path):
     assert doc["scale"] == 1.0
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_object_recovers_a_box_resting_on_the_floor(tmp_path):
     """The box's bottom lies in the floor's plane: that plane row is shared by two objects
     (``SHARED_OBJ``) and does not move with the box; the fit still gets every vertex (measured
@@ -92,7 +92,7 @@ def test_fit_object_recovers_a_box_resting_on_the_floor(tmp_path):
     np.testing.assert_allclose(doc["translation"], (0.05, -0.04, 0.0), atol=1e-6)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_object_recovers_a_moved_occluder_with_a_hole(tmp_path):
     t = (0.06, 0.05, -0.04)
     doc = _fit_case(tmp_path, holed_scene(48), dict(translation=t), "translation")
@@ -132,7 +132,7 @@ def test_fit_parts_and_pose_starts():
     assert len({tuple(s["translation"]) for s in starts}) == 5
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_global_pose_search_fits_every_start_and_keeps_the_best():
     """``search="global"``: the identity's fit plus one local fit per start (pose_starts), all
     kept as minima, lowest loss first; the best recovers the truth."""

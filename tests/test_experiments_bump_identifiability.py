@@ -1,6 +1,6 @@
 """Smoke test of ``experiments/bump_identifiability.py --quick`` (a tiny sweep and fit case).
 
-``slow``: it compiles several small renders and their Jacobians (minutes on a loaded machine).
+``long``: it compiles several small renders and their Jacobians (minutes on a loaded machine).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import csv
 import pytest
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_bump_identifiability_quick(tmp_path):
     import bump_identifiability
 

@@ -2,7 +2,7 @@
 
 The fast tests skip the JAX renders (each render compiles for several seconds on the shared
 CPU): ``paper_figures --quick --vector-only`` and ``bump_timing --quick --no-renderer``. The
-full ``--quick`` runs, with halftone renders and the full ``Renderer`` timing, are ``slow``.
+full ``--quick`` runs, with halftone renders and the full ``Renderer`` timing, are ``long``.
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def test_paper_figures_quick_vector_only(tmp_path):
     assert not list(tmp_path.glob("fig*.png"))  # no halftone previews
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_paper_figures_quick_with_renders(tmp_path):
     from jaxshade.io.images import read_png
 
@@ -133,7 +133,7 @@ def test_bump_timing_quick_no_renderer(tmp_path):
     assert float(line.rsplit("=", 1)[1]) < 1e-9
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_bump_timing_quick_with_renderer(tmp_path):
     run_script("bump_timing.py", "--quick", "--out", str(tmp_path))
     check_bump_tables(tmp_path, renderer=True, sizes=(24,))

@@ -3,7 +3,7 @@
 Fast tests check the scripts' own numerics (error metrics, the light-0 selector, the table)
 against values worked out by hand. The smoke tests run each script's ``--quick`` mode in process
 and check what it writes; they compile several renderers (~1 min on 2 shared cores), so they are
-``slow``: ``pytest tests/test_experiments_render.py -m slow``.
+``long``: ``pytest tests/test_experiments_render.py -m long``.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def _read_csv(path: Path) -> list[dict]:
         return list(csv.DictReader(line for line in f if not line.startswith("#")))
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_bench_render_quick(tmp_path):
     rows = bench_render.main(["--quick", "--out", str(tmp_path)])
     assert len(rows) == 1
@@ -95,7 +95,7 @@ def test_bench_render_quick(tmp_path):
     assert (tmp_path / "bench_render.csv").read_text().startswith("# date:")
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_speed_vs_error_quick(tmp_path):
     all_rows = speed_vs_error.main(["--quick", "--out", str(tmp_path)])
     rows = [r for r in all_rows if r["study"] == "coverage"]

@@ -9,7 +9,7 @@ after what it runs, and results are put in unit order.
 
 Default suite: an in-process Dask cluster (``processes=False``: no worker processes) and
 units that compile nothing (fuzz cases without the JAX stage; the start draws; the
-scripts' plumbing with a stand-in unit). ``slow``: the real units (light fits) on that
+scripts' plumbing with a stand-in unit). ``long``: the real units (light fits) on that
 cluster, and a real ``dask scheduler`` with a ``dask worker`` process started separately.
 """
 
@@ -145,13 +145,13 @@ def test_recover_light_basin_on_a_scheduler_matches_in_process(monkeypatch, addr
     assert here == there and [e["start"] for e in here] == list(range(5))
 
 
-# -- slow: the real units ---------------------------------------------------------------------
+# -- long: the real units ---------------------------------------------------------------------
 
 def _without_times(rows, keys):
     return [{k: v for k, v in r.items() if k not in keys} for r in rows]
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_global_search_real_starts_on_a_scheduler_match_in_process(address):
     import global_search
 
@@ -164,7 +164,7 @@ def test_global_search_real_starts_on_a_scheduler_match_in_process(address):
     assert all(r["success"] == (r["error"] <= 1e-6) for r in here)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_recover_light_real_basin_on_a_scheduler_matches_in_process(address):
     import jax.numpy as jnp
     import recover_light
@@ -186,7 +186,7 @@ def test_recover_light_real_basin_on_a_scheduler_matches_in_process(address):
     assert all("final_error" in e for e in here)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fuzz_campaign_on_a_real_scheduler_and_worker(tmp_path):
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     with dask_processes(tmp_path, 1) as address:

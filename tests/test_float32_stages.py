@@ -4,7 +4,7 @@ One scene (cube-on-floor) at 16² runs the whole chain once in each dtype (modul
 each stage must be finite in float32 and within its derived bound (the bounds and their safety
 constants are stated in the script's docstring: first-order roundoff propagation with u = 2⁻²³
 and condition numbers computed in numpy from the scene and topology). The demo (bump map) and
-the float32 fit are ``slow``.
+the float32 fit are ``long``.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def cube_rows():
     return {r["stage"]: r for r in fs.stage_table("cube-on-floor", 16)}
 
 
-@pytest.mark.slow  # one ~3 min fixture; float32 renders stay checked in test_render.py
+@pytest.mark.long  # one ~3 min fixture; float32 renders stay checked in test_render.py
 @pytest.mark.parametrize("stage", STAGES)
 def test_stage_finite_and_within_bound(cube_rows, stage):
     row = cube_rows[stage]
@@ -62,7 +62,7 @@ def test_table_d2_by_hand():
     assert du == 4.0 and dv == 0.0
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_demo_stages_within_bounds():
     rows = fs.stage_table("demo", 24)
     assert {"bump_normal", "shading[1]"} <= {r["stage"] for r in rows}
@@ -70,7 +70,7 @@ def test_demo_stages_within_bounds():
         assert r["finite"] and r["err_over_bound"] <= 1.0, r
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_float32_fit_recovers_the_light():
     rows = fs.stage_table("cube-on-floor", 32, with_fit=True)
     fit = rows[-1]

@@ -32,7 +32,7 @@ def _moved(params, i, x):
                        (x[:3], x[3:6], x[6]))  # fmt: skip
 
 
-@pytest.mark.slow  # one jacfwd compile of the whole renderer (minutes on a loaded machine)
+@pytest.mark.long  # one jacfwd compile of the whole renderer (minutes on a loaded machine)
 def test_image_derivatives_wrt_motion_equal_central_differences_of_the_reference():
     scene = make_scene([FLOOR, box((-0.6, -0.5, 0.4), (0.4, 0.5, 1.2))],
                        [("point", (1.3, 0.7, 5.0), 20.0)], size=16, eye=(0.5, -6.0, 5.0))

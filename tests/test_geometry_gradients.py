@@ -59,7 +59,7 @@ def test_jax_lit_areas_equal_the_numpy_ones_and_holes_subtract():
     assert np.all(got[0] < polygon_areas(scene)[0] - 0.1)  # the floor is shadowed
 
 
-SLOW = pytest.mark.slow  # the default suite keeps one case of each (both light kinds, the box)
+SLOW = pytest.mark.long  # the default suite keeps one case of each (both light kinds, the box)
 
 
 @pytest.mark.parametrize("lights", [pytest.param(POINT, marks=SLOW),

@@ -125,7 +125,7 @@ def test_centroid_counts_shared_vertices_once():
     np.testing.assert_allclose(object_centroid(obj), [0.0, 0.0, 1.0], atol=1e-15)
 
 
-@pytest.mark.slow  # three renderer compiles (minutes on the loaded 2-core machine)
+@pytest.mark.long  # three renderer compiles (minutes on the loaded 2-core machine)
 def test_render_with_motion_params_equals_render_of_the_moved_scene():
     """Planes *and* shading data (normals, offsets) move: the image of the base scene at motion
     parameters is the image of the numpy-moved scene (the same topology structure)."""

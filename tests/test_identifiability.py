@@ -203,7 +203,7 @@ def bump_residual(scene, shape):
     return fn
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
     from jaxshade.scene.bump_plane import frontal_bump_scene, smooth_table
 
@@ -223,7 +223,7 @@ def test_frontal_well_posed_rank_is_unknowns_minus_null_modes():
     np.testing.assert_allclose(coloured.determination, dense.determination, atol=1e-8)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_unseen_texels_are_undetermined_and_methods_agree():
     from jaxshade.scene.bump_plane import bump_plane_scene, smooth_table
 

@@ -14,8 +14,9 @@ import pytest
 
 from jaxshade.errors import InputError, SceneError
 from jaxshade.fitting.targets import read_target
+from jaxshade.io import images
 from jaxshade.scene import patterns
-from jaxshade.scene.document import images, read_table
+from jaxshade.scene.document import read_table
 
 RNG = np.random.default_rng(5)
 GRAY = RNG.integers(0, 256, (4, 6), dtype=np.uint8)

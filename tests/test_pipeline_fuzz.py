@@ -169,7 +169,7 @@ def test_support_package_does_not_need_hypothesis():
     assert r.returncode == 0, r.stderr or "importing jaxshade.testing imported hypothesis"
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_campaign_smoke(tmp_path):
     """The campaign script runs a few cases and writes its table (slow: imports JAX anew)."""
     import subprocess

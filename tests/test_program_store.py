@@ -255,7 +255,7 @@ def test_a_solve_reads_its_stored_steps_and_traces_nothing(store, solver):
     np.testing.assert_allclose(np.asarray(second.y), truth, rtol=0, atol=1e-6)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_a_second_fit_reads_its_programs_and_traces_no_render(store, data_dir, tmp_path,
                                                                capsys, monkeypatch):  # fmt: skip
     """fit-light with the store on (slow: two full compiles of a fit step, ~100 s; the

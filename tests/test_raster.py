@@ -229,7 +229,7 @@ def test_exact_matches_shapely_float64(name, seed):
     assert not np.any(frac & ~has[: len(polys)])
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("dtype,tol", [(np.float64, 1e-12), (np.float32, 1e-5)])
 def test_fuzz_split_layers(dtype, tol):
     """Many random concave polygons with holes, cut into fragments sharing an edge."""
@@ -270,7 +270,7 @@ def test_exact_matches_shapely_float32(name, seed):
     assert np.abs(np.asarray(cov.image(), np.float64) - t.sum(0)).max() <= 1e-5
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_float32_64x64():
     rng = np.random.default_rng(7)
     p = shapely.Polygon(star(rng, (32, 32), 10, 30, 14)).buffer(0)

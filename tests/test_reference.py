@@ -502,7 +502,7 @@ def test_bump_normal_single_pixel_hand_value():
 # --- timing (printed, not asserted) ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("size", [64, pytest.param(256, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("size", [64, pytest.param(256, marks=pytest.mark.long)])
 def test_reference_render_time_cube(size, capsys):
     scene = load_scene(DATA / "cube-on-floor.json").with_size(size)
     topo = compute_topology(scene)

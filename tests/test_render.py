@@ -143,9 +143,9 @@ DISCONTINUOUS = (
     ("cube-on-floor", "light0.position", 1e-5),
     ("two-lights", "light1.direction", 1e-6),
     # the default run keeps one point and one directional light (~45 s each); the rest are slow
-    pytest.param("holes", "light0.position", 1e-5, marks=pytest.mark.slow),
-    pytest.param("interpenetrating", "light0.position", 1e-5, marks=pytest.mark.slow),
-    pytest.param("cube-on-floor", "eye", 1e-5, marks=pytest.mark.slow),
+    pytest.param("holes", "light0.position", 1e-5, marks=pytest.mark.long),
+    pytest.param("interpenetrating", "light0.position", 1e-5, marks=pytest.mark.long),
+    pytest.param("cube-on-floor", "eye", 1e-5, marks=pytest.mark.long),
 )
 
 
@@ -364,7 +364,7 @@ def test_stale_topology_raises_in_eager_calls_only(scenes):
     assert_allclose_with_report(fresh(far), truth, rtol=0, atol=1e-9, what="refreshed")
 
 
-@pytest.mark.slow  # 62 s; the default run has test_fit_rebucket.py and raster's overflow tests
+@pytest.mark.long  # 62 s; the default run has test_fit_rebucket.py and raster's overflow tests
 def test_slot_overflow_is_a_value_and_rebucketing_fixes_it(scenes):
     """issue 14: zooming in (the topology holds) lengthens every edge in pixels past its slot
     bucket. validity() reports it as a traced value; rebucketed() gives a renderer whose

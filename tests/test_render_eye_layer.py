@@ -39,7 +39,7 @@ jax.config.update("jax_enable_x64", True)
 
 SCENES = ("bump-plane", "bump-sphere", "cube-on-floor", "cyclic", "demo", "four-lights", "holes",
           "interpenetrating", "three-lights", "two-lights",
-          pytest.param("site", marks=pytest.mark.slow))  # fmt: skip
+          pytest.param("site", marks=pytest.mark.long))  # fmt: skip
 
 
 @pytest.mark.parametrize("name", SCENES)

@@ -105,12 +105,12 @@ def _set_light(p, x):
 
 
 # the default suite keeps two cases (a sliver and the far-from-origin scene: the precision
-# extremes); every case runs under ``-m slow`` (each compiles its own programs, ~1-2 min)
+# extremes); every case runs under ``-m long`` (each compiles its own programs, ~1-2 min)
 DEFAULT_CASES = ("sliver", "offset-1e6")
 
 
 @pytest.mark.parametrize("name", [
-    n if n in DEFAULT_CASES else pytest.param(n, marks=pytest.mark.slow) for n in CASES
+    n if n in DEFAULT_CASES else pytest.param(n, marks=pytest.mark.long) for n in CASES
 ])
 def test_hard_case_values_and_finite_gradients(name):
     scene = CASES[name]().with_size(SIZE)

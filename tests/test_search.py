@@ -5,7 +5,7 @@ Fast tests: classifying selections, the pyramid's block averages, the feasible s
 screening ray cast against the exact renderer. The searched fits share one module-scoped
 :class:`~jaxshade.fitting.search.AutoSearch` run on a small pergola (one compiled solver step):
 its local stage, forced from an aliasing start, must not say ``converged``; its global stage
-must recover the sun to 1e-6 rad. Point lights (a picket fence) and joint fits are ``slow``.
+must recover the sun to 1e-6 rad. Point lights (a picket fence) and joint fits are ``long``.
 """
 
 from __future__ import annotations
@@ -149,7 +149,7 @@ def auto_from_aliasing_start(pergola):
                       search=AutoSearch(GlobalSearch(starts=128, refine=2)))
 
 
-@pytest.mark.slow  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
+@pytest.mark.long  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
 def test_auto_search_keeps_the_trapped_local_answer_as_a_local_minimum(auto_from_aliasing_start):
     out = auto_from_aliasing_start
     assert out.ran_global and out.mode == "auto"
@@ -160,7 +160,7 @@ def test_auto_search_keeps_the_trapped_local_answer_as_a_local_minimum(auto_from
         assert m.verdict.residual_rms > 100 * m.verdict.sigma
 
 
-@pytest.mark.slow  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
+@pytest.mark.long  # the CLI's test_auto_search_from_an_aliasing_start_finds_the_sun runs it
 def test_global_search_recovers_the_sun(auto_from_aliasing_start):
     out = auto_from_aliasing_start
     assert _angle(out.best.value, SUN) <= 1e-6
@@ -169,7 +169,7 @@ def test_global_search_recovers_the_sun(auto_from_aliasing_start):
     assert out.minima[0].fit is out.best
 
 
-@pytest.mark.slow  # 87 s; the default run has the CLI's (test_cli_fit_light_search.py)
+@pytest.mark.long  # 87 s; the default run has the CLI's (test_cli_fit_light_search.py)
 def test_forced_local_fit_from_an_aliasing_start_is_not_converged(pergola):
     truth, _, target = pergola
     start = truth.with_light(0, direction=_rotate_about_y(SUN, 0.23))
@@ -183,9 +183,9 @@ def test_forced_local_fit_from_an_aliasing_start_is_not_converged(pergola):
     assert "local minimum" in out.verdict.describe()
 
 
-# -- slow: point lights, joint fits, the experiment ------------------------------------------
+# -- long: point lights, joint fits, the experiment ------------------------------------------
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_global_search_recovers_a_point_light_behind_a_fence():
     truth = picket_fence_scene(width=SIZE)
     rt = Renderer(truth, dtype=jnp.float64)
@@ -199,7 +199,7 @@ def test_global_search_recovers_a_point_light_behind_a_fence():
     assert out.verdict.verdict == "converged"
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_joint_fit_of_position_intensity_and_ambient():
     """A tuple-valued selection with a tuple of parameterisations is one fit (Unknowns)."""
     from jaxshade import fit
@@ -219,7 +219,7 @@ def test_joint_fit_of_position_intensity_and_ambient():
     assert float(got_a) == pytest.approx(truth.ambient, abs=1e-9)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_experiment_smoke(tmp_path):
     import global_search  # experiments/ is on pytest's pythonpath (pyproject.toml)
 

@@ -155,7 +155,7 @@ def test_smooth_ngons_render_matches_reference_float64_and_float32(scene):
 
 
 @pytest.mark.parametrize(
-    "what,h", [("light", 1e-5), pytest.param("eye", 1e-5, marks=pytest.mark.slow)]
+    "what,h", [("light", 1e-5), pytest.param("eye", 1e-5, marks=pytest.mark.long)]
 )
 def test_smooth_ngons_gradient_matches_reference_fd(scene, what, h):
     topo = compute_topology(scene)

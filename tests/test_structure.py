@@ -289,3 +289,29 @@ def test_no_function_over_the_length_limit():
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {n} lines")
     assert not long, "\n".join(long)
+
+
+def test_the_public_names_and_their_eager_twin_agree():
+    """``jaxshade._LAZY`` (what ``import jaxshade`` loads on first use) and the
+    ``if TYPE_CHECKING:`` imports (what type checkers and IDEs see) name the same modules."""
+    import jaxshade
+
+    tree = ast.parse((PACKAGE / "__init__.py").read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If) and "TYPE_CHECKING" in
+                 ast.unparse(n.test))  # fmt: skip
+    eager = {}
+    for node in ast.walk(block):
+        if isinstance(node, ast.ImportFrom):
+            base = "." * node.level + (node.module or "")
+            for a in node.names:
+                module = f"{base}.{a.name}" if a.name in jaxshade._SUBMODULES else base
+                eager[a.asname or a.name] = module.replace("..", ".")
+    assert eager == jaxshade._LAZY
+
+
+def test_dir_shows_the_public_api_only():
+    import jaxshade
+
+    shown = set(dir(jaxshade))
+    assert set(jaxshade.__all__) <= shown
+    assert not shown & {"Any", "TYPE_CHECKING", "annotations", "importlib", "_importlib"}

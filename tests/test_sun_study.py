@@ -254,7 +254,7 @@ def test_a_bad_result_is_never_written(tmp_path):
         run_study(plan, chunk_fn=lambda p, d, t: chunk_fractions(p, d, t)[:-1])
 
 
-@pytest.mark.slow  # 116 s under load 22 on 2 cores (process start-ups); ~10 s quiet
+@pytest.mark.long  # 116 s under load 22 on 2 cores (process start-ups); ~10 s quiet
 def test_real_scheduler_and_two_workers_match_serial(serial_csv, tmp_path):
     with dask_processes(tmp_path, 2) as address:
         out = tmp_path / "remote.csv"

@@ -44,7 +44,7 @@ def test_oracle_data_scenes(name):
     assert skipped <= 0.05 * (checked + skipped)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("name", SCENES)
 def test_oracle_data_scenes_many_points(name):
     s, topo = _scene_topo(name)
@@ -60,7 +60,7 @@ def test_oracle_small_generated_site():
     assert checked >= 1000
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_oracle_site_shadows():
     s = load_scene(os.path.join(DATA, "site.json"))
     topo = compute_shadows(s)

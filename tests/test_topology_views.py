@@ -52,7 +52,7 @@ def test_reuse_shadows_equals_scratch(name):
 
 @pytest.mark.xfail(reason="known gap: collinear distinct planes pick other labels on reuse",
                    strict=False)
-@pytest.mark.parametrize("name", ["three-lights", pytest.param("site", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", ["three-lights", pytest.param("site", marks=pytest.mark.long)])
 def test_reuse_shadows_equals_scratch_hard(name):
     scene = load(name)
     assert_same(compute_topology(scene), compute_view(scene, compute_shadows(scene)), scene)

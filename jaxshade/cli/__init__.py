@@ -1,4 +1,4 @@
-"""The ``jaxshade`` command line (``shared/spec/cli.md``).
+"""The ``jaxshade`` command line (``docs/cli.md``).
 
 Verbs live in ``jaxshade/cli/<verb>.py`` (see :mod:`jaxshade.cli.common` for the protocol);
 adding one is adding its module name to :data:`COMMANDS` (and its one-line help to

@@ -12,7 +12,7 @@ Register a new verb by adding its module name to ``jaxshade.cli.COMMANDS``. Bad 
 message. Any other exception is an internal error (exit status 1).
 
 Imports: ``jaxshade --help`` imports every verb module, and ``check``, ``shadows``, ``areas``
-and ``render --path reference`` must not import JAX (``shared/spec/cli.md``). So a verb
+and ``render --path reference`` must not import JAX (``docs/cli.md``). So a verb
 module imports only JAX-free modules at its top; a verb that needs JAX imports the JAX
 modules inside ``run``, after :func:`use_jax` (float64 and the compilation cache must be set
 before JAX creates its first array or compiles its first program).

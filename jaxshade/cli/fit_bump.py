@@ -1,7 +1,7 @@
 """``jaxshade fit-bump SCENE TARGET [TARGET ...] --material NAME [-o TABLE.npy] [--json]``.
 
 Fits the bump table F of material NAME so that renders of SCENE match the targets
-(``shared/spec/cli.md``): one TARGET is the scene lit by all its lights; as many TARGETs as
+(``docs/cli.md``): one TARGET is the scene lit by all its lights; as many TARGETs as
 the scene has lights means TARGET k is the scene lit by light k alone (plus ambient), as in
 photometric stereo. The fit starts from a flat table (zeros) of the material's table shape;
 everything but the table is held fixed.
@@ -112,7 +112,7 @@ def _fit(scene: Scene, m: int, targets: list, args: argparse.Namespace):
         def callback(step, loss, x):
             progress(StepInfo("step", 0, step, step, args.max_steps, loss, x))
 
-        res = fit_bump_table(scene, m, targets, smoothness=args.smoothness,
+        res = fit_bump_table(scene, targets, m, smoothness=args.smoothness,
                              tolerance=args.rank_tolerance, max_steps=args.max_steps,
                              callback=callback)  # fmt: skip
     if not res.solve.converged:
@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     if args.output is not None:
         _write_npy(args.output, np.asarray(res.table, dtype=np.float64))
     if args.uncertainty is not None:
-        _write_npy(args.uncertainty, np.asarray(res.uncertainty, dtype=np.float64))
+        _write_npy(args.uncertainty, np.asarray(res.determination, dtype=np.float64))
     verdict = images_verdict(res.solve.converged, res.image_loss, targets,
                              noise_sigma=args.noise_sigma)
     out = _report(args, shape, res, verdict, len(targets))

@@ -2,7 +2,7 @@
 [--search auto|local|global] [--bounds x0,y0,z0,x1,y1,z1] [--noise-sigma S] [--json]``.
 
 Recovers light K of SCENE (or every light, ``--light all``) from a TARGET image
-(``shared/spec/cli.md``): a point light's position (scene units) or a directional light's
+(``docs/cli.md``): a point light's position (scene units) or a directional light's
 travel direction (a unit vector, fitted as two angles by :class:`jaxshade.fitting.UnitDirection`),
 and with ``--fit`` also its intensity / irradiance and the scene's ambient, jointly
 (:func:`jaxshade.fitting.select_joint.select_lights`). Everything else is held fixed.

@@ -3,7 +3,7 @@
 
 Recovers a rigid motion of object NAME (translation; rotation as an axis-angle vector in
 radians about the object's vertex centroid; uniform scale about the centroid) from the TARGET
-image, starting at the identity (``shared/spec/cli.md``); the library side is
+image, starting at the identity (``docs/cli.md``); the library side is
 :func:`jaxshade.fitting.object_fit.fit_object`. ``-o`` writes SCENE with the object moved.
 """
 

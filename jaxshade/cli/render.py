@@ -1,5 +1,5 @@
 """``jaxshade render SCENE [-o OUT] [--path jax|reference] [--coverage exact|ssK] [--svg OUT.svg]
-[--light-position K=x,y,z]``: the camera view of ``shared/spec/image-model.md``."""
+[--light-position K=x,y,z]``: the camera view of ``docs/image-model.md``."""
 
 from __future__ import annotations
 

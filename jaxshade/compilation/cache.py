@@ -1,11 +1,15 @@
 """The persistent compilation cache: compiled XLA programs kept on disk between processes.
 
-``shared/spec/cli.md``: compiled programs are stored in the user's cache folder for jaxshade
+Compiled programs are stored in the user's cache folder for jaxshade
 (``platformdirs.user_cache_dir("jaxshade")``, e.g. ``~/.cache/jaxshade`` on Linux);
-``JAXSHADE_CACHE_DIR`` names another folder, ``JAXSHADE_CACHE_DIR=off`` disables the cache.
-The command-line verbs that use JAX call :func:`enable_compilation_cache` before their first
-compilation; a script may call it too. This module imports JAX only inside that function, so
-:func:`cache_dir` costs nothing.
+``JAXSHADE_CACHE_DIR`` names another folder, ``JAXSHADE_CACHE_DIR=off`` disables the cache
+(``docs/cli.md``). It is on by default, in Python as on the command line: the command-line
+verbs that use JAX call :func:`enable_compilation_cache` before their first compilation, and
+the library calls :func:`use_default_cache` when a script makes its first
+:class:`~jaxshade.Renderer` or :class:`~jaxshade.LitAreas`, so a script run again compiles
+nothing. A script that compiles other JAX code first (JAX decides once per process whether it
+uses the cache) calls :func:`enable_compilation_cache` at its start. This module imports JAX
+only inside those functions, so :func:`cache_dir` costs nothing.
 """
 
 from __future__ import annotations
@@ -13,8 +17,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..io import stages
+
 ENV_VAR = "JAXSHADE_CACHE_DIR"
 OFF = "off"
+_DECIDED = [False]  # whether this process has chosen its cache (on, off or the user's own)
 
 
 def cache_dir(path: str | os.PathLike | None = None) -> Path | None:
@@ -45,6 +52,8 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     compiled executables (:mod:`jaxshade.compilation.store`) in the folder's ``programs/``, so a
     later process skips tracing and lowering as well.
     """
+    _DECIDED[0] = True
+    stages.listen_to_jax()  # only with JAXSHADE_STAGE_TIMES set (measurements)
     folder = cache_dir(path)
     if folder is None:
         return None
@@ -58,3 +67,19 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
 
     program_store.use_folder(folder / "programs")  # the lowered programs, beside the compiled
     return folder
+
+
+def use_default_cache() -> Path | None:
+    """The library's default, once per process: :func:`enable_compilation_cache` in its
+    default folder, unless the process has already chosen (an earlier call, or a JAX cache
+    folder the user set with ``jax.config.update("jax_compilation_cache_dir", ...)``, which
+    is left as it is). ``JAXSHADE_CACHE_DIR=off`` opts out. Returns the folder turned on now,
+    else ``None``."""
+    if _DECIDED[0]:
+        return None
+    _DECIDED[0] = True
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:  # the user's own cache: theirs to manage
+        return None
+    return enable_compilation_cache()

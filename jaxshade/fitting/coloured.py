@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .identifiability import AbstractGram, BlockGram
+from .identifiability import AbstractGram, BlockGram, as_traced_fn
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Array, Int
@@ -108,6 +108,13 @@ def _gram(vals: np.ndarray, cols: np.ndarray, r: np.ndarray, n: int, chunk_entri
     return 0.5 * (gram + gram.T), g
 
 
+@jax.jit
+def _jvps(fn, x, tangents):
+    """(fn(x), J · tangents[i] for every row i), one linearisation."""
+    r, f_jvp = jax.linearize(fn, x)
+    return r, jax.vmap(f_jvp)(tangents.astype(x.dtype))
+
+
 class ColouredGram(AbstractGram):
     """G = JᵀJ from a colour-compressed J (module docstring): 2·C + 1 JVPs per point.
 
@@ -125,18 +132,13 @@ class ColouredGram(AbstractGram):
         n_col = int(colours.max()) + 1
         tan, lookup = _tangents(colours, np.random.default_rng(0))
         tan_j = jnp.asarray(tan)
-
-        @jax.jit
-        def jvps(x):
-            r, f_jvp = jax.linearize(fn, x)
-            return r, jax.vmap(f_jvp)(tan_j.astype(x.dtype))
-
+        fn = as_traced_fn(fn)
         state = {"blocks": None}
 
         def run(x):
             if state["blocks"] is not None:
                 return state["blocks"](x)
-            r, y = (np.asarray(a, dtype=np.float64) for a in jvps(x))
+            r, y = (np.asarray(a, dtype=np.float64) for a in _jvps(fn, x, tan_j))
             try:
                 vals, cols = _decompress(y, lookup, n_col)
                 probe = np.sum(np.where(cols >= 0, vals * tan[-1][np.maximum(cols, 0)], 0), 1)

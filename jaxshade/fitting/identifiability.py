@@ -35,6 +35,7 @@ the same τ (``fit-bump`` reports it as ``rank_tolerance``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,6 +44,7 @@ from typing import TYPE_CHECKING
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jax.tree_util as jtu
 import numpy as np
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -116,26 +118,44 @@ class AbstractRankMethod(eqx.Module):
         raise NotImplementedError
 
 
+def as_traced_fn(fn: Callable) -> jtu.Partial:
+    """``fn`` as an argument a ``jax.jit``-ed function can take: a ``jax.tree_util.Partial``.
+
+    The compiled programs here are module-level functions of ``(fn, x)``, so they compile once
+    per *kind* of residual: a ``Partial(f, *data)`` whose ``f`` compares equal across calls
+    (a module-level function, or a frozen dataclass of static keys) and whose ``data`` are
+    arrays of the same shapes reuses the compiled program, new values and all. Any other
+    callable is wrapped as ``Partial(fn)``: a closure made afresh traces afresh.
+    """
+    return fn if isinstance(fn, jtu.Partial) else jtu.Partial(fn)
+
+
+@jax.jit
+def _jacfwd(fn, x):
+    return jax.jacfwd(fn)(x).reshape(-1, x.size)
+
+
+@functools.partial(jax.jit, static_argnums=(2,))
+def _jac_blocks(fn, x, block: int):
+    n = x.size
+    n_blocks = -(-n // block)
+    _, f_jvp = jax.linearize(fn, x)
+
+    def cols(start):
+        e = jax.nn.one_hot(start + jnp.arange(block), n, dtype=x.dtype)
+        return jax.vmap(f_jvp)(e)
+
+    jt = jax.lax.map(cols, jnp.arange(n_blocks) * block)  # (blocks, block, m)
+    return jt.reshape(n_blocks * block, -1)[:n].T
+
+
 def dense_jacobian(fn: Callable, x: Array, block: int | None = None) -> Float[Array, "m n"]:
     """J = ∂fn/∂x at x, formed: ``jax.jacfwd`` (``block=None``), or the same columns in
     ``lax.map``-ed blocks of ``block`` vmapped JVPs (bounded memory for the tangents)."""
+    fn = as_traced_fn(fn)
     if block is None:
-        return jax.jit(jax.jacfwd(fn))(x).reshape(-1, x.size)
-    n = x.size
-    n_blocks = -(-n // block)
-
-    @jax.jit
-    def run(x):
-        _, f_jvp = jax.linearize(fn, x)
-
-        def cols(start):
-            e = jax.nn.one_hot(start + jnp.arange(block), n, dtype=x.dtype)
-            return jax.vmap(f_jvp)(e)
-
-        jt = jax.lax.map(cols, jnp.arange(n_blocks) * block)  # (blocks, block, m)
-        return jt.reshape(n_blocks * block, -1)[:n].T
-
-    return run(x)
+        return _jacfwd(fn, x)
+    return _jac_blocks(fn, x, int(block))
 
 
 class DenseSVD(AbstractRankMethod):
@@ -180,24 +200,25 @@ def gram_function(
     """A compiled ``x -> (G, r, g)`` by :class:`BlockGram` (build once, call often)."""
     if isinstance(block, bool) or not isinstance(block, int) or block < 1:
         raise ValueError(f"gram_function: block must be a positive int, got {block!r}")
-    block = min(block, n)
+    fn, block = as_traced_fn(fn), min(block, n)
+    return functools.partial(_block_gram, fn, block=block)
+
+
+@functools.partial(jax.jit, static_argnames=("block",))
+def _block_gram(fn, x, *, block: int):
+    n = x.size
     n_blocks = -(-n // block)
+    r, f_jvp = jax.linearize(fn, x)
+    f_t = jax.linear_transpose(f_jvp, x)
 
-    @jax.jit
-    def run(x):
-        r, f_jvp = jax.linearize(fn, x)
-        f_t = jax.linear_transpose(f_jvp, x)
+    def cols(start):
+        e = jax.nn.one_hot(start + jnp.arange(block), n, dtype=x.dtype)  # rows ≥ n: zero
+        jv = jax.vmap(f_jvp)(e)
+        return jax.vmap(lambda u: f_t(u)[0])(jv)
 
-        def cols(start):
-            e = jax.nn.one_hot(start + jnp.arange(block), n, dtype=x.dtype)  # rows ≥ n: zero
-            jv = jax.vmap(f_jvp)(e)
-            return jax.vmap(lambda u: f_t(u)[0])(jv)
-
-        g_blocks = jax.lax.map(cols, jnp.arange(n_blocks) * block)
-        gram = g_blocks.reshape(n_blocks * block, n)[:n]
-        return 0.5 * (gram + gram.T), r, f_t(r)[0]
-
-    return run
+    g_blocks = jax.lax.map(cols, jnp.arange(n_blocks) * block)
+    gram = g_blocks.reshape(n_blocks * block, n)[:n]
+    return 0.5 * (gram + gram.T), r, f_t(r)[0]
 
 
 def gram_matrix(fn: Callable, x: Array, block: int = 64) -> tuple[Array, Array, Array]:

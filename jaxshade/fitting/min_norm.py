@@ -29,6 +29,7 @@ map of the answer for free.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -44,6 +45,7 @@ from .identifiability import (
     AbstractGram,
     BlockGram,
     Identifiability,
+    as_traced_fn,
     identifiability_from_gram,
 )
 
@@ -112,6 +114,11 @@ def _damped_step(ident: Identifiability, g: np.ndarray, loss: float, loss_fn, x,
     return None, loss
 
 
+@jax.jit
+def _half_square(fn, x):
+    return 0.5 * jnp.sum(fn(x) ** 2)
+
+
 def _check_args(x0, rtol, atol, max_steps) -> np.ndarray:
     x0 = np.asarray(x0, dtype=np.float64)
     if x0.ndim != 1 or x0.size == 0 or not np.all(np.isfinite(x0)):
@@ -149,8 +156,9 @@ def min_norm_least_squares(
     """
     t_start = time.perf_counter()
     x0 = _check_args(x0, rtol, atol, max_steps)
+    fn = as_traced_fn(fn)  # compiled once per kind of residual (as_traced_fn)
     gram_at = (gram if gram is not None else BlockGram()).build(fn, x0.size)
-    loss_fn = jax.jit(lambda x: 0.5 * jnp.sum(fn(x) ** 2))
+    loss_fn = functools.partial(_half_square, fn)
     x, losses, damping = x0.copy(), [], None
     compile_seconds, message, converged, step_small = 0.0, "", False, False
     for it in range(max_steps + 1):

@@ -170,7 +170,9 @@ class Unknowns:
         except TypeError as e:  # e.g. a direction selected on a point light
             raise TypeError(f"{self.where}: select failed on the parameters: {e}") from e
         except (AttributeError, IndexError, KeyError) as e:
-            raise ValueError(f"{self.where}: select failed on the parameters: {e}") from e
+            raise ValueError(
+                f"{self.where}: select failed on the parameters: {e} ({_sizes(params)})"
+            ) from e
         for leaf in jtu.tree_leaves(sel):
             if not isinstance(leaf, jax.Array | np.ndarray) or not jnp.issubdtype(
                 leaf.dtype, jnp.floating
@@ -202,3 +204,14 @@ class Unknowns:
     def n_unknowns(self, anchor: PyTree[Array]) -> int:
         z = self.to_internal(anchor, anchor)
         return int(sum(np.size(leaf) for leaf in jtu.tree_leaves(z)))
+
+
+def _sizes(params: RenderParams) -> str:
+    """What a selection can index in ``params``, with the way to get object motions (a
+    selection of ``p.motions[i]`` on parameters made without them is the usual slip)."""
+    motions = len(params.motions)
+    text = (f"the parameters have {len(params.lights)} light(s), {motions} object motion(s) "
+            f"and {len(params.bump_tables)} bump table(s)")  # fmt: skip
+    if motions == 0:
+        text += "; params_from_scene(scene, motions=True) adds one motion per object"
+    return text

@@ -5,14 +5,15 @@ So: solve with the current topology; re-run the clipper at the estimate (``model
 if the topology changed, restart from the estimate with the new model; stop when a solve
 ends with the topology it started with, then ``model.check`` the answer. A solve that
 fails *and* moved the estimate into another topology is not an error: the old formula was
-being extrapolated, so the loop restarts with the new one. See
-``shared/design/architecture.md`` ("Validity is checked, not assumed").
+being extrapolated, so the loop restarts with the new one. Validity is checked, not
+assumed (``docs/fitting-lights.md``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -97,6 +98,14 @@ class FitResult:
       estimated from the target).
     - ``rebuckets``: solves restarted with more slot head room (a trial step outgrew a
       layer's slot bucket).
+    - ``undetermined``: for a fit of one bump table (:func:`select_bump_table`), the table
+      directions that no target can determine, whatever the images: the patterns the lookup
+      cannot see (:func:`~jaxshade.fitting.null_modes` for the bilinear lookup, 4 for an even
+      table; the constant otherwise). They stay at the start. The images may leave more
+      undetermined (texels no pixel sees): :func:`jaxshade.fit_bump_table` reports exactly how
+      many directions they determine. 0 for other selections.
+    - :attr:`solver_message`: the last solve's outcome in words (``result`` is optimistix's
+      ``RESULTS`` value, for comparisons).
     """
 
     params: RenderParams
@@ -115,6 +124,24 @@ class FitResult:
     residual_rms: float = float("nan")
     sigma: float = float("nan")
     rebuckets: int = 0
+    undetermined: int = 0
+
+    @property
+    def solver_message(self) -> str:
+        """``"successful"``, or why the last solve stopped (optimistix's message)."""
+        if bool(self.result == optx.RESULTS.successful):
+            return "successful"
+        return optx.RESULTS[self.result] or "unsuccessful"
+
+    def __repr__(self) -> str:
+        parts = [f"verdict={self.verdict!r}", f"loss={self.loss:.6g}",
+                 f"residual_rms={self.residual_rms:.6g}", f"sigma={self.sigma:.6g}",
+                 f"iterations={self.iterations}", f"topology_updates={self.topology_updates}",
+                 f"topology_stable={self.topology_stable}", f"solver={self.solver_message!r}"]
+        if self.undetermined:
+            parts.append(f"undetermined={self.undetermined}")
+        parts.append(f"seconds={self.seconds:.3g}")
+        return f"FitResult({', '.join(parts)})"
 
     @property
     def succeeded(self) -> bool:
@@ -123,6 +150,19 @@ class FitResult:
     @property
     def loss_history(self) -> tuple[float, ...]:
         return tuple(x for h in self.history for x in h.losses)
+
+
+def _undetermined_table_directions(select: Callable, loop: _Loop) -> int:
+    """:attr:`FitResult.undetermined` (0 unless ``select`` is exactly one bump table)."""
+    m = getattr(select, "bump_table", None)
+    if m is None:
+        return 0
+    from .bump_problem import null_modes  # the bump problem's module: only for table fits
+
+    shape = tuple(loop.params.bump_tables[m].shape)
+    if getattr(loop.model, "interpolant", "bilinear") == "bilinear":
+        return int(null_modes(shape).shape[0])
+    return 1  # any lookup: a constant table has no slope, so no image sees it
 
 
 def _positive_int(x: object, name: str, minimum: int) -> int:
@@ -438,7 +478,15 @@ def fit(
     judged = fit_verdict(result, target, noise_sigma=noise_sigma, mask=mask, weights=weights,
                          dtype=pb.data.target.dtype)
     result = dataclasses.replace(result, verdict=judged.verdict,
-                                 residual_rms=judged.residual_rms, sigma=judged.sigma)
+                                 residual_rms=judged.residual_rms, sigma=judged.sigma,
+                                 undetermined=_undetermined_table_directions(select, loop))
+    if result.undetermined:
+        warnings.warn(
+            f"fit: {result.undetermined} of the bump table's {unknowns.n_unknowns(loop.anchor)} "
+            "directions are invisible to the lookup and stay at the start (null_modes); "
+            "jaxshade.fit_bump_table reports how many the targets determine",
+            stacklevel=2,
+        )
     if throw and not result.succeeded:
         raise FitError(_failure(pb, loop), result)
     return result

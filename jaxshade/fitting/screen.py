@@ -10,7 +10,7 @@ cast*, written in JAX and mapped over the candidates in one compiled program:
   polygon hit (computed once: the camera does not move);
 * per candidate and light: a shadow ray from each hit point toward the light (any polygon
   hit in between, other than the point's own, blocks it), then the image model's Lambert and
-  ambient terms (``shared/spec/image-model.md``) with the polygon's flat normal;
+  ambient terms (``docs/image-model.md``) with the polygon's flat normal;
 * the samples of each pixel of a pyramid level are averaged: a Monte-Carlo estimate of that
   level's exact area average, which is what the block-averaged target holds.
 
@@ -123,7 +123,7 @@ def primary_samples(
     polys: PolygonSet, params: RenderParams, width: int, height: int, n: int
 ) -> Samples:
     """Cast the primary rays of ``n × n`` stratified points per pixel of a ``width`` ×
-    ``height`` image of the camera in ``params`` (pixel units as ``shared/spec``); compiled
+    ``height`` image of the camera in ``params`` (pixel units: ``docs/conventions.md``); compiled
     (the sizes are static)."""
     g = (np.arange(height * n) + 0.5) / n
     cols, rows = np.meshgrid((np.arange(width * n) + 0.5) / n, g)

@@ -2,7 +2,7 @@
 
 A local fit (:func:`jaxshade.fit`) is exact inside its basin; on periodic occluders (slats,
 fences, louvres) the basin ends where the shadows line up with their neighbours' places, one
-period away. The global search (``shared/design/architecture.md``, "Inverse problems"):
+period away. The global search (``docs/search-and-verdicts.md``):
 
 1. **Feasible set.** Each selected array is classified from the selection itself (which
    leaf of :class:`~jaxshade.rendering.params.RenderParams` it is): a point light's position is

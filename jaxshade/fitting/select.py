@@ -34,6 +34,9 @@ class Selection:
     fn: Callable[[RenderParams], PyTree[Array]]
     default_parameterisation: AbstractParameterisation
     pinned: bool = field(default=False, compare=False)
+    # the index of the bump table this selection is, exactly (select_bump_table), else None:
+    # ``fit`` then reports the table directions no target can determine
+    bump_table: int | None = field(default=None, compare=False)
 
     def __program_store_pinned__(self) -> bool:
         return self.pinned
@@ -117,4 +120,4 @@ def select_bump_table(m: int) -> Selection:
             raise IndexError(f"{name}: only {len(p.bump_tables)} bump tables")
         return p.bump_tables[m]
 
-    return Selection(name, fn, Identity(), True)
+    return Selection(name, fn, Identity(), True, bump_table=m)

@@ -1,7 +1,7 @@
 """Reading target images for fits (``jaxshade fit-light`` / ``fit-bump``).
 
 A target is what a render of the scene's camera view should look like
-(``shared/spec/image-model.md``): linear values (no gamma), an array of shape
+(``docs/image-model.md``): linear values (no gamma), an array of shape
 ``(height, width, 3)`` indexed ``[row, col]``. Read by :mod:`jaxshade.io.images` (the rules are
 ``docs/images.md``); two file formats, told apart by their first bytes (not by the file name):
 

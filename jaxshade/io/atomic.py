@@ -1,7 +1,7 @@
 """Atomic file output: write to a temporary file in the same folder, then ``os.replace``.
 
 A reader never sees a half-written file, and an existing output is replaced only when the
-writer succeeds (``shared/spec/cli.md``). The temporary file lives in the destination folder
+writer succeeds (``docs/cli.md``). The temporary file lives in the destination folder
 because ``os.replace`` is atomic only within one file system.
 """
 

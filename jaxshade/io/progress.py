@@ -1,6 +1,6 @@
 """One-line progress displays on stderr for long work, drawn only when it is a terminal.
 
-``shared/spec/cli.md``: "Long work shows a progress bar on stderr when stderr is a terminal."
+``docs/cli.md``: "Long work shows a progress bar on stderr when stderr is a terminal."
 Both fit verbs pass a :class:`Progress` as :func:`jaxshade.fit`'s ``callback`` (a script may do
 the same); ``sun-study`` counts its tasks with a :class:`ProgressBar`. Imports nothing heavy.
 """

@@ -1,6 +1,6 @@
 """The reference path: an exact, non-differentiable renderer in numpy + shapely.
 
-The yardstick for the JAX renderer (``shared/spec/image-model.md``, written independently: it
+The yardstick for the JAX renderer (``docs/image-model.md``, written independently: it
 shares no geometry or shading code with :mod:`jaxshade.render`). Slow and meant to be read.
 """
 

@@ -6,7 +6,7 @@ Blinn's own Fortran (section 3): a function FVAL(u, v) that interpolates the tab
 ``floor`` / ``%`` index arithmetic, and derivatives taken as FVAL differences one table cell apart;
 the bicubic option is the Catmull–Rom spline in Hermite form, one axis at a time.
 
-Conventions (``shared/spec/scene-format.md``): ``table[r, c]`` is F at (u, v) = (c/w, r/h), one
+Conventions (``docs/scene-format.md``): ``table[r, c]`` is F at (u, v) = (c/w, r/h), one
 period; F is evaluated at (ru·u, rv·v) modulo 1. D = σ (Fu (N × Pv) − Fv (N × Pu)) / |N| with
 σ = sign(N · (Pu × Pv)) (+1 when N = Pu × Pv: then F displaces toward N even when the caller
 flipped N to the front of a mirrored uv map).

@@ -2,7 +2,7 @@
 
 ``c_p = area(P ∩ S_p)`` where P is the fragment's image (a polygon with holes, in image
 coordinates) and S_p = [i, i+1] x [j, j+1] is pixel (i, j)'s square; see
-``shared/spec/image-model.md``. Float64 throughout; GEOS computes each overlay in double
+``docs/image-model.md``. Float64 throughout; GEOS computes each overlay in double
 precision, so a coverage is exact to ~1e-15 per pixel.
 
 Only the pixels of the polygon's bounding box are considered. Among them, squares that the

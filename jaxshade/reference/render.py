@@ -1,6 +1,6 @@
 """The reference image: exact coverage x shading, fragment by fragment (numpy + shapely).
 
-Implements ``shared/spec/image-model.md`` literally, for explicit fragments:
+Implements ``docs/image-model.md`` literally, for explicit fragments:
 
     I(p) = Σ_R [ cov(VISIBLE R, p)·ρ_R·a + Σ_k cov(VISLIT R k, p)·shade_Rk(x_Rp) ]
            + (1 − Σ_R cov(VISIBLE R, p))·background

@@ -1,4 +1,4 @@
-"""Shading of ``shared/spec/image-model.md`` in plain numpy (reference path).
+"""Shading of ``docs/image-model.md`` in plain numpy (reference path).
 
 For a fragment of polygon R, at the point x where a pixel-centre ray meets R's plane:
 

@@ -1,7 +1,7 @@
 """Blinn bump mapping in JAX ("Simulation of Wrinkled Surfaces", 1978).
 
 A bump table F holds one period of a displacement function: ``table[r, c]`` is F at
-(u, v) = (c / w, r / h) (``docs/conventions.md``, ``shared/spec/scene-format.md``). The surface
+(u, v) = (c / w, r / h) (``docs/conventions.md``, ``docs/scene-format.md``). The surface
 point P(u, v) is imagined displaced to P + F N/|N|; Blinn's first-order normal of that surface is
 
     N' = N + D,   D = (Fu (N × Pv) − Fv (N × Pu)) / |N|          (mode "blinn")

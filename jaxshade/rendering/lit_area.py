@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation.cache import use_default_cache
 from ..scene.model import Scene
 from ..topology.types import LIT, Topology
 from .geometry import PlaneArrays, plane_equations, solve_vertices
@@ -96,6 +97,7 @@ class LitAreas:
 
     def __init__(self, scene: Scene, topology: Topology | None = None, *,
                  params: RenderParams | None = None, dtype=None):  # fmt: skip
+        use_default_cache()  # before this process's first compile (JAX decides once)
         self.scene = scene
         self.params0 = params if params is not None else params_from_scene(scene, dtype)
         self.topology = topology if topology is not None else clip_at(

@@ -1,6 +1,6 @@
 """The differentiable image: one entry point, :class:`Renderer` (and :func:`render`).
 
-Pipeline for a fixed topology (``docs/conventions.md``, ``shared/spec/image-model.md``)::
+Pipeline for a fixed topology (``docs/conventions.md``, ``docs/image-model.md``)::
 
     params ──geometry──▶ fragment vertices (3D) ──project──▶ image-space polygons
            ──raster────▶ coverage per layer ──shading──▶ image
@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..compilation import store as program_store
+from ..compilation.cache import use_default_cache
 from ..compilation.options import jit as xla_jit
 from ..errors import TopologyError
 from ..scene.model import Scene
@@ -111,7 +112,7 @@ class Renderer:
         min_sizes: dict[str, int] | None = None,
         stale_check: bool = True,
     ):
-
+        use_default_cache()  # before this process's first compile (JAX decides once)
         self.scene = scene
         self.dtype = default_float(dtype)
         self.params0 = params if params is not None else params_from_scene(scene, self.dtype)

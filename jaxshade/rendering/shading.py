@@ -1,4 +1,4 @@
-"""JAX shading of ``shared/spec/image-model.md``: ambient, Lambert, Phong, smooth, bumped normals.
+"""JAX shading of ``docs/image-model.md``: ambient, Lambert, Phong, smooth, bumped normals.
 
 Shading is evaluated at x_fp, the point where the ray through the centre of pixel p meets the
 plane of the fragment's polygon. Per-polygon constants (plane, albedo, smooth-normal and uv

@@ -1,4 +1,4 @@
-"""Reading and writing `jaxshade.scene/1` documents (``shared/spec/scene-format.md``).
+"""Reading and writing `jaxshade.scene/1` documents (``docs/scene-format.md``).
 
 ``load_scene`` = decode JSON, :func:`jaxshade.scene.validate.check_document` (structure), build the
 :class:`~jaxshade.scene.Scene` (resolving bump tables),

@@ -1,8 +1,11 @@
-"""The scene model of `jaxshade.scene/1` (see ``shared/spec/scene-format.md``).
+"""The scene model of `jaxshade.scene/1` documents (``docs/scene-format.md``).
 
-Everything here is plain numpy (float64), immutable and validated on construction by
-:func:`jaxshade.scene.document.load_scene` / :func:`jaxshade.scene.validate.validate_scene`. The JAX
-side never sees these classes directly: it reads the arrays it needs into its own parameter pytrees.
+Everything here is plain numpy (float64) and immutable. A scene read from a file
+(:func:`jaxshade.scene.document.load_scene`) or built in code (:mod:`jaxshade.scene.generators`)
+is validated (:func:`jaxshade.scene.validate.validate_scene`) before it is used; constructing
+these classes directly checks nothing, so call ``validate_scene`` on a scene you assemble by
+hand. The JAX side never sees these classes: it reads the arrays it needs into its own
+parameter pytrees (:mod:`jaxshade.rendering.params`).
 
 Conventions
 -----------
@@ -49,6 +52,13 @@ class Bump:
 
 @dataclass(frozen=True, eq=False)
 class Material:
+    """How a surface reflects (``docs/image-model.md``).
+
+    ``albedo``: (3,) diffuse reflectance per channel (RGB, each in [0, 1]); ``specular``: the
+    Phong coefficient k_s ≥ 0 (0: no highlight); ``shininess``: the Phong exponent > 0;
+    ``bump``: an optional :class:`Bump` table that perturbs the shading normal.
+    """
+
     albedo: Float[np.ndarray, "3"]
     specular: float = 0.0
     shininess: float = 1.0
@@ -66,6 +76,19 @@ class LitRegion:
 
 @dataclass(frozen=True, eq=False)
 class Polygon:
+    """A planar polygon, possibly with holes: the unit of geometry the clipper works on.
+
+    ``vertices``: (n, 3) the outer ring, n ≥ 3, counter-clockwise seen from the front (the
+    front normal follows the right-hand rule), not repeating its first vertex; ``holes``:
+    rings (m, 3) inside it, in its plane (stored clockwise seen from the front); ``uv``:
+    optional (n, 2) texture coordinates of the outer ring (an affine map of the plane, needed
+    for a bump table), ``holes_uv`` the same for each hole; ``normals``: optional (n, 3) vertex
+    normals for smooth shading (interpolated across the polygon); ``two_sided``: lit and
+    shaded on both faces (else seen from the back it shows only ambient light, and it is lit
+    on its front only); ``lit``: the lit regions per light,
+    present only in a shadowed scene (``jaxshade shadows``). Scene units.
+    """
+
     vertices: Float[np.ndarray, "n 3"]
     holes: tuple[Float[np.ndarray, "m 3"], ...] = ()
     uv: Float[np.ndarray, "n 2"] | None = None
@@ -82,6 +105,13 @@ class Polygon:
 
 @dataclass(frozen=True, eq=False)
 class SceneObject:
+    """A named group of polygons with one material: what moves together
+    (:meth:`Scene.with_motion`, ``ObjectMotion``) and what ``fit-object`` recovers.
+
+    ``name``: unique in the scene; ``material``: a key of ``Scene.materials``;
+    ``polygons``: its :class:`Polygon` s.
+    """
+
     name: str
     material: str
     polygons: tuple[Polygon, ...]
@@ -89,6 +119,9 @@ class SceneObject:
 
 @dataclass(frozen=True, eq=False)
 class PointLight:
+    """A point light: ``position`` (3,) in scene units, ``intensity`` I ≥ 0; the irradiance
+    at distance r is I / r² times the cosine of incidence."""
+
     position: Float[np.ndarray, "3"]
     intensity: float
 
@@ -97,6 +130,9 @@ class PointLight:
 
 @dataclass(frozen=True, eq=False)
 class DirectionalLight:
+    """A light at infinity (the sun): ``direction`` (3,) the way the light *travels* (from the
+    light toward the scene), any non-zero length; ``irradiance`` E ≥ 0 on a surface facing it."""
+
     direction: Float[np.ndarray, "3"]
     irradiance: float
 
@@ -108,6 +144,11 @@ Light = PointLight | DirectionalLight
 
 @dataclass(frozen=True, eq=False)
 class Camera:
+    """A pinhole camera (``docs/conventions.md``): ``eye`` (3,) where it is, ``target`` (3,)
+    the point it looks at, ``up`` (3,) the image's up direction (not parallel to the view),
+    ``fov_y_deg`` the vertical field of view in degrees (0, 180), and the image size
+    ``width`` × ``height`` in pixels."""
+
     eye: Float[np.ndarray, "3"]
     target: Float[np.ndarray, "3"]
     up: Float[np.ndarray, "3"]
@@ -118,6 +159,17 @@ class Camera:
 
 @dataclass(frozen=True, eq=False)
 class Scene:
+    """A whole scene: what :func:`jaxshade.load_scene` returns and every stage reads.
+
+    ``name``: a label; ``ambient``: the ambient light level ≥ 0; ``background``: the value of
+    pixels no polygon covers; ``materials``: name → :class:`Material`; ``objects``: the
+    :class:`SceneObject` s (their polygons, in order, are the scene's polygons: index g in
+    :meth:`flat_polygons` is polygon g of topologies, renders and areas); ``lights``: point
+    and directional lights (index k is light k everywhere); ``camera``: the :class:`Camera`;
+    ``source_path``: the file it was read from, if any (relative bump-table paths resolve
+    against it). Immutable: the ``with_*`` methods return changed copies.
+    """
+
     name: str
     ambient: float
     background: float

@@ -111,7 +111,7 @@ def areas_document(
 
     ``shadows`` is :func:`jaxshade.compute_shadows` ``(scene)``. Returns
     ``{"polygons": [{"object": name, "index": i, "area": A, "lit": [A_0, A_1, ...]}, ...]}``
-    (``shared/spec/cli.md``), areas in scene units², polygons in scene order. With ``d_lit``
+    (``docs/cli.md``), areas in scene units², polygons in scene order. With ``d_lit``
     (N, K, 3) (:func:`jaxshade.rendering.lit_area.lit_area_gradients`) each row also has
     ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``.
     """

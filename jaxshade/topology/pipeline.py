@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from ..io import stages
 from ..scene.model import Scene
 from .assemble import Fragment, assemble
 from .broad_phase import EyeCandidates, in_front, occluder_candidates
@@ -102,6 +103,7 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
                     near, grids)
 
 
+@stages.timed("topology")
 def compute_topology(
     scene: Scene,
     *,

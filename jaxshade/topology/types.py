@@ -2,8 +2,8 @@
 
 This is the seam between the exact discrete clipper (numpy + shapely, never differentiated) and
 the continuous geometry (JAX, :mod:`jaxshade.rendering.geometry`; numpy,
-:func:`recompute_vertices`). See ``docs/topology.md`` for the narrative and
-``shared/design/architecture.md`` for the why.
+:func:`recompute_vertices`). See ``docs/topology.md`` for the narrative
+and the why.
 
 Planes
 ------

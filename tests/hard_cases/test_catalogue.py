@@ -2,7 +2,7 @@
 
 Default run: each case in float64 and float32 at 16², compiled with ``FAST_COMPILE``; every
 renderer is padded to ``harness.MIN_SIZES``, so the whole catalogue compiles the loss and its
-gradient once per (light types, bump set, dtype): 3 × 2 times. Slow run (``pytest -m slow
+gradient once per (light types, bump set, dtype): 3 × 2 times. Slow run (``pytest -m long
 tests/hard_cases``): each case again with XLA's default optimisation, the largest cases at
 48², and a real fit whose light crosses a topology event.
 """
@@ -44,7 +44,7 @@ NAMES = [c.name for c in CASES]
 OPEN: dict[str, str] = {}
 
 
-# the two costliest cases (52 s and 30 s of the default run) run with ``-m slow`` only
+# the two costliest cases (52 s and 30 s of the default run) run with ``-m long`` only
 SLOW = ("bump-steps", "grazing")
 
 
@@ -52,7 +52,7 @@ def _param(name):
     if name in OPEN:
         return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=OPEN[name]))
     if name in SLOW:
-        return pytest.param(name, marks=pytest.mark.slow)
+        return pytest.param(name, marks=pytest.mark.long)
     return name
 
 
@@ -79,13 +79,13 @@ def test_compile_count(capsys):
     )
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("name", NAMES)
 def test_case_full_xla_optimisation(name):
     check_case(BY_NAME[name], compiler_options=None)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("name", ["occluder-64", "cyclic", "bump-steps", "offset-1e6"])
 def test_case_larger_image(name):
     check_case(BY_NAME[name], size=48)
@@ -159,7 +159,7 @@ def test_every_case_is_named_and_described():
 # --------------------------------------------------------------------------- a fit across an event
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fit_light_across_the_topology_event():
     # start on one side of the event of "shadow-edge-through-vertex", target on the other:
     # the fit must refresh the topology at least once and still recover the light

@@ -6,7 +6,7 @@ the vertex positions ``xy`` travel separately. A coverage strategy (:class:`Exac
 under ``jit`` (``layer_coverage``). ``exact``: the box-filtered area of every fragment in every
 pixel, sparse over the cells its boundary crosses, differentiable in the vertex positions.
 ``ssK``: K x K point samples per pixel (zero gradient). Conventions: ``docs/conventions.md``;
-image model: ``shared/spec/image-model.md``.
+image model: ``docs/image-model.md``.
 """
 
 from ._layout import count_slots as count_slots

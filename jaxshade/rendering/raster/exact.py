@@ -1,6 +1,6 @@
 """Exact box-filtered coverage of one layer, sparse over boundary cells, differentiable in xy.
 
-``c_fp = area(fragment f ∩ pixel square p)`` (``shared/spec/image-model.md``), computed from
+``c_fp = area(fragment f ∩ pixel square p)`` (``docs/image-model.md``), computed from
 Green's theorem: the area of f in cell (i, j) is
 
     orient_f * Σ_{edges e of f} ∫_{y in [j, j+1]} clamp(i + 1 - x_e(y), 0, 1) dy.

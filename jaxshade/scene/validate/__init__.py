@@ -1,4 +1,4 @@
-"""Validation of `jaxshade.scene/1` documents and scenes (``shared/spec/scene-format.md``).
+"""Validation of `jaxshade.scene/1` documents and scenes (``docs/scene-format.md``).
 
 Two passes, both raising :class:`jaxshade.errors.SceneError` with a one-line message
 ``<file>: <where>: <rule broken, with the offending value>``, e.g.

@@ -1,4 +1,4 @@
-"""Caps and tolerances of the scene format (``shared/spec/scene-format.md``).
+"""Caps and tolerances of the scene format (``docs/scene-format.md``).
 
 The checks read these as ``limits.NAME`` at call time, so a test may lower a cap with
 ``monkeypatch.setattr(jaxshade.scene.validate.limits, "MAX_VERTICES", 1000)``.
