@@ -2,24 +2,29 @@
 
 Implements ``docs/image-model.md`` literally, for explicit fragments:
 
-    I(p) = Σ_R [ cov(VISIBLE R, p)·ρ_R·a + Σ_k cov(VISLIT R k, p)·shade_Rk(x_Rp) ]
-           + (1 − Σ_R cov(VISIBLE R, p))·background
+    I(p) = Σ_R [ cov(VISIBLE R, p)·ρ_R·(a + Σ_area k E_k(x_Rp))
+                 + Σ_k cov(VISLIT R k, p)·shade_Rk(x_Rp) ] + (1 − Σ_R cov(VISIBLE R, p))·background
 
-where x_Rp is the point where pixel p's centre ray meets R's plane and shade_Rk is light k's
-diffuse + specular term there (:mod:`.shading`). It is written to be read, not to be fast: one
-loop over fragments, vectorised over the pixels each one touches. It shares no code with the JAX
-renderer (only the scene model and the topology), so agreement between the two means something.
+where x_Rp is the point where pixel p's centre ray meets R's plane, shade_Rk is point or
+directional light k's diffuse + specular term there (:mod:`.shading`) and E_k area light k's
+irradiance (:mod:`.area_light`: the visible part of the emitter from x, exactly, integrated
+by Lambert's formula; area lights split no fragment, so they shade VISIBLE ones). It is written
+to be read, not to be fast: one loop over fragments, vectorised over the pixels each one touches.
+It shares no code with the JAX renderer (only the scene model and the topology), so agreement
+between the two means something.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from ..scene.model import DirectionalLight, Light, PointLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, Light, PointLight, Scene
+from .area_light import area_irradiance
 from .camera import pinhole_frame, pixel_centre_directions, project, ray_plane
 from .coverage import image_polygon, pixel_coverage_many
 from .shading import ambient_term, direct_term, facing, shading_normals
@@ -80,6 +85,7 @@ def render_fragments(
     flat = scene.flat_polygons()
     image = np.zeros((cam.height, cam.width, 3))
     covered = np.zeros((cam.height, cam.width))
+    areas = [k for k, lt in enumerate(lights) if isinstance(lt, AreaLight)]
 
     for f in fragments:
         if not 0 <= f.polygon < len(flat):
@@ -96,6 +102,9 @@ def render_fragments(
                 material.albedo, scene.ambient
             )
             covered[block.rows, block.cols] += block.values
+            if areas:
+                image[block.rows, block.cols] += block.values[:, None] * _area_terms(
+                    scene, lights, areas, f.polygon, poly, material, frame, block)
             continue
         if f.light >= len(lights):
             raise ValueError(f"render_fragments: fragment light {f.light} but {len(lights)} lights")
@@ -111,6 +120,21 @@ def render_fragments(
 
     image += (1.0 - covered)[:, :, None] * float(scene.background)
     return image
+
+
+def _area_terms(scene, lights, areas, g, poly, material, frame, block):
+    """ρ · Σ_k E_k(x) (RGB, one row per pixel of ``block``) for the area lights ``areas`` on a
+    VISIBLE fragment of polygon ``g``: zero for a one-sided polygon seen from its back."""
+    face = facing(poly, frame.eye)
+    if not face.shaded:
+        return np.zeros((block.values.size, 3))
+    x = ray_plane(frame.eye, pixel_centre_directions(frame, block.cols, block.rows),
+                  face.normal, face.offset)  # fmt: skip
+    n_shade = shading_normals(poly, material, face, x)
+    lit = dataclasses.replace(scene, lights=tuple(lights))
+    on = np.full(x.shape[0], g)
+    e = sum(area_irradiance(lit, k, x, on, n_shade) for k in areas)
+    return e[:, None] * np.asarray(material.albedo, dtype=np.float64)[None, :]
 
 
 def fragments_from_topology(topo, vertices: Float[np.ndarray, "V 3"]) -> list[Fragment]:
@@ -157,7 +181,7 @@ def resolve_lights(scene: Scene, lights=None) -> tuple[Light, ...]:
         old = out[int(k)]
         if val is None:
             continue
-        if isinstance(val, PointLight | DirectionalLight):
+        if isinstance(val, PointLight | DirectionalLight | AreaLight):
             if type(val) is not type(old):
                 raise TypeError(
                     f"lights override {k}: a {type(val).__name__} cannot replace the scene's "
@@ -200,7 +224,9 @@ def render_reference(
     if lights is None and eye is None:
         vertices = topo.vertex_xyz
     else:
-        moved = [lt.position if isinstance(lt, PointLight) else lt.direction for lt in resolved]
+        moved = [lt.position if isinstance(lt, PointLight) else
+                 lt.direction if isinstance(lt, DirectionalLight) else None
+                 for lt in resolved]  # fmt: skip
         vertices = recompute_vertices(topo, scene, lights=moved, eye=eye)
     return render_fragments(
         scene, fragments_from_topology(topo, vertices), eye=eye, lights=resolved

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import equinox as eqx
 
+from .area import AreaArrays
 from .bump import AbstractBumpMode, AbstractInterpolant
 from .geometry import PlaneArrays
 from .raster import AbstractCoverage, Layer
@@ -71,9 +72,11 @@ class LayerGroup(eqx.Module):
 
 
 class RenderArrays(eqx.Module):
-    """All per-topology arrays of a render: planes, the visible layer (L = 1) and the light
-    layers (L = number of lights; ``None`` without lights)."""
+    """All per-topology arrays of a render: planes, the visible layer (L = 1), the light
+    layers (L = number of lights; ``None`` without lights), and each area light's samples
+    and labelled visible parts (:class:`~jaxshade.rendering.area.AreaArrays`)."""
 
     planes: PlaneArrays
     visible: LayerGroup
     lit: LayerGroup | None
+    areas: tuple[AreaArrays, ...] = ()

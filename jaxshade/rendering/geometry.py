@@ -23,6 +23,7 @@ import numpy as np
 from ..topology.types import FIXED, NEAR, SHADOW, SIGHT, Topology
 from .numerics import safe_divide, safe_norm, safe_normalize
 from .params import (
+    AreaLightParams,
     CameraParams,
     DirectionalLightParams,
     LightParams,
@@ -82,12 +83,15 @@ class PlaneArrays(eqx.Module):
 def light_sources(
     lights: tuple[LightParams, ...],
 ) -> tuple[Float[Array, "K 3"], Bool[np.ndarray, " K"]]:
-    """Stack the lights: (positions or travel directions (K, 3), is-point flags (K,), static)."""
+    """Stack the lights: (positions or travel directions (K, 3), is-point flags (K,), static).
+    An area light makes no shadow plane (its soft shadows are the area term's): its row is a
+    placeholder, its centre."""
     if not lights:
         return jnp.zeros((1, 3)), np.zeros(1, dtype=bool)
-    src = jnp.stack(
-        [lt.direction if isinstance(lt, DirectionalLightParams) else lt.position for lt in lights]
-    )
+    src = jnp.stack([
+        lt.direction if isinstance(lt, DirectionalLightParams)
+        else lt.centre if isinstance(lt, AreaLightParams) else lt.position for lt in lights
+    ])  # fmt: skip
     is_point = np.array([not isinstance(lt, DirectionalLightParams) for lt in lights])
     return src, is_point
 

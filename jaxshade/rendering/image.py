@@ -20,12 +20,13 @@ import jax
 import jax.numpy as jnp
 
 from ..compilation.options import jit as xla_jit
+from .area import area_image
 from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
 from .bump import bump_normal, filter_table
 from .camera import project
 from .geometry import light_sources, vertices
 from .motion import moved_surface
-from .params import PointLightParams, RenderParams
+from .params import DirectionalLightParams, PointLightParams, RenderParams
 from .raster import signed_areas
 from .shading import Surface, pixel_points, shade_light, shading_normal
 
@@ -132,8 +133,16 @@ def lit_image(
     if arrays.lit is None:
         return None, jnp.asarray(False)
     xy = image_xy(spec, arrays, params)
-    lit, overflow = _light_images(spec, arrays.lit, _moved(surf, params), params, xy)
-    return lit.sum(axis=0), jnp.any(overflow)
+    moved = _moved(surf, params)
+    lit, overflow = _light_images(spec, arrays.lit, moved, params, xy)
+    lit = lit.sum(axis=0)
+    if arrays.areas:  # area lights shade the VISIBLE layer (they split no fragment)
+        vis = arrays.visible
+        cov = spec.coverage.layer_coverage(vis.layer(vis.edges[0], vis.edge_frag[0]),
+                                           _eye_xy(spec, arrays, params))  # fmt: skip
+        lit = lit + area_image(spec, arrays, moved, params, cov, vis.frag_polygon[0],
+                               _bump_fn(spec, params))  # fmt: skip
+    return lit, jnp.any(overflow)
 
 
 def _eye_xy(spec: RenderSpec, arrays: RenderArrays, params: RenderParams):
@@ -157,12 +166,12 @@ def _light_images(spec, lit: LayerGroup, surf: Surface, params: RenderParams, xy
     """The diffuse + specular image (L, H, W, 3) of every light, one ``lax.map`` body, and
     each light layer's slot overflow (L,)."""
     h, w = spec.height, spec.width
-    tables = tuple(filter_table(t, b.filter) if b.filter > 0 else t
-                   for t, b in zip(params.bump_tables, spec.bumps, strict=True))  # fmt: skip
-    bump_fn = _make_bump_fn(spec.bumps, tables) if spec.bumps else None
+    bump_fn = _bump_fn(spec, params)
     src, is_point = light_sources(params.lights)
-    strength = jnp.stack([lt.intensity if isinstance(lt, PointLightParams) else lt.irradiance
-                          for lt in params.lights])  # fmt: skip
+    # an area light's hard-shadow layer is empty (it splits no fragment): strength 0 there
+    strength = jnp.stack([lt.intensity if isinstance(lt, PointLightParams) else
+                          lt.irradiance if isinstance(lt, DirectionalLightParams) else
+                          jnp.zeros_like(lt.radiance) for lt in params.lights])  # fmt: skip
     is_point = jnp.asarray(is_point)
 
     def one_light(inputs):
@@ -199,6 +208,16 @@ def _supersampled(at, m: int, dtype):
         return jax.lax.fori_loop(0, m * m, one, zero) / (m * m)
 
     return values
+
+
+def _bump_fn(spec: RenderSpec, params: RenderParams):
+    """The shading normal's bump perturbation at ``params`` (the tables filtered first where
+    a material asks for it), or ``None`` without bump-mapped materials."""
+    if not spec.bumps:
+        return None
+    tables = tuple(filter_table(t, b.filter) if b.filter > 0 else t
+                   for t, b in zip(params.bump_tables, spec.bumps, strict=True))  # fmt: skip
+    return _make_bump_fn(spec.bumps, tables)
 
 
 def _make_bump_fn(bumps: tuple[BumpSpec, ...], tables):

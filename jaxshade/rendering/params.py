@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..scene.model import DirectionalLight, PointLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, PointLight, Scene
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Array, Float
@@ -36,7 +36,29 @@ class DirectionalLightParams(eqx.Module):
     irradiance: Float[Array, ""]
 
 
-LightParams = PointLightParams | DirectionalLightParams
+class AreaLightParams(eqx.Module):
+    """An area light's continuous values (``docs/area-lights.md``).
+
+    ``vertices`` (J, 3): its rings' vertices as the scene gives them (outer ring, then each
+    hole), scene units; ``radiance`` L ≥ 0; and a motion of the whole emitter about
+    ``centre`` (the outer ring's vertex centroid, fixed), the unknowns of ``fit-light``: its
+    world vertices are ``centre + translation + exp(log_scale) · R(rotation) (vertices −
+    centre)`` (:func:`jaxshade.rendering.area.emitter_vertices`), ``rotation`` an axis-angle
+    vector in radians. The identity motion is zeros. ``ring_sizes`` (static): the vertex
+    count of each ring; ``two_sided`` (static): it emits from both faces.
+    """
+
+    vertices: Float[Array, "J 3"]
+    radiance: Float[Array, ""]
+    translation: Float[Array, "3"]
+    rotation: Float[Array, "3"]
+    log_scale: Float[Array, ""]
+    centre: Float[Array, "3"]
+    ring_sizes: tuple[int, ...] = eqx.field(static=True)
+    two_sided: bool = eqx.field(static=True, default=False)
+
+
+LightParams = PointLightParams | DirectionalLightParams | AreaLightParams
 
 
 class CameraParams(eqx.Module):
@@ -106,7 +128,9 @@ def params_from_scene(scene: Scene, dtype=None, *, motions: bool = False) -> Ren
             lights.append(PointLightParams(arr(light.position), arr(light.intensity)))
         elif isinstance(light, DirectionalLight):
             lights.append(DirectionalLightParams(arr(light.direction), arr(light.irradiance)))
-        else:  # pragma: no cover - the loader only makes these two
+        elif isinstance(light, AreaLight):
+            lights.append(area_light_params(light, arr))
+        else:  # pragma: no cover - the loader only makes these three
             raise TypeError(f"params_from_scene: unknown light type {type(light).__name__}")
     cam = scene.camera
     camera = CameraParams(arr(cam.eye), arr(cam.target), arr(cam.up), arr(cam.fov_y_deg))
@@ -119,6 +143,38 @@ def params_from_scene(scene: Scene, dtype=None, *, motions: bool = False) -> Ren
         bump_tables=tables,
         motions=identity_motions(scene, dtype) if motions else (),
     )
+
+
+def area_light_params(light: AreaLight, arr) -> AreaLightParams:
+    """``light`` as :class:`AreaLightParams` at the identity motion (``arr``: numpy → leaf)."""
+    rings = [np.asarray(r, dtype=np.float64) for r in light.rings]
+    return AreaLightParams(
+        vertices=arr(np.concatenate(rings)), radiance=arr(light.radiance),
+        translation=arr(np.zeros(3)), rotation=arr(np.zeros(3)), log_scale=arr(0.0),
+        centre=arr(rings[0].mean(axis=0)), ring_sizes=tuple(len(r) for r in rings),
+        two_sided=bool(light.two_sided),
+    )
+
+
+def area_world_vertices(light: AreaLightParams) -> np.ndarray:
+    """The world vertices (J, 3) of an area light's params, in numpy (concrete values): the
+    motion applied (:func:`jaxshade.rendering.area.emitter_vertices` is the traced twin)."""
+    from ..scene.rigid import rotation_matrix
+
+    v = np.asarray(light.vertices, dtype=np.float64)
+    c = np.asarray(light.centre, dtype=np.float64)
+    rot = rotation_matrix(np.asarray(light.rotation, dtype=np.float64))
+    s = float(np.exp(np.float64(light.log_scale)))
+    return c + np.asarray(light.translation, dtype=np.float64) + s * (v - c) @ rot.T
+
+
+def area_light_of(light: AreaLightParams, two_sided: bool | None = None) -> AreaLight:
+    """The scene's :class:`~jaxshade.scene.model.AreaLight` at these params (numpy)."""
+    v = area_world_vertices(light)
+    starts = np.cumsum((0, *light.ring_sizes))
+    rings = [v[a:b] for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    return AreaLight(vertices=rings[0], radiance=float(light.radiance), holes=tuple(rings[1:]),
+                     two_sided=light.two_sided if two_sided is None else two_sided)  # fmt: skip
 
 
 def identity_motions(scene: Scene, dtype=None) -> tuple[ObjectMotion, ...]:
@@ -178,6 +234,8 @@ def scene_with_params(scene: Scene, params: RenderParams) -> Scene:
     for old, new in zip(scene.lights, params.lights, strict=True):
         if isinstance(new, PointLightParams):
             lights.append(PointLight(np3(new.position), float(new.intensity)))
+        elif isinstance(new, AreaLightParams):
+            lights.append(area_light_of(new))
         else:
             lights.append(DirectionalLight(np3(new.direction), float(new.irradiance)))
     cam = params.camera

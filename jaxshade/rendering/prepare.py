@@ -16,6 +16,7 @@ import numpy as np
 
 from ..scene.model import Scene
 from ..topology.types import VISIBLE, VISLIT, Topology
+from .area import AreaTopology, area_arrays
 from .arrays import BumpSpec, LayerGroup, RenderArrays, RenderSpec
 from .bump import as_bump_mode, as_interpolant
 from .camera import project_numpy
@@ -181,13 +182,15 @@ def prepare(
     surface: SurfaceTable,
     dtype,
     floor: RenderSpec | None = None,
+    areas: tuple[AreaTopology, ...] = (),
 ) -> tuple[RenderSpec, RenderArrays, Surface]:
     """The jit key and the typed arrays of a render of ``topo``.
 
     ``xyz`` (V, 3): the topology's vertices at ``params`` (the clipper's own, or the JAX
     solve's when re-bucketing at other parameters); the slot buckets are counted at their
     image positions under ``params.camera``. ``floor``: a spec whose padded sizes are not to
-    be undercut (per layer group; see :func:`floor_sizes`).
+    be undercut (per layer group; see :func:`floor_sizes`). ``areas``: the area lights'
+    samples and visible parts (:func:`jaxshade.rendering.area.area_topology`).
     """
     cam = scene.camera
     xy = project_numpy(xyz, params.camera, cam.width, cam.height)
@@ -212,5 +215,6 @@ def prepare(
     )
     n_poly = len(surface.normal)
     rows = bucket_size(n_poly, least["polygons"]) if "polygons" in least else n_poly
-    arrays = to_jax(RenderArrays(planes, visible, lit), dtype)
+    area = tuple(area_arrays(scene, a) for a in areas)
+    arrays = to_jax(RenderArrays(planes, visible, lit, area), dtype)
     return spec, arrays, to_jax(surface.padded(rows).to_jax(), dtype)

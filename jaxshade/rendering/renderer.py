@@ -26,6 +26,7 @@ from ..compilation.options import jit as xla_jit
 from ..errors import TopologyError
 from ..scene.model import Scene
 from ..topology.types import Topology
+from .area import AreaTopology, area_lights, area_topology
 from .image import (
     Validity,
     eye_inputs,
@@ -38,6 +39,7 @@ from .image import (
     vertices,
 )
 from .params import (
+    AreaLightParams,
     DirectionalLightParams,
     RenderParams,
     default_float,
@@ -119,6 +121,7 @@ class Renderer:
         if topology is None:
             topology = clip_at(scene, self.params0)
         self.topology = topology
+        self.areas = area_topologies(scene, self.params0, topology)
         if isinstance(coverage, str):
             coverage = parse_coverage(coverage)
         self.coverage = coverage if coverage is not None else ExactCoverage()
@@ -127,6 +130,10 @@ class Renderer:
             raise ValueError(
                 f"Renderer(shading_samples=...) must be an integer >= 1, got {shading_samples!r}"
             )
+        if self.areas and shading_samples != 1:
+            raise ValueError("Renderer(shading_samples=...) must be 1 for a scene with area "
+                             f"lights (their soft shadows are exact at the pixel centre), got "
+                             f"{shading_samples!r}")  # fmt: skip
         self.shading_samples = shading_samples
         self.slot_margin = slot_margin
         self.min_sizes = check_min_sizes(min_sizes)
@@ -143,7 +150,7 @@ class Renderer:
             coverage=self.coverage, interpolant=self.interpolant,
             shading_samples=self.shading_samples, slot_margin=self.slot_margin,
             least=self.min_sizes, surface=self._surface_table, dtype=self.dtype,
-            floor=self._floor,
+            floor=self._floor, areas=self.areas,
         )  # fmt: skip
         self._held = [_leaf_key(self.params0)]
 
@@ -263,22 +270,24 @@ class Renderer:
     # -- topology management (numpy, outside jit) --------------------------------------------
     @property
     def signature(self):
-        return self.topology.signature()
+        """The topology's signature, with each area light's samples and visible parts'."""
+        return _signature(self.topology, self.areas)
 
     def holds(self, params: RenderParams) -> bool:
         """Whether the clipper at concrete ``params`` finds this renderer's topology."""
-        return self._clip(params).signature() == self.signature
+        return _signature(*self._clip(params)) == self.signature
 
-    def _clip(self, params: RenderParams) -> Topology:
-        return clip_at(self.scene, params)
+    def _clip(self, params: RenderParams) -> tuple[Topology, tuple[AreaTopology, ...]]:
+        topo = clip_at(self.scene, params)
+        return topo, area_topologies(self.scene, params, topo)
 
     def _verified(self, params: RenderParams) -> Renderer:
         """``self`` (or a re-bucketed copy) after checking the topology holds at ``params``."""
         key = _leaf_key(params)
         if any(_same(key, k) for k in self._held):
             return self
-        topo = self._clip(params)
-        if topo.signature() != self.signature:
+        topo, areas = self._clip(params)
+        if _signature(topo, areas) != self.signature:
             raise TopologyError(
                 "Renderer: the topology does not hold at these parameters (the clipper finds "
                 "another one there); use renderer.refresh(params) for a renderer of that "
@@ -327,16 +336,19 @@ class Renderer:
         unchanged but an edge outgrew its slots. A new topology keeps at least this
         renderer's padded sizes (``with_topology(keep_buckets=True)``): a fit's outer loop
         then compiles its step once, not once per bucket its topologies pass through."""
-        topo = self._clip(params)
-        if topo.signature() == self.signature:
+        topo, areas = self._clip(params)
+        if _signature(topo, areas) == self.signature:
             return self._fitting(topo.vertex_xyz, params)
-        return self.with_topology(topo, params, keep_buckets=True)
+        return self.with_topology(topo, params, keep_buckets=True, areas=areas)
 
     def with_topology(self, topo: Topology, params: RenderParams, *,
-                      keep_buckets: bool = False) -> Renderer:
+                      keep_buckets: bool = False, areas=None) -> Renderer:
         """A renderer of ``topo`` (made at ``params``) with this one's settings; with
-        ``keep_buckets`` its padded sizes are at least this renderer's (never smaller)."""
-        new = self._copy(topology=topo, params0=params,
+        ``keep_buckets`` its padded sizes are at least this renderer's (never smaller).
+        ``areas``: the area lights' samples at ``params`` (computed when not given)."""
+        if areas is None:
+            areas = area_topologies(self.scene, params, topo)
+        new = self._copy(topology=topo, params0=params, areas=areas,
                          _floor=self._spec if keep_buckets else None)  # fmt: skip
         new._build(topo.vertex_xyz)
         return new
@@ -352,8 +364,8 @@ class Renderer:
         """
         if rtol is None:
             rtol = max(1e-9, 1e3 * float(jnp.finfo(self.dtype).eps))
-        topo = self._clip(params)
-        if topo.signature() != self.signature:
+        topo, areas = self._clip(params)
+        if _signature(topo, areas) != self.signature:
             raise TopologyError("Renderer.check: the topology at these parameters differs")
         xyz = self._host_vertices(params)
         err = float(np.max(np.abs(xyz - topo.vertex_xyz), initial=0.0))
@@ -363,6 +375,20 @@ class Renderer:
                 f"Renderer.check: JAX geometry differs from the clipper by {err:.3e} "
                 f"(tolerance {tol:.3e})"
             )
+
+
+def _signature(topo: Topology, areas: tuple[AreaTopology, ...]) -> tuple:
+    return (topo.signature(), tuple(a.signature() for a in areas))
+
+
+def area_topologies(scene: Scene, params: RenderParams, topo: Topology) -> tuple[AreaTopology, ...]:
+    """Each area light's samples and visible parts for the camera view of ``topo`` (made at
+    ``params``): :func:`jaxshade.rendering.area.area_topology` on the scene at ``params``."""
+    ks = area_lights(scene)
+    if not ks:
+        return ()
+    at = scene_with_params(scene, params)
+    return tuple(area_topology(at, topo, k) for k in ks)
 
 
 def clip_at(scene: Scene, params: RenderParams, *, camera: bool = True) -> Topology:
@@ -403,9 +429,11 @@ def _is_traced(tree) -> bool:
 
 def _leaf_key(params: RenderParams) -> tuple:
     """The values the topology and the slot counts depend on: light positions / directions,
-    the camera and the object motions (intensities, ambient, background and bump tables
-    change neither)."""
-    where = [lt.direction if isinstance(lt, DirectionalLightParams) else lt.position
+    area lights' geometry, the camera and the object motions (intensities, radiances, ambient,
+    background and bump tables change neither: an area light's horizon is cut in JAX)."""
+    where = [lt.direction if isinstance(lt, DirectionalLightParams) else
+             (lt.vertices, lt.translation, lt.rotation, lt.log_scale, lt.centre)
+             if isinstance(lt, AreaLightParams) else lt.position
              for lt in params.lights]  # fmt: skip
     moves = [(m.translation, m.rotation, m.log_scale) for m in params.motions]
     return tuple(np.asarray(x) for x in jax.tree.leaves((where, params.camera, moves)))

@@ -24,9 +24,11 @@ import numpy as np
 from ..io.atomic import atomic_write_text
 from .model import (
     FORMAT,
+    AreaLight,
     Bump,
     Camera,
     DirectionalLight,
+    Light,
     LitRegion,
     Material,
     PointLight,
@@ -183,9 +185,16 @@ def _polygon(p: dict) -> Polygon:
     )
 
 
-def _light(light: dict) -> PointLight | DirectionalLight:
+def _light(light: dict) -> Light:
     if light["type"] == "point":
         return PointLight(position=_arr(light["position"]), intensity=float(light["intensity"]))
+    if light["type"] == "area":
+        return AreaLight(
+            vertices=_pts(light["vertices"], 3),
+            radiance=float(light["radiance"]),
+            holes=tuple(_pts(h, 3) for h in light.get("holes", [])),
+            two_sided=bool(light.get("two_sided", False)),
+        )
     return DirectionalLight(
         direction=_arr(light["direction"]), irradiance=float(light["irradiance"])
     )
@@ -281,10 +290,17 @@ def normalise_holes(scene: Scene) -> Scene:
             p, holes=tuple(holes), holes_uv=tuple(huv) if huv is not None else None
         )
 
+    def fix_light(light: Light) -> Light:  # an area light's holes: the same rule
+        if not isinstance(light, AreaLight) or not light.holes:
+            return light
+        ring = fix(Polygon(vertices=light.vertices, holes=light.holes))
+        return dataclasses.replace(light, holes=ring.holes)
+
     objs = tuple(
         dataclasses.replace(o, polygons=tuple(fix(p) for p in o.polygons)) for o in scene.objects
     )
-    return dataclasses.replace(scene, objects=objs)
+    lights = tuple(fix_light(x) for x in scene.lights)
+    return dataclasses.replace(scene, objects=objs, lights=lights)
 
 
 # --------------------------------------------------------------------------------------------
@@ -346,10 +362,17 @@ def _material_dict(m: Material) -> dict:
     return md
 
 
-def _light_dict(light: PointLight | DirectionalLight) -> dict:
+def _light_dict(light: Light) -> dict:
     if isinstance(light, PointLight):
         pos, intensity = _rows(light.position), _f(light.intensity)
         return {"type": "point", "position": pos, "intensity": intensity}
+    if isinstance(light, AreaLight):
+        d = {"type": "area", "vertices": _rows(light.vertices), "radiance": _f(light.radiance)}
+        if light.holes:
+            d["holes"] = [_rows(h) for h in light.holes]
+        if light.two_sided:
+            d["two_sided"] = True
+        return d
     return {
         "type": "directional",
         "direction": _rows(light.direction),

@@ -119,7 +119,7 @@ class SceneObject:
 
 @dataclass(frozen=True, eq=False)
 class PointLight:
-    """A point light: ``position`` (3,) in scene units, ``intensity`` I ≥ 0; the irradiance
+    """A point light: ``position`` (3,) in scene units, ``intensity`` I > 0; the irradiance
     at distance r is I / r² times the cosine of incidence."""
 
     position: Float[np.ndarray, "3"]
@@ -131,7 +131,7 @@ class PointLight:
 @dataclass(frozen=True, eq=False)
 class DirectionalLight:
     """A light at infinity (the sun): ``direction`` (3,) the way the light *travels* (from the
-    light toward the scene), any non-zero length; ``irradiance`` E ≥ 0 on a surface facing it."""
+    light toward the scene), any non-zero length; ``irradiance`` E > 0 on a surface facing it."""
 
     direction: Float[np.ndarray, "3"]
     irradiance: float
@@ -139,7 +139,33 @@ class DirectionalLight:
     type = "directional"
 
 
-Light = PointLight | DirectionalLight
+@dataclass(frozen=True, eq=False)
+class AreaLight:
+    """A polygonal Lambertian emitter: soft shadows (``docs/area-lights.md``).
+
+    ``vertices``: (n, 3) its outer ring, n ≥ 3, planar, counter-clockwise seen from its
+    *front*, the emitting face (the right-hand rule gives the front normal); ``holes``: rings
+    (m, 3) in its plane (stored clockwise seen from the front); ``radiance`` L ≥ 0: the
+    radiance leaving the front face, the same in every direction and channel; ``two_sided``:
+    it emits from both faces. A light, not geometry: it casts no shadow and the camera does not
+    see it; scene polygons occlude it. Its irradiance at x is L times the projected solid
+    angle of the part of it that x sees (Lambert's formula; ``docs/image-model.md``).
+    """
+
+    vertices: Float[np.ndarray, "n 3"]
+    radiance: float
+    holes: tuple[Float[np.ndarray, "m 3"], ...] = ()
+    two_sided: bool = False
+
+    type = "area"
+
+    @property
+    def rings(self) -> tuple[Float[np.ndarray, "k 3"], ...]:
+        """Outer ring first, then the holes."""
+        return (self.vertices, *self.holes)
+
+
+Light = PointLight | DirectionalLight | AreaLight
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import SingularVertexError as SingularVertexError  # re-exported
-from ..scene.model import DirectionalLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, Scene
 from .types import FIXED, NEAR, SHADOW, SIGHT, Planes, Topology
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -28,6 +28,8 @@ def _light_params(scene: Scene, lights) -> list[tuple[bool, np.ndarray]]:
     for k, lt in enumerate(scene.lights):
         if isinstance(lt, DirectionalLight):
             out.append((False, np.asarray(lt.direction, dtype=np.float64)))
+        elif isinstance(lt, AreaLight):  # a placeholder: no plane of the topology uses it
+            out.append((True, np.asarray(lt.vertices, dtype=np.float64).mean(axis=0)))
         else:
             out.append((True, np.asarray(lt.position, dtype=np.float64)))
     if lights is None:

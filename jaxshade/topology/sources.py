@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.model import DirectionalLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, Scene
 from .polygon_data import PolyData
 from .types import SHADOW, SIGHT
 
@@ -26,6 +26,8 @@ class Source:
     point: a point source at ``p``; otherwise ``p`` is the unit travel direction.
     kind: the plane kind of its edges' planes (SHADOW for lights, SIGHT for the eye).
     near_f, near_p0: for the eye, the near plane f·(x − p0) = 0 (keep f·(x − p0) ≥ 0).
+    area: an area light, which casts no hard shadow: it lights no receiver here (its soft
+    shadows are seen point by point, :mod:`.emitter`), so its index keeps its place.
     """
 
     point: bool
@@ -34,13 +36,17 @@ class Source:
     light: int
     near_f: np.ndarray | None = None
     near_p0: np.ndarray | None = None
+    area: bool = False
 
 
 def light_sources(scene: Scene) -> list[Source]:
     """One :class:`Source` per light of the scene, in order."""
     out = []
     for k, lt in enumerate(scene.lights):
-        if isinstance(lt, DirectionalLight):
+        if isinstance(lt, AreaLight):
+            centre = np.asarray(lt.vertices, dtype=np.float64).mean(axis=0)
+            out.append(Source(True, centre, SHADOW, k, area=True))
+        elif isinstance(lt, DirectionalLight):
             d = np.asarray(lt.direction, dtype=np.float64)
             out.append(Source(False, d / np.linalg.norm(d), SHADOW, k))
         else:
@@ -67,8 +73,11 @@ def sides(pd: PolyData, src: Source) -> np.ndarray:
     distance to the polygon's farthest vertex. A grazed polygon is, for that source, neither lit
     (seen) nor an occluder: its Lambert factor (its projected area) is below GRAZING anyway, while
     every shadow vertex on it, or cast by it, would be ill-conditioned by ~1/cos (float64 could
-    not place it on the snap grid). Returns an int array of shape (N,).
+    not place it on the snap grid). Returns an int array of shape (N,); all zeros for an area
+    light (:attr:`Source.area`).
     """
+    if src.area:
+        return np.zeros(pd.n.shape[0], dtype=np.int64)
     if src.point:
         h = np.einsum("ij,ij->i", pd.n, src.p - pd.c)
         d2 = np.sum((pd.vert - src.p) ** 2, axis=1)

@@ -287,6 +287,10 @@ CASES = {
         setp(("materials", "bumpy", "bump", "table"), [[0, 1], [1]]),
         "table is ragged: row 1",
     ),
+    "bump-table-one-row.json": (
+        setp(("materials", "bumpy", "bump", "table"), [[0, 0.5, 1, 0.5]]),
+        "table must be at least 2 x 2",
+    ),
     "bump-table-nan.json": (
         setp(("materials", "bumpy", "bump", "table"), [[0, float("nan")], [1, 0]]),
         "table[0][1] must be finite",

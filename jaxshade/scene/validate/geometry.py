@@ -39,9 +39,15 @@ class Polys:
         return fail(self.src, self.where[i], message)
 
 
-def check_geometry(polys: list[tuple[str, int, Polygon]], src: str) -> None:
-    """Run every geometric rule on ``(object name, polygon index, polygon)`` triples."""
-    P = Polys([p for _, _, p in polys], [f"object {n!r} polygon {pi}" for n, pi, _ in polys], src)
+def check_geometry(
+    polys: list[tuple[str, int, Polygon]], src: str, emitters: list[tuple[int, Polygon]] = ()
+) -> None:
+    """Run every geometric rule on ``(object name, polygon index, polygon)`` triples, and on
+    the rings of area lights, ``(light index, the emitter as a Polygon)``: an emitter is a
+    polygon to every rule (planar, simple, non-zero area, holes inside), named ``light k``."""
+    P = Polys([p for _, _, p in polys] + [p for _, p in emitters],
+              [f"object {n!r} polygon {pi}" for n, pi, _ in polys]
+              + [f"light {k}" for k, _ in emitters], src)  # fmt: skip
     rings = Rings(P.polys)
     coordinates_finite(P, rings)
     lo, hi = rings.pts.min(axis=0), rings.pts.max(axis=0)

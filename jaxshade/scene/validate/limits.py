@@ -12,4 +12,4 @@ MAX_IMAGE_SIDE = 8192
 MAX_TABLE_ENTRIES = 16_777_216  # 4096 x 4096
 REL_TOL = 1e-9  # planarity / area / repeated-vertex tolerance, relative to the scene diagonal
 BUMP_MODES = ("blinn", "scale_invariant")
-LIGHT_TYPES = ("point", "directional")
+LIGHT_TYPES = ("point", "directional", "area")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from ..model import Polygon, Scene
+import numpy as np
+
+from ..model import AreaLight, Polygon, Scene
 from . import limits
 from .geometry import check_geometry
 from .messages import fail
@@ -26,7 +28,9 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
     polys = _objects(scene, src)
     if not polys:
         raise fail(src, "", "the scene has no polygons")
-    check_geometry(polys, src)
+    emitters = [(k, Polygon(vertices=np.asarray(lt.vertices), holes=tuple(lt.holes)))
+                for k, lt in enumerate(scene.lights) if isinstance(lt, AreaLight)]  # fmt: skip
+    check_geometry(polys, src, emitters)
 
 
 def _objects(scene: Scene, src: str) -> list[tuple[str, int, Polygon]]:

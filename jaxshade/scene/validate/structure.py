@@ -32,6 +32,7 @@ _LIT_POLYGON: Spec = (("vertices",), ("holes",))
 _LIGHTS: dict[str, Spec] = {
     "point": (("type", "position", "intensity"), ()),
     "directional": (("type", "direction", "irradiance"), ()),
+    "area": (("type", "vertices", "radiance"), ("holes", "two_sided")),
 }
 _CAMERA: Spec = (("eye", "target", "up", "fov_y_deg", "width", "height"), ())
 
@@ -306,6 +307,14 @@ class DocumentWalker:
         if t == "point":
             self.vector(light["position"], 3, where, "position")
             self.number(light["intensity"], where, "intensity")
+        elif t == "area":
+            self.points(light["vertices"], 3, where, "vertices", min_len=3)
+            if "holes" in light:
+                self.rings(light["holes"], where, "holes")
+            self.number(light["radiance"], where, "radiance")
+            if "two_sided" in light and not isinstance(light["two_sided"], bool):
+                raise self.err(where, f"two_sided must be true or false, got "
+                                      f"{show(light['two_sided'])}")  # fmt: skip
         else:
             self.vector(light["direction"], 3, where, "direction")
             self.number(light["irradiance"], where, "irradiance")

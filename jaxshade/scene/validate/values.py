@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model import Bump, DirectionalLight, Material, PointLight, Scene
+from ..model import AreaLight, Bump, DirectionalLight, Material, PointLight, Scene
 from . import limits
 from .messages import fail, vec
 
@@ -71,10 +71,14 @@ def check_material(m: Material, src: str, w: str) -> None:
 
 
 def check_bump(b: Bump, src: str, w: str) -> None:
-    """A non-empty finite 2-D table, positive repeat, finite scale, a known mode, filter >= 0."""
+    """A finite 2-D table of at least 2 × 2 entries, positive repeat, finite scale, a known
+    mode, filter >= 0."""
     t = np.asarray(b.table)
     if t.ndim != 2 or t.size == 0:
         raise fail(src, w, f"table must be a non-empty 2-D array, got shape {t.shape}")
+    if min(t.shape) < 2:  # a row or a column alone has no neighbour to difference along it
+        raise fail(src, w, f"table must be at least 2 x 2 (rows x columns), got {t.shape[0]} x "
+                           f"{t.shape[1]}")  # fmt: skip
     check_array(t, (None, None), src, w, "table")
     rep = np.asarray(b.repeat, dtype=object)
     if rep.shape != (2,) or not all(finite_num(r) and r > 0 for r in rep):
@@ -88,8 +92,9 @@ def check_bump(b: Bump, src: str, w: str) -> None:
 
 
 def check_light(light: Any, src: str, w: str) -> None:
-    """A point light (finite position, intensity > 0) or a directional one (non-zero
-    direction, irradiance > 0)."""
+    """A point light (finite position, intensity > 0), a directional one (non-zero
+    direction, irradiance > 0) or an area light (radiance >= 0; its ring is checked with the
+    polygons' geometric rules, :func:`jaxshade.scene.validate.geometry.check_geometry`)."""
     if isinstance(light, PointLight):
         check_array(light.position, (3,), src, w, "position")
         if not finite_num(light.intensity) or light.intensity <= 0:
@@ -100,6 +105,9 @@ def check_light(light: Any, src: str, w: str) -> None:
             raise fail(src, w, f"direction {vec(d)} has zero length")
         if not finite_num(light.irradiance) or light.irradiance <= 0:
             raise fail(src, w, f"irradiance must be > 0, got {light.irradiance!r}")
+    elif isinstance(light, AreaLight):
+        if not finite_num(light.radiance) or light.radiance < 0:
+            raise fail(src, w, f"radiance must be >= 0, got {light.radiance!r}")
     else:
         raise fail(src, w, f"unknown light type {type(light).__name__}")
 

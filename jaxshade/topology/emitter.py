@@ -1,0 +1,585 @@
+"""What a point sees of an area light: the emitter minus the occluders between, exactly.
+
+For a sample point x (where a pixel's centre ray meets a polygon) and an area light E (a planar
+polygon, possibly concave, with holes), the part of E that x sees is E minus the central
+projections from x, onto E's plane, of every scene polygon between x and E. It is the lit
+part of the receiver E under a point light at x, and it is computed the same way as the
+clipper's shadows: each occluder is clipped in 3D to the region that can block (the slab
+between E's plane and x's height over it, and the pyramid from x over a box around E), then
+projected from x; the union of the projections is subtracted from E on a snap grid, and every
+edge of the result is labelled by the line it lies on. The receiver's own tangent plane (the
+horizon) is not applied here: it depends on the shading normal, and both renderers clip by it
+afterwards (the JAX path analytically, the reference path with shapely).
+
+**Lines.** Every edge of a visible part lies on one line of E's plane, named by a kind and an
+index (``edge_kind``, ``edge_index``):
+
+================  ===============================================================================
+EMITTER_EDGE j    edge j of the emitter's rings (outer ring first, then the holes; edge j runs
+                  from ring vertex j to the next): its own line.
+OCCLUDER_EDGE e   ring edge e of the scene's polygons (:class:`~.polygon_data.PolyData`'s edge
+                  table, ``edge_a``/``edge_b``): E's plane ∩ the plane through x and the edge.
+OCCLUDER_PLANE g  polygon g's plane ∩ E's plane, where polygon g crosses E's plane.
+================  ===============================================================================
+
+A vertex is the meeting point of the lines of its two edges (the edge that ends there and the
+edge that starts there), so the continuous side (the JAX renderer) recomputes every vertex from
+x, the emitter and the occluders by intersecting E's plane with two planes.
+
+**Samples.** ``status`` is EMPTY (nothing of E is seen: x behind a one-sided emitter, in its
+plane, or every ray blocked), WHOLE (no occluder between: the visible part is E itself; most
+samples, found without any polygon operation) or CLIPPED (the labelled boundary below).
+Boundaries are flat over all CLIPPED samples: edge t belongs to sample ``edge_sample[t]``,
+starts at ``vertex_2d[t]`` (E's 2D frame: origin ``origin``, axes ``u``, ``v``; snapped) and
+is followed by edge ``edge_next[t]`` of the same ring; ``vertex_exact[t]`` is that start
+recomputed as the meeting point of its two lines (the exact vertex, not the snapped one;
+:meth:`VisibleParts.exact_rings`), ``edge_hole[t]`` whether the ring is a hole. Outer rings run
+counter-clockwise seen from E's front (``normal``), holes clockwise. ``shapes[s]`` is sample
+s's visible part as the clipper's snapped shapely geometry in that frame (E itself when
+WHOLE, empty when EMPTY).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+
+from ..errors import TopologyError
+from ..scene.model import AreaLight, Scene, newell_normal
+from .polygon_data import PolyData, cross, frame_of, poly_data
+from .snap import grid_of
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Bool, Float, Int
+
+EMITTER_EDGE, OCCLUDER_EDGE, OCCLUDER_PLANE = 0, 1, 2
+EMPTY, WHOLE, CLIPPED = 0, 1, 2
+LINE_KIND_NAMES = {EMITTER_EDGE: "emitter edge", OCCLUDER_EDGE: "occluder edge",
+                   OCCLUDER_PLANE: "occluder plane"}  # fmt: skip
+
+SLAB_DELTA = 1e-9  # occluder parts above (1 − δ) of x's height over E are dropped (as .project)
+BOX_GROWTH = 0.1  # the pyramid's base: E's 2D box grown by this × its diagonal
+MATCH_GRID = 8.0  # an edge lies on a line when both its ends are within this many grid units
+VERTEX_GRID = 64.0  # a vertex recomputed from its lines lies within this many grid units
+IN_PLANE = 1e-9  # x within this × the scene's size of E's plane sees nothing of it
+
+
+@dataclass(frozen=True, eq=False)
+class EmitterFrame:
+    """An area light's plane and its 2D frame: origin ``c``, axes ``u``, ``v`` (u × v = ``n``,
+    the front normal), the rings in 2D, its edges' 2D segments and lines, and the snap grid."""
+
+    c: Float[np.ndarray, "3"]
+    n: Float[np.ndarray, "3"]
+    u: Float[np.ndarray, "3"]
+    v: Float[np.ndarray, "3"]
+    two_sided: bool
+    rings3: tuple[Float[np.ndarray, "k 3"], ...]
+    edges2: Float[np.ndarray, "J 2 2"]  # edge j: its start and end in 2D
+    lines: Float[np.ndarray, "J 3"]  # edge j's line a x + b y = c, (a, b) a unit vector
+    shape: shapely.Geometry  # the emitter in 2D, on the grid
+    hull3: Float[np.ndarray, "H 3"]  # the 2D convex hull's corners, in 3D, counter-clockwise
+    box3: Float[np.ndarray, "4 3"]  # the grown box's corners, in 3D, counter-clockwise
+    grid: float
+
+    @staticmethod
+    def of(light: AreaLight) -> EmitterFrame:
+        rings = [np.asarray(r, dtype=np.float64) for r in light.rings]
+        nn = newell_normal(rings[0])
+        n = nn / np.linalg.norm(nn)
+        c = rings[0].mean(axis=0)
+        u, v = frame_of(n)
+        to2 = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in rings]
+        edges = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1) for r in to2])
+        d = edges[:, 1] - edges[:, 0]
+        ab = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.linalg.norm(d, axis=1)[:, None]
+        lines = np.column_stack([ab, np.sum(ab * edges[:, 0], axis=1)])
+        bounds = np.concatenate([to2[0].min(axis=0), to2[0].max(axis=0)])
+        grid = grid_of(bounds)
+        shape = shapely.set_precision(shapely.Polygon(to2[0], to2[1:]), grid)
+        hull = np.asarray(shapely.convex_hull(shapely.MultiPoint(to2[0])).exterior.coords)[:-1]
+        if shapely.LinearRing(hull).is_ccw is False:
+            hull = hull[::-1]
+        x0, y0, x1, y1 = bounds
+        g = BOX_GROWTH * float(np.hypot(x1 - x0, y1 - y0))
+        box = np.array([[x0 - g, y0 - g], [x1 + g, y0 - g], [x1 + g, y1 + g], [x0 - g, y1 + g]])
+        lift = lambda p: c + p[:, :1] * u + p[:, 1:] * v  # noqa: E731
+        return EmitterFrame(c, n, u, v, bool(light.two_sided), tuple(rings), edges, lines,
+                            shape, lift(hull), lift(box), grid)  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class VisibleParts:
+    """What each sample sees of one area light (module docstring: the contract)."""
+
+    light: int
+    frame: EmitterFrame
+    status: Int[np.ndarray, " S"]
+    edge_sample: Int[np.ndarray, " T"]
+    edge_kind: Int[np.ndarray, " T"]
+    edge_index: Int[np.ndarray, " T"]
+    edge_next: Int[np.ndarray, " T"]
+    vertex_2d: Float[np.ndarray, "T 2"]
+    shapes: np.ndarray  # (S,) shapely geometries in the emitter's 2D frame
+    vertex_exact: Float[np.ndarray, "T 2"]  # each edge's start, from its two lines
+    edge_hole: Bool[np.ndarray, " T"]  # the edge is on a hole's ring
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.status.shape[0])
+
+    def exact_rings(self, s: int) -> list[tuple[Float[np.ndarray, "k 2"], bool]]:
+        """Sample ``s``'s boundary rings at their exact vertices (2D, the emitter's frame):
+        ``(vertices (k, 2), is_hole)`` each; WHOLE: the emitter's own rings; EMPTY: none."""
+        if self.status[s] == WHOLE:
+            return [(np.stack([(r - self.frame.c) @ self.frame.u, (r - self.frame.c) @
+                               self.frame.v], axis=1), k > 0)
+                    for k, r in enumerate(self.frame.rings3)]  # fmt: skip
+        edges = np.flatnonzero(self.edge_sample == s)
+        out, seen = [], set()
+        for t in edges.tolist():
+            if t in seen:
+                continue
+            ring = [t]
+            seen.add(t)
+            while (t := int(self.edge_next[t])) != ring[0]:
+                ring.append(t)
+                seen.add(t)
+            out.append((self.vertex_exact[ring], bool(self.edge_hole[ring[0]])))
+        return out
+
+    def edge_prev(self) -> Int[np.ndarray, " T"]:
+        """The edge before each edge in its ring (the inverse of ``edge_next``)."""
+        prev = np.empty_like(self.edge_next)
+        prev[self.edge_next] = np.arange(self.edge_next.shape[0])
+        return prev
+
+
+def visible_parts(
+    scene: Scene,
+    light: int,
+    x: Float[np.ndarray, "S 3"],
+    on_polygon: Int[np.ndarray, " S"],
+    *,
+    pd: PolyData | None = None,
+) -> VisibleParts:
+    """The visible part of area light ``light`` from each sample point ``x[s]`` on polygon
+    ``on_polygon[s]`` (that polygon, and any polygon whose plane holds x, never blocks).
+
+    ``pd``: the scene's :func:`~.polygon_data.poly_data` (made here when not given). Raises
+    :class:`TopologyError` when a labelled vertex does not match its snapped position (a bug
+    to report, never a silent fallback) and ``ValueError`` for a light that is not an area
+    light.
+    """
+    lt = scene.lights[light]
+    if not isinstance(lt, AreaLight):
+        raise ValueError(f"visible_parts: light {light} is a {type(lt).__name__}, not an AreaLight")
+    x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+    on_polygon = np.asarray(on_polygon, dtype=np.int64).reshape(-1)
+    pd = poly_data(scene) if pd is None else pd
+    fr = EmitterFrame.of(lt)
+    s_count = x.shape[0]
+    h = (x - fr.c) @ fr.n
+    size = max(float(pd.diag), float(np.ptp(np.concatenate(fr.rings3), axis=0).max()))
+    if fr.two_sided:
+        seen = np.abs(h) > IN_PLANE * size
+    else:
+        seen = h > IN_PLANE * size
+    status = np.where(seen, WHOLE, EMPTY).astype(np.int8)
+    pairs_s, pairs_g = _candidate_pairs(pd, fr, x, h, on_polygon, np.flatnonzero(seen), size)
+    shapes = np.empty(s_count, dtype=object)
+    shapes[:] = [fr.shape if st == WHOLE else shapely.Polygon() for st in status.tolist()]
+    empty = _no_edges(light, fr, status, shapes)
+    if not pairs_s.size:
+        return empty
+    clipped = np.unique(pairs_s)
+    regions = _visible_regions(pd, fr, x, h, pairs_s, pairs_g, clipped)
+    shapes[clipped] = regions
+    status[clipped] = np.where(shapely.is_empty(regions), EMPTY, CLIPPED)
+    return _labelled(light, fr, pd, x, status, shapes, pairs_s, pairs_g)
+
+
+def _no_edges(light, fr, status, shapes) -> VisibleParts:
+    z = np.zeros(0, dtype=np.int64)
+    return VisibleParts(light, fr, status, z, z, z, z, np.zeros((0, 2)), shapes,
+                        np.zeros((0, 2)), np.zeros(0, bool))  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- which occluders
+
+
+def _candidate_pairs(pd, fr, x, h, on_polygon, rows, size):
+    """(sample, polygon) pairs where the polygon may block part of E from the sample: not the
+    sample's own polygon nor one whose plane holds it, with some vertex strictly inside the
+    slab between E's plane and x's height, and not wholly outside one face of the pyramid from
+    x over E's convex hull. A pair dropped here blocks nothing; one kept may still block
+    nothing (the polygon operations decide)."""
+    out_s, out_g = [], []
+    abs_h = np.abs(h)
+    sgn = np.where(h >= 0, 1.0, -1.0)
+    n_poly = pd.n.shape[0]
+    vert_h = (pd.vert - fr.c) @ fr.n  # signed height over E's plane
+    chunk = max(1, (1 << 22) // max(n_poly, 1))
+    for start in range(0, rows.size, chunk):
+        ss = rows[start : start + chunk]
+        xs = x[ss]
+        # slab: a vertex strictly between E's plane and x's height (on x's side)
+        rel = (vert_h[None, :] * sgn[ss, None]) / abs_h[ss, None]  # (s, M)
+        inside = (rel > 0.0) & (rel < 1.0 - SLAB_DELTA)
+        any_in = np.logical_or.reduceat(inside, pd.poly_vstart[:-1], axis=1)  # (s, N)
+        own_plane = np.abs(xs @ pd.n.T - pd.o[None, :]) <= IN_PLANE * size
+        ok = any_in & ~own_plane
+        ok[np.arange(ss.size), on_polygon[ss]] = False
+        si, gi = np.nonzero(ok)
+        if not si.size:
+            continue
+        si, gi = _pyramid_cull(pd, fr, xs, si, gi)
+        out_s.append(ss[si])
+        out_g.append(gi)
+    if not out_s:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(out_s), np.concatenate(out_g)
+
+
+def _pyramid_cull(pd, fr, xs, si, gi):
+    """Drop the pairs whose polygon lies wholly outside one side of the pyramid from x over
+    E's convex hull (on the side's plane counts as outside: it blocks nothing of E's inside)."""
+    hull = fr.hull3
+    keep = np.ones(si.size, dtype=bool)
+    counts = np.diff(pd.poly_vstart)[gi]
+    k_max = int(counts.max())
+    idx = pd.poly_vstart[gi][:, None] + np.minimum(np.arange(k_max)[None, :], counts[:, None] - 1)
+    pts = pd.vert[idx]  # (Q, k, 3), padded with each polygon's last vertex
+    xq = xs[si]
+    inner = fr.c - xq  # toward E's centre: every side's inside
+    for j in range(hull.shape[0]):
+        p, q = hull[j], hull[(j + 1) % hull.shape[0]]
+        m = cross(p - xq, q - xq)
+        m = m * np.where(np.sum(m * inner, axis=1) < 0, -1.0, 1.0)[:, None]
+        side = np.einsum("qkd,qd->qk", pts - xq[:, None, :], m)
+        keep &= ~np.all(side <= 0.0, axis=1)
+    return si[keep], gi[keep]
+
+
+# ---------------------------------------------------------------------------- the regions
+
+
+def _visible_regions(pd, fr, x, h, pairs_s, pairs_g, clipped):
+    """E minus the union of the pairs' projected, clipped occluders, per clipped sample."""
+    proj = _projections(pd, fr, x, h, pairs_s, pairs_g)
+    row = np.searchsorted(clipped, pairs_s)
+    k = np.bincount(row, minlength=clipped.size)
+    table = np.full((clipped.size, int(k.max())), shapely.Polygon(), dtype=object)
+    order = np.argsort(row, kind="stable")
+    col = np.arange(order.size) - np.repeat(np.cumsum(k) - k, k)
+    table[row[order], col] = proj[order]
+    visible = np.full(clipped.size, fr.shape, dtype=object)
+    for k in range(table.shape[1]):  # one occluder at a time, each difference on the grid
+        visible = shapely.difference(visible, table[:, k], grid_size=fr.grid)
+    return shapely.orient_polygons(visible, exterior_cw=False)
+
+
+def _projections(pd, fr, x, h, pairs_s, pairs_g):
+    """Each pair's occluder clipped to the blocking region and projected from x onto E's
+    plane, as a shapely polygon in E's 2D frame (empty when nothing is left)."""
+    out = np.empty(pairs_s.size, dtype=object)
+    simple = _simple_polygons(pd)[pairs_g]
+    if np.any(simple):
+        out[simple] = _convex_projections(pd, fr, x, h, pairs_s[simple], pairs_g[simple])
+    for q in np.flatnonzero(~simple).tolist():
+        out[q] = _general_projection(pd, fr, x[pairs_s[q]], h[pairs_s[q]], int(pairs_g[q]))
+    return out
+
+
+def _simple_polygons(pd) -> np.ndarray:
+    """(N,) bool: polygon g is convex and has no holes (the vectorised clip serves it)."""
+    nxt = pd.edge_b
+    e = pd.vert[nxt] - pd.vert  # each vertex's outgoing edge (rings in order)
+    turn = np.einsum("md,md->m", cross(e, e[nxt]), pd.n[pd.vert_poly])
+    scale = np.max(np.abs(e), axis=1) ** 2
+    convex_at = turn >= -1e-12 * scale
+    convex = np.logical_and.reduceat(convex_at, pd.poly_vstart[:-1])
+    one_ring = np.array([len(r) == 1 for r in pd.rings], dtype=bool)
+    return convex & one_ring
+
+
+def _clip_planes(fr, x, h):
+    """The blocking region as half-spaces w·z ≤ d, (Q, 6, 4): below (1 − δ) of x's height
+    over E's plane, above E's plane, inside the pyramid from x over E's grown box."""
+    q = x.shape[0]
+    sgn = np.where(h >= 0, 1.0, -1.0)[:, None]
+    up = fr.n[None, :] * sgn  # toward x
+    planes = np.zeros((q, 6, 4))
+    planes[:, 0, :3] = up
+    planes[:, 0, 3] = np.sum(up * fr.c, axis=1) + (1.0 - SLAB_DELTA) * np.abs(h)
+    planes[:, 1, :3] = -up
+    planes[:, 1, 3] = -np.sum(up * fr.c, axis=1)
+    box = fr.box3
+    inner = fr.c - x
+    for j in range(4):
+        m = cross(box[j] - x, box[(j + 1) % 4] - x)
+        m = m * np.where(np.sum(m * inner, axis=1) < 0, -1.0, 1.0)[:, None]
+        planes[:, 2 + j, :3] = -m
+        planes[:, 2 + j, 3] = -np.sum(m * x, axis=1)
+    return planes
+
+
+def _convex_projections(pd, fr, x, h, ss, gs):
+    """:func:`_projections` for convex polygons without holes, vectorised: Sutherland–Hodgman
+    against the six half-spaces of :func:`_clip_planes`, then the central projection."""
+    counts = np.diff(pd.poly_vstart)[gs]
+    n_max = int(counts.max()) + 6
+    q = ss.size
+    pts = np.zeros((q, n_max, 3))
+    valid = np.arange(n_max)[None, :] < counts[:, None]
+    idx = pd.poly_vstart[gs][:, None] + np.minimum(np.arange(n_max)[None, :], counts[:, None] - 1)
+    pts[:] = pd.vert[idx]
+    planes = _clip_planes(fr, x[ss], h[ss])
+    for j in range(planes.shape[1]):
+        pts, valid = _clip_step(pts, valid, planes[:, j, :3], planes[:, j, 3])
+    xs, hs = x[ss], np.abs(h[ss])
+    rel = ((pts - fr.c) @ fr.n) * np.where(h[ss] >= 0, 1.0, -1.0)[:, None]
+    t = hs[:, None] / np.where(valid, hs[:, None] - rel, 1.0)
+    p = xs[:, None, :] + t[..., None] * (pts - xs[:, None, :])
+    p2 = np.stack([(p - fr.c) @ fr.u, (p - fr.c) @ fr.v], axis=-1)
+    n_valid = valid.sum(axis=1)
+    out = np.full(q, shapely.Polygon(), dtype=object)
+    good = np.flatnonzero(n_valid >= 3)
+    if good.size:
+        coords = p2[good][valid[good]]
+        rings = shapely.linearrings(coords, indices=np.repeat(np.arange(good.size), n_valid[good]))
+        out[good] = shapely.make_valid(shapely.polygons(rings))
+    return out
+
+
+def _clip_step(pts, valid, w, d):
+    """One Sutherland–Hodgman step on padded convex rings: the part where w·z ≤ d."""
+    q, n = valid.shape
+    f = np.einsum("qkd,qd->qk", pts, w) - d[:, None]
+    cnt = valid.sum(axis=1)
+    nxt = (np.arange(n)[None, :] + 1) % np.maximum(cnt[:, None], 1)
+    f1 = np.take_along_axis(f, nxt, axis=1)
+    p1 = np.take_along_axis(pts, nxt[..., None], axis=1)
+    keep = valid & (f <= 0)
+    cut = valid & (((f < 0) & (f1 > 0)) | ((f > 0) & (f1 < 0)))
+    tt = np.where(cut, f / np.where(cut, f - f1, 1.0), 0.0)
+    inter = pts + tt[..., None] * (p1 - pts)
+    both = np.stack([keep, cut], axis=2).reshape(q, 2 * n)
+    cand = np.stack([pts, inter], axis=2).reshape(q, 2 * n, 3)
+    order = np.argsort(~both, axis=1, kind="stable")  # kept points first, in ring order
+    new_cnt = both.sum(axis=1)
+    width = max(int(new_cnt.max()), 1)
+    out = np.take_along_axis(cand, order[:, :width, None], axis=1)
+    out_valid = np.arange(width)[None, :] < new_cnt[:, None]
+    if width < n:
+        pad = np.zeros((q, n - width, 3))
+        out = np.concatenate([out, pad], axis=1)
+        out_valid = np.concatenate([out_valid, np.zeros((q, n - width), bool)], axis=1)
+    return out[:, :n], out_valid[:, :n]
+
+
+def _general_projection(pd, fr, x, h, g):
+    """:func:`_projections` for one pair whose polygon is concave or has holes: the polygon
+    clipped in its own plane by the half-spaces (each a half-plane there), then projected."""
+    planes = _clip_planes(fr, x[None, :], np.array([h]))[0]
+    c, u, v, n = pd.c[g], pd.u[g], pd.v[g], pd.n[g]
+    rings2 = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[g]]
+    geom = shapely.make_valid(shapely.Polygon(rings2[0], rings2[1:]))
+    span = 4.0 * float(np.max(np.abs(np.concatenate(rings2)))) + 1.0
+    for w, d in zip(planes[:, :3], planes[:, 3], strict=True):
+        a, b, off = w @ u, w @ v, d - w @ c  # w·(c + s u + t v) ≤ d
+        if a * a + b * b <= 1e-30 * (w @ w):
+            if off < 0:
+                return shapely.Polygon()
+            continue
+        geom = shapely.intersection(geom, _half_plane(a, b, off, span))
+        if geom.is_empty:
+            return geom
+    del n
+    abs_h = abs(h)
+    sgn = 1.0 if h >= 0 else -1.0
+
+    def project(coords2):
+        z = c + coords2[:, :1] * u + coords2[:, 1:] * v
+        rel = ((z - fr.c) @ fr.n) * sgn
+        p = x + (abs_h / (abs_h - rel))[:, None] * (z - x)
+        return np.stack([(p - fr.c) @ fr.u, (p - fr.c) @ fr.v], axis=1)
+
+    parts = [shapely.Polygon(project(np.asarray(pg.exterior.coords)[:-1]),
+                             [project(np.asarray(r.coords)[:-1]) for r in pg.interiors])
+             for pg in shapely.get_parts(geom) if isinstance(pg, shapely.Polygon) and
+             not pg.is_empty]  # fmt: skip
+    return shapely.make_valid(shapely.union_all(parts)) if parts else shapely.Polygon()
+
+
+def _half_plane(a: float, b: float, off: float, span: float) -> shapely.Polygon:
+    """The half-plane a s + b t ≤ off, as a square of half-width ``span`` around the origin
+    cut by the line (Sutherland–Hodgman on four corners)."""
+    sq = np.array([[-span, -span], [span, -span], [span, span], [-span, span]])
+    f = sq @ np.array([a, b]) - off
+    out = []
+    for i in range(4):
+        j = (i + 1) % 4
+        if f[i] <= 0:
+            out.append(sq[i])
+        if (f[i] < 0 < f[j]) or (f[j] < 0 < f[i]):
+            out.append(sq[i] + f[i] / (f[i] - f[j]) * (sq[j] - sq[i]))
+    return shapely.Polygon(out) if len(out) >= 3 else shapely.Polygon()
+
+
+# ---------------------------------------------------------------------------- the labels
+
+
+def _labelled(light, fr, pd, x, status, shapes, pairs_s, pairs_g) -> VisibleParts:
+    """The CLIPPED samples' boundaries, every edge named by its line, vertices checked."""
+    rows = np.flatnonzero(status == CLIPPED)
+    if not rows.size:
+        return _no_edges(light, fr, status, shapes)
+    ring_sample, coords, ring_of, ring_hole = _rings(shapes[rows], rows)
+    lines, kinds, index, offs = _candidates(fr, pd, x, rows, pairs_s, pairs_g)
+    start = np.flatnonzero(np.r_[True, ring_of[1:] != ring_of[:-1]])
+    size = np.diff(np.r_[start, ring_of.size])
+    first = np.repeat(start, size)
+    pos = np.arange(ring_of.size) - first
+    nxt = first + (pos + 1) % np.repeat(size, size)
+    sample = ring_sample[ring_of]
+    which = np.searchsorted(rows, sample)
+    best = _match(coords, coords[nxt], lines, offs, which, fr.grid)
+    kind, idx = kinds[best], index[best]
+    prev = _prev(nxt)
+    # an edge on the same line as the one before (the same label, or another label of the
+    # same line: the shared edge of two faces, collinear edges) continues it: no vertex there
+    keep = ~_same_line(lines[best], lines[best[prev]], fr.grid)
+    # a ring left with fewer than three lines has no area: dropped
+    n_keep = np.bincount(ring_of, weights=keep, minlength=int(ring_of.max()) + 1)
+    keep &= n_keep[ring_of] >= 3
+    t = np.flatnonzero(keep)
+    new = np.full(ring_of.size, -1)
+    new[t] = np.arange(t.size)
+    # the next kept edge of the same ring: walk forward (rings are short)
+    nk = nxt.copy()
+    for _ in range(int(size.max())):
+        bad = ~keep[nk]
+        if not np.any(bad):
+            break
+        nk = np.where(bad, nxt[nk], nk)
+    parts = VisibleParts(light, fr, status, sample[t], kind[t].astype(np.int64),
+                         idx[t].astype(np.int64), new[nk[t]], coords[t], shapes,
+                         coords[t], ring_hole[ring_of[t]])  # fmt: skip
+    exact = _check_vertices(parts, lines[best[t]])
+    return dataclasses.replace(parts, vertex_exact=exact)
+
+
+def _same_line(l0: np.ndarray, l1: np.ndarray, grid: float) -> np.ndarray:
+    """Whether lines (a, b, c) (unit (a, b)) are one line, either way round: parallel to
+    rounding and within :data:`MATCH_GRID` grid units of each other."""
+    sin = np.abs(l0[:, 0] * l1[:, 1] - l0[:, 1] * l1[:, 0])
+    dot = l0[:, 0] * l1[:, 0] + l0[:, 1] * l1[:, 1]
+    off = np.abs(l0[:, 2] - np.sign(dot) * l1[:, 2])
+    return (sin <= 1e-12) & (off <= MATCH_GRID * grid)
+
+
+def _prev(nxt: np.ndarray) -> np.ndarray:
+    prev = np.empty_like(nxt)
+    prev[nxt] = np.arange(nxt.size)
+    return prev
+
+
+def _rings(geoms, rows):
+    """(sample of each ring, every ring vertex (without the closing repeat), its ring)."""
+    parts, part_of = shapely.get_parts(geoms, return_index=True)
+    poly = shapely.get_type_id(parts) == 3  # snap rounding may leave lines: no area
+    parts, part_of = parts[poly], part_of[poly]
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    coords, ring_of = shapely.get_coordinates(rings, return_index=True)
+    last = np.r_[ring_of[1:] != ring_of[:-1], True]
+    hole = np.r_[False, ring_part[1:] == ring_part[:-1]]  # a part's rings: exterior first
+    return rows[part_of[ring_part]], coords[~last], ring_of[~last], hole
+
+
+def _candidates(fr, pd, x, rows, pairs_s, pairs_g):
+    """Every line a clipped sample's boundary may lie on, padded per sample: lines (R, C, 3)
+    as (a, b, c) with a x + b y = c and (a, b) a unit vector (NaN where there is none), their
+    kinds and indices (flat, indexed by ``offs``), and ``offs`` (R, C) into those."""
+    keep = np.isin(pairs_s, rows)
+    ps, pg = pairs_s[keep], pairs_g[keep]
+    e_count = np.diff(pd.poly_estart)[pg]
+    e_idx = np.repeat(pd.poly_estart[pg], e_count) + (
+        np.arange(int(e_count.sum())) - np.repeat(np.cumsum(e_count) - e_count, e_count))
+    e_s = np.repeat(ps, e_count)
+    a, b = pd.vert[pd.edge_a[e_idx]], pd.vert[pd.edge_b[e_idx]]
+    xs = x[e_s]
+    m = cross(a - xs, b - xs)
+    occ = np.column_stack([m @ fr.u, m @ fr.v, np.sum(m * (xs - fr.c), axis=1)])
+    pl = np.column_stack([pd.n[pg] @ fr.u, pd.n[pg] @ fr.v, pd.o[pg] - pd.n[pg] @ fr.c])
+    lines = np.concatenate([fr.lines, occ, pl])
+    norm = np.hypot(lines[:, 0], lines[:, 1])
+    good = norm > 1e-12 * np.maximum(np.abs(lines[:, 2]), 1.0)
+    lines = np.where(good[:, None], lines / np.where(good, norm, 1.0)[:, None], np.nan)
+    j = fr.lines.shape[0]
+    kinds = np.concatenate([np.full(j, EMITTER_EDGE), np.full(e_idx.size, OCCLUDER_EDGE),
+                            np.full(pg.size, OCCLUDER_PLANE)])  # fmt: skip
+    index = np.concatenate([np.arange(j), e_idx, pg])
+    owner = np.concatenate([np.full(j, -1), e_s, ps])  # -1: every sample's
+    which = np.searchsorted(rows, owner[j:])
+    per = np.bincount(which, minlength=rows.size)
+    c_max = j + int(per.max(initial=0))
+    offs = np.full((rows.size, c_max), -1, dtype=np.int64)
+    offs[:, :j] = np.arange(j)[None, :]
+    order = np.argsort(which, kind="stable")
+    col = j + np.arange(order.size) - np.repeat(np.cumsum(per) - per, per)
+    offs[which[order], col] = j + order
+    return lines, kinds, index, offs
+
+
+def _match(p0, p1, lines, offs, which, grid):
+    """For each edge (p0 → p1) of sample row ``which``, the candidate whose line passes
+    nearest both ends (the larger of the two distances); every edge must have one within
+    :data:`MATCH_GRID` grid units."""
+    cand = offs[which]  # (T, C)
+    ln = lines[np.maximum(cand, 0)]
+    d0 = np.abs(ln[..., 0] * p0[:, None, 0] + ln[..., 1] * p0[:, None, 1] - ln[..., 2])
+    d1 = np.abs(ln[..., 0] * p1[:, None, 0] + ln[..., 1] * p1[:, None, 1] - ln[..., 2])
+    score = np.where((cand >= 0) & np.isfinite(d0) & np.isfinite(d1), np.maximum(d0, d1), np.inf)
+    k = np.argmin(score, axis=1)
+    got = score[np.arange(k.size), k]
+    bad = np.flatnonzero(~(got <= MATCH_GRID * grid))
+    if bad.size:
+        t = int(bad[0])
+        raise TopologyError(
+            f"visible part of an area light: edge {p0[t].tolist()} -> {p1[t].tolist()} lies on "
+            f"no candidate line (nearest {got[t] / grid:.3g} grid units; grid {grid:.3g})"
+        )
+    return cand[np.arange(k.size), k]
+
+
+def _check_vertices(parts: VisibleParts, lines) -> np.ndarray:
+    """Every vertex, recomputed as the meeting point of its two edges' lines, lies within
+    :data:`VERTEX_GRID` grid units of where the clipper put it, over the sine of the angle
+    between the lines (two lines that meet at a small angle place their meeting point
+    poorly: a grid unit across them is many along them): a failed match is a bug."""
+    prev = parts.edge_prev()
+    l0, l1 = lines[prev], lines
+    det = l0[:, 0] * l1[:, 1] - l0[:, 1] * l1[:, 0]
+    ok = np.abs(det) > 1e-14
+    safe = np.where(ok, det, 1.0)
+    px = (l0[:, 2] * l1[:, 1] - l0[:, 1] * l1[:, 2]) / safe
+    py = (l0[:, 0] * l1[:, 2] - l0[:, 2] * l1[:, 0]) / safe
+    err = np.hypot(px - parts.vertex_2d[:, 0], py - parts.vertex_2d[:, 1])
+    tol = VERTEX_GRID * parts.frame.grid / np.maximum(np.abs(det), 1e-300)  # (a, b) unit: sine
+    bad = np.flatnonzero(~(ok & (err <= tol)))
+    if bad.size:
+        t = int(bad[0])
+        names = (LINE_KIND_NAMES[int(parts.edge_kind[prev[t]])],
+                 LINE_KIND_NAMES[int(parts.edge_kind[t])])  # fmt: skip
+        raise TopologyError(
+            f"visible part of area light {parts.light}, sample {int(parts.edge_sample[t])}: "
+            f"the vertex at {parts.vertex_2d[t].tolist()} between a {names[0]} and a "
+            f"{names[1]} is {err[t] / parts.frame.grid:.3g} grid units from its lines' "
+            f"meeting point (they meet at sin {abs(det[t]):.3g})"
+        )
+    return np.stack([px, py], axis=1)
