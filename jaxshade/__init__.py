@@ -28,6 +28,7 @@ _LAZY: dict[str, str] = {
     "Bump": ".scene.model",
     "Camera": ".scene.model",
     "DirectionalLight": ".scene.model",
+    "AreaLight": ".scene.model",
     "Material": ".scene.model",
     "PointLight": ".scene.model",
     "Polygon": ".scene.model",
@@ -63,6 +64,7 @@ _LAZY: dict[str, str] = {
     "enable_compilation_cache": ".compilation.cache",
     "CameraParams": ".rendering.params",
     "DirectionalLightParams": ".rendering.params",
+    "AreaLightParams": ".rendering.params",
     "PointLightParams": ".rendering.params",
     "RenderParams": ".rendering.params",
     "params_from_scene": ".rendering.params",
@@ -97,6 +99,7 @@ _LAZY: dict[str, str] = {
     "select_light_direction": ".fitting",
     "select_light_intensity": ".fitting",
     "select_light_position": ".fitting",
+    "select_area_light": ".fitting",
     "StackedModel": ".fitting",
     "build_problem": ".fitting",
     "null_modes": ".fitting",
@@ -168,6 +171,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         null_modes as null_modes,
         remove_null as remove_null,
         select_ambient as select_ambient,
+        select_area_light as select_area_light,
         select_bump_table as select_bump_table,
         select_light_direction as select_light_direction,
         select_light_intensity as select_light_intensity,
@@ -203,6 +207,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         LitAreas as LitAreas,
     )
     from .rendering.params import (
+        AreaLightParams as AreaLightParams,
         CameraParams as CameraParams,
         DirectionalLightParams as DirectionalLightParams,
         ObjectMotion as ObjectMotion,
@@ -236,6 +241,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         uv_sphere as uv_sphere,
     )
     from .scene.model import (
+        AreaLight as AreaLight,
         Bump as Bump,
         Camera as Camera,
         DirectionalLight as DirectionalLight,

@@ -11,7 +11,7 @@ from ..scene.document import load_scene
 from ..topology import compute_shadows
 from ..topology.measure import areas_document
 from ..topology.workers import auto_workers
-from .common import add_json_flag, emit_json, use_jax, verb_parser
+from .common import InputError, add_json_flag, emit_json, use_jax, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -36,6 +36,10 @@ def run(args: argparse.Namespace) -> int:
     shadows = compute_shadows(scene, workers=auto_workers(len(scene.flat_polygons())))
     d_lit = None
     if args.gradient:
+        area = [k for k, lt in enumerate(scene.lights) if lt.type == "area"]
+        if area:
+            raise InputError(f"--gradient: light {area[0]} is an area light: lit-area "
+                             "derivatives are for point and directional lights")
         use_jax(args)
         from ..rendering.lit_area import lit_area_gradients
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from ..scene.document import load_scene
 from ..scene.model import Scene
+from ..scene.validate import scene_warnings
 from .common import add_json_flag, emit_json, verb_parser
 
 
@@ -37,6 +39,7 @@ def summary(scene: Scene) -> dict[str, Any]:
         "lights": len(lights),
         "point_lights": lights.count("point"),
         "directional_lights": lights.count("directional"),
+        "area_lights": lights.count("area"),
         "materials": len(scene.materials),
         "bump_materials": sum(m.bump is not None for m in scene.materials.values()),
         "shadowed": any(p.lit is not None for p in polys),
@@ -48,6 +51,8 @@ def summary(scene: Scene) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     s = summary(scene)
+    for line in scene_warnings(scene):
+        print(f"jaxshade check: warning: {args.scene}: {line}", file=sys.stderr)
     if args.json:
         emit_json({"file": args.scene, "valid": True, **s})
         return 0
@@ -60,9 +65,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"  objects:   {s['objects']}")
     print(f"  polygons:  {s['polygons']} ({s['holes']} holes)")
     print(f"  vertices:  {s['vertices']}")
+    area = f", {s['area_lights']} area" if s["area_lights"] else ""
     print(
         f"  lights:    {s['lights']} ({s['point_lights']} point, "
-        f"{s['directional_lights']} directional)"
+        f"{s['directional_lights']} directional{area})"
     )
     print(f"  materials: {s['materials']} ({s['bump_materials']} with bump tables)")
     print(f"  bounding box: {fmt(lo)} .. {fmt(hi)}")

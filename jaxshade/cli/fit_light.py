@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..scene.document import load_scene
-from ..scene.model import DirectionalLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, Scene
 from .common import (
     InputError,
     add_json_flag,
@@ -41,7 +41,7 @@ from .common import (
     verb_parser,
 )
 
-FIT_WORDS = ("position", "direction", "intensity", "ambient")
+FIT_WORDS = ("position", "direction", "intensity", "size", "rotation", "radiance", "ambient")
 SEARCHES = ("auto", "local", "global")
 
 
@@ -60,9 +60,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--light", type=_light_choice, default=0, metavar="K|all",
                    help="light index, or 'all' to fit every light jointly (default 0)")
     p.add_argument("--fit", default=None, metavar="WHAT",
-                   help="comma list of position|direction (the default), intensity, ambient")
+                   help="comma list of position|direction (the default), intensity, ambient; "
+                        "for an area light position, size, rotation, radiance, ambient")
     p.add_argument("--init", default=None, metavar="x,y,z",
-                   help="start position/direction (default: the scene's); -1,2,3 is accepted")
+                   help="start position/direction (an area light: its centre; default: the "
+                        "scene's); -1,2,3 is accepted")
     p.add_argument("--search", default="auto", choices=SEARCHES,
                    help="local: from the start only; global: search the feasible set; "
                         "auto (default): local, then global unless converged")
@@ -144,6 +146,11 @@ def _start_scene(scene: Scene, ks, init: str | None) -> Scene:
         return scene
     k = ks[0]
     v = np.asarray(parse_vector(init, "--init"), dtype=np.float64)
+    light = scene.lights[k]
+    if isinstance(light, AreaLight):  # the emitter moved rigidly: its centre to v
+        shift = v - np.asarray(light.vertices, dtype=np.float64).mean(axis=0)
+        return scene.with_light(k, vertices=light.vertices + shift,
+                                holes=tuple(h + shift for h in light.holes))  # fmt: skip
     if isinstance(scene.lights[k], DirectionalLight):
         if not np.linalg.norm(v) > 0:
             raise InputError(f"--init {init!r}: a direction must be non-zero")
@@ -164,6 +171,33 @@ def _named(fields, value) -> dict[str, Any]:
         else:
             lights.setdefault(k, {"light": k})[name] = x
     out["lights"] = list(lights.values())
+    return out
+
+
+def _area_report(light: dict[str, Any], params: Any) -> dict[str, Any]:
+    """An area light's fitted values as the command line reports them (``docs/formats.md``):
+    ``position`` its centre (scene units) and ``translation`` the move there, ``size`` the
+    scale factor, ``rotation`` the axis-angle vector (radians), ``radiance``, and the fitted
+    emitter's world ``vertices`` (and ``holes``)."""
+    from ..rendering.params import area_world_vertices
+
+    lp = params.lights[light["light"]]
+    out = {"light": light["light"]}
+    if "position" in light:
+        t = np.asarray(light["position"], dtype=np.float64)
+        out["position"] = (np.asarray(lp.centre, dtype=np.float64) + t).tolist()
+        out["translation"] = t.tolist()
+    if "size" in light:
+        out["size"] = float(np.exp(light["size"]))
+    for key in ("rotation", "radiance"):
+        if key in light:
+            out[key] = light[key]
+    v = area_world_vertices(lp)
+    starts = np.cumsum((0, *lp.ring_sizes))
+    rings = [v[a:b].tolist() for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    out["vertices"] = rings[0]
+    if len(rings) > 1:
+        out["holes"] = rings[1:]
     return out
 
 
@@ -200,6 +234,18 @@ def _std(cov: Any) -> list[float]:
     return np.sqrt(np.maximum(np.diag(np.asarray(cov)), 0.0)).tolist()
 
 
+def _identifiability(scene: Scene, fields, found, select) -> dict[str, Any]:
+    """The fitted parts' :class:`~jaxshade.fitting.trade_offs.TradeOffs` as JSON fields."""
+    from ..fitting.trade_offs import trade_offs
+
+    names = ["ambient" if k is None else f"light {k} {name}" for k, name in fields]
+    scales = [scene.diagonal if name == "position" else 1.0 for _, name in fields]
+    t = trade_offs(found.best.model, found.best.params, select, names, scales=scales)
+    return {"unknowns": t.unknowns, "determined": t.determined, "undetermined": t.undetermined,
+            "rank_tolerance": t.tolerance, "ratio": t.ratio, "weakest": t.weakest,
+            "describe": t.describe()}  # fmt: skip
+
+
 def _search(args, bounds):
     from ..fitting.search import AutoSearch, GlobalSearch, LocalSearch
 
@@ -210,6 +256,11 @@ def _search(args, bounds):
 def _report(args, ks, fields, out_search, select) -> dict[str, Any]:
     res, v = out_search.best, out_search.verdict
     named = _named(fields, res.value)
+    from ..rendering.params import AreaLightParams
+
+    named["lights"] = [_area_report(lt, res.params)
+                       if isinstance(res.params.lights[lt["light"]], AreaLightParams) else lt
+                       for lt in named["lights"]]  # fmt: skip
     out: dict[str, Any] = {}
     if ks == "all":
         out["lights"] = named["lights"]
@@ -260,12 +311,24 @@ def run(args: argparse.Namespace) -> int:
 
     select = select_lights(start, ks, what)
     renderer = Renderer(start, dtype=jnp.float64)
+    if args.search == "global":
+        from ..fitting.feasible import selected_leaves
+
+        try:
+            selected_leaves(select, renderer.params0)
+        except ValueError as e:  # an area light's size or rotation: a local search only
+            raise InputError(f"--search global: {str(e).removeprefix('search: ')}") from None
     label = "all" if ks == "all" else str(ks[0])
     with Progress(f"fit-light {label}") as progress:
         found = search_fit(renderer, renderer.params0, target, select=select,
                            search=_search(args, bounds), noise_sigma=args.noise_sigma,
                            callback=progress)
     out = _report(args, ks, fields, found, select)
+    if len(fields) > 1:  # several parts: say what the target determines of them
+        out["identifiability"] = _identifiability(start, fields, found, select)
+        if out["identifiability"]["undetermined"]:
+            print(f"jaxshade fit-light: warning: {out['identifiability']['describe']}",
+                  file=sys.stderr)  # fmt: skip
     if found.verdict.verdict != "converged":
         print(f"jaxshade fit-light: warning: {found.verdict.describe()}", file=sys.stderr)
     if args.json:
@@ -279,7 +342,8 @@ def _print_human(args, out: dict[str, Any], found) -> None:
     stage = f", global stage over {found.starts} candidates" if found.ran_global else ""
     print(f"{args.scene}: fitted to {args.target} ({found.mode} search{stage})")
     for light in out.get("lights", [out]):
-        for key in ("position", "direction", "intensity", "irradiance"):
+        for key in ("position", "direction", "intensity", "irradiance", "size", "rotation",
+                    "radiance"):
             if key in light:
                 v = light[key]
                 shown = (f"({', '.join(f'{x:.9g}' for x in v)})" if isinstance(v, list)

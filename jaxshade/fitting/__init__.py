@@ -50,6 +50,7 @@ from .residuals import image_residuals as image_residuals
 from .residuals import residual_data as residual_data
 from .select import Selection as Selection
 from .select import select_ambient as select_ambient
+from .select import select_area_light as select_area_light
 from .select import select_bump_table as select_bump_table
 from .select import select_light_direction as select_light_direction
 from .select import select_light_intensity as select_light_intensity

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import jax.tree_util as jtu
 import numpy as np
 
-from ..rendering.params import RenderParams
+from ..rendering.params import AreaLightParams, RenderParams
 from ..scene.model import Scene
 
 
@@ -35,6 +35,9 @@ class Leaf:
     kind: Literal["position", "direction", "linear"]
     light: int | None
     coef: int | None
+    # a "position" that is an area light's translation: the candidate positions are of its
+    # centre, so the value is the position minus this centre
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class _Marker:
@@ -59,10 +62,18 @@ def selected_leaves(select, params: RenderParams) -> tuple[Leaf, ...]:
             out.append(Leaf(m.i, "linear", None, 0))
         elif names[0] == "lights" and len(names) == 3:
             k, what = int(names[1]), names[2]
+            light = params.lights[k]
             if what in ("position", "direction"):
                 out.append(Leaf(m.i, what, k, None))
-            else:
+            elif isinstance(light, AreaLightParams) and what == "translation":
+                centre = tuple(float(c) for c in np.asarray(light.centre, dtype=np.float64))
+                out.append(Leaf(m.i, "position", k, None, centre))
+            elif what in ("intensity", "irradiance", "radiance"):
                 out.append(Leaf(m.i, "linear", k, 2 + k))
+            else:
+                raise ValueError(f"search: cannot search over {jtu.keystr(path)} (an area "
+                                 f"light's translation and radiance only: fit its {what} "
+                                 f"with a local search)")  # fmt: skip
         else:
             raise ValueError(f"search: cannot search over {jtu.keystr(path)} (lights' "
                              f"positions, directions, strengths and the ambient only)")
@@ -155,7 +166,7 @@ class Space:
                 out.append(ct * self.axis + st * (np.cos(ph) * e1 + np.sin(ph) * e2))
                 j += 2
             else:
-                out.append(self.lo + u[j:j + 3] * (self.hi - self.lo))
+                out.append(self.lo + u[j:j + 3] * (self.hi - self.lo) - np.asarray(lf.offset))
                 j += 3
         return out
 
@@ -174,7 +185,9 @@ class Space:
                 d = b + g[0] * e1 + g[1] * e2
                 out.append(d / np.linalg.norm(d))
             else:
-                out.append(np.clip(b + rng.normal(size=3) * radius * self.diag, self.lo, self.hi))
+                off = np.asarray(lf.offset)
+                out.append(np.clip(b + rng.normal(size=3) * radius * self.diag, self.lo - off,
+                                   self.hi - off))  # fmt: skip
         return out
 
     def distance(self, a, b) -> float:

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..rendering.camera import pixel_rays
-from ..rendering.params import DirectionalLightParams, RenderParams
+from ..rendering.params import AreaLightParams, DirectionalLightParams, RenderParams
 from ..scene.model import Scene, polygon_plane
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -148,7 +148,11 @@ def light_term(
 ) -> Float[Array, "S 3"]:
     """``albedo · V · E · max(0, n · ω)`` at unit strength for one light (a
     :class:`~jaxshade.rendering.params.PointLightParams` or ``DirectionalLightParams`` with traced
-    arrays); ``scale``: the scene's length scale (the shadow rays' offsets)."""
+    arrays); ``scale``: the scene's length scale (the shadow rays' offsets). An area light
+    (``AreaLightParams``) is screened as a point at its centre whose intensity toward x is
+    A cos θ_e (its far field at unit radiance: exact shading is the refinement's)."""
+    if isinstance(light, AreaLightParams):
+        return _area_term(polys, s, light, scale)
     if isinstance(light, DirectionalLightParams):
         to = jnp.broadcast_to(-light.direction / jnp.linalg.norm(light.direction),
                               s.point.shape)
@@ -170,6 +174,26 @@ def light_term(
     return s.albedo * lit[:, None]
 
 
+def _area_term(polys: PolygonSet, s: Samples, light, scale: float) -> Float[Array, "S 3"]:
+    from ..rendering.area import emitter_vertices
+
+    ring = emitter_vertices(light)[: light.ring_sizes[0]]
+    centre = ring.mean(axis=0)
+    rel = ring - centre[None, :]
+    n2 = 0.5 * jnp.sum(jnp.cross(rel, jnp.roll(rel, -1, axis=0)), axis=0)  # area × normal
+    to = centre[None, :] - s.point
+    dist2 = jnp.sum(to**2, axis=1)
+    w = to / jnp.sqrt(dist2)[:, None]
+    facing = jnp.maximum(-(w @ n2), 0.0)  # A cos θ_e (front face only; a rough screen)
+    cos = jnp.maximum(jnp.sum(s.normal * w, axis=1), 0.0)
+    x = s.point + 1e-9 * scale * s.normal
+    inside, t = ray_hits(polys, x, to)
+    own = jnp.arange(polys.normal.shape[0])[None, :] == s.poly[:, None]
+    blocked = jnp.any(inside & ~own & (t > 1e-9) & (t < 1.0 - 1e-9), axis=1)
+    lit = jnp.where(blocked | (s.poly < 0), 0.0, facing * cos / dist2)
+    return s.albedo * lit[:, None]
+
+
 def block_mean(x: Float[Array, "S ..."], rows: int, cols: int, block: int) -> Array:
     """Average a row-major ``(rows, cols)`` grid of samples (first axis of ``x``) over
     ``block × block`` tiles: shape ``(rows // block, cols // block, ...)``."""
@@ -181,8 +205,9 @@ def block_mean(x: Float[Array, "S ..."], rows: int, cols: int, block: int) -> Ar
 def strengths(params: RenderParams) -> Float[Array, " m"]:
     """The linear coefficients of the image model: ``[ambient, background, s_0, ...]`` with
     ``s_k`` light k's intensity or irradiance."""
-    s = [lt.irradiance if isinstance(lt, DirectionalLightParams) else lt.intensity
-         for lt in params.lights]
+    s = [lt.irradiance if isinstance(lt, DirectionalLightParams) else
+         lt.radiance if isinstance(lt, AreaLightParams) else lt.intensity
+         for lt in params.lights]  # fmt: skip
     return jnp.stack([params.ambient, params.background, *s])
 
 

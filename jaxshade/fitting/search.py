@@ -198,13 +198,25 @@ class AutoSearch:
     def __call__(self, problem: Problem) -> SearchResult:
         t0 = time.perf_counter()
         local = LocalSearch()(problem)
-        if local.verdict.verdict == "converged":
+        # a selection the global stage cannot sample (an area light's size or rotation, a
+        # bump table) keeps the local answer, and its honest verdict
+        if local.verdict.verdict == "converged" or unsearchable(problem) is not None:
             return SearchResult(local.best, local.verdict, self.mode, False, 0,
                                 time.perf_counter() - t0, local.minima)
         out = self.global_search(problem, local.minima)
         return SearchResult(out.best, out.verdict, self.mode, True, out.starts,
                             time.perf_counter() - t0, out.minima, out.screen_seconds,
                             out.refine_seconds)
+
+
+def unsearchable(problem: Problem) -> str | None:
+    """Why :class:`GlobalSearch` cannot sample ``problem``'s selection, or ``None`` when it
+    can (the feasible set's classification, :func:`~jaxshade.fitting.feasible.selected_leaves`)."""
+    try:
+        selected_leaves(problem.select, problem.params0)
+    except ValueError as e:
+        return str(e)
+    return None
 
 
 def search_fit(
@@ -243,7 +255,7 @@ def search_fit(
     t = np.asarray(target, dtype=np.float64)
     problem = Problem(renderer, params0, t, select, parameterisation, noise_sigma,
                       dict(fit_options))
-    if not isinstance(search, LocalSearch):
+    if isinstance(search, GlobalSearch):
         selected_leaves(select, params0)  # fail early on what cannot be searched
     return search(problem)
 

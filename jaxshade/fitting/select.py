@@ -12,7 +12,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from ..rendering.params import DirectionalLightParams, PointLightParams, RenderParams
+from ..rendering.params import (
+    AreaLightParams,
+    DirectionalLightParams,
+    PointLightParams,
+    RenderParams,
+)
 from .parameterisations import AbstractParameterisation, Identity, Positive, UnitDirection
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -102,6 +107,31 @@ def select_light_intensity(k: int) -> Selection:
         return light.intensity if isinstance(light, PointLightParams) else light.irradiance
 
     return Selection(name, fn, Positive(), True)
+
+
+# an area light's fitted parts: the leaf of AreaLightParams each is, and how it is written
+_AREA_PARTS = {
+    "position": ("translation", Identity),  # scene units: the emitter moved rigidly
+    "size": ("log_scale", Identity),  # a uniform scale about its centre, as its logarithm
+    "rotation": ("rotation", Identity),  # an axis-angle vector about its centre, radians
+    "radiance": ("radiance", Positive),
+}
+
+
+def select_area_light(k: int, part: str) -> Selection:
+    """A part of area light ``k`` (:class:`~jaxshade.rendering.params.AreaLightParams`):
+    ``"position"`` its ``translation`` (3,), ``"size"`` its ``log_scale`` () (the scale is
+    exp of it, about the emitter's centre), ``"rotation"`` its axis-angle ``rotation`` (3,),
+    ``"radiance"`` (); default parameterisations ``Identity()``, and ``Positive()`` for the
+    radiance."""
+    k = _index(k, "select_area_light")
+    if part not in _AREA_PARTS:
+        raise ValueError(f"select_area_light: part must be one of {', '.join(_AREA_PARTS)}, "
+                         f"got {part!r}")  # fmt: skip
+    leaf, param = _AREA_PARTS[part]
+    name = f"select_area_light({k}, {part!r})"
+    return Selection(name, lambda p: getattr(_light(p, k, (AreaLightParams,), name), leaf),
+                     param(), True)  # fmt: skip
 
 
 def select_ambient() -> Selection:

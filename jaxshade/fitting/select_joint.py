@@ -15,17 +15,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ..rendering.params import DirectionalLightParams, RenderParams
-from ..scene.model import DirectionalLight, Scene
+from ..rendering.params import AreaLightParams, DirectionalLightParams, RenderParams
+from ..scene.model import AreaLight, DirectionalLight, Scene
 from .select import (
     Selection,
     select_ambient,
+    select_area_light,
     select_light_direction,
     select_light_intensity,
     select_light_position,
 )
 
-WHAT = ("position", "direction", "geometry", "intensity", "ambient")
+WHAT = ("position", "direction", "geometry", "intensity", "size", "rotation", "radiance",
+        "ambient")
+AREA_WHAT = ("position", "size", "rotation", "radiance")  # an area light's parts
 
 
 def select_many(*selections: Selection) -> Selection:
@@ -47,6 +50,10 @@ def select_many(*selections: Selection) -> Selection:
 
 def _is_directional(lights, k: int) -> bool:
     return isinstance(lights[k], DirectionalLight | DirectionalLightParams)
+
+
+def _is_area(lights, k: int) -> bool:
+    return isinstance(lights[k], AreaLight | AreaLightParams)
 
 
 def _normalise(lights, ks, what) -> tuple[list[int], tuple[str, ...]]:
@@ -84,6 +91,13 @@ def light_fields(
     geo = set(what) & {"position", "direction", "geometry"}
     out: list[tuple[int | None, str]] = []
     for k in ks:
+        if _is_area(lights.lights, k):
+            out.extend(_area_fields(k, what, geo))
+            continue
+        only_area = set(what) & {"size", "rotation", "radiance"}
+        if only_area and len(ks) == 1:  # over several lights they apply where they can
+            raise ValueError(f"select_lights: light {k} is not an area light: it has no "
+                             f"{', '.join(sorted(only_area))}")
         directional = _is_directional(lights.lights, k)
         mine = "direction" if directional else "position"
         if geo and not geo & {mine, "geometry"}:
@@ -100,6 +114,18 @@ def light_fields(
     if not out:
         raise ValueError("select_lights: nothing selected")
     return out
+
+
+def _area_fields(k: int, what, geo) -> list[tuple[int, str]]:
+    """An area light's parts in :data:`AREA_WHAT`'s order: its geometry (``position`` for
+    ``"position"`` / ``"geometry"``), size, rotation, and radiance (``"intensity"`` too)."""
+    if "direction" in geo and not geo & {"position", "geometry"}:
+        raise ValueError(f"select_lights: light {k} is an area light: it has a position, a "
+                         "size, a rotation and a radiance, not a direction")
+    wanted = set(what) | ({"position"} if geo else set())
+    if "intensity" in what:
+        wanted.add("radiance")
+    return [(k, w) for w in AREA_WHAT if w in wanted]
 
 
 _PART = {
@@ -121,12 +147,17 @@ def select_lights(
     ``what``: any of ``"position"`` (point lights), ``"direction"`` (directional lights),
     ``"geometry"`` (whichever of the two the light has; over mixed lights,
     ``("position", "direction")`` means the same), ``"intensity"`` (a point light's
-    intensity or a directional light's irradiance), ``"ambient"`` (once, last). Order of
-    the values (:func:`light_fields`): per light, its geometry then its strength; then the
-    ambient. A single part comes back as that part's own selection (not a 1-tuple).
+    intensity or a directional light's irradiance), ``"ambient"`` (once, last); for an area
+    light (:func:`~jaxshade.fitting.select.select_area_light`) ``"position"`` (its
+    translation), ``"size"``, ``"rotation"`` and ``"radiance"`` (or ``"intensity"``). Order
+    of the values (:func:`light_fields`): per light, its geometry then its strength (an area
+    light: position, size, rotation, radiance); then the ambient. A single part comes back
+    as that part's own selection (not a 1-tuple).
     """
-    parts = [select_ambient() if k is None else _PART[f](k)
-             for k, f in light_fields(lights, ks, what)]
+    area = {k for k in range(len(lights.lights)) if _is_area(lights.lights, k)}
+    parts = [select_ambient() if k is None else
+             select_area_light(k, f) if k in area else _PART[f](k)
+             for k, f in light_fields(lights, ks, what)]  # fmt: skip
     return parts[0] if len(parts) == 1 else select_many(*parts)
 
 

@@ -256,7 +256,8 @@ def emitter_vertices(light: AreaLightParams) -> Float[Array, "J 3"]:
 
     rot = rotation_matrix(light.rotation)
     s = jnp.exp(light.log_scale)
-    return light.centre + light.translation + s * (light.vertices - light.centre) @ rot.T
+    c = light.centre[None, :]
+    return c + light.translation[None, :] + s * (light.vertices - c) @ rot.T
 
 
 def area_irradiance(arr: AreaArrays, surf: Surface, params, bump_fn, width: int,
@@ -271,20 +272,21 @@ def area_irradiance(arr: AreaArrays, surf: Surface, params, bump_fn, width: int,
     n_sh = shading_normal(params, surf, poly, x, bump_fn)
     ev = emitter_vertices(light)
     c = ev[: light.ring_sizes[0]].mean(axis=0)
-    ring0 = ev[: light.ring_sizes[0]] - c
+    c1 = c[None, :]
+    ring0 = ev[: light.ring_sizes[0]] - c1
     n_e = safe_normalize(jnp.sum(jnp.cross(ring0, jnp.roll(ring0, -1, axis=0)), axis=0))
-    xr = x - c  # everything relative to the emitter's centre: its plane passes through 0
-    a, b = ev[arr.emit_a] - c, ev[arr.emit_b] - c
+    xr = x - c1  # everything relative to the emitter's centre: its plane passes through 0
+    a, b = ev[arr.emit_a] - c1, ev[arr.emit_b] - c1
     occ_a, occ_b = arr.occ_a.astype(x.dtype), arr.occ_b.astype(x.dtype)
     if params.motions:
         st = Stacked.of(params.motions)
         occ_a, occ_b = st.points(arr.occ_obj, occ_a), st.points(arr.occ_obj, occ_b)
-    plane = _edge_planes(arr, n_e, a, b, occ_a - c, occ_b - c, surf, c, xr)
+    plane = _edge_planes(arr, n_e, a, b, occ_a - c1, occ_b - c1, surf, c, xr)
     v = _meet(n_e, plane[arr.e_prev], plane)  # (T, 3): each edge's start vertex
     xs, ns = xr[arr.e_sample], n_sh[arr.e_sample]
-    total = jax.ops.segment_sum(_horizon_lambert(v, v[arr.e_next], xs, ns, n_e),
+    total = jax.ops.segment_sum(_horizon_lambert(v, arr.e_next, xs, ns, n_e),
                                 arr.e_sample, num_segments=arr.s_poly.shape[0])  # fmt: skip
-    side = jnp.sum(xr * n_e, -1)
+    side = jnp.sum(xr * n_e[None, :], -1)
     sgn = jnp.where(side > 0, 1.0, -1.0)
     e = -sgn * 0.5 * light.radiance * total
     if not light.two_sided:
@@ -310,7 +312,7 @@ def _edge_planes(arr, n_e, a, b, occ_a, occ_b, surf, c, xr):
     m_occ = jnp.cross(oa, ob)
     d_occ = jnp.sum(m_occ * x, -1)
     m_pl = surf.normal[g]
-    d_pl = surf.offset[g] - jnp.sum(m_pl * c, -1)
+    d_pl = surf.offset[g] - jnp.sum(m_pl * c[None, :], -1)
     kind = arr.e_kind[:, None]
     m = jnp.where(kind == EMITTER_EDGE, m_emit, jnp.where(kind == OCCLUDER_EDGE, m_occ, m_pl))
     d = jnp.where(arr.e_kind == EMITTER_EDGE, d_emit,
@@ -322,7 +324,7 @@ def _meet(n_e, p1, p2):
     """The point on the emitter's plane (n_e·y = 0) and on the planes p1, p2 (T, 4)."""
     m1, d1, m2, d2 = p1[:, :3], p1[:, 3], p2[:, :3], p2[:, 3]
     c12 = jnp.cross(m1, m2)
-    det = jnp.sum(c12 * n_e, -1)
+    det = jnp.sum(c12 * n_e[None, :], -1)
     num = (d1[:, None] * jnp.cross(m2, jnp.broadcast_to(n_e, m2.shape))
            + d2[:, None] * jnp.cross(jnp.broadcast_to(n_e, m1.shape), m1))  # fmt: skip
     return safe_divide(num, det[:, None])
@@ -339,18 +341,28 @@ def _lambert(r0, r1, n):
     return ratio * jnp.sum(cr * n, -1)
 
 
-def _horizon_lambert(v0, v1, x, n, n_e):
+def _horizon_lambert(v, nxt, x, n, n_e):
     """Each edge's share of Σ Θ n'·Γ after the cut by x's tangent plane (module docstring,
-    step 3): its part in front of the plane, plus ±ψ at the point where it crosses."""
-    f0, f1 = jnp.sum(n * (v0 - x), -1), jnp.sum(n * (v1 - x), -1)
-    in0, in1 = f0 >= 0, f1 >= 0
+    step 3): its part in front of the plane, plus ±ψ at the point where it crosses. ``v``
+    (T, 3) are the edges' start vertices, ``nxt`` (T,) each edge's next; ``x``, ``n`` (T, 3)
+    its sample's point and shading normal.
+
+    Which side of the plane a vertex is on is decided once per vertex and read by both of
+    its edges: computed twice (as one edge's end and the next's start), a vertex on the
+    horizon to rounding could fall on both sides, and the ring would be cut inconsistently.
+    """
+    f = jnp.sum(n * (v - x), -1)  # per vertex, once
+    inside = f >= 0
+    in0, in1 = inside, inside[nxt]
+    f0, f1 = f, f[nxt]
+    v1 = v[nxt]
     cross = in0 != in1
     t = safe_divide(f0, jnp.where(cross, f0 - f1, 1.0))
-    q = v0 + t[:, None] * (v1 - v0)
-    r0, r1, rq = v0 - x, v1 - x, q - x
+    q = v + t[:, None] * (v1 - v)
+    r0, r1, rq = v - x, v1 - x, q - x
     whole = _lambert(r0, r1, n)
-    out_part = _lambert(r0, rq, n)  # exit: from v0 to the crossing
-    in_part = _lambert(rq, r1, n)  # entry: from the crossing to v1
+    out_part = _lambert(r0, rq, n)  # exit: from v to the crossing
+    in_part = _lambert(rq, r1, n)  # entry: from the crossing to the next vertex
     # ψ: the signed angle about n' from b, b the tangent-plane direction toward the horizon
     # line (perpendicular to it, n_e × n'): every crossing lies within ±π/2 of b
     ell = safe_normalize(jnp.cross(jnp.broadcast_to(n_e, n.shape), n))

@@ -98,6 +98,7 @@ class LitAreas:
     def __init__(self, scene: Scene, topology: Topology | None = None, *,
                  params: RenderParams | None = None, dtype=None):  # fmt: skip
         use_default_cache()  # before this process's first compile (JAX decides once)
+        _no_area_lights(scene, "LitAreas")
         self.scene = scene
         self.params0 = params if params is not None else params_from_scene(scene, dtype)
         self.topology = topology if topology is not None else clip_at(
@@ -111,6 +112,18 @@ class LitAreas:
         """Whether the clipper at concrete ``params`` finds this topology's structure."""
         got = clip_at(self.scene, params, camera=False).signature()
         return got[5:] == self.topology.signature()[5:]
+
+
+def _no_area_lights(scene: Scene, where: str) -> None:
+    """Differentiable lit areas are for point and directional lights: an area light's lit
+    area (the part that sees all of it, :func:`jaxshade.lit_areas`) has no derivative here."""
+    from ..scene.model import AreaLight
+
+    ks = [k for k, lt in enumerate(scene.lights) if isinstance(lt, AreaLight)]
+    if ks:
+        raise ValueError(f"{where}: light {ks[0]} is an area light: differentiable lit areas "
+                         "are for point and directional lights (jaxshade.lit_areas gives an "
+                         "area light's exact lit area, without derivatives)")
 
 
 def differentiable_lit_areas(

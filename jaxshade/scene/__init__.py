@@ -5,7 +5,8 @@
 * :mod:`.document`: reading and writing documents (``load_scene``, ``save_scene``);
 * :mod:`.validate`: the checks every scene passes, with one-line messages naming the place;
 * :mod:`.rigid`: rigid motions of objects (numpy);
-* :mod:`.generators`, :mod:`.periodic`, :mod:`.bump_plane`: scenes built in code;
+* :mod:`.generators`, :mod:`.periodic`, :mod:`.bump_plane`, :mod:`.penumbra`: scenes built
+  in code (boxes and sites; periodic occluders; the bump-fit plane; area-light scenes);
   :mod:`.patterns`: bump tables (Blinn's patterns).
 
 Importing this package imports the model only (numpy); the other modules load when named.

@@ -241,20 +241,27 @@ class Scene:
         direction=None,
         intensity: float | None = None,
         irradiance: float | None = None,
+        vertices=None,
+        holes=None,
+        radiance: float | None = None,
     ) -> Scene:
         """A copy with light ``k`` changed: ``position`` / ``intensity`` for a point light,
-        ``direction`` / ``irradiance`` for a directional one (arguments left ``None`` keep
-        their value). Raises ``IndexError`` for a light that does not exist and ``ValueError``
+        ``direction`` / ``irradiance`` for a directional one, ``vertices`` / ``holes`` /
+        ``radiance`` for an area light (arguments left ``None`` keep their value; the copy is
+        not validated again: :func:`jaxshade.validate_scene` it when the new emitter may be
+        degenerate). Raises ``IndexError`` for a light that does not exist and ``ValueError``
         for a field the light does not have or a vector that is not 3 finite numbers."""
         if not -len(self.lights) <= k < len(self.lights):
             raise IndexError(f"Scene.with_light: light {k} does not exist ({len(self.lights)})")
         k = k % len(self.lights)
         light = self.lights[k]
-        given = {"position": position, "direction": direction,
-                 "intensity": intensity, "irradiance": irradiance}
+        given = {"position": position, "direction": direction, "intensity": intensity,
+                 "irradiance": irradiance, "vertices": vertices, "holes": holes,
+                 "radiance": radiance}  # fmt: skip
         given = {name: v for name, v in given.items() if v is not None}
-        allowed = {"position", "intensity"} if isinstance(light, PointLight) else {
-            "direction", "irradiance"}
+        allowed = ({"position", "intensity"} if isinstance(light, PointLight) else
+                   {"vertices", "holes", "radiance"} if isinstance(light, AreaLight) else
+                   {"direction", "irradiance"})  # fmt: skip
         wrong = sorted(set(given) - allowed)
         if wrong:
             raise ValueError(
@@ -263,6 +270,10 @@ class Scene:
         for name, v in given.items():
             if name in ("position", "direction"):
                 changes[name] = _vector3(v, f"Scene.with_light({name}=...)")
+            elif name == "vertices":
+                changes[name] = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+            elif name == "holes":
+                changes[name] = tuple(np.asarray(h, dtype=np.float64).reshape(-1, 3) for h in v)
             else:
                 changes[name] = float(v)
         lights = list(self.lights)

@@ -583,3 +583,116 @@ def _check_vertices(parts: VisibleParts, lines) -> np.ndarray:
             f"meeting point (they meet at sin {abs(det[t]):.3g})"
         )
     return np.stack([px, py], axis=1)
+
+
+# ---------------------------------------------------------------------------- whole emitter
+
+
+def fully_lit_parts(scene: Scene, light: int, pd: PolyData | None = None) -> dict[int, list]:
+    """Per polygon, the part that sees *all* of area light ``light`` (the object-space lit
+    detail of an area light: its polygons in the polygon's plane), as ``{polygon index:
+    [(outer ring (n, 3), holes tuple), ...]}``; polygons with no such part are absent.
+
+    Where a point stops seeing the whole emitter, a ray from it grazes an emitter vertex and
+    an occluder edge, or an emitter edge and an occluder vertex (or crosses where an occluder
+    meets the polygon): so the part is a union of faces of the arrangement of those lines in
+    the polygon's plane. Each face is classified at an interior point by
+    :func:`visible_parts` (WHOLE or not), and the WHOLE faces are joined: exact polygons
+    (up to the arrangement's floating point), not a sampled test. A polygon that sees the
+    emitter partly behind its own plane (the emitter straddling it) sees it whole nowhere.
+    """
+    lt = scene.lights[light]
+    if not isinstance(lt, AreaLight):
+        raise ValueError(f"fully_lit_parts: light {light} is not an area light")
+    pd = poly_data(scene) if pd is None else pd
+    fr = EmitterFrame.of(lt)
+    ev = np.concatenate(fr.rings3)
+    out: dict[int, list] = {}
+    for i in range(pd.n.shape[0]):
+        side = (ev - pd.c[i]) @ pd.n[i]
+        front = bool(np.all(side > 0)) or (bool(pd.two_sided[i]) and bool(np.all(side < 0)))
+        if not front:
+            continue
+        geom = _whole_region(scene, light, pd, fr, ev, i)
+        if geom.is_empty:
+            continue
+        c, u, v = pd.c[i], pd.u[i], pd.v[i]
+
+        def lift(xy):
+            xy = np.asarray(xy)[:-1]
+            return c + xy[:, :1] * u + xy[:, 1:] * v
+
+        parts = []
+        for pg in shapely.get_parts(shapely.orient_polygons(geom, exterior_cw=False)):
+            if isinstance(pg, shapely.Polygon) and pg.area > 0:
+                parts.append((lift(pg.exterior.coords),
+                              tuple(lift(r.coords) for r in pg.interiors)))  # fmt: skip
+        if parts:
+            out[i] = parts
+    return out
+
+
+def _whole_region(scene, light, pd, fr, ev, i):
+    """Receiver i's part (2D, its frame) that sees the whole emitter (:func:`fully_lit_parts`)."""
+    own = pd.own2d[i]
+    box_lo = np.minimum.reduceat(pd.vert, pd.poly_vstart[:-1], axis=0)
+    box_hi = np.maximum.reduceat(pd.vert, pd.poly_vstart[:-1], axis=0)
+    # only what lies in the box around the receiver and the emitter can come between them
+    lo, hi = np.minimum(ev.min(axis=0), box_lo[i]), np.maximum(ev.max(axis=0), box_hi[i])
+    near = np.flatnonzero(np.all(box_hi >= lo, axis=1) & np.all(box_lo <= hi, axis=1))
+    coplanar = np.abs(pd.vert @ pd.n[i] - pd.o[i]) <= IN_PLANE * max(float(pd.diag), 1.0)
+    flat_on = np.logical_and.reduceat(coplanar, pd.poly_vstart[:-1])
+    occ = [int(g) for g in near.tolist() if g != i and not flat_on[g]]
+    if not occ:
+        return own
+    lines = _candidate_lines(pd, fr, ev, i, occ)
+    c, u, v = pd.c[i], pd.u[i], pd.v[i]
+    b = np.asarray(own.bounds)
+    span = 2.0 * float(np.hypot(b[2] - b[0], b[3] - b[1])) + 1.0
+    mid = 0.5 * (b[:2] + b[2:])
+    segs = []
+    for a_, b_, c_ in lines:
+        nrm = np.hypot(a_, b_)
+        if nrm <= 1e-12:
+            continue
+        a_, b_, c_ = a_ / nrm, b_ / nrm, c_ / nrm
+        foot = mid + (c_ - a_ * mid[0] - b_ * mid[1]) * np.array([a_, b_])
+        if np.hypot(*(foot - mid)) > span:
+            continue
+        d = np.array([-b_, a_])
+        segs.append(shapely.LineString([foot - span * d, foot + span * d]))
+    noded = shapely.union_all([own.boundary, *segs])
+    faces = [f for f in shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
+             if own.contains(shapely.point_on_surface(f))]
+    if not faces:
+        return shapely.Polygon()
+    reps = np.array([np.asarray(shapely.point_on_surface(f).coords)[0] for f in faces])
+    x = c + reps[:, :1] * u + reps[:, 1:] * v
+    parts = visible_parts(scene, light, x, np.full(len(faces), i), pd=pd)
+    whole = [f for f, st in zip(faces, parts.status.tolist(), strict=True) if st == WHOLE]
+    return shapely.intersection(shapely.union_all(whole), own) if whole else shapely.Polygon()
+
+
+def _candidate_lines(pd, fr, ev, i, occ):
+    """(a, b, c) of the lines a s + b t = c in receiver i's frame where seeing the whole
+    emitter can start or stop: planes through an emitter vertex and an occluder edge, through
+    an emitter edge and an occluder vertex, and the occluders' own planes."""
+    c, u, v = pd.c[i], pd.u[i], pd.v[i]
+    e_idx = np.concatenate([np.arange(pd.poly_estart[g], pd.poly_estart[g + 1]) for g in occ])
+    a, b = pd.vert[pd.edge_a[e_idx]], pd.vert[pd.edge_b[e_idx]]
+    seg = np.unique(np.round(np.concatenate([np.minimum(a, b), np.maximum(a, b)], axis=1), 12),
+                    axis=0)  # each 3D edge once, either way round  # fmt: skip
+    a, b = seg[:, :3], seg[:, 3:]
+    verts = np.unique(np.round(pd.vert[np.isin(pd.vert_poly, occ)], 12), axis=0)
+    e2 = fr.edges2
+    e3 = fr.c + e2[..., :1] * fr.u + e2[..., 1:] * fr.v  # (J, 2, 3)
+    planes = []
+    for p in ev:  # emitter vertex × occluder edge
+        m = cross(a - p, b - p)
+        planes.append(np.column_stack([m, np.sum(m * p, axis=1)]))
+    for q0, q1 in e3:  # emitter edge × occluder vertex
+        m = cross(q0 - verts, q1 - verts)
+        planes.append(np.column_stack([m, np.sum(m * verts, axis=1)]))
+    planes.append(np.column_stack([pd.n[occ], pd.o[occ]]))
+    pl = np.concatenate(planes)
+    return np.column_stack([pl[:, :3] @ u, pl[:, :3] @ v, pl[:, 3] - pl[:, :3] @ c])

@@ -59,11 +59,17 @@ def lit_areas(
     """Lit area of every polygon for every light (sum over its LIT fragments), scene units².
 
     Computed from ``xyz`` (default ``topo.vertex_xyz``, the exact vertices), signed so that
-    holes subtract.
+    holes subtract. An area light's column is the area that sees the *whole* emitter
+    (:func:`.emitter.fully_lit_parts`, computed here from the scene: area lights make no LIT
+    fragments).
     """
     xyz = topo.vertex_xyz if xyz is None else xyz
     flat = scene.flat_polygons()
     out = np.zeros((len(flat), len(scene.lights)))
+    for k, parts in _area_parts(scene).items():
+        for g, polys in parts.items():
+            out[g, k] = sum(_ring_area(o, flat[g][2]) - sum(_ring_area(h, flat[g][2]) for h in hs)
+                            for o, hs in polys)  # fmt: skip
     frags = np.nonzero(topo.frag_kind == LIT)[0]
     if frags.size == 0:
         return out
@@ -84,10 +90,33 @@ def lit_areas(
     return out
 
 
+def _area_parts(scene: Scene) -> dict[int, dict[int, list]]:
+    """Per area light, :func:`.emitter.fully_lit_parts`."""
+    from ..scene.model import AreaLight
+    from .emitter import fully_lit_parts
+    from .polygon_data import poly_data
+
+    ks = [k for k, lt in enumerate(scene.lights) if isinstance(lt, AreaLight)]
+    if not ks:
+        return {}
+    pd = poly_data(scene)
+    return {k: fully_lit_parts(scene, k, pd) for k in ks}
+
+
+def _ring_area(ring: np.ndarray, poly) -> float:
+    """|area| of a ring in ``poly``'s plane (Newell's normal against the polygon's)."""
+    n = newell_normals([poly.vertices])[0]
+    return abs(0.5 * float(newell_normals([ring])[0] @ (n / np.linalg.norm(n))))
+
+
 def shadowed_scene(scene: Scene, topo: Topology) -> Scene:
     """The scene with every polygon's ``lit`` detail (one LitRegion per light, possibly empty),
-    from the exact vertices (scene-format.md, "Shadowed scene")."""
+    from the exact vertices (scene-format.md, "Shadowed scene"); for an area light, the part
+    that sees the whole emitter (:func:`.emitter.fully_lit_parts`)."""
     per: dict[tuple[int, int], list] = {}
+    for k, parts in _area_parts(scene).items():
+        for g, polys in parts.items():
+            per[(g, k)] = [(o.copy(), tuple(h.copy() for h in hs)) for o, hs in polys]
     for f in np.nonzero(topo.frag_kind == LIT)[0]:
         rings = fragment_polygons(topo, int(f))
         key = (int(topo.frag_polygon[f]), int(topo.frag_light[f]))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import AreaLight, Polygon, Scene
+from ..model import AreaLight, Polygon, Scene, newell_normal
 from . import limits
 from .geometry import check_geometry
 from .messages import fail
@@ -59,3 +59,20 @@ def _objects(scene: Scene, src: str) -> list[tuple[str, int, Polygon]]:
                 )
             polys.append((obj.name, pi, p))
     return polys
+
+
+def scene_warnings(scene: Scene) -> list[str]:
+    """What is valid but likely a mistake, one line each, naming the light: a one-sided area
+    light whose front faces away from every polygon (every vertex of the scene on or behind
+    its plane) lights nothing."""
+    out = []
+    pts = np.concatenate([r for o in scene.objects for p in o.polygons for r in p.rings])
+    for k, lt in enumerate(scene.lights):
+        if not isinstance(lt, AreaLight) or lt.two_sided:
+            continue
+        ring = np.asarray(lt.vertices, dtype=np.float64)
+        n = newell_normal(ring)
+        if not np.any((pts - ring.mean(axis=0)) @ n > 0):
+            out.append(f"light {k}: the area light's front faces away from every polygon "
+                       "(it lights nothing; its vertices run clockwise seen from the scene?)")
+    return out
