@@ -53,6 +53,7 @@ nav:
       - Shadows and topology: topology.md
       - Rendering: rendering.md
       - Bump maps: bump-maps.md
+      - Area lights: area-lights.md
       - Fitting lights: fitting-lights.md
       - Fitting bump tables: fitting-bump-tables.md
       - Fitting geometry: fitting-geometry.md

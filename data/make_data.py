@@ -16,6 +16,7 @@ import numpy as np
 
 from jaxshade.io.atomic import atomic_output, atomic_write_text
 from jaxshade.scene import generators as g
+from jaxshade.scene import penumbra
 from jaxshade.scene.document import dumps, load_scene, read_table, save_scene, scene_to_dict
 from jaxshade.scene.model import Bump, DirectionalLight, PointLight, Polygon, Scene, SceneObject
 
@@ -219,6 +220,7 @@ SCENES = {
     "holes.json": holes,
     "bump-plane.json": bump_plane,
     "bump-sphere.json": bump_sphere,
+    "penumbra.json": lambda: penumbra.slab_scene(128),
 }
 
 

@@ -158,6 +158,20 @@ def write_obj(path: Path, v: np.ndarray, f: np.ndarray) -> None:
             out.write(f"f {a + 1} {b + 1} {c + 1}\n")
 
 
+def sensor(mi, cam) -> dict:
+    """The scene's pinhole camera as a Mitsuba sensor: the same field of view (vertical), a
+    box pixel filter, linear RGB."""
+    return {
+        "type": "perspective", "fov": float(cam.fov_y_deg), "fov_axis": "y",
+        "to_world": mi.ScalarTransform4f().look_at(
+            origin=[float(x) for x in cam.eye], target=[float(x) for x in cam.target],
+            up=[float(x) for x in cam.up]),
+        "film": {"type": "hdrfilm", "width": cam.width, "height": cam.height,
+                 "rfilter": {"type": "box"}, "pixel_format": "rgb", "sample_border": True},
+        "sampler": {"type": "independent", "sample_count": 16},
+    }  # fmt: skip
+
+
 def mitsuba_scene(mi, scene: Scene, light_at: np.ndarray, radius: float, folder: Path,
                   guiding: str = "none"):
     """The task scene in Mitsuba: one OBJ per object (convex polygons, fan-triangulated),
@@ -168,15 +182,7 @@ def mitsuba_scene(mi, scene: Scene, light_at: np.ndarray, radius: float, folder:
         "type": "scene",
         "integrator": {"type": "direct_projective", "guiding": guiding,
                        "hide_emitters": True},  # the light lights, is not seen
-        "sensor": {
-            "type": "perspective", "fov": float(cam.fov_y_deg), "fov_axis": "y",
-            "to_world": mi.ScalarTransform4f().look_at(
-                origin=[float(x) for x in cam.eye], target=[float(x) for x in cam.target],
-                up=[float(x) for x in cam.up]),
-            "film": {"type": "hdrfilm", "width": cam.width, "height": cam.height,
-                     "rfilter": {"type": "box"}, "pixel_format": "rgb", "sample_border": True},
-            "sampler": {"type": "independent", "sample_count": 16},
-        },
+        "sensor": sensor(mi, cam),
     }
     for obj in scene.objects:
         verts, faces = [], []

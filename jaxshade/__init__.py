@@ -53,6 +53,9 @@ _LAZY: dict[str, str] = {
     # exact topology: shadows in object space, camera visibility, plane labels
     "Topology": ".topology",
     "compute_shadows": ".topology",
+    "visible_parts": ".topology.emitter",
+    "VisibleParts": ".topology.emitter",
+    "fully_lit_parts": ".topology.emitter",
     "compute_topology": ".topology",
     "compute_view": ".topology",
     "lit_areas": ".topology",
@@ -106,6 +109,8 @@ _LAZY: dict[str, str] = {
     "remove_null": ".fitting",
     "select_lights": ".fitting.select_joint",
     "select_many": ".fitting.select_joint",
+    "trade_offs": ".fitting.trade_offs",
+    "TradeOffs": ".fitting.trade_offs",
     "estimate_noise_sigma": ".fitting.verdict",
     "search_fit": ".fitting.search",
     "AutoSearch": ".fitting.search",
@@ -189,6 +194,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         SearchResult as SearchResult,
     )
     from .fitting.select_joint import select_lights as select_lights, select_many as select_many
+    from .fitting.trade_offs import trade_offs as trade_offs, TradeOffs as TradeOffs
     from .fitting.verdict import estimate_noise_sigma as estimate_noise_sigma
     from .io.images import write_image as write_image
     from .io.progress import Progress as Progress
@@ -270,5 +276,10 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         recompute_vertices as recompute_vertices,
         shadowed_scene as shadowed_scene,
         Topology as Topology,
+    )
+    from .topology.emitter import (
+        fully_lit_parts as fully_lit_parts,
+        visible_parts as visible_parts,
+        VisibleParts as VisibleParts,
     )
     from .topology.measure import areas_document as areas_document

@@ -136,6 +136,100 @@ def test_a_sample_behind_a_one_sided_emitter_sees_nothing():
     assert visible_parts(two, 0, x[:1], np.zeros(1, dtype=int)).status.tolist() == [WHOLE]
 
 
+def test_points_under_a_solid_standing_on_the_floor_see_nothing():
+    """The floor under tilted's cube (on the floor's plane, under the cube's bottom face) and
+    a point inside the cube: every ray to the emitter leaves through the cube, so nothing is
+    seen. (A culling of the faces seen from behind would be wrong here: from such points
+    every face but the bottom is seen from behind.)"""
+    scene = _scene("tilted", 16)
+    k = _area_index(scene)
+    rng = np.random.default_rng(11)
+    # the cube: centre (0.6, 0.2, 0.35), side 0.7, so its footprint is [0.25, 0.95] × [-0.15, 0.55]
+    under = np.column_stack([rng.uniform(0.27, 0.93, 40), rng.uniform(-0.13, 0.53, 40),
+                             np.zeros(40)])  # fmt: skip
+    inside = np.array([[0.6, 0.2, 0.3]])
+    x = np.concatenate([under, inside])
+    parts = visible_parts(scene, k, x, np.zeros(len(x), dtype=int))
+    assert parts.status[-1] == EMPTY  # inside: the cube hides all of it
+    # under it: only the emitter's part below the floor's plane is unblocked (the emitter
+    # reaches 0.4 below it), which the floor's horizon then cuts away: E = 0
+    fr = parts.frame
+    for s in np.flatnonzero(parts.status == CLIPPED).tolist():
+        pts = _lift(fr, shapely.get_coordinates(parts.shapes[s]))
+        assert np.all(pts[:, 2] <= 1e-9), pts[:, 2].max()
+    e = area_irradiance(scene, k, under, np.zeros(len(under), dtype=int),
+                        np.tile([0.0, 0.0, 1.0], (len(under), 1)))  # fmt: skip
+    assert np.all(e == 0.0), e.max()
+    fls = flats(scene)
+    for s in range(len(x)):  # the ray caster agrees: the emitter's centre is hidden
+        assert blocked(fls, x[s][None], 0, point=fr.rings3[0].mean(axis=0), tol=1e-9)[0][0]
+
+
+def _lift(fr, y2):
+    return fr.c + y2[:, :1] * fr.u + y2[:, 1:2] * fr.v
+
+
+def test_convex_solids_are_the_closed_convex_outward_objects():
+    from jaxshade.scene import generators as g
+    from jaxshade.scene.model import SceneObject
+    from jaxshade.topology.emitter import convex_solids
+
+    box = g.box((0.0, 0.0, 0.5), 1.0, name="box", material="wood", subdivide=2)
+    open_box = SceneObject("open", "wood", box.polygons[1:])
+    inside_out = SceneObject("inside_out", "wood", tuple(
+        dataclasses.replace(p, vertices=p.vertices[::-1]) for p in box.polygons))
+    b2 = g.box((3.0, 0.0, 0.5), 1.0, name="b2", material="wood")
+    two = SceneObject("two", "wood", (*g.box((-3.0, 0.0, 0.5), 1.0).polygons, *b2.polygons))
+    objects = [g.floor(8.0, name="floor", material="floor"), box, open_box, inside_out, two]
+    scene = g.make_scene("solids", objects, penumbra._materials(),
+                         [penumbra.square_emitter()], width=8, height=8)  # fmt: skip
+    got = convex_solids(scene)
+    sizes = [len(o.polygons) for o in objects]
+    expect = np.repeat([-1, 1, -1, -1, -1], sizes)  # only the box (object 1) is one
+    assert got.tolist() == expect.tolist()
+
+
+def test_fully_lit_parts_are_where_the_clipper_sees_the_whole_emitter():
+    """Random floor points of the frame scene (an emitter with a hole, a frame of bars):
+    inside the fully lit polygons exactly where visible_parts says WHOLE (points within 1e-7
+    of a polygon's boundary are left out)."""
+    from jaxshade.topology.emitter import fully_lit_parts
+
+    scene = _scene("frame", 16)
+    lit = fully_lit_parts(scene, 0)
+    shape = shapely.union_all([shapely.Polygon(outer[:, :2], [h[:, :2] for h in holes])
+                               for outer, holes in lit[0]])  # fmt: skip
+    rng = np.random.default_rng(5)
+    x = _floor_points(3000, rng, 3.0)
+    parts = visible_parts(scene, 0, x, np.zeros(len(x), dtype=int))
+    near = shapely.distance(shape.boundary, shapely.points(x[:, :2])) <= 1e-7
+    inside = shapely.contains_xy(shape, x[:, 0], x[:, 1])
+    whole = parts.status == WHOLE
+    assert 200 < np.sum(inside & ~near) < 2900  # both kinds are well represented
+    assert np.array_equal(inside[~near], whole[~near])
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_visible_parts_do_not_depend_on_the_thread_count(monkeypatch, threads):
+    """Samples are split over threads in interleaved chunks and merged: the arrays and shapes
+    are those of one thread, bit for bit (frame: holes in the emitter, many occluders)."""
+    import jaxshade.topology.emitter as em
+
+    scene = _scene("frame", 16)
+    x = _floor_points(900, np.random.default_rng(9), 2.5)
+    on = np.zeros(len(x), dtype=int)
+    monkeypatch.setattr(em, "usable_cores", lambda: 1)
+    one = visible_parts(scene, 0, x, on)
+    monkeypatch.setattr(em, "usable_cores", lambda: threads)
+    monkeypatch.setattr(em, "MIN_THREAD_SAMPLES", 100)
+    many = visible_parts(scene, 0, x, on)
+    assert np.sum(one.status == CLIPPED) > 100
+    for f in ("status", "edge_sample", "edge_kind", "edge_index", "edge_next", "vertex_2d",
+              "vertex_exact", "edge_hole"):  # fmt: skip
+        assert np.array_equal(getattr(one, f), getattr(many, f)), f
+    assert all(a.equals_exact(b, 0.0) for a, b in zip(one.shapes, many.shapes, strict=True))
+
+
 def test_the_exact_rings_bound_the_snapped_region():
     """The exact vertices (recomputed from the labels) give the clipper's region to within
     its snap grid: the two areas agree to a few grid units times the perimeter."""

@@ -2,8 +2,9 @@
 5 Adam steps; with a 32² figure): it runs end to end and writes its tables, and its numbers
 say what they must (jaxshade's JAX image is the reference's, Mitsuba's image is jaxshade's up
 to Monte Carlo noise and the π of its BSDF, jaxshade's fit recovers its own exact target).
-Long tier (about a minute, and it needs Mitsuba 3: ``pip install mitsuba``, the extra
-``peer``); skipped where Mitsuba is not installed, so the default tests never need it."""
+Long tier (2–4 minutes on a shared 2-core machine, and it needs Mitsuba 3: ``pip install
+mitsuba``, the extra ``peer``); skipped where Mitsuba is not installed, so the default tests
+never need it."""
 
 from __future__ import annotations
 

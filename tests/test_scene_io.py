@@ -35,6 +35,7 @@ DATA_SCENES = (
     "holes.json",
     "bump-plane.json",
     "bump-sphere.json",
+    "penumbra.json",
 )
 # the demo's bump table is a pattern spec: loading it needs jaxshade.scene.patterns
 ALL_SCENES = DATA_SCENES + ("demo.json",)
@@ -140,6 +141,8 @@ def test_data_scene_shadows_fall_on_the_ground_in_view(name, data_dir):
     for k, light in enumerate(scene.lights):
         if light.type == "point":
             d = occ - light.position
+        elif light.type == "area":  # from the emitter's centre
+            d = occ - np.asarray(light.vertices).mean(axis=0)
         else:
             d = np.broadcast_to(light.direction, occ.shape)
         t = -occ[:, 2] / d[:, 2]
@@ -181,6 +184,7 @@ def test_data_scene_contents(data_dir):
     assert sphere.materials[body.material].bump is not None
     plane = load_scene(data_dir / "bump-plane.json")
     assert plane.materials["bricks"].bump.source == "bumps/bricks.png"
+    assert counts("penumbra.json") == (7, ["area"])
 
 
 def test_demo_document_matches_data_file(data_dir):

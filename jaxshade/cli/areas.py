@@ -33,13 +33,13 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
+    area = [k for k, lt in enumerate(scene.lights) if lt.type == "area"]
+    if args.gradient and area:  # refused before any work
+        raise InputError(f"--gradient: light {area[0]} is an area light: lit-area "
+                         "derivatives are for point and directional lights")
     shadows = compute_shadows(scene, workers=auto_workers(len(scene.flat_polygons())))
     d_lit = None
     if args.gradient:
-        area = [k for k, lt in enumerate(scene.lights) if lt.type == "area"]
-        if area:
-            raise InputError(f"--gradient: light {area[0]} is an area light: lit-area "
-                             "derivatives are for point and directional lights")
         use_jax(args)
         from ..rendering.lit_area import lit_area_gradients
 
@@ -58,4 +58,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {r['object'][:20]:20s} {r['index']:5d} {r['area']:12.6g}{lit}")
         for j, d in enumerate(r.get("d_lit", ())):
             print(f"      d lit[{j}] / d light {j}: " + ", ".join(f"{v:.6g}" for v in d))
+    if area:
+        print(f"  (area light{'s' if len(area) > 1 else ''} {', '.join(map(str, area))}: lit is "
+              "the part that sees the whole emitter)")
     return 0

@@ -137,6 +137,10 @@ def _check_args(scene: Scene, args: argparse.Namespace):
         fields = light_fields(scene, ks, what)
     except ValueError as e:
         raise InputError(f"--fit {args.fit}: {str(e).removeprefix('select_lights: ')}") from None
+    local = sorted({n for k, n in fields if k is not None and n in ("size", "rotation")})
+    if args.search == "global" and local:  # the feasible set bounds positions, not these
+        raise InputError(f"--search global: an area light's {' and '.join(local)} can only be "
+                         "fitted locally (--search local or auto)")  # fmt: skip
     return ks, what, fields, _bounds_arg(args.bounds)
 
 

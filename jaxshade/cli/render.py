@@ -59,8 +59,9 @@ def apply_light_positions(scene: Scene, overrides: list[str]) -> Scene:
         if not 0 <= k < n:
             raise InputError(f"--light-position: light {k} does not exist (the scene has {n})")
         if not isinstance(scene.lights[k], PointLight):
-            raise InputError(
-                f"--light-position: light {k} is {scene.lights[k].type}, not a point light")
+            kind = {"area": "an area light (its position is its vertices)",
+                    "directional": "a directional light"}.get(scene.lights[k].type, "not")
+            raise InputError(f"--light-position: light {k} is {kind}, not a point light")
         scene = scene.with_light(k, position=parse_vector(vec, "--light-position"))
     return scene
 

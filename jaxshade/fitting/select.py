@@ -66,7 +66,10 @@ def _light(params: RenderParams, k: int, kinds: tuple[type, ...], name: str):
     light = params.lights[k]
     if not isinstance(light, kinds):
         wanted = " or ".join(t.__name__ for t in kinds)
-        raise TypeError(f"{name}: light {k} is a {type(light).__name__}, not a {wanted}")
+        hint = ""
+        if isinstance(light, AreaLightParams) and AreaLightParams not in kinds:
+            hint = f" (an area light: select_area_light({k}, 'position' | 'size' | ...))"
+        raise TypeError(f"{name}: light {k} is a {type(light).__name__}, not a {wanted}{hint}")
     return light
 
 

@@ -47,6 +47,9 @@ class TradeOffs:
         """One line for the command line's warning."""
         parts = ", ".join(f"{w:+.2f} {name}" for name, w in self.weakest.items()
                           if abs(w) >= 0.05)  # fmt: skip
+        if not self.undetermined:
+            return (f"the targets determine all {self.unknowns} directions; the weakest is "
+                    f"{parts} (singular value ratio {self.ratio:.2g})")
         return (f"the targets determine {self.determined} of {self.unknowns} directions; "
                 f"they trade off along {parts} (singular value ratio {self.ratio:.2g})")
 

@@ -134,15 +134,10 @@ def _project(scene: Scene, xyz: np.ndarray) -> np.ndarray:
 def _sample_points(scene: Scene, poly, row, col) -> np.ndarray:
     """x = the pixel-centre ray ∩ the polygon's plane (numpy; NaN where the ray is parallel)."""
     from ..scene.model import polygon_planes
+    from .camera import frame_numpy
 
     cam = scene.camera
-    eye = np.asarray(cam.eye, dtype=np.float64)
-    f = np.asarray(cam.target, dtype=np.float64) - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, cam.up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    focal = (cam.height / 2.0) / np.tan(np.deg2rad(float(cam.fov_y_deg)) / 2.0)
+    eye, f, r, u, focal = frame_numpy(cam, cam.height)
     d = (focal * f[None, :] + (col[:, None] + 0.5 - cam.width / 2.0) * r[None, :]
          - (row[:, None] + 0.5 - cam.height / 2.0) * u[None, :])  # fmt: skip
     n, o = polygon_planes([p for _, _, p, _ in scene.flat_polygons()])
@@ -161,11 +156,14 @@ class AreaArrays(eqx.Module):
 
     ``s_poly``, ``s_row``, ``s_col`` (S,): each sample's polygon (−1: padding) and pixel;
     ``pix_poly``, ``pix_sample`` (H, W, K): each pixel's samples (polygon −1: none);
-    ``e_sample``, ``e_kind``, ``e_index``, ``e_prev``, ``e_next`` (T,): each boundary edge's
-    sample, line (kind and index, :mod:`jaxshade.topology.emitter`) and neighbours in its
-    ring (padding: sample 0, its own neighbour, so it adds nothing); ``emit_a``, ``emit_b``
-    (J,): each emitter edge's vertices (indices into the light's ``vertices``); ``occ_a``,
-    ``occ_b`` (E, 3), ``occ_obj`` (E,): the scene's ring edges and their objects.
+    ``whole`` (V,): the samples that see all of the emitter (padding: S, dropped by the
+    sums); their boundary is the emitter's own, J edges each, its vertices the light's, so
+    they need no plane solves; ``e_sample``, ``e_kind``, ``e_index``, ``e_prev``, ``e_next``
+    (T,): each CLIPPED boundary edge's sample, line (kind and index,
+    :mod:`jaxshade.topology.emitter`) and neighbours in its ring (padding: sample 0, its own
+    neighbour, so it adds nothing); ``emit_a``, ``emit_b`` (J,): each emitter edge's
+    vertices (indices into the light's ``vertices``); ``occ_a``, ``occ_b`` (E, 3),
+    ``occ_obj`` (E,): the scene's ring edges and their objects.
     """
 
     s_poly: Int[Array, " S"]
@@ -173,6 +171,7 @@ class AreaArrays(eqx.Module):
     s_col: Int[Array, " S"]
     pix_poly: Int[Array, "H W K"]
     pix_sample: Int[Array, "H W K"]
+    whole: Int[Array, " V"]
     e_sample: Int[Array, " T"]
     e_kind: Int[Array, " T"]
     e_index: Int[Array, " T"]
@@ -187,8 +186,8 @@ class AreaArrays(eqx.Module):
 
 
 def area_arrays(scene: Scene, at: AreaTopology, least: int = 8) -> AreaArrays:
-    """The padded arrays of ``at`` (numpy leaves): WHOLE samples get the emitter's own
-    boundary, CLIPPED ones the clipper's, EMPTY ones none."""
+    """The padded arrays of ``at`` (numpy leaves): WHOLE samples are listed (their boundary
+    is the emitter's own), CLIPPED ones get the clipper's boundary, EMPTY ones none."""
     cam = scene.camera
     light = scene.lights[at.light]
     sizes = [len(r) for r in light.rings]
@@ -197,19 +196,12 @@ def area_arrays(scene: Scene, at: AreaTopology, least: int = 8) -> AreaArrays:
     ring_of = np.repeat(np.arange(len(sizes)), sizes)
     emit_b = starts[ring_of] + (j - starts[ring_of] + 1) % np.asarray(sizes)[ring_of]
     parts = at.parts
+    n_s = bucket_size(max(at.poly.size, 1), least)
     whole = np.flatnonzero(parts.status == WHOLE)
-    # the emitter's own boundary for every WHOLE sample: J edges each, in ring order
-    w_sample = np.repeat(whole, j.size)
-    w_local = np.tile(j, whole.size)
-    w_next = np.repeat(np.arange(whole.size) * j.size, j.size) + np.tile(emit_b, whole.size)
-    n_whole = w_sample.size
-    e_sample = np.concatenate([w_sample, parts.edge_sample])
-    e_kind = np.concatenate([np.full(n_whole, EMITTER_EDGE), parts.edge_kind])
-    e_index = np.concatenate([w_local, parts.edge_index])
-    e_next = np.concatenate([w_next, parts.edge_next + n_whole])
+    whole = _pad(whole, bucket_size(max(whole.size, 1), least), n_s)
+    e_sample, e_next = parts.edge_sample, parts.edge_next
     e_prev = np.empty_like(e_next)
     e_prev[e_next] = np.arange(e_next.size)
-    n_s = bucket_size(max(at.poly.size, 1), least)
     n_t = bucket_size(max(e_sample.size, 1), least)
     pad_t = np.arange(e_sample.size, n_t)
     pd = poly_data(scene)
@@ -218,9 +210,9 @@ def area_arrays(scene: Scene, at: AreaTopology, least: int = 8) -> AreaArrays:
     pix_poly, pix_sample = _pixel_table(at, cam.height, cam.width)
     return AreaArrays(
         s_poly=_pad(at.poly, n_s, -1), s_row=_pad(at.row, n_s, 0), s_col=_pad(at.col, n_s, 0),
-        pix_poly=pix_poly, pix_sample=pix_sample,
-        e_sample=_pad(e_sample, n_t, 0), e_kind=_pad(e_kind, n_t, EMITTER_EDGE),
-        e_index=_pad(e_index, n_t, 0), e_prev=np.concatenate([e_prev, pad_t]),
+        pix_poly=pix_poly, pix_sample=pix_sample, whole=whole,
+        e_sample=_pad(e_sample, n_t, 0), e_kind=_pad(parts.edge_kind, n_t, EMITTER_EDGE),
+        e_index=_pad(parts.edge_index, n_t, 0), e_prev=np.concatenate([e_prev, pad_t]),
         e_next=np.concatenate([e_next, pad_t]), emit_a=j, emit_b=emit_b,
         occ_a=pd.vert[pd.edge_a], occ_b=pd.vert[pd.edge_b], occ_obj=obj, light=at.light,
     )  # fmt: skip
@@ -260,8 +252,9 @@ def emitter_vertices(light: AreaLightParams) -> Float[Array, "J 3"]:
     return c + light.translation[None, :] + s * (light.vertices - c) @ rot.T
 
 
-def area_irradiance(arr: AreaArrays, surf: Surface, params, bump_fn, width: int,
-                    height: int) -> Float[Array, " S"]:
+def area_irradiance(
+    arr: AreaArrays, surf: Surface, params, bump_fn, width: int, height: int
+) -> Float[Array, " S"]:
     """E at every sample (S,) of one area light (module docstring), ``surf`` moved already."""
     from .motion import Stacked
     from .shading import shading_normal
@@ -284,8 +277,19 @@ def area_irradiance(arr: AreaArrays, surf: Surface, params, bump_fn, width: int,
     plane = _edge_planes(arr, n_e, a, b, occ_a - c1, occ_b - c1, surf, c, xr)
     v = _meet(n_e, plane[arr.e_prev], plane)  # (T, 3): each edge's start vertex
     xs, ns = xr[arr.e_sample], n_sh[arr.e_sample]
-    total = jax.ops.segment_sum(_horizon_lambert(v, arr.e_next, xs, ns, n_e),
-                                arr.e_sample, num_segments=arr.s_poly.shape[0])  # fmt: skip
+    n_samples = arr.s_poly.shape[0]
+    r = v - xs
+    f = jnp.sum(ns * r, -1)  # per vertex, once
+    share = _horizon_lambert(r, r[arr.e_next], f, f[arr.e_next], ns, n_e)
+    total = jax.ops.segment_sum(share, arr.e_sample, num_segments=n_samples)
+    # WHOLE samples (V, J): the emitter's own vertices, no solves, no gathers of x or n'
+    w = jnp.minimum(arr.whole, n_samples - 1)
+    xw, nw = xr[w][:, None, :], n_sh[w][:, None, :]
+    rw = a[None, :, :] - xw
+    fw = jnp.sum(nw * rw, -1)
+    share_w = _horizon_lambert(rw, rw[:, arr.emit_b], fw, fw[:, arr.emit_b], nw, n_e)
+    # padding's index S is out of range: dropped
+    total = total.at[arr.whole].add(jnp.sum(share_w, -1), mode="drop")
     side = jnp.sum(xr * n_e[None, :], -1)
     sgn = jnp.where(side > 0, 1.0, -1.0)
     e = -sgn * 0.5 * light.radiance * total
@@ -341,38 +345,32 @@ def _lambert(r0, r1, n):
     return ratio * jnp.sum(cr * n, -1)
 
 
-def _horizon_lambert(v, nxt, x, n, n_e):
+def _horizon_lambert(r0, r1, f0, f1, n, n_e):
     """Each edge's share of Σ Θ n'·Γ after the cut by x's tangent plane (module docstring,
-    step 3): its part in front of the plane, plus ±ψ at the point where it crosses. ``v``
-    (T, 3) are the edges' start vertices, ``nxt`` (T,) each edge's next; ``x``, ``n`` (T, 3)
-    its sample's point and shading normal.
+    step 3): its part in front of the plane, plus ±ψ at the point where it crosses. ``r0``,
+    ``r1`` (..., 3): the edge's start and end relative to its sample's x; ``f0``, ``f1``
+    (...): n'·r0 and n'·r1; ``n`` (..., 3) the sample's shading normal (broadcast).
 
-    Which side of the plane a vertex is on is decided once per vertex and read by both of
-    its edges: computed twice (as one edge's end and the next's start), a vertex on the
-    horizon to rounding could fall on both sides, and the ring would be cut inconsistently.
+    Which side of the plane a vertex is on must be decided once per vertex and read by both
+    of its edges (the callers compute f per vertex and gather it): computed twice, as one
+    edge's end and the next's start, a vertex on the horizon to rounding could fall on both
+    sides, and the ring would be cut inconsistently.
     """
-    f = jnp.sum(n * (v - x), -1)  # per vertex, once
-    inside = f >= 0
-    in0, in1 = inside, inside[nxt]
-    f0, f1 = f, f[nxt]
-    v1 = v[nxt]
+    in0, in1 = f0 >= 0, f1 >= 0
     cross = in0 != in1
     t = safe_divide(f0, jnp.where(cross, f0 - f1, 1.0))
-    q = v + t[:, None] * (v1 - v)
-    r0, r1, rq = v - x, v1 - x, q - x
-    whole = _lambert(r0, r1, n)
-    out_part = _lambert(r0, rq, n)  # exit: from v to the crossing
-    in_part = _lambert(rq, r1, n)  # entry: from the crossing to the next vertex
+    rq = r0 + t[..., None] * (r1 - r0)
+    # the edge's part in front: the whole edge, from its start to the crossing (an exit) or
+    # from the crossing to its end (an entry); one Lambert term on the clipped ends
+    part = _lambert(jnp.where(in0[..., None], r0, rq), jnp.where(in1[..., None], r1, rq), n)
     # ψ: the signed angle about n' from b, b the tangent-plane direction toward the horizon
     # line (perpendicular to it, n_e × n'): every crossing lies within ±π/2 of b
     ell = safe_normalize(jnp.cross(jnp.broadcast_to(n_e, n.shape), n))
     b0 = jnp.cross(n, ell)
-    toward = jnp.sum(rq * b0, -1)
-    b = jnp.where((toward < 0)[:, None], -b0, b0)
+    b = jnp.where((jnp.sum(rq * b0, -1) < 0)[..., None], -b0, b0)
     psi = jnp.arctan2(jnp.sum(n * jnp.cross(b, rq), -1), jnp.sum(b * rq, -1))
-    return jnp.where(in0 & in1, whole,
-                     jnp.where(in0 & ~in1, out_part - psi,
-                               jnp.where(~in0 & in1, in_part + psi, 0.0)))  # fmt: skip
+    return jnp.where(in0 | in1, part, 0.0) + jnp.where(in0 == in1, 0.0,
+                                                        jnp.where(in0, -psi, psi))  # fmt: skip
 
 
 def area_image(spec, arrays, surf: Surface, params, cov, fpoly, bump_fn):

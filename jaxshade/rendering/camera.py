@@ -2,7 +2,7 @@
 
 Conventions (``docs/conventions.md``): image coordinates in pixels, x to the right, y down,
 pixel (col, row) covering [col, col + 1] × [row, row + 1], its centre at (col + 0.5, row + 0.5); the
-vertical field of view ``fov_y_deg`` spans the image height. """
+vertical field of view ``fov_y_deg`` spans the image height."""
 
 from __future__ import annotations
 
@@ -69,12 +69,10 @@ def pixel_rays(
     )
 
 
-def project_numpy(
-    points: Float[np.ndarray, "N 3"], camera: CameraParams, width: int, height: int
-) -> Float[np.ndarray, "N 2"]:
-    """:func:`project` in numpy float64, outside any trace: image positions of concrete points
-    (the renderer's static preparation sizes its rasterizer buckets with it, compiling
-    nothing). Points at or behind the eye (zc ≤ 0) map to the image centre."""
+def frame_numpy(camera, height: int):
+    """The camera's frame in numpy float64: ``(eye, forward, right, up, focal)``, unit
+    vectors and the focal length in pixels, (height / 2) / tan(fov_y / 2) (``docs/conventions.md``).
+    ``camera``: a :class:`CameraParams` or a scene's camera (the same field names)."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (camera.eye, camera.target,
                                                                    camera.up))  # fmt: skip
     f = target - eye
@@ -82,9 +80,19 @@ def project_numpy(
     r = np.cross(f, up)
     r = r / np.linalg.norm(r)
     u = np.cross(r, f)
+    focal = (height / 2.0) / np.tan(np.deg2rad(float(camera.fov_y_deg)) / 2.0)
+    return eye, f, r, u, focal
+
+
+def project_numpy(
+    points: Float[np.ndarray, "N 3"], camera: CameraParams, width: int, height: int
+) -> Float[np.ndarray, "N 2"]:
+    """:func:`project` in numpy float64, outside any trace: image positions of concrete points
+    (the renderer's static preparation sizes its rasterizer buckets with it, compiling
+    nothing). Points at or behind the eye (zc ≤ 0) map to the image centre."""
+    eye, f, r, u, focal = frame_numpy(camera, height)
     d = np.asarray(points, dtype=np.float64) - eye
     xc, yc, zc = d @ r, d @ u, d @ f
-    focal = (height / 2.0) / np.tan(np.deg2rad(float(camera.fov_y_deg)) / 2.0)
     safe = np.where(zc != 0, zc, 1.0)
     px = width / 2.0 + focal * np.where(zc != 0, xc / safe, 0.0)
     py = height / 2.0 - focal * np.where(zc != 0, yc / safe, 0.0)

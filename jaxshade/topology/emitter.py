@@ -6,10 +6,10 @@ projections from x, onto E's plane, of every scene polygon between x and E. It i
 part of the receiver E under a point light at x, and it is computed the same way as the
 clipper's shadows: each occluder is clipped in 3D to the region that can block (the slab
 between E's plane and x's height over it, and the pyramid from x over a box around E), then
-projected from x; the union of the projections is subtracted from E on a snap grid, and every
-edge of the result is labelled by the line it lies on. The receiver's own tangent plane (the
-horizon) is not applied here: it depends on the shading normal, and both renderers clip by it
-afterwards (the JAX path analytically, the reference path with shapely).
+projected from x; the union of the projections is subtracted from E on a snap grid, and
+every edge of the result is labelled by the line it lies on. The receiver's own tangent
+plane (the horizon) is not applied here: it depends on the shading normal, and both renderers clip
+by it afterwards (the JAX path analytically, the reference path with shapely).
 
 **Lines.** Every edge of a visible part lies on one line of E's plane, named by a kind and an
 index (``edge_kind``, ``edge_index``):
@@ -42,6 +42,7 @@ WHOLE, empty when EMPTY).
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -52,6 +53,7 @@ from ..errors import TopologyError
 from ..scene.model import AreaLight, Scene, newell_normal
 from .polygon_data import PolyData, cross, frame_of, poly_data
 from .snap import grid_of
+from .workers import usable_cores
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Bool, Float, Int
@@ -64,6 +66,7 @@ LINE_KIND_NAMES = {EMITTER_EDGE: "emitter edge", OCCLUDER_EDGE: "occluder edge",
 SLAB_DELTA = 1e-9  # occluder parts above (1 − δ) of x's height over E are dropped (as .project)
 BOX_GROWTH = 0.1  # the pyramid's base: E's 2D box grown by this × its diagonal
 MATCH_GRID = 8.0  # an edge lies on a line when both its ends are within this many grid units
+MIN_THREAD_SAMPLES = 4000  # fewer samples than this per thread: not worth a thread
 VERTEX_GRID = 64.0  # a vertex recomputed from its lines lies within this many grid units
 IN_PLANE = 1e-9  # x within this × the scene's size of E's plane sees nothing of it
 
@@ -182,6 +185,49 @@ def visible_parts(
     on_polygon = np.asarray(on_polygon, dtype=np.int64).reshape(-1)
     pd = poly_data(scene) if pd is None else pd
     fr = EmitterFrame.of(lt)
+    solid = convex_solids(scene)
+    s_count = x.shape[0]
+    threads = min(usable_cores(), s_count // MIN_THREAD_SAMPLES)
+    if threads <= 1:
+        return _parts(light, pd, fr, x, on_polygon, solid)
+    # every sample's part is its own (its own pairs, union, labels): interleaved chunks, one
+    # per core (GEOS and numpy's large loops release the GIL), merged in sample order, so the
+    # result is the one-thread result whatever the core count (tested)
+    with ThreadPoolExecutor(threads) as ex:
+        got = list(ex.map(lambda c: _parts(light, pd, fr, x[c::threads], on_polygon[c::threads],
+                                           solid), range(threads)))  # fmt: skip
+    return _merge(light, fr, s_count, threads, got)
+
+
+def _merge(light, fr, s_count, n, chunks) -> VisibleParts:
+    """One :class:`VisibleParts` from ``n`` interleaved chunks (chunk c: samples c, c + n, …),
+    the edges in sample order and each sample's edges in their chunk's order."""
+    status = np.empty(s_count, dtype=np.int8)
+    shapes = np.empty(s_count, dtype=object)
+    fields = {k: [] for k in ("edge_sample", "edge_kind", "edge_index", "edge_next",
+                              "vertex_2d", "vertex_exact", "edge_hole")}  # fmt: skip
+    base = 0
+    for c, part in enumerate(chunks):
+        status[c::n] = part.status
+        shapes[c::n] = part.shapes
+        for k in fields:
+            fields[k].append(getattr(part, k))
+        fields["edge_sample"][-1] = part.edge_sample * n + c
+        fields["edge_next"][-1] = part.edge_next + base
+        base += part.edge_sample.shape[0]
+    cat = {k: np.concatenate(v) for k, v in fields.items()}
+    order = np.argsort(cat["edge_sample"], kind="stable")
+    where = np.empty_like(order)
+    where[order] = np.arange(order.size)
+    cat = {k: v[order] for k, v in cat.items()}
+    cat["edge_next"] = where[cat["edge_next"]]
+    return VisibleParts(light, fr, status, cat["edge_sample"], cat["edge_kind"],
+                        cat["edge_index"], cat["edge_next"], cat["vertex_2d"], shapes,
+                        cat["vertex_exact"], cat["edge_hole"])  # fmt: skip
+
+
+def _parts(light, pd, fr, x, on_polygon, solid) -> VisibleParts:
+    """:func:`visible_parts` of samples ``x`` in one thread."""
     s_count = x.shape[0]
     h = (x - fr.c) @ fr.n
     size = max(float(pd.diag), float(np.ptp(np.concatenate(fr.rings3), axis=0).max()))
@@ -190,7 +236,8 @@ def visible_parts(
     else:
         seen = h > IN_PLANE * size
     status = np.where(seen, WHOLE, EMPTY).astype(np.int8)
-    pairs_s, pairs_g = _candidate_pairs(pd, fr, x, h, on_polygon, np.flatnonzero(seen), size)
+    pairs_s, pairs_g = _candidate_pairs(pd, fr, x, h, on_polygon, np.flatnonzero(seen), size,
+                                        solid)  # fmt: skip
     shapes = np.empty(s_count, dtype=object)
     shapes[:] = [fr.shape if st == WHOLE else shapely.Polygon() for st in status.tolist()]
     empty = _no_edges(light, fr, status, shapes)
@@ -212,18 +259,65 @@ def _no_edges(light, fr, status, shapes) -> VisibleParts:
 # ---------------------------------------------------------------------------- which occluders
 
 
-def _candidate_pairs(pd, fr, x, h, on_polygon, rows, size):
+def convex_solids(scene: Scene) -> np.ndarray:
+    """(N,) int: for each flat polygon, the index of its object when that object is a closed
+    convex solid with outward normals (every ring edge another face's, run the other way;
+    positive signed volume; every vertex on or behind every face's plane), else -1.
+
+    Why: a segment from a point *outside* a convex solid to another point outside enters it
+    through a face the first point sees from the front, so from such a point the faces seen
+    from behind block nothing more. A point inside or on the solid (a floor point under a
+    box resting on it) gets no such culling: there every face may matter."""
+    out = np.full(len(scene.flat_polygons()), -1, dtype=np.int64)
+    g = 0
+    for i, obj in enumerate(scene.objects):
+        n = len(obj.polygons)
+        if n >= 4 and _is_convex_closed(obj.polygons):
+            out[g : g + n] = i
+        g += n
+    return out
+
+
+def _is_convex_closed(polygons) -> bool:
+    rings = [np.asarray(r, dtype=np.float64) for p in polygons for r in p.rings]
+    if any(len(p.rings) > 1 for p in polygons):
+        return False
+    edges: dict = {}
+    for r in rings:
+        key = map(tuple, np.round(r, 9))
+        nxt = map(tuple, np.round(np.roll(r, -1, axis=0), 9))
+        for a, b in zip(key, nxt, strict=True):
+            edges[(a, b)] = edges.get((a, b), 0) + 1
+    if not all(c == 1 and edges.get((b, a), 0) == 1 for (a, b), c in edges.items()):
+        return False
+    normals = [newell_normal(p.vertices) for p in polygons]
+    # 6 × the volume (each Newell normal is twice its face's area)
+    pairs = list(zip(normals, polygons, strict=True))
+    if sum(float(nv @ p.vertices.mean(axis=0)) for nv, p in pairs) <= 0:
+        return False
+    pts = np.concatenate(rings)
+    scale = float(np.ptp(pts, axis=0).max())
+    for nv, p in pairs:
+        unit = nv / np.linalg.norm(nv)
+        if np.max((pts - p.vertices[0]) @ unit) > 1e-9 * scale:
+            return False
+    return True
+
+
+def _candidate_pairs(pd, fr, x, h, on_polygon, rows, size, solid):
     """(sample, polygon) pairs where the polygon may block part of E from the sample: not the
-    sample's own polygon nor one whose plane holds it, with some vertex strictly inside the
-    slab between E's plane and x's height, and not wholly outside one face of the pyramid from
-    x over E's convex hull. A pair dropped here blocks nothing; one kept may still block
-    nothing (the polygon operations decide)."""
+    sample's own polygon nor one whose plane holds it, nor a convex solid's face seen from
+    behind by a sample outside the solid (:func:`convex_solids`), with some vertex strictly
+    inside the slab between E's plane and x's height, and not wholly outside one face of the
+    pyramid from x over E's convex hull. A pair dropped here blocks nothing; one kept may
+    still block nothing (the polygon operations decide)."""
     out_s, out_g = [], []
     abs_h = np.abs(h)
     sgn = np.where(h >= 0, 1.0, -1.0)
     n_poly = pd.n.shape[0]
     vert_h = (pd.vert - fr.c) @ fr.n  # signed height over E's plane
     chunk = max(1, (1 << 22) // max(n_poly, 1))
+    back_faces = (solid >= 0)[None, :]
     for start in range(0, rows.size, chunk):
         ss = rows[start : start + chunk]
         xs = x[ss]
@@ -231,8 +325,9 @@ def _candidate_pairs(pd, fr, x, h, on_polygon, rows, size):
         rel = (vert_h[None, :] * sgn[ss, None]) / abs_h[ss, None]  # (s, M)
         inside = (rel > 0.0) & (rel < 1.0 - SLAB_DELTA)
         any_in = np.logical_or.reduceat(inside, pd.poly_vstart[:-1], axis=1)  # (s, N)
-        own_plane = np.abs(xs @ pd.n.T - pd.o[None, :]) <= IN_PLANE * size
-        ok = any_in & ~own_plane
+        dist = xs @ pd.n.T - pd.o[None, :]
+        own_plane = np.abs(dist) <= IN_PLANE * size
+        ok = any_in & ~own_plane & ~(back_faces & (dist < 0) & _outside(dist, solid, size))
         ok[np.arange(ss.size), on_polygon[ss]] = False
         si, gi = np.nonzero(ok)
         if not si.size:
@@ -243,6 +338,16 @@ def _candidate_pairs(pd, fr, x, h, on_polygon, rows, size):
     if not out_s:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(out_s), np.concatenate(out_g)
+
+
+def _outside(dist, solid, size):
+    """(s, N) bool: the sample lies strictly in front of some face of the polygon's convex
+    solid (so outside it); False for polygons of no such solid."""
+    out = np.zeros(dist.shape, dtype=bool)
+    for i in np.unique(solid[solid >= 0]):
+        cols = solid == i
+        out[:, cols] = (dist[:, cols].max(axis=1) > IN_PLANE * size)[:, None]
+    return out
 
 
 def _pyramid_cull(pd, fr, xs, si, gi):
@@ -270,28 +375,94 @@ def _pyramid_cull(pd, fr, xs, si, gi):
 
 def _visible_regions(pd, fr, x, h, pairs_s, pairs_g, clipped):
     """E minus the union of the pairs' projected, clipped occluders, per clipped sample."""
-    proj = _projections(pd, fr, x, h, pairs_s, pairs_g)
-    row = np.searchsorted(clipped, pairs_s)
+    owner, proj = _projections(pd, fr, x, h, pairs_s, pairs_g)
+    row = np.searchsorted(clipped, owner)
     k = np.bincount(row, minlength=clipped.size)
     table = np.full((clipped.size, int(k.max())), shapely.Polygon(), dtype=object)
     order = np.argsort(row, kind="stable")
     col = np.arange(order.size) - np.repeat(np.cumsum(k) - k, k)
     table[row[order], col] = proj[order]
-    visible = np.full(clipped.size, fr.shape, dtype=object)
-    for k in range(table.shape[1]):  # one occluder at a time, each difference on the grid
-        visible = shapely.difference(visible, table[:, k], grid_size=fr.grid)
+    emitter = np.full(table.shape[0], fr.shape, dtype=object)
+    # snap rounding, not a floating overlay: floating unary unions of pieces that share
+    # edges to the last bit dropped whole pieces without a word (seen: a frame's triangles)
+    shadow = shapely.union_all(table, axis=1, grid_size=fr.grid)
+    visible = shapely.difference(emitter, shadow, grid_size=fr.grid)
     return shapely.orient_polygons(visible, exterior_cw=False)
 
 
 def _projections(pd, fr, x, h, pairs_s, pairs_g):
-    """Each pair's occluder clipped to the blocking region and projected from x onto E's
-    plane, as a shapely polygon in E's 2D frame (empty when nothing is left)."""
-    out = np.empty(pairs_s.size, dtype=object)
+    """The pairs' occluders clipped to the blocking region and projected from x onto E's
+    plane: ``(sample of each, shapely polygon in E's 2D frame)``. Convex polygons without
+    holes are clipped in 3D, all at once (:func:`_convex_projections`); any other in its own
+    plane, where each half-space is a half-plane (:func:`_general_projections`)."""
     simple = _simple_polygons(pd)[pairs_g]
+    out = np.empty(pairs_s.size, dtype=object)
     if np.any(simple):
-        out[simple] = _convex_projections(pd, fr, x, h, pairs_s[simple], pairs_g[simple])
-    for q in np.flatnonzero(~simple).tolist():
-        out[q] = _general_projection(pd, fr, x[pairs_s[q]], h[pairs_s[q]], int(pairs_g[q]))
+        pts, counts = _polygon_rows(pd)
+        g = pairs_g[simple]
+        out[simple] = _convex_projections(fr, x, h, pairs_s[simple], pts[g], counts[g])
+    if not np.all(simple):
+        out[~simple] = _general_projections(pd, fr, x, h, pairs_s[~simple], pairs_g[~simple])
+    return pairs_s, out
+
+
+def _polygon_rows(pd):
+    """Every polygon's outer ring padded to one length (with its last vertex): (N, k, 3), and
+    the vertex counts (N,)."""
+    counts = np.diff(pd.poly_vstart)
+    k = int(counts.max())
+    idx = pd.poly_vstart[:-1, None] + np.minimum(np.arange(k)[None, :], counts[:, None] - 1)
+    return pd.vert[idx], counts
+
+
+def _general_projections(pd, fr, x, h, ss, gs):
+    """Concave polygons and polygons with holes: each clipped in its own plane by the six
+    half-spaces of :func:`_clip_planes` (each a half-plane there; one vectorised shapely
+    intersection per half-space over all pairs), then every coordinate projected from its
+    pair's x."""
+    planes = _clip_planes(fr, x[ss], h[ss])  # (Q, 6, 4)
+    c, u, v = pd.c[gs], pd.u[gs], pd.v[gs]
+    geom = np.asarray([pd.own2d[g] for g in gs.tolist()], dtype=object)
+    span = 4.0 * np.max(np.abs(np.asarray(shapely.bounds(geom))), axis=1) + 1.0
+    for j in range(planes.shape[1]):
+        w, d = planes[:, j, :3], planes[:, j, 3]
+        a = np.sum(w * u, axis=1)
+        b = np.sum(w * v, axis=1)
+        off = d - np.sum(w * c, axis=1)  # w·(c + s u + t v) ≤ d
+        geom = shapely.intersection(geom, _half_planes(a, b, off, span))
+    coords, owner = shapely.get_coordinates(geom, return_index=True)
+    if coords.size:
+        z = c[owner] + coords[:, :1] * u[owner] + coords[:, 1:] * v[owner]
+        xs, hs = x[ss][owner], h[ss][owner]
+        rel = ((z - fr.c) @ fr.n) * np.where(hs >= 0, 1.0, -1.0)
+        p = xs + (np.abs(hs) / (np.abs(hs) - rel))[:, None] * (z - xs)
+        geom = shapely.set_coordinates(
+            geom.copy(), np.stack([(p - fr.c) @ fr.u, (p - fr.c) @ fr.v], axis=1)
+        )
+    return shapely.make_valid(geom)
+
+
+def _half_planes(a, b, off, span) -> np.ndarray:
+    """Per row, the half-plane a s + b t ≤ off as a polygon: the square of half-width
+    ``span`` about the origin cut by the line (corner by corner, vectorised). A degenerate
+    row (a = b = 0) is the whole square or nothing."""
+    sq = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    corners = span[:, None, None] * sq[None]  # (Q, 4, 2)
+    # Sutherland–Hodgman on the four corners, lifted to z = 0 for the 3D step
+    c3 = np.concatenate([corners, np.zeros((*corners.shape[:2], 1))], axis=2)
+    c3 = np.concatenate([c3, np.repeat(c3[:, -1:], 2, axis=1)], axis=1)  # room for 6
+    valid = np.arange(6)[None, :] < 4
+    valid = np.broadcast_to(valid, (a.size, 6)).copy()
+    w = np.column_stack([a, b, np.zeros_like(a)])
+    c3, valid = _clip_step(c3, valid, w, off)
+    n = valid.sum(axis=1)
+    out = np.full(a.size, shapely.Polygon(), dtype=object)
+    good = np.flatnonzero(n >= 3)
+    if good.size:
+        rings = shapely.linearrings(
+            c3[good][valid[good]][:, :2], indices=np.repeat(np.arange(good.size), n[good])
+        )
+        out[good] = shapely.polygons(rings)
     return out
 
 
@@ -328,16 +499,14 @@ def _clip_planes(fr, x, h):
     return planes
 
 
-def _convex_projections(pd, fr, x, h, ss, gs):
-    """:func:`_projections` for convex polygons without holes, vectorised: Sutherland–Hodgman
-    against the six half-spaces of :func:`_clip_planes`, then the central projection."""
-    counts = np.diff(pd.poly_vstart)[gs]
+def _convex_projections(fr, x, h, ss, rows, counts):
+    """Convex pieces ``rows`` (Q, k, 3) (``counts`` (Q,) vertices each) of samples ``ss``,
+    vectorised: Sutherland–Hodgman against the six half-spaces of :func:`_clip_planes`, then
+    the central projection from each sample's x; shapely polygons in E's 2D frame."""
     n_max = int(counts.max()) + 6
     q = ss.size
-    pts = np.zeros((q, n_max, 3))
+    pts = np.concatenate([rows, np.repeat(rows[:, -1:], n_max - rows.shape[1], axis=1)], axis=1)
     valid = np.arange(n_max)[None, :] < counts[:, None]
-    idx = pd.poly_vstart[gs][:, None] + np.minimum(np.arange(n_max)[None, :], counts[:, None] - 1)
-    pts[:] = pd.vert[idx]
     planes = _clip_planes(fr, x[ss], h[ss])
     for j in range(planes.shape[1]):
         pts, valid = _clip_step(pts, valid, planes[:, j, :3], planes[:, j, 3])
@@ -356,6 +525,14 @@ def _convex_projections(pd, fr, x, h, ss, gs):
     return out
 
 
+def _lex_less(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) → (...): whether a < b lexicographically (x, then y, then z)."""
+    return (a[..., 0] < b[..., 0]) | (
+        (a[..., 0] == b[..., 0])
+        & ((a[..., 1] < b[..., 1]) | ((a[..., 1] == b[..., 1]) & (a[..., 2] < b[..., 2])))
+    )
+
+
 def _clip_step(pts, valid, w, d):
     """One Sutherland–Hodgman step on padded convex rings: the part where w·z ≤ d."""
     q, n = valid.shape
@@ -366,8 +543,13 @@ def _clip_step(pts, valid, w, d):
     p1 = np.take_along_axis(pts, nxt[..., None], axis=1)
     keep = valid & (f <= 0)
     cut = valid & (((f < 0) & (f1 > 0)) | ((f > 0) & (f1 < 0)))
-    tt = np.where(cut, f / np.where(cut, f - f1, 1.0), 0.0)
-    inter = pts + tt[..., None] * (p1 - pts)
+    # the crossing of an edge computed from its lexicographically smaller end, whichever way
+    # the ring runs: two pieces that share the edge get the same point, bit for bit
+    first = _lex_less(pts, p1)
+    a, b = np.where(first[..., None], pts, p1), np.where(first[..., None], p1, pts)
+    fa, fb = np.where(first, f, f1), np.where(first, f1, f)
+    tt = np.where(cut, fa / np.where(cut, fa - fb, 1.0), 0.0)
+    inter = a + tt[..., None] * (b - a)
     both = np.stack([keep, cut], axis=2).reshape(q, 2 * n)
     cand = np.stack([pts, inter], axis=2).reshape(q, 2 * n, 3)
     order = np.argsort(~both, axis=1, kind="stable")  # kept points first, in ring order
@@ -380,55 +562,6 @@ def _clip_step(pts, valid, w, d):
         out = np.concatenate([out, pad], axis=1)
         out_valid = np.concatenate([out_valid, np.zeros((q, n - width), bool)], axis=1)
     return out[:, :n], out_valid[:, :n]
-
-
-def _general_projection(pd, fr, x, h, g):
-    """:func:`_projections` for one pair whose polygon is concave or has holes: the polygon
-    clipped in its own plane by the half-spaces (each a half-plane there), then projected."""
-    planes = _clip_planes(fr, x[None, :], np.array([h]))[0]
-    c, u, v, n = pd.c[g], pd.u[g], pd.v[g], pd.n[g]
-    rings2 = [np.stack([(r - c) @ u, (r - c) @ v], axis=1) for r in pd.rings[g]]
-    geom = shapely.make_valid(shapely.Polygon(rings2[0], rings2[1:]))
-    span = 4.0 * float(np.max(np.abs(np.concatenate(rings2)))) + 1.0
-    for w, d in zip(planes[:, :3], planes[:, 3], strict=True):
-        a, b, off = w @ u, w @ v, d - w @ c  # w·(c + s u + t v) ≤ d
-        if a * a + b * b <= 1e-30 * (w @ w):
-            if off < 0:
-                return shapely.Polygon()
-            continue
-        geom = shapely.intersection(geom, _half_plane(a, b, off, span))
-        if geom.is_empty:
-            return geom
-    del n
-    abs_h = abs(h)
-    sgn = 1.0 if h >= 0 else -1.0
-
-    def project(coords2):
-        z = c + coords2[:, :1] * u + coords2[:, 1:] * v
-        rel = ((z - fr.c) @ fr.n) * sgn
-        p = x + (abs_h / (abs_h - rel))[:, None] * (z - x)
-        return np.stack([(p - fr.c) @ fr.u, (p - fr.c) @ fr.v], axis=1)
-
-    parts = [shapely.Polygon(project(np.asarray(pg.exterior.coords)[:-1]),
-                             [project(np.asarray(r.coords)[:-1]) for r in pg.interiors])
-             for pg in shapely.get_parts(geom) if isinstance(pg, shapely.Polygon) and
-             not pg.is_empty]  # fmt: skip
-    return shapely.make_valid(shapely.union_all(parts)) if parts else shapely.Polygon()
-
-
-def _half_plane(a: float, b: float, off: float, span: float) -> shapely.Polygon:
-    """The half-plane a s + b t ≤ off, as a square of half-width ``span`` around the origin
-    cut by the line (Sutherland–Hodgman on four corners)."""
-    sq = np.array([[-span, -span], [span, -span], [span, span], [-span, span]])
-    f = sq @ np.array([a, b]) - off
-    out = []
-    for i in range(4):
-        j = (i + 1) % 4
-        if f[i] <= 0:
-            out.append(sq[i])
-        if (f[i] < 0 < f[j]) or (f[j] < 0 < f[i]):
-            out.append(sq[i] + f[i] / (f[i] - f[j]) * (sq[j] - sq[i]))
-    return shapely.Polygon(out) if len(out) >= 3 else shapely.Polygon()
 
 
 # ---------------------------------------------------------------------------- the labels
@@ -509,7 +642,8 @@ def _candidates(fr, pd, x, rows, pairs_s, pairs_g):
     ps, pg = pairs_s[keep], pairs_g[keep]
     e_count = np.diff(pd.poly_estart)[pg]
     e_idx = np.repeat(pd.poly_estart[pg], e_count) + (
-        np.arange(int(e_count.sum())) - np.repeat(np.cumsum(e_count) - e_count, e_count))
+        np.arange(int(e_count.sum())) - np.repeat(np.cumsum(e_count) - e_count, e_count)
+    )
     e_s = np.repeat(ps, e_count)
     a, b = pd.vert[pd.edge_a[e_idx]], pd.vert[pd.edge_b[e_idx]]
     xs = x[e_s]
@@ -650,27 +784,89 @@ def _whole_region(scene, light, pd, fr, ev, i):
     b = np.asarray(own.bounds)
     span = 2.0 * float(np.hypot(b[2] - b[0], b[3] - b[1])) + 1.0
     mid = 0.5 * (b[:2] + b[2:])
-    segs = []
+    segs, kept = [], []
     for a_, b_, c_ in lines:
         nrm = np.hypot(a_, b_)
         if nrm <= 1e-12:
             continue
         a_, b_, c_ = a_ / nrm, b_ / nrm, c_ / nrm
+        kept.append((a_, b_, c_))
         foot = mid + (c_ - a_ * mid[0] - b_ * mid[1]) * np.array([a_, b_])
         if np.hypot(*(foot - mid)) > span:
             continue
         d = np.array([-b_, a_])
         segs.append(shapely.LineString([foot - span * d, foot + span * d]))
-    noded = shapely.union_all([own.boundary, *segs])
-    faces = [f for f in shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
-             if own.contains(shapely.point_on_surface(f))]
+    # noded on the receiver's snap grid (the hard-shadow clipper's): faces then share their
+    # vertices exactly, and their union has no slivers where two faces' rounding differed
+    grid = grid_of(own.bounds)
+    noded = shapely.union_all([own.boundary, *segs], grid_size=grid)
+    faces = [
+        f
+        for f in shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
+        if own.contains(shapely.point_on_surface(f))
+    ]
     if not faces:
         return shapely.Polygon()
     reps = np.array([np.asarray(shapely.point_on_surface(f).coords)[0] for f in faces])
     x = c + reps[:, :1] * u + reps[:, 1:] * v
     parts = visible_parts(scene, light, x, np.full(len(faces), i), pd=pd)
-    whole = [f for f, st in zip(faces, parts.status.tolist(), strict=True) if st == WHOLE]
-    return shapely.intersection(shapely.union_all(whole), own) if whole else shapely.Polygon()
+    status = parts.status
+    if np.all(status == WHOLE):
+        return own  # the receiver's own polygon, exactly
+    whole = [f for f, st in zip(faces, status.tolist(), strict=True) if st == WHOLE]
+    if not whole:
+        return shapely.Polygon()
+    joined = shapely.intersection(shapely.union_all(whole, grid_size=grid),
+                                  shapely.set_precision(own, grid), grid_size=grid)  # fmt: skip
+    # the union keeps the arrangement's vertices along straight runs: drop those within a
+    # grid unit of their neighbours' line (corners stay)
+    joined = shapely.simplify(joined, grid)
+    own_lines = [_line_through(r) for r in (own.exterior, *own.interiors)]
+    return _exact_corners(joined, np.concatenate([np.asarray(kept).reshape(-1, 3), *own_lines]),
+                          grid)  # fmt: skip
+
+
+def _line_through(ring) -> np.ndarray:
+    """(n, 3) unit lines (a, b, c), a s + b t = c, of a shapely ring's edges."""
+    xy = np.asarray(ring.coords)
+    d = np.diff(xy, axis=0)
+    m = np.column_stack([-d[:, 1], d[:, 0]])
+    m /= np.maximum(np.hypot(m[:, 0], m[:, 1]), 1e-300)[:, None]
+    return np.column_stack([m, np.sum(m * xy[:-1], axis=1)])
+
+
+def _exact_corners(geom, lines: np.ndarray, grid: float):
+    """``geom`` with every vertex moved from the snap grid to the meeting point of the two
+    arrangement lines it lies on (the pair within :data:`MATCH_GRID` grid units of it that
+    meet at the widest angle), when that point is within :data:`VERTEX_GRID` grid units;
+    a vertex without such a pair keeps its grid position."""
+
+    def fix(xy):
+        xy = np.array(xy, dtype=np.float64)
+        dist = np.abs(xy[:, :1] * lines[None, :, 0] + xy[:, 1:2] * lines[None, :, 1]
+                      - lines[None, :, 2])  # fmt: skip
+        for q in range(xy.shape[0] - 1):
+            near = np.flatnonzero(dist[q] <= MATCH_GRID * grid)
+            if near.size < 2:
+                continue
+            l0 = lines[near[np.argmin(dist[q, near])]]
+            sin = np.abs(l0[0] * lines[near, 1] - l0[1] * lines[near, 0])
+            if sin.max() <= 1e-9:
+                continue
+            l1 = lines[near[np.argmax(sin)]]
+            det = l0[0] * l1[1] - l0[1] * l1[0]
+            p = np.array([l0[2] * l1[1] - l0[1] * l1[2], l0[0] * l1[2] - l0[2] * l1[0]]) / det
+            if np.hypot(*(p - xy[q])) <= VERTEX_GRID * grid:
+                xy[q] = p
+        xy[-1] = xy[0]
+        return xy
+
+    parts = []
+    for pg in shapely.get_parts(geom):
+        if isinstance(pg, shapely.Polygon) and not pg.is_empty:
+            parts.append(shapely.Polygon(fix(pg.exterior.coords),
+                                         [fix(r.coords) for r in pg.interiors]))  # fmt: skip
+    return shapely.MultiPolygon(parts) if len(parts) != 1 else parts[0]
 
 
 def _candidate_lines(pd, fr, ev, i, occ):

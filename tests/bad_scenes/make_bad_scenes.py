@@ -88,6 +88,18 @@ def setp(path, value):
     return f
 
 
+def area(**fields):
+    """Light 0 replaced by a valid 1 × 1 area light facing down from z = 4, then ``fields``."""
+
+    def f(d):
+        light = {"type": "area", "radiance": 10.0,
+                 "vertices": [[-0.5, -0.5, 4], [-0.5, 0.5, 4], [0.5, 0.5, 4], [0.5, -0.5, 4]]}
+        light.update(fields)
+        d["lights"][0] = light
+
+    return f
+
+
 def delp(path):
     def f(d):
         x = d
@@ -317,6 +329,32 @@ CASES = {
     "light-position-2.json": (
         setp(("lights", 0, "position"), [1, 2]),
         "light 0: position must be a list of 3 numbers",
+    ),
+    # area lights (light 0 replaced by an emitter facing down from z = 4)
+    "area-not-planar.json": (
+        area(vertices=[[-0.5, -0.5, 4], [0.5, -0.5, 4.3], [0.5, 0.5, 4], [-0.5, 0.5, 4]]),
+        "light 0: not planar",
+    ),
+    "area-zero-area.json": (
+        area(vertices=[[-0.5, 0, 4], [0, 0, 4], [0.5, 0, 4]]),
+        "light 0: zero area",
+    ),
+    "area-bowtie.json": (
+        area(vertices=[[-0.5, -0.5, 4], [0.5, 0.5, 4], [0.5, -0.5, 4], [-0.5, 0.5, 4]]),
+        "light 0: self-intersecting",
+    ),
+    "area-nonfinite.json": (
+        area(vertices=[[-0.5, -0.5, 4], [0.5, -0.5, float("inf")], [0.5, 0.5, 4]]),
+        "light 0: vertex 1 component 2 is inf",
+    ),
+    "area-radiance-negative.json": (area(radiance=-2.0), "light 0: radiance must be >= 0"),
+    "area-hole-outside.json": (
+        area(holes=[[[2, 2, 4], [2, 3, 4], [3, 3, 4]]]),
+        "light 0: hole 0 is not inside the outer ring",
+    ),
+    "area-two-vertices.json": (
+        area(vertices=[[-0.5, -0.5, 4], [0.5, -0.5, 4]]),
+        "light 0: vertices: fewer than 3 vertices",
     ),
     # camera
     "camera-eye-target.json": (
