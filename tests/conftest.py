@@ -8,7 +8,7 @@
   (``make test-fast``), and run in the full suite (``make test``, CI). A ``long`` test is
   ``slow`` too. In the modules of :data:`QUICK_SUBSET` (the ones that compile many JAX
   programs) every test but the few named there is ``slow``, so the quick tier still touches
-  every module.
+  every module; :data:`QUICK_LEAVES_OUT` names the costly tests of the other modules.
 """
 
 from __future__ import annotations
@@ -40,7 +40,22 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
     ),
     "tests/test_cli_fit.py": ("test_fit_bump_bad_inputs", "test_progress_only_on_a_terminal"),
     "tests/test_render_hard.py": ("test_hard_case_values_and_finite_gradients[sliver]",),
-    "tests/test_smooth_ngons.py": ("test_weights_match_reference_and_reproduce_linear_functions",),
+    "tests/test_smooth_ngons.py": (
+        "test_weights_match_reference_and_reproduce_linear_functions[4-False]",
+    ),
+    "tests/test_area_lights.py": (  # the format, the clipper's parts, one JAX image
+        "test_an_area_light_round_trips_through_its_document",
+        "test_a_bad_emitter_is_refused_naming_the_light",
+        "test_a_zero_radiance_emitter_is_valid_and_dark",
+        "test_visible_parts_agree_with_ray_casting",
+        "test_a_sample_behind_a_one_sided_emitter_sees_nothing",
+        "test_points_under_a_solid_standing_on_the_floor_see_nothing",
+        "test_convex_solids_are_the_closed_convex_outward_objects",
+        "test_fully_lit_parts_are_where_the_clipper_sees_the_whole_emitter",
+        "test_the_exact_rings_bound_the_snapped_region",
+        "test_an_unoccluded_small_emitter_is_lambert_cosine_law",
+        "test_the_jax_image_is_the_reference_image[slab]",
+    ),
     "tests/test_pipeline_fuzz.py": (  # all but the regression scenes (each compiles)
         "test_random_scenes_end_to_end",
         "test_piercing_scenes_end_to_end",
@@ -67,13 +82,61 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
 }
 
 
+# module -> its costly tests (each several seconds), left out of the quick tier although the
+# rest of the module stays in it; names as in QUICK_SUBSET
+QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
+    "tests/test_program_store.py": (
+        "test_a_broken_executable_falls_back_to_the_lowered_program",
+        "test_an_executable_read_from_the_persistent_cache_is_not_stored",
+        "test_refresh_keeps_the_padded_sizes_of_the_renderer_before",
+    ),
+    "tests/test_program_prefetch.py": (
+        "test_render_from_the_command_line_reads_ahead_the_second_time",
+        "test_a_wrong_hint_costs_nothing_but_the_read",
+    ),
+    "tests/test_experiments_figures.py": ("test_bump_timing_quick_no_renderer",),
+    "tests/test_experiments_time_to_answer.py": (
+        "test_a_warm_jax_render_traces_lowers_and_compiles_nothing",
+    ),
+    "tests/test_xla_options.py": ("test_image_with_the_options_equals_xla_defaults",),
+    "tests/test_cli_fit_light_search.py": (
+        "test_auto_search_from_an_aliasing_start_finds_the_sun",
+        "test_forced_local_search_from_an_aliasing_start_is_not_converged",
+    ),
+    "tests/test_render_eye_layer.py": ("test_image_over_the_eye_layer_is_the_whole_render",),
+    "tests/test_float32_stages.py": ("test_float32_render_has_no_float64_ops",),
+    "tests/test_geometry_checks.py": (
+        "test_float32_gradients_are_finite",
+        "test_named_kink_has_different_one_sided_derivatives[plate-shadow-edge-meets-floor-edge]",
+    ),
+    "tests/test_raster.py": (
+        "test_overflow_is_reported_never_silent",
+        "test_grad_finite_in_degenerate_cases[float64-corner_diagonal]",
+        "test_grad_finite_in_degenerate_cases[float32-corner_diagonal]",
+    ),
+    "tests/test_sun_study.py": (
+        "test_local_cluster_from_workers_matches_serial_on_loopback",
+        "test_a_worker_that_dies_mid_study_loses_nothing",
+        "test_the_scene_survives_the_death_of_the_only_worker_holding_it",
+    ),
+    "tests/test_search.py": ("test_screening_image_approximates_the_exact_one",),
+}
+
+
+def _named(item, names: tuple[str, ...]) -> bool:
+    return item.name in names or item.originalname in names
+
+
 def pytest_collection_modifyitems(config, items):
-    """``slow``: the ``long`` tests, and those of :data:`QUICK_SUBSET`'s modules that it does
-    not keep."""
+    """``slow``: the ``long`` tests, those of :data:`QUICK_SUBSET`'s modules that it does not
+    keep, and those :data:`QUICK_LEAVES_OUT` names."""
     slow = pytest.mark.slow
     for item in items:
-        keep = QUICK_SUBSET.get(Path(item.path).resolve().relative_to(ROOT).as_posix())
-        if keep is not None and item.name not in keep and item.originalname not in keep:
+        module = Path(item.path).resolve().relative_to(ROOT).as_posix()
+        keep = QUICK_SUBSET.get(module)
+        if keep is not None and not _named(item, keep):
+            item.add_marker(slow)
+        elif _named(item, QUICK_LEAVES_OUT.get(module, ())):
             item.add_marker(slow)
         elif item.get_closest_marker("long") is not None:
             item.add_marker(slow)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from ..scene.model import DirectionalLight, Scene
+from ..scene.model import AreaLight, DirectionalLight, Scene
 
 # only to read the topology under test (its fragments and their rings), never to compute
 from ..topology import LIT, VISIBLE, Topology, fragment_polygons
@@ -201,8 +201,10 @@ def oracle_check(
     """Compare LIT (and VISIBLE) fragments with ray casting at random points.
 
     About ``n_points`` points (at least 4 per polygon, spread by area) are drawn on the
-    polygons with ``numpy.random.default_rng(seed)``; each is checked for every light and,
-    with ``camera``, for the eye. Points the oracle calls ambiguous (within 1e-9 × the scene
+    polygons with ``numpy.random.default_rng(seed)``; each is checked for every point and
+    directional light and, with ``camera``, for the eye. An area light casts no hard shadow,
+    so its LIT layer must be empty (its soft shadows are checked against ray casting by
+    ``tests/test_area_lights.py``). Points the oracle calls ambiguous (within 1e-9 × the scene
     diagonal of a boundary) are skipped.
 
     Returns:
@@ -225,6 +227,9 @@ def oracle_check(
             frs = topo.select(LIT, k)
             rings = [fragment_polygons(topo, int(f)) for f in frs if topo.frag_polygon[f] == i]
             ins, near = in_rings(fl, rings, x, tol)
+            if isinstance(lt, AreaLight):  # no hard shadow: its LIT layer must be empty
+                assert not rings, f"polygon {i} light {k}: an area light has LIT fragments"
+                continue
             if isinstance(lt, DirectionalLight):
                 blk, amb = blocked(fls, x, i, direction=lt.direction, tol=tol)
                 side = source_side(fl, direction=lt.direction)
