@@ -124,7 +124,7 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
 
 
 def _named(item, names: tuple[str, ...]) -> bool:
-    return item.name in names or item.originalname in names
+    return item.name in names or getattr(item, "originalname", None) in names
 
 
 def pytest_collection_modifyitems(config, items):
