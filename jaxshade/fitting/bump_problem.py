@@ -10,8 +10,10 @@ initial value (zero), and :func:`remove_null` takes them out of the answer exact
 mean zero). A smoothness weight W adds the residuals ``sqrt(W) · (F[r, c+1] − F[r, c])`` and
 ``sqrt(W) · (F[r+1, c] − F[r, c])`` (periodic) for noisy targets.
 
-``jaxshade fit-bump`` is :func:`build_problem` + :func:`jaxshade.fit` +
-:func:`remove_null`; ``experiments/fit_bump.py`` uses the same pieces.
+:func:`build_problem` is the model and residuals of ``jaxshade fit-bump`` and its twin
+:func:`~jaxshade.fitting.bump_min_norm.fit_bump_table` (which solves them by minimum-norm
+Levenberg–Marquardt); ``experiments/fit_bump.py`` fits the same problem with
+:func:`jaxshade.fit`.
 """
 
 from __future__ import annotations

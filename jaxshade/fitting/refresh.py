@@ -12,6 +12,7 @@ assumed (``docs/fitting-lights.md``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 import warnings
 from collections.abc import Callable, Hashable
@@ -106,6 +107,9 @@ class FitResult:
       many directions they determine. 0 for other selections.
     - :attr:`solver_message`: the last solve's outcome in words (``result`` is optimistix's
       ``RESULTS`` value, for comparisons).
+    - :attr:`events`: the topology events the fitted ``params`` sit on
+      (:mod:`jaxshade.topology.events`; the fit's derivatives there are one-sided): a fit
+      that ends on one says so, also in its ``repr`` (``on_event=...``).
     """
 
     params: RenderParams
@@ -126,6 +130,18 @@ class FitResult:
     rebuckets: int = 0
     undetermined: int = 0
 
+    @functools.cached_property
+    def events(self) -> tuple:
+        """The topology events the fitted ``params`` sit on, for the model's scene (contacts
+        when the params carry motions); () for a model without a scene."""
+        from ..rendering.events import events_at
+
+        scene = getattr(self.model, "scene", None)
+        try:
+            return () if scene is None else events_at(scene, self.params)
+        except ValueError:  # params that are not this scene's (a stacked model's): no report
+            return ()
+
     @property
     def solver_message(self) -> str:
         """``"successful"``, or why the last solve stopped (optimistix's message)."""
@@ -140,6 +156,9 @@ class FitResult:
                  f"topology_stable={self.topology_stable}", f"solver={self.solver_message!r}"]
         if self.undetermined:
             parts.append(f"undetermined={self.undetermined}")
+        kinks = [ev for ev in self.events if ev.kink]
+        if kinks:
+            parts.append(f"on_event={kinks[0].describe()!r}")
         parts.append(f"seconds={self.seconds:.3g}")
         return f"FitResult({', '.join(parts)})"
 

@@ -27,6 +27,7 @@ from ..errors import TopologyError
 from ..scene.model import Scene
 from ..topology.types import Topology
 from .area import AreaTopology, area_lights, area_topology
+from .events import events_at, warn_on_event
 from .image import (
     Validity,
     eye_inputs,
@@ -76,6 +77,12 @@ class Renderer:
     change no topology), so repeated eager calls pay once. Traced calls (jit, grad, vmap, the
     fits) do no check and cost nothing extra; traced code asks :meth:`validity` instead.
 
+    Topology events: ``renderer.events`` lists the events the parameters sit on
+    (:mod:`jaxshade.topology.events`; contacts when ``params`` carries motions), and building
+    on one that may make derivatives one-sided warns once
+    (:class:`~jaxshade.topology.events.TopologyEventWarning`): the image's derivatives there
+    are those of one side, as for :class:`~jaxshade.rendering.lit_area.LitAreas`.
+
     Args:
         scene: the scene (camera size, materials, geometry).
         topology: a precomputed topology (``jaxshade.topology.compute_topology``); computed at
@@ -121,6 +128,9 @@ class Renderer:
         if topology is None:
             topology = clip_at(scene, self.params0)
         self.topology = topology
+        # the events the parameters sit on (images' derivatives there are one-sided too)
+        self.events = events_at(scene, self.params0)
+        warn_on_event(self.events, "Renderer")
         self.areas = area_topologies(scene, self.params0, topology)
         if isinstance(coverage, str):
             coverage = parse_coverage(coverage)

@@ -12,7 +12,11 @@ from .ragged import sorted_unique
 from .types import LIT, Topology
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from collections.abc import Sequence
+
     from jaxtyping import Float
+
+    from .events import OneSidedDerivative, TopologyEvent
 
 
 def fragment_polygons(
@@ -134,7 +138,14 @@ def shadowed_scene(scene: Scene, topo: Topology) -> Scene:
 
 
 def areas_document(
-    scene: Scene, shadows: Topology, d_lit: Float[np.ndarray, "N K 3"] | None = None
+    scene: Scene,
+    shadows: Topology,
+    d_lit: Float[np.ndarray, "N K 3"] | None = None,
+    *,
+    d_object: Float[np.ndarray, "N K 6"] | None = None,
+    obj: str | None = None,
+    events: Sequence[TopologyEvent] | None = None,
+    one_sided: Sequence[OneSidedDerivative] = (),
 ) -> dict[str, Any]:
     """Every polygon's area and lit area per light, as ``jaxshade areas --json`` prints it.
 
@@ -142,16 +153,34 @@ def areas_document(
     ``{"polygons": [{"object": name, "index": i, "area": A, "lit": [A_0, A_1, ...]}, ...]}``
     (``docs/cli.md``), areas in scene units², polygons in scene order. With ``d_lit``
     (N, K, 3) (:func:`jaxshade.rendering.lit_area.lit_area_gradients`) each row also has
-    ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``.
+    ``"d_lit": [[∂A_k/∂x, ∂A_k/∂y, ∂A_k/∂z] per light k]``; with ``d_object`` (N, K, 6), the
+    derivatives with respect to object ``obj``'s translation and rotation vector,
+    ``"d_object": [[∂A_k/∂tx, ..., ∂A_k/∂rz] per light k]`` and the document's ``"object"``.
+    ``events`` (:func:`jaxshade.lit_area_derivatives`) become the document's ``"events"``, and
+    each :class:`~jaxshade.topology.events.OneSidedDerivative` of ``one_sided`` an entry of
+    its polygon's ``"one_sided"`` list (``docs/formats.md``).
     """
     la = lit_areas(scene, shadows).tolist()  # Python floats, as float() of each
     pa = polygon_areas(scene).tolist()
     dl = None if d_lit is None else np.asarray(d_lit).tolist()
+    do = None if d_object is None else np.asarray(d_object).tolist()
+    sided: dict[int, list[dict]] = {}
+    for entry in one_sided:
+        sided.setdefault(entry.polygon, []).append(entry.as_dict())
     names = [o.name for o in scene.objects]
     rows = []
     for g, (oi, pi, _, _) in enumerate(scene.flat_polygons()):
         row = {"object": names[oi], "index": pi, "area": pa[g], "lit": la[g]}
         if dl is not None:
             row["d_lit"] = dl[g]
+        if do is not None:
+            row["d_object"] = do[g]
+        if g in sided:
+            row["one_sided"] = sided[g]
         rows.append(row)
-    return {"polygons": rows}
+    doc: dict[str, Any] = {"polygons": rows}
+    if obj is not None:
+        doc["object"] = obj
+    if events is not None:
+        doc["events"] = [ev.as_dict() for ev in events]
+    return doc
