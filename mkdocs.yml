@@ -51,6 +51,7 @@ nav:
   - Concepts:
       - Scenes: scenes.md
       - Shadows and topology: topology.md
+      - Topology events: events.md
       - Rendering: rendering.md
       - Bump maps: bump-maps.md
       - Area lights: area-lights.md
@@ -59,6 +60,7 @@ nav:
       - Fitting geometry: fitting-geometry.md
       - Global search and verdicts: search-and-verdicts.md
       - Sun studies: sun-study.md
+      - Shading for EnergyPlus: energyplus.md
       - Performance: performance.md
   - Contracts:
       - Scene format: scene-format.md

@@ -61,6 +61,10 @@ _LAZY: dict[str, str] = {
     "lit_areas": ".topology",
     "polygon_areas": ".topology",
     "areas_document": ".topology.measure",
+    "detect_events": ".topology.events",
+    "TopologyEvent": ".topology.events",
+    "OneSidedDerivative": ".topology.events",
+    "TopologyEventWarning": ".topology.events",
     "recompute_vertices": ".topology",
     "shadowed_scene": ".topology",
     # differentiable rendering (JAX)
@@ -78,6 +82,8 @@ _LAZY: dict[str, str] = {
     "LitAreas": ".rendering.lit_area",
     "differentiable_lit_areas": ".rendering.lit_area",
     "lit_area_gradients": ".rendering.lit_area",
+    "lit_area_derivatives": ".rendering.lit_area",
+    "LitAreaDerivatives": ".rendering.lit_area",
     "AbstractCoverage": ".rendering.raster",
     "ExactCoverage": ".rendering.raster",
     "SupersampledCoverage": ".rendering.raster",
@@ -129,6 +135,11 @@ _LAZY: dict[str, str] = {
     "InProcess": ".sun",
     "DaskCluster": ".sun",
     "parse_time": ".sun",
+    # EnergyPlus models in, EnergyPlus shading out (no JAX)
+    "import_idf": ".sun.energyplus",
+    "energyplus_surfaces": ".sun.energyplus",
+    "EnergyPlusSurface": ".sun.energyplus",
+    "handover_idf": ".sun.energyplus",
     # reference path and outputs
     "render_reference": ".reference",
     "hidden_line_svg": ".reference.svg",
@@ -209,7 +220,9 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     )
     from .rendering.lit_area import (
         differentiable_lit_areas as differentiable_lit_areas,
+        lit_area_derivatives as lit_area_derivatives,
         lit_area_gradients as lit_area_gradients,
+        LitAreaDerivatives as LitAreaDerivatives,
         LitAreas as LitAreas,
     )
     from .rendering.params import (
@@ -267,6 +280,12 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         sun_study as sun_study,
         SunStudy as SunStudy,
     )
+    from .sun.energyplus import (
+        energyplus_surfaces as energyplus_surfaces,
+        EnergyPlusSurface as EnergyPlusSurface,
+        handover_idf as handover_idf,
+        import_idf as import_idf,
+    )
     from .topology import (
         compute_shadows as compute_shadows,
         compute_topology as compute_topology,
@@ -281,5 +300,11 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
         fully_lit_parts as fully_lit_parts,
         visible_parts as visible_parts,
         VisibleParts as VisibleParts,
+    )
+    from .topology.events import (
+        detect_events as detect_events,
+        OneSidedDerivative as OneSidedDerivative,
+        TopologyEvent as TopologyEvent,
+        TopologyEventWarning as TopologyEventWarning,
     )
     from .topology.measure import areas_document as areas_document

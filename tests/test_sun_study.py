@@ -264,30 +264,52 @@ def test_real_scheduler_and_two_workers_match_serial(serial_csv, tmp_path):
 
 # -- EnergyPlus ---------------------------------------------------------------------------
 def test_energyplus_file_layout(tmp_path):
+    # a sub-hourly study at EnergyPlus's shading instants, the ends of its timesteps
     out, ref = tmp_path / "eplus.csv", tmp_path / "study.csv"
     common = [ROOT / "data" / "cube-on-floor.json", "--lat", "48.8566", "--lon", "2.3522",
-              "--start", "2025-06-21T00:00+01:00", "--end", "2025-06-22T00:00+01:00",
+              "--start", "2025-06-21T00:30+01:00", "--end", "2025-06-22T00:30+01:00",
               "--step", "30", "--workers", "0"]
     assert _cli(*common, "-o", ref) == 0
     assert _cli(*common, "--format", "energyplus", "-o", out) == 0
     study = list(csv.reader(io.StringIO(ref.read_text())))
     lines = out.read_text().splitlines()
     rows = [ln.split(",") for ln in lines]
-    assert rows[0] == ["Surface Name", *study[0][1:]]
+    # the floor is its object's only polygon: named as the object, like an EnergyPlus surface
+    assert rows[0] == ["Surface Name", "floor", *study[0][2:]]
     assert len(rows) == 1 + 365 * 24 * 2  # 2025: not a leap year; 2 timesteps per hour
     assert [r[0] for r in rows[1:4]] == ["01/01 00:30", "01/01 01:00", "01/01 01:30"]
     assert rows[48][0] == "01/01 24:00" and rows[49][0] == "01/02 00:30"
     assert rows[-1][0] == "12/31 24:00"
     assert all(len(r) == len(rows[0]) for r in rows)
-    # June 21 (day 172) 00:00-24:00 at +01:00: rows 171·48 + 1 ... ; sun rows equal the study's
+    # June 21 (day 172) at +01:00: a study step at t fills the timestep ending at t
     day = {r[0]: r[1:] for r in rows[1 + 171 * 48: 1 + 172 * 48]}
     assert len(day) == 48 and "06/21 24:00" in day and "06/21 00:30" in day
     for t, *vals in study[1:]:
-        ts = pd.Timestamp(t) + pd.Timedelta(minutes=30)
+        ts = pd.Timestamp(t)
         label = f"06/21 {ts.hour:02d}:{ts.minute:02d}" if ts.day == 21 else "06/21 24:00"
         assert day.pop(label) == vals
     assert all(set(v) == {"0.0"} for v in day.values())  # the night: sun down, no light
     assert set(rows[1][1:]) == {"1.0"}  # outside [start, end): EnergyPlus's "no shading"
+    idf = out.with_suffix(".idf").read_text()  # the hand-over beside it
+    assert "Scheduled," in idf and idf.count("Schedule:File,") == 7
+
+
+def test_energyplus_rows_are_its_shading_instants(tmp_path):
+    """Hourly: EnergyPlus shades each hour at its middle, so the step at hh:30 fills the row
+    labelled (hh+1):00; sub-hourly it shades at the timestep's end, and a step at Jan 1 00:00
+    belongs to the year before: refused, naming the step."""
+    out = tmp_path / "h.csv"
+    argv = [ROOT / "data" / "cube-on-floor.json", "--lat", "48.8566", "--lon", "2.3522",
+            "--workers", "0", "--format", "energyplus", "-o", out]
+    assert _cli(*argv, "--start", "2025-06-21T11:30+01:00", "--end",
+                "2025-06-21T12:30+01:00", "--step", "60") == 0
+    rows = {ln.split(",")[0]: ln.split(",")[1:] for ln in out.read_text().splitlines()}
+    assert set(rows["06/21 12:00"]) != {"1.0"} and set(rows["06/21 13:00"]) == {"1.0"}
+    assert set(rows["06/21 11:00"]) == {"1.0"}
+    assert _cli(*argv, "--start", "2025-01-01T00:00+01:00", "--end",
+                "2025-01-01T01:00+01:00", "--step", "10") == 2
+    assert _cli(*argv, "--start", "2025-12-31T23:50+01:00", "--end",
+                "2026-01-01T00:10+01:00", "--step", "10") == 0  # 00:00 is 12/31 24:00
 
 
 @pytest.mark.parametrize("argv, says", [

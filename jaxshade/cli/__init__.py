@@ -29,7 +29,7 @@ from .common import HELP
 # module names under jaxshade.cli.common, in the order `jaxshade --help` lists them
 COMMANDS: tuple[str, ...] = (
     "check", "shadows", "areas", "render", "demo", "fit_light", "fit_bump", "fit_object",
-    "sun_study",
+    "sun_study", "import_idf",
 )
 
 

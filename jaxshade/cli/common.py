@@ -43,6 +43,7 @@ HELP: dict[str, str] = {
     "fit_object": "recover an object's rigid motion (translation, rotation, scale) from a "
     "target image",
     "sun_study": "sunlit fraction of every polygon at every daylight step (Dask)",
+    "import_idf": "an EnergyPlus model (.idf or .epJSON) as a scene, one object per surface",
 }
 
 

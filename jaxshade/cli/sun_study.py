@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from .common import InputError, add_json_flag, emit_json, verb_parser
@@ -20,7 +21,8 @@ def add_parser(subparsers: Any) -> None:
         "+y north, +z up. Runs on a local Dask cluster or on --scheduler. See "
         "docs/sun-study.md.",
     )
-    p.add_argument("scene", metavar="SCENE", help="scene JSON file")
+    p.add_argument("scene", metavar="SCENE",
+                   help="scene JSON file, or an EnergyPlus model (.idf, .epJSON)")
     p.add_argument("--lat", type=float, required=True, metavar="DEG", help="latitude, north +")
     p.add_argument("--lon", type=float, required=True, metavar="DEG", help="longitude, east +")
     p.add_argument("--start", required=True, metavar="T",
@@ -28,7 +30,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--end", required=True, metavar="T", help="end time (excluded), ISO 8601")
     p.add_argument("--step", type=float, required=True, metavar="MIN", help="minutes per step")
     p.add_argument("--format", choices=("csv", "energyplus"), default="csv",
-                   help="csv (default) or the Schedule:File:Shading CSV EnergyPlus imports")
+                   help="csv (default) or the Schedule:File:Shading CSV EnergyPlus imports "
+                   "(with -o OUT.csv, also OUT.idf: the objects that make EnergyPlus use it)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local Dask worker processes (default: the cores; 0: in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -55,9 +58,36 @@ def _engine(args: argparse.Namespace):
     return DaskCluster(workers=args.workers or os.cpu_count() or 1)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..io.atomic import atomic_output
+def _scene(path: str):
+    """(scene, exterior surfaces) of a scene file or an EnergyPlus model; the second is the
+    model's exterior heat-transfer surfaces (what the hand-over schedules), ``None`` for a
+    scene file (every column)."""
     from ..scene.document import load_scene
+    from ..sun.energyplus import (
+        energyplus_surfaces,
+        exterior_names,
+        is_model_path,
+        surfaces_scene,
+    )
+
+    if not is_model_path(path):
+        return load_scene(path), None
+    surfaces = energyplus_surfaces(path)
+    try:
+        scene = surfaces_scene(surfaces, Path(path).stem)
+    except InputError as e:
+        raise InputError(f"{path}: {e}") from None
+    return scene, exterior_names(surfaces)
+
+
+def _write(path: str, text: str) -> None:
+    from ..io.atomic import atomic_output
+
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+
+
+def run(args: argparse.Namespace) -> int:
     from ..sun import energyplus_csv, parse_time, plan_study, run_study, study_csv
 
     if args.output is not None and not str(args.output).strip():
@@ -67,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
                          "the table")
     start, end = parse_time(args.start, "--start"), parse_time(args.end, "--end")
     engine = _engine(args)
-    scene = load_scene(args.scene)
+    scene, exterior = _scene(args.scene)
     plan = plan_study(scene, lat=args.lat, lon=args.lon, start=start, end=end,
                       step_min=args.step)
     if args.format == "energyplus":
@@ -86,13 +116,19 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(text)
         sys.stdout.flush()
     else:
-        with atomic_output(args.output) as tmp:
-            tmp.write_text(text)
+        _write(args.output, text)
+    handover = None
+    if args.format == "energyplus" and args.output is not None:
+        from ..sun.energyplus import handover_idf
+
+        handover = str(Path(args.output).with_suffix(".idf"))
+        _write(handover, handover_idf(study, args.output, surfaces=exterior))
     doc = {"output": args.output, "format": args.format, "steps": len(plan.grid),
            "daylight_steps": len(plan.times), "polygons": len(plan.names),
            "chunks": len(plan.chunks), "engine": engine.describe(), "seconds": seconds}
     if args.format == "energyplus":
         doc["uncovered_rows"] = uncovered
+        doc["handover"] = handover
         if uncovered:
             print(f"jaxshade sun-study: warning: {uncovered} EnergyPlus timesteps of the year "
                   "lie outside [start, end) and were written as 1 (unshaded)", file=sys.stderr)
