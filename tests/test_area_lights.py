@@ -264,10 +264,9 @@ def _quadrature(scene, k, x, n, grid: int = 160) -> float:
     r = np.sqrt(r2)
     cos_x = np.maximum(d @ n, 0.0) / r
     cos_e = np.maximum(-(d @ n_e), 0.0) / r
-    vis = np.ones(len(y), dtype=bool)
-    fls = flats(scene)
-    for q in range(len(y)):
-        vis[q] = not blocked(fls, x[None], 0, point=y[q])[0][0]
+    # the segment y -> x for every node at once (a segment is blocked from either end; the
+    # receiver, x's own plane, is grazed by x and so blocks nothing)
+    vis = ~blocked(flats(scene), y, -1, point=x)[0]
     return float(light.radiance) * float(np.sum(vis * cos_x * cos_e / r2)) * area / grid**2
 
 
