@@ -36,7 +36,9 @@ def _slug(heading: str) -> str:
 
 def _anchors(page: Path) -> set[str]:
     text = FENCE.sub("", page.read_text(encoding="utf-8"))
-    return {_slug(m.group(1)) for m in re.finditer(r"^#{1,6}\s+(.+?)\s*#*\s*$", text, re.M)}
+    headings = {_slug(m.group(1)) for m in re.finditer(r"^#{1,6}\s+(.+?)\s*#*\s*$", text, re.M)}
+    # an API page's `::: dotted.path` (mkdocstrings) is anchored at the object's path
+    return headings | set(re.findall(r"^:::\s+([\w.]+)\s*$", text, re.M))
 
 
 def _links(page: Path) -> list[tuple[int, str]]:
