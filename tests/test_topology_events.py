@@ -78,6 +78,31 @@ def shadow_through_corner():
                      box((0.75, 0.0, 1.5), (1.5, 1.0, 1.0), name="box")], light)  # fmt: skip
 
 
+def plate(name: str, x0: float, x1: float, y0: float, y1: float, z: float) -> SceneObject:
+    """A horizontal one-sided square [x0, x1] × [y0, y1] at height z, facing up."""
+    return SceneObject(name, "box", (Polygon(vertices=np.array(
+        [[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])),))  # fmt: skip
+
+
+def shadows_crossing_on_an_edge(light="sun", dx: float = 0.0):
+    """Two plates (z = 3 and 2) whose shadow edges — a's +x edge, b's +y edge — cross
+    exactly at X = (0.3, 0.2) on the long edge of a triangular tile (z = 0.01) whose
+    vertices avoid both shadow lines; ``dx`` moves a's edge off the crossing."""
+    x = np.array([0.3, 0.2, 0.01])
+    if light == "sun":
+        lt = DirectionalLight(np.array([0.3, -0.2, -1.0]), 1.0)
+        up = lambda z: x + (z - x[2]) * np.array([-0.3, 0.2, 1.0])  # noqa: E731
+    else:
+        lt = PointLight(np.array([1.0, -1.0, 8.0]), 50.0)
+        up = lambda z: x + (z - x[2]) / (8.0 - x[2]) * (lt.position - x)  # noqa: E731
+    pa, pb = up(3.0), up(2.0)  # the light's ray from X at the plates' heights
+    tile = Polygon(vertices=np.array([[-0.3, -0.15, 0.01], [0.9, 0.55, 0.01],
+                                      [-0.3, 1.0, 0.01]]))  # fmt: skip
+    a = plate("a", pa[0] - 1.0, pa[0] + dx, pa[1] - 0.6, pa[1] + 0.7, 3.0)
+    b = plate("b", pb[0] - 0.8, pb[0] + 0.7, pb[1] - 1.0, pb[1], 2.0)
+    return scene_of([floor(6.0), SceneObject("tile", "floor", (tile,)), a, b], lt)
+
+
 def reference_lit(scene, obj: int, x: np.ndarray) -> np.ndarray:
     """The reference path's lit areas (N, K) with object ``obj`` moved by x = (t, w)."""
     moved = scene.with_motion(obj, translation=x[:3], rotation=x[3:])
@@ -163,6 +188,24 @@ def test_shadow_edge_through_a_receiver_corner_is_named_and_first_order_smooth()
         ("shadow-through-vertex", ("tile", "box"))]
     assert not res.events[0].kink
     assert res.one_sided == ()  # the swept triangle is O(δ²): both sides agree (checked above)
+
+
+@pytest.mark.parametrize("light", ["sun", "point"])
+def test_detection_names_two_shadow_edges_crossing_on_a_receiver_edge(light):
+    ev = detect_events(shadows_crossing_on_an_edge(light))
+    assert [(e.kind, e.objects, e.polygons, e.light, e.kink) for e in ev] == [
+        ("shadows-cross-on-edge", ("tile", "a"), (1, 2), 0, False),
+        ("shadows-cross-on-edge", ("tile", "b"), (1, 3), 0, False)]
+    assert "crossing of shadow edges of 'a'" in ev[0].describe()
+    for dx in (1e-4, -1e-4):  # the crossing slides along the tile's edge or off it: no event
+        assert detect_events(shadows_crossing_on_an_edge(light, dx)) == ()
+
+
+@pytest.mark.slow
+def test_shadow_edges_crossing_on_a_receiver_edge_are_first_order_smooth():
+    res = check_against_reference(shadows_crossing_on_an_edge(), "a")
+    assert {e.kind for e in res.events} == {"shadows-cross-on-edge"}
+    assert res.one_sided == ()  # the swept corner is O(δ²): both sides agree (checked above)
 
 
 def test_detection_names_contacts_only_for_moving_objects():

@@ -142,6 +142,19 @@ class FitResult:
         except ValueError:  # params that are not this scene's (a stacked model's): no report
             return ()
 
+    def one_sided(self, tangent: RenderParams, step: float) -> tuple:
+        """(left, right, jump) (H, W, 3): the one-sided derivatives of the model's image at
+        the fitted ``params`` along ``tangent`` (a pytree like the params), for a fit that
+        ends on an event (:attr:`events`) — :meth:`jaxshade.rendering.Renderer.one_sided` on
+        the fit's last renderer. The tangent is in the params' space: a column of the fit's
+        own Jacobian is the tangent its parameterisation maps that unknown to.
+        ``TypeError`` for a model without one-sided derivatives (a stacked model)."""
+        one_sided = getattr(self.model, "one_sided", None)
+        if one_sided is None:
+            raise TypeError(f"FitResult.one_sided: the model ({type(self.model).__name__}) "
+                            "has no one-sided image derivatives (a Renderer has)")  # fmt: skip
+        return one_sided(tangent, step, params=self.params)
+
     @property
     def solver_message(self) -> str:
         """``"successful"``, or why the last solve stopped (optimistix's message)."""

@@ -23,6 +23,7 @@ and object parameter an event touches.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -35,7 +36,7 @@ from ..compilation.cache import use_default_cache
 from ..scene.model import Scene
 from ..topology.events import SIDE_TOL, OneSidedDerivative, TopologyEvent, detect_events
 from ..topology.types import LIT, Topology
-from .events import events_at, warn_on_event
+from .events import events_at, nudged, richardson_side, value_jump, warn_on_event
 from .geometry import PlaneArrays, plane_equations, solve_vertices
 from .params import DirectionalLightParams, RenderParams, default_float, params_from_scene
 from .prepare import plane_arrays, to_jax
@@ -171,10 +172,8 @@ class LitAreas:
         """:meth:`one_sided` for many (tangent, step) pairs, and the array sizes used: every
         side's topology first, then their arrays padded to one size (at least ``least``), so
         that one compilation serves them all."""
-        def at(tangent, h):
-            return jax.tree.map(lambda x, t: x + h * t, self.params0, tangent)
-
-        topos = [clip_at(self.scene, at(t, sign * h), camera=False)
+        p0 = self.params0
+        topos = [clip_at(self.scene, nudged(p0, t, sign * h), camera=False)
                  for t, h in directions for sign in (-1.0, 1.0)]  # fmt: skip
         least = _sizes(topos, least)
         out = []
@@ -182,13 +181,10 @@ class LitAreas:
             sides = []
             for j, sign in enumerate((-1.0, 1.0)):
                 arrays = area_arrays(self.scene, topos[2 * i + j], self.dtype, least)
-                v1, d1 = _jvp_areas(arrays, at(t, sign * h), t)
-                v2, d2 = _jvp_areas(arrays, at(t, 2 * sign * h), t)
-                sides.append((2 * v1 - v2, 2 * d1 - d2))
+                sides.append(richardson_side(functools.partial(_jvp_areas, arrays), p0, t, h,
+                                             sign))  # fmt: skip
             (v_lo, left), (v_hi, right) = sides
-            scale = max(1.0, float(np.max(np.abs(v_lo), initial=0.0)))
-            out.append((left, right, np.where(np.abs(v_hi - v_lo) > 1e-6 * scale,
-                                              v_hi - v_lo, 0.0)))  # fmt: skip
+            out.append((left, right, value_jump(v_lo, v_hi)))
         return out, least
 
 

@@ -27,7 +27,7 @@ from ..errors import TopologyError
 from ..scene.model import Scene
 from ..topology.types import Topology
 from .area import AreaTopology, area_lights, area_topology
-from .events import events_at, warn_on_event
+from .events import events_at, nudged, richardson_side, value_jump, warn_on_event
 from .image import (
     Validity,
     eye_inputs,
@@ -81,7 +81,8 @@ class Renderer:
     (:mod:`jaxshade.topology.events`; contacts when ``params`` carries motions), and building
     on one that may make derivatives one-sided warns once
     (:class:`~jaxshade.topology.events.TopologyEventWarning`): the image's derivatives there
-    are those of one side, as for :class:`~jaxshade.rendering.lit_area.LitAreas`.
+    are those of the clipper's topology at the point (for a resting box's height, neither
+    side); :meth:`one_sided` gives both sides, :attr:`on_event` is the flag.
 
     Args:
         scene: the scene (camera size, materials, geometry).
@@ -277,6 +278,70 @@ class Renderer:
         groups = [g for g in (self._arrays.visible, self._arrays.lit) if g is not None]
         return [g.layer(g.edges[i], g.edge_frag[i]) for g in groups for i in range(len(g.edges))]
 
+    # -- one-sided derivatives at topology events (numpy clipper, then exact JVPs) ----------
+    @property
+    def on_event(self) -> bool:
+        """Whether ``params0`` sits on a topology event (any kind; :attr:`events` names them)."""
+        return bool(self.events)
+
+    def one_sided(
+        self, tangent: RenderParams, step: float, *, params: RenderParams | None = None
+    ) -> tuple[Float[np.ndarray, "H W 3"], Float[np.ndarray, "H W 3"], Float[np.ndarray, "H W 3"]]:
+        """(left, right, jump): the one-sided derivatives (H, W, 3) of the image at ``params``
+        (default ``params0``) along ``tangent`` (a pytree like the params: the direction, e.g.
+        zeros but 1 on one translation component of ``params.motions``), and where the image
+        itself differs on the two sides (right − left value; 0 where continuous), float64.
+
+        Each side is the exact JVP of the image on the clipper's topology (camera view and
+        shadows) at ``params ∓ step · tangent`` (step in the tangent's units: past the
+        clipper's tolerance, 1e-9 × the scene diagonal, short of any other event), taken at
+        step and 2 step and extrapolated to ``params`` (Richardson, error O(step²)), as
+        :meth:`~jaxshade.rendering.lit_area.LitAreas.one_sided` does for lit areas. Both
+        sides' renderers share padded sizes (at least this one's): one compilation serves
+        both. Away from an event left = right = the plain JVP (to the extrapolation's
+        O(step²)); at a contact the plain JVP may be neither side (bottom corners labelled by
+        a plane the two objects share slide instead of rising). After a fit:
+        :meth:`jaxshade.fitting.FitResult.one_sided`. ``ValueError`` for a tangent unlike the
+        params or a step that is not > 0.
+        """
+        return self.one_sided_many([(tangent, step)], params=params)[0]
+
+    def one_sided_many(
+        self, directions: list[tuple[RenderParams, float]], *, params: RenderParams | None = None
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`one_sided` for many (tangent, step) pairs: every side's topology first, then
+        their renderers padded to one size, so that one compilation serves them all."""
+        p0 = self.params0 if params is None else params
+        for t, h in directions:
+            _check_direction(p0, t, h)
+        points = [nudged(p0, t, sign * h) for t, h in directions for sign in (-1.0, 1.0)]
+        sides = self._shared_sides([(*self._clip(p), p) for p in points])
+        out = []
+        for i, (t, h) in enumerate(directions):
+            (v_lo, left), (v_hi, right) = (
+                richardson_side(sides[2 * i + j]._image_jvp, p0, t, h, sign)
+                for j, sign in enumerate((-1.0, 1.0)))  # fmt: skip
+            out.append((left, right, value_jump(v_lo, v_hi)))
+        return out
+
+    def _shared_sides(self, clips: list[tuple]) -> list[Renderer]:
+        """Renderers of ``clips`` ((topology, area topologies, params) each) whose padded
+        sizes are one set, at least this renderer's: a chain of ``keep_buckets`` renderers
+        (sizes only grow), then each rebuilt on the last one's sizes where they differ."""
+        chain, r = [], self
+        for topo, areas, p in clips:
+            r = r.with_topology(topo, p, keep_buckets=True, areas=areas)
+            chain.append(r)
+        return [s if s._spec == r._spec else
+                r.with_topology(s.topology, s.params0, keep_buckets=True, areas=s.areas)
+                for s in chain]  # fmt: skip
+
+    def _image_jvp(self, params: RenderParams, tangent: RenderParams):
+        """(image, its JVP along ``tangent``) (H, W, 3) at ``params`` on this topology,
+        float64 numpy (no stale check: a side's topology is used just past its event)."""
+        image, deriv = _jvp_image(self._spec, (self._arrays, self._surface), params, tangent)
+        return np.asarray(image, np.float64), np.asarray(deriv, np.float64)
+
     # -- topology management (numpy, outside jit) --------------------------------------------
     @property
     def signature(self):
@@ -431,6 +496,21 @@ def _apply_over_eye(spec, dynamic, eye, params: RenderParams):
 
 def _overflow(spec, dynamic, params: RenderParams):
     return slot_overflow(spec, dynamic[0], params)
+
+
+@functools.partial(xla_jit, static_argnums=0)
+def _jvp_image(spec, dynamic, params: RenderParams, tangent: RenderParams):
+    return jax.jvp(functools.partial(_apply, spec, dynamic), (params,), (tangent,))
+
+
+def _check_direction(params: RenderParams, tangent: RenderParams, step: float) -> None:
+    """``ValueError`` unless ``tangent`` is a pytree like ``params`` and ``step`` > 0."""
+    if jax.tree.structure(tangent) != jax.tree.structure(params):
+        raise ValueError("Renderer.one_sided: the tangent must be a pytree like the params "
+                         "(jax.tree.map(jnp.zeros_like, params), then the direction set; with "
+                         "object motions, params_from_scene(scene, motions=True))")  # fmt: skip
+    if not (np.isfinite(step) and step > 0):
+        raise ValueError(f"Renderer.one_sided: step must be finite and > 0, got {step!r}")
 
 
 def _is_traced(tree) -> bool:

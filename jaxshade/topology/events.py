@@ -21,10 +21,13 @@ kind                        what touches what                                   
                             (a shadow edge through a receiver's corner)
 ``vertex-on-shadow-plane``  a vertex lies between the light and an edge, on      no
                             its shadow plane (its shadow on the edge's)
+``shadows-cross-on-edge``   the shadows of two edges cross exactly on another    no
+                            polygon's edge (the light's ray through a point of
+                            that edge passes through both edges)
 ==========================  ===================================================  =======
 
 "kink" says whether the first derivatives of lit areas may differ on the two sides: a
-line sweeping past a point (the last two kinds) changes an area by a triangle, O(δ²), so
+line sweeping past a point (the last three kinds) changes an area by a triangle, O(δ²), so
 first derivatives agree there (second ones do not); a contact or two coincident shadow lines
 change it by O(δ). Every event is reported all the same; the derivatives on each side
 (``jaxshade.rendering.lit_area``) say whether they differ.
@@ -58,7 +61,8 @@ TOL = 1e-9  # × scene diagonal: the clipper's on-plane distance (shadow_polygon
 # topologies whose vertices are conditioned like the nudge: round-off ~1e-10 relative)
 SIDE_TOL = 1e-7
 KINKS = {"contact": True, "grazing": True, "coincident-shadow": True,
-         "shadow-through-vertex": False, "vertex-on-shadow-plane": False}  # fmt: skip
+         "shadow-through-vertex": False, "vertex-on-shadow-plane": False,
+         "shadows-cross-on-edge": False}  # fmt: skip
 
 class TopologyEventWarning(UserWarning):
     """Issued once when a ``LitAreas`` or ``Renderer`` is built at parameters on an event
@@ -67,7 +71,8 @@ class TopologyEventWarning(UserWarning):
 
 _VERBS = {"contact": "touches", "coincident-shadow": "has an edge in a shadow plane of",
           "shadow-through-vertex": "has a vertex on a shadow edge of",
-          "vertex-on-shadow-plane": "has a vertex on a shadow plane of"}  # fmt: skip
+          "vertex-on-shadow-plane": "has a vertex on a shadow plane of",
+          "shadows-cross-on-edge": "has an edge through a crossing of shadow edges of"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -268,6 +273,21 @@ def _candidates(pd: PolyData, src: Source, proj: np.ndarray, tol: float):
                                        distance=tol)  # fmt: skip
 
 
+def _crossing_pairs(pd: PolyData, src: Source, proj: np.ndarray, tol: float):
+    """Candidate (edge f, edge e) pairs, f ≠ e, whose images in the projected space meet:
+    GEOS segment intersections (directional light; a crossing that counts lies tol inside
+    both edges) or arc boxes (point light)."""
+    if src.point:
+        lo, hi = _edge_boxes(src, proj, pd.edge_a, pd.edge_b)
+        f, e = _box_pairs(lo, hi, lo, hi, tol / max(pd.diag, 1e-300))
+    else:
+        segs = shapely.linestrings(np.stack([proj[pd.edge_a, :2], proj[pd.edge_b, :2]],
+                                            axis=1))  # fmt: skip
+        f, e = shapely.STRtree(segs).query(segs, predicate="intersects")
+    keep = f != e
+    return f[keep], e[keep]
+
+
 def _plane_terms(pd: PolyData, src: Source, e: Int[np.ndarray, " n"], x: Float[np.ndarray, "n 3"]):
     """For edges e and points x (one each per row): (distance of x from e's shadow plane,
     scene units; s, where the light's ray through x meets e's line, 0 at its start and 1 at
@@ -295,10 +315,15 @@ def _plane_terms(pd: PolyData, src: Source, e: Int[np.ndarray, " n"], x: Float[n
     return dist, s, _dots(X - s[:, None] * w, d) > 0.0, np.ones(len(e), bool)
 
 
+def _shadow_normal(pd: PolyData, src: Source, e: np.ndarray) -> np.ndarray:
+    """Normals (n, 3) (not normalised) of the shadow planes of edges e."""
+    a, b = pd.vert[pd.edge_a[e]], pd.vert[pd.edge_b[e]]
+    return cross(a - src.p, b - a) if src.point else cross(b - a, np.broadcast_to(src.p, a.shape))
+
+
 def _plane_distance(pd: PolyData, src: Source, e: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Distance (n,) of points x from the shadow planes of edges e (scene units)."""
-    a, b = pd.vert[pd.edge_a[e]], pd.vert[pd.edge_b[e]]
-    n = cross(a - src.p, b - a) if src.point else cross(b - a, np.broadcast_to(src.p, a.shape))
+    n, a = _shadow_normal(pd, src, e), pd.vert[pd.edge_a[e]]
     return np.abs(_dots(n, x - a)) / np.maximum(np.sqrt(_dots(n, n)), 1e-300)
 
 
@@ -321,8 +346,9 @@ def _span(pd: PolyData, e: np.ndarray, tol: float) -> np.ndarray:
 
 def _light_events(pd: PolyData, src: Source, mov: np.ndarray, lights: bool, tol: float,
                   found: dict) -> None:  # fmt: skip
-    """``grazing``, ``coincident-shadow``, ``shadow-through-vertex`` and
-    ``vertex-on-shadow-plane`` events of one (point or directional) light."""
+    """``grazing``, ``coincident-shadow``, ``shadow-through-vertex``,
+    ``vertex-on-shadow-plane`` and ``shadows-cross-on-edge`` events of one (point or
+    directional) light."""
     side = sides(pd, src)
     obj, k = pd.poly_obj, src.light
     counts = mov[obj] | lights  # (N,) polygons whose events this light's derivatives see
@@ -344,6 +370,50 @@ def _light_events(pd: PolyData, src: Source, mov: np.ndarray, lights: bool, tol:
     for kind, m in (("coincident-shadow", coinc), ("shadow-through-vertex", ~coinc & beyond),
                     ("vertex-on-shadow-plane", ~coinc & ~beyond)):  # fmt: skip
         _add(found, kind, k, pd, pd.vert_poly[u[m]], pd.edge_poly[e[m]])
+    _crossings(pd, src, proj, side, counts, tol, found)
+
+
+def _through(pd: PolyData, src: Source, e: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
+    """Whether the light's ray through each point x passes through the interior of edge e
+    (within tol of its shadow plane, strictly between its ends, x beyond it and off e's
+    line: a receiver's edge shared with a neighbour face is no occluder of itself)."""
+    dist, s, beyond, ahead = _plane_terms(pd, src, e, x)
+    span = _span(pd, e, tol)
+    ok = (dist <= tol) & (s > span) & (s < 1 - span) & beyond & ahead
+    return ok & (_line_distance(pd, e, x) > tol)
+
+
+def _crossings(pd: PolyData, src: Source, proj: np.ndarray, side: np.ndarray,
+               counts: np.ndarray, tol: float, found: dict) -> None:  # fmt: skip
+    """``shadows-cross-on-edge`` events: a point x strictly inside receiver edge f whose
+    light ray passes through the interiors of two edges e1, e2 with distinct shadow planes
+    (of polygons other than f's, none grazed): the two shadow edges cross on f. Each edge e
+    whose shadow plane cuts f inside gives a point on f; two of them at one point (sorted
+    along f) make the event."""
+    f, e = _crossing_pairs(pd, src, proj, tol)
+    ep = pd.edge_poly
+    ok = (ep[f] != ep[e]) & (side[ep[f]] != 0) & (side[ep[e]] != 0)
+    f, e = f[ok], e[ok]
+    a = pd.vert[pd.edge_a[f]]
+    w = pd.vert[pd.edge_b[f]] - a
+    n = _shadow_normal(pd, src, e)
+    nw = _dots(n, w)
+    par = np.abs(nw) <= 1e-12 * np.linalg.norm(n, axis=1) * np.linalg.norm(w, axis=1)
+    s = np.where(par, -1.0, _dots(n, pd.vert[pd.edge_a[e]] - a) / np.where(par, 1.0, nw))
+    span = _span(pd, f, tol)
+    inside = (s > span) & (s < 1 - span)
+    inside[inside] &= _through(pd, src, e[inside], a[inside] + s[inside, None] * w[inside], tol)
+    f, e, s, span = f[inside], e[inside], s[inside], span[inside]
+    order = np.lexsort((s, f))
+    f, e, s, span = f[order], e[order], s[order], span[order]
+    i = np.nonzero((f[1:] == f[:-1]) & (s[1:] - s[:-1] <= span[1:]))[0]
+    e1, e2, f = e[i], e[i + 1], f[i]
+    # one shadow plane for both (a shared or collinear edge, a coincident shadow): no crossing
+    ends = [_plane_distance(pd, src, e1, pd.vert[end[e2]]) <= tol
+            for end in (pd.edge_a, pd.edge_b)]  # fmt: skip
+    ok = ~(ends[0] & ends[1]) & (counts[ep[f]] | counts[ep[e1]] | counts[ep[e2]])
+    for occ in (e1[ok], e2[ok]):
+        _add(found, "shadows-cross-on-edge", src.light, pd, ep[f[ok]], ep[occ])
 
 
 def _keep(
