@@ -8,7 +8,8 @@
   (``make test-fast``), and run in the full suite (``make test``, CI). A ``long`` test is
   ``slow`` too. In the modules of :data:`QUICK_SUBSET` (the ones that compile many JAX
   programs) every test but the few named there is ``slow``, so the quick tier still touches
-  every module; :data:`QUICK_LEAVES_OUT` names the costly tests of the other modules.
+  every module but ``test_render_hard.py``; :data:`QUICK_LEAVES_OUT` names the costly tests
+  of the other modules.
 """
 
 from __future__ import annotations
@@ -39,7 +40,9 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
         "test_solver_api_chosen_from_type_and_bad_solver_rejected",
     ),
     "tests/test_cli_fit.py": ("test_fit_bump_bad_inputs", "test_progress_only_on_a_terminal"),
-    "tests/test_render_hard.py": ("test_hard_case_values_and_finite_gradients[sliver]",),
+    # each case compiles float64 and float32 images and gradients (30 s and more): none is
+    # quick (the full suite runs them all)
+    "tests/test_render_hard.py": (),
     "tests/test_smooth_ngons.py": (
         "test_weights_match_reference_and_reproduce_linear_functions[4-False]",
     ),
@@ -86,6 +89,7 @@ QUICK_SUBSET: dict[str, tuple[str, ...]] = {
 # rest of the module stays in it; names as in QUICK_SUBSET
 QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
     "tests/test_program_store.py": (
+        "test_a_stored_render_is_the_traced_one_and_a_later_load_traces_nothing",
         "test_a_broken_executable_falls_back_to_the_lowered_program",
         "test_an_executable_read_from_the_persistent_cache_is_not_stored",
         "test_refresh_keeps_the_padded_sizes_of_the_renderer_before",
@@ -103,7 +107,6 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
         "test_auto_search_from_an_aliasing_start_finds_the_sun",
         "test_forced_local_search_from_an_aliasing_start_is_not_converged",
     ),
-    "tests/test_render_eye_layer.py": ("test_image_over_the_eye_layer_is_the_whole_render",),
     "tests/test_float32_stages.py": ("test_float32_render_has_no_float64_ops",),
     "tests/test_geometry_checks.py": (
         "test_float32_gradients_are_finite",
@@ -111,6 +114,10 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
     ),
     "tests/test_raster.py": (
         "test_overflow_is_reported_never_silent",
+        "test_grad_finite_in_degenerate_cases[float64-grid_line_edges]",
+        "test_grad_finite_in_degenerate_cases[float32-grid_line_edges]",
+        "test_weighted_decomposition_equals_dense[0]",
+        "test_grad_matches_finite_differences_of_truth[concave_hole-0]",
         "test_grad_finite_in_degenerate_cases[float64-corner_diagonal]",
         "test_grad_finite_in_degenerate_cases[float32-corner_diagonal]",
     ),
@@ -120,6 +127,12 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
         "test_the_scene_survives_the_death_of_the_only_worker_holding_it",
     ),
     "tests/test_search.py": ("test_screening_image_approximates_the_exact_one",),
+    "tests/test_topology.py": ("test_oracle_small_generated_site",),
+    "tests/test_topology_batched.py": ("test_topology_does_not_depend_on_the_block_size[True]",),
+    "tests/test_render_eye_layer.py": (
+        "test_image_over_the_eye_layer_is_the_whole_render",
+        "test_eye_layer_has_no_tangent_in_the_lights",
+    ),
 }
 
 
