@@ -223,31 +223,42 @@ def run_mitsuba(scene: Scene, truth: np.ndarray, *, iters: int, spp: int, lr: fl
         target_np = np.array(target, dtype=np.float64)
         msc = mitsuba_scene(mi, scene, start, radius, Path(tmp) / "fit_", guiding)
         t_target = time.perf_counter() - t_load
+    fit = adam_translation(mi, dr, msc, "light.vertex_positions", target, start=start,
+                           truth=truth, diag=scene.diagonal, iters=iters, spp=spp, lr=lr,
+                           lr_final=lr_final)  # fmt: skip
+    return dict(fit, target_seconds=t_target, target=target_np)
+
+
+def adam_translation(mi, dr, msc, key: str, target, *, start, truth, diag: float, iters: int,
+                     spp: int, lr: float, lr_final: float, report_every: int = 1) -> dict:
+    """Adam on a rigid translation t of the mesh ``key`` of Mitsuba scene ``msc`` (its
+    vertices moved by t), minimising the mean squared difference to ``target``; the step
+    decays geometrically from ``lr`` to ``lr_final``. Returns ``rows`` (one per iteration:
+    seconds since the first, error = |start + t − truth| / diag), ``seconds``,
+    ``first_seconds``, ``error`` (the last) and ``value`` (start + t)."""
     params = mi.traverse(msc)
-    key = "light.vertex_positions"
     v0 = dr.unravel(mi.Point3f, params[key])
     opt = mi.ad.Adam(lr=lr)
     opt["t"] = mi.Vector3f(0.0, 0.0, 0.0)
-    rows, diag = [], scene.diagonal
+    rows, first, value = [], None, np.asarray(start, dtype=np.float64)
     t0 = time.perf_counter()
-    first = None
     for it in range(iters):
         opt.set_learning_rate(lr * (lr_final / lr) ** (it / max(iters - 1, 1)))
         params[key] = dr.ravel(mi.Transform4f().translate(opt["t"]) @ v0)
         params.update()
         img = mi.render(msc, params, spp=spp, seed=it)
-        loss = dr.mean(dr.square(img - target))
-        dr.backward(loss)
+        dr.backward(dr.mean(dr.square(img - target)))
         opt.step()
-        pos = start + np.array(opt["t"], dtype=np.float64).reshape(-1)
+        value = start + np.array(opt["t"], dtype=np.float64).reshape(-1)
         t = time.perf_counter() - t0
         first = t if first is None else first
         rows.append(dict(renderer=f"mitsuba-{spp}spp", iteration=it + 1, seconds=t,
-                         error=float(np.linalg.norm(pos - truth) / diag)))
-        print(f"  mitsuba it {it + 1}: {t:.1f} s, error {rows[-1]['error']:.3e}", flush=True)
+                         error=float(np.linalg.norm(value - truth) / diag)))
+        if (it + 1) % report_every == 0 or it == 0:
+            print(f"  mitsuba it {it + 1}: {t:.1f} s, error {rows[-1]['error']:.3e} x diag",
+                  flush=True)
     return dict(rows=rows, seconds=time.perf_counter() - t0, first_seconds=first,
-                target_seconds=t_target, error=rows[-1]["error"] if rows else float("nan"),
-                target=target_np, value=pos if rows else start)
+                error=rows[-1]["error"] if rows else float("nan"), value=value)
 
 
 def main():

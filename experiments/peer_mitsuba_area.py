@@ -84,7 +84,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from bench_render import machine_header  # noqa: E402  (a sibling script: its folder is on sys.path)
-from peer_mitsuba import sensor, write_obj  # noqa: E402  (the point-light comparison's)
+from peer_mitsuba import adam_translation, sensor, write_obj  # noqa: E402  (the point-light comparison's)
 
 from jaxshade import Renderer, estimate_noise_sigma, fit, render_reference  # noqa: E402
 from jaxshade.scene import penumbra  # noqa: E402
@@ -421,34 +421,12 @@ def mitsuba_fit(mi, dr, scene: Scene, truth: np.ndarray, *, iters: int, spp: int
         "type": "direct_projective_hidden", "hide_emitters": True, "guiding": guiding,
         "sppp": 0})
     t_target = time.perf_counter() - t
-    params = mi.traverse(msc)
-    key = "emitter.vertex_positions"
-    v0 = dr.unravel(mi.Point3f, params[key])
-    opt = mi.ad.Adam(lr=lr)
-    opt["t"] = mi.Vector3f(0.0, 0.0, 0.0)
-    rows, diag, first, value = [], scene.diagonal, None, np.zeros(3)
-    t0 = time.perf_counter()
-    for it in range(iters):
-        opt.set_learning_rate(lr * (lr_final / lr) ** (it / max(iters - 1, 1)))
-        params[key] = dr.ravel(mi.Transform4f().translate(opt["t"]) @ v0)
-        params.update()
-        img = mi.render(msc, params, spp=spp, seed=it)
-        loss = dr.mean(dr.square(img - target))
-        dr.backward(loss)
-        opt.step()
-        value = np.array(opt["t"], dtype=np.float64).reshape(-1)
-        t = time.perf_counter() - t0
-        first = t if first is None else first
-        rows.append(dict(renderer=f"mitsuba-{spp}spp", iteration=it + 1, seconds=t,
-                         error=float(np.linalg.norm(value - truth) / diag)))
-        if (it + 1) % 20 == 0 or it == 0:
-            print(f"  mitsuba it {it + 1}: {t:.1f} s, error {rows[-1]['error']:.3e} "
-                  f"x diag", flush=True)
-    errs = [r["error"] for r in rows]
-    return dict(rows=rows, seconds=time.perf_counter() - t0, first_seconds=first,
-                target_seconds=t_target, error=errs[-1] if errs else float("nan"),
-                tail=(float(np.min(errs[-50:])), float(np.max(errs[-50:]))) if errs else None,
-                value=value)
+    fit = adam_translation(mi, dr, msc, "emitter.vertex_positions", target, start=np.zeros(3),
+                           truth=truth, diag=scene.diagonal, iters=iters, spp=spp, lr=lr,
+                           lr_final=lr_final, report_every=20)  # fmt: skip
+    errs = [r["error"] for r in fit["rows"]][-50:]
+    return dict(fit, target_seconds=t_target,
+                tail=(float(np.min(errs)), float(np.max(errs))) if errs else None)
 
 
 def gradient_check(mi, dr, scene: Scene, spp: int, supersample: int, tmp: Path) -> dict:
