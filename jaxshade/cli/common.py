@@ -71,6 +71,13 @@ def emit_json(obj: dict[str, Any]) -> None:
     sys.stdout.flush()
 
 
+def print_summary(output: str | None, text: str) -> None:
+    """The human summary line of a verb that writes ``output`` (``None``: its data went to
+    stdout, so the summary goes to stderr and stdout stays the data alone)."""
+    print(f"{output if output is not None else 'stdout'}: {text}",
+          file=sys.stderr if output is None else sys.stdout)  # fmt: skip
+
+
 def add_json_flag(parser: Any) -> None:
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object on stdout and nothing else"

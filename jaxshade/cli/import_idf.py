@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import InputError, add_json_flag, emit_json, verb_parser
+from .common import InputError, add_json_flag, emit_json, print_summary, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -54,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(doc)
     else:
-        where = args.output if args.output is not None else "stdout"
-        print(f"{where}: {doc['objects']} objects from {doc['surfaces']} EnergyPlus surfaces "
-              f"({doc['base']} base, {doc['openings']} windows and doors, {doc['shading']} "
-              "shading)", file=sys.stderr if where == "stdout" else sys.stdout)
+        print_summary(args.output, f"{doc['objects']} objects from {doc['surfaces']} "
+                      f"EnergyPlus surfaces ({doc['base']} base, {doc['openings']} windows and "
+                      f"doors, {doc['shading']} shading)")  # fmt: skip
     return 0

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .common import InputError, add_json_flag, emit_json, verb_parser
+from .common import InputError, add_json_flag, emit_json, print_summary, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -135,9 +135,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(doc)
     else:
-        where = args.output if args.output is not None else "stdout"
-        print(f"{where}: {doc['daylight_steps']} daylight steps of {doc['steps']} x "
-              f"{doc['polygons']} polygons ({args.format}), {doc['chunks']} chunks on "
-              f"{doc['engine']}, {seconds:.1f} s", file=sys.stderr if where == "stdout"
-              else sys.stdout)
+        print_summary(args.output, f"{doc['daylight_steps']} daylight steps of {doc['steps']} "
+                      f"x {doc['polygons']} polygons ({args.format}), {doc['chunks']} chunks on "
+                      f"{doc['engine']}, {seconds:.1f} s")  # fmt: skip
     return 0
