@@ -71,11 +71,16 @@ def emit_json(obj: dict[str, Any]) -> None:
     sys.stdout.flush()
 
 
-def print_summary(output: str | None, text: str) -> None:
-    """The human summary line of a verb that writes ``output`` (``None``: its data went to
-    stdout, so the summary goes to stderr and stdout stays the data alone)."""
-    print(f"{output if output is not None else 'stdout'}: {text}",
-          file=sys.stderr if output is None else sys.stdout)  # fmt: skip
+def report(args: Any, doc: dict[str, Any], summary: str) -> int:
+    """The end of a verb that writes ``args.output``: ``doc`` as JSON with ``--json``, else the
+    human ``summary`` line, on stderr when the data itself went to stdout (``args.output`` is
+    None) so that stdout stays the data alone. Returns 0, the verb's exit code."""
+    if args.json:
+        emit_json(doc)
+    else:
+        print(f"{args.output if args.output is not None else 'stdout'}: {summary}",
+              file=sys.stderr if args.output is None else sys.stdout)  # fmt: skip
+    return 0
 
 
 def add_json_flag(parser: Any) -> None:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import InputError, add_json_flag, emit_json, print_summary, verb_parser
+from .common import InputError, add_json_flag, report, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -51,10 +51,6 @@ def run(args: argparse.Namespace) -> int:
     doc = {"output": args.output, "surfaces": len(surfaces), "base": kinds.count("base"),
            "openings": kinds.count("opening"), "shading": kinds.count("shading"),
            "objects": len(scene.objects)}
-    if args.json:
-        emit_json(doc)
-    else:
-        print_summary(args.output, f"{doc['objects']} objects from {doc['surfaces']} "
-                      f"EnergyPlus surfaces ({doc['base']} base, {doc['openings']} windows and "
-                      f"doors, {doc['shading']} shading)")  # fmt: skip
-    return 0
+    return report(args, doc, f"{doc['objects']} objects from {doc['surfaces']} EnergyPlus "
+                  f"surfaces ({doc['base']} base, {doc['openings']} windows and doors, "
+                  f"{doc['shading']} shading)")  # fmt: skip

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .common import InputError, add_json_flag, emit_json, print_summary, verb_parser
+from .common import InputError, add_json_flag, report, verb_parser
 
 
 def add_parser(subparsers: Any) -> None:
@@ -132,10 +132,6 @@ def run(args: argparse.Namespace) -> int:
         if uncovered:
             print(f"jaxshade sun-study: warning: {uncovered} EnergyPlus timesteps of the year "
                   "lie outside [start, end) and were written as 1 (unshaded)", file=sys.stderr)
-    if args.json:
-        emit_json(doc)
-    else:
-        print_summary(args.output, f"{doc['daylight_steps']} daylight steps of {doc['steps']} "
-                      f"x {doc['polygons']} polygons ({args.format}), {doc['chunks']} chunks on "
-                      f"{doc['engine']}, {seconds:.1f} s")  # fmt: skip
-    return 0
+    return report(args, doc, f"{doc['daylight_steps']} daylight steps of {doc['steps']} x "
+                  f"{doc['polygons']} polygons ({args.format}), {doc['chunks']} chunks on "
+                  f"{doc['engine']}, {seconds:.1f} s")  # fmt: skip
