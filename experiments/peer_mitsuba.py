@@ -95,7 +95,18 @@ def run_jaxshade(scene: Scene, truth: np.ndarray, target: np.ndarray | None = No
     if target is None:
         rt = Renderer(with_light(scene, truth), dtype=jnp.float64)
         target = np.asarray(rt(rt.params0))
-    model = Renderer(scene, dtype=jnp.float64)
+    res, rows = traced_fit(Renderer(scene, dtype=jnp.float64), target,
+                           select_light_position(0), truth, scene.diagonal)  # fmt: skip
+    diag = scene.diagonal
+    return dict(rows=rows, seconds=res.seconds, compile_seconds=res.compile_seconds,
+                iterations=res.iterations, error=float(np.linalg.norm(
+                    np.asarray(res.value) - truth) / diag), value=np.asarray(res.value),
+                converged=res.succeeded)
+
+
+def traced_fit(model, target, select, truth: np.ndarray, diag: float, **options):
+    """``fit`` from ``model.params0`` with every step recorded: (the result, one row per step
+    with its seconds since the start and error = |value − truth| / diag)."""
     trace: list[tuple[float, np.ndarray]] = []
     t0 = time.perf_counter()
 
@@ -103,15 +114,11 @@ def run_jaxshade(scene: Scene, truth: np.ndarray, target: np.ndarray | None = No
         if info.event == "step":
             trace.append((time.perf_counter() - t0, np.asarray(info.value)))
 
-    res = fit(model, model.params0, target, select=select_light_position(0), callback=on_step,
-              throw=False)
-    diag = scene.diagonal
-    rows = [dict(renderer="jaxshade", iteration=i + 1, seconds=t, error=float(
-        np.linalg.norm(v - truth) / diag)) for i, (t, v) in enumerate(trace)]
-    return dict(rows=rows, seconds=res.seconds, compile_seconds=res.compile_seconds,
-                iterations=res.iterations, error=float(np.linalg.norm(
-                    np.asarray(res.value) - truth) / diag), value=np.asarray(res.value),
-                converged=res.succeeded)
+    res = fit(model, model.params0, target, select=select, callback=on_step, throw=False,
+              **options)
+    rows = [dict(renderer="jaxshade", iteration=i + 1, seconds=t,
+                 error=float(np.linalg.norm(v - truth) / diag)) for i, (t, v) in enumerate(trace)]
+    return res, rows
 
 
 # ---- Mitsuba 3 ----------------------------------------------------------------------------
@@ -223,10 +230,10 @@ def run_mitsuba(scene: Scene, truth: np.ndarray, *, iters: int, spp: int, lr: fl
         target_np = np.array(target, dtype=np.float64)
         msc = mitsuba_scene(mi, scene, start, radius, Path(tmp) / "fit_", guiding)
         t_target = time.perf_counter() - t_load
-    fit = adam_translation(mi, dr, msc, "light.vertex_positions", target, start=start,
+    adam = adam_translation(mi, dr, msc, "light.vertex_positions", target, start=start,
                            truth=truth, diag=scene.diagonal, iters=iters, spp=spp, lr=lr,
                            lr_final=lr_final)  # fmt: skip
-    return dict(fit, target_seconds=t_target, target=target_np)
+    return dict(adam, target_seconds=t_target, target=target_np)
 
 
 def adam_translation(mi, dr, msc, key: str, target, *, start, truth, diag: float, iters: int,

@@ -84,9 +84,9 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from bench_render import machine_header  # noqa: E402  (a sibling script: its folder is on sys.path)
-from peer_mitsuba import adam_translation, sensor, write_obj  # noqa: E402  (the point-light comparison's)
+from peer_mitsuba import adam_translation, sensor, traced_fit, write_obj  # noqa: E402  (the point-light comparison's)
 
-from jaxshade import Renderer, estimate_noise_sigma, fit, render_reference  # noqa: E402
+from jaxshade import Renderer, estimate_noise_sigma, render_reference  # noqa: E402
 from jaxshade.scene import penumbra  # noqa: E402
 from jaxshade.scene.model import (  # noqa: E402
     AreaLight,
@@ -166,20 +166,10 @@ def jaxshade_fit(scene: Scene, target: np.ndarray, truth: np.ndarray,
                  noise_sigma: float | None = None) -> dict:
     """Fit light 0's translation to ``target`` from the scene's own emitter position
     (``noise_sigma``: the target's noise for the verdict; None: estimated from it)."""
-    model = Renderer(scene, dtype=jnp.float64)
-    trace: list[tuple[float, np.ndarray]] = []
-    t0 = time.perf_counter()
-
-    def on_step(info):
-        if info.event == "step":
-            trace.append((time.perf_counter() - t0, np.asarray(info.value)))
-
-    res = fit(model, model.params0, target, select=lambda p: p.lights[0].translation,
-              callback=on_step, throw=False, noise_sigma=noise_sigma)
     diag = scene.diagonal
-    rows = [dict(renderer="jaxshade", iteration=i + 1, seconds=t,
-                 error=float(np.linalg.norm(v - truth) / diag))
-            for i, (t, v) in enumerate(trace)]
+    res, rows = traced_fit(Renderer(scene, dtype=jnp.float64), target,
+                           lambda p: p.lights[0].translation, truth, diag,
+                           noise_sigma=noise_sigma)  # fmt: skip
     value = np.asarray(res.value, dtype=np.float64)
     return dict(rows=rows, seconds=res.seconds, compile_seconds=res.compile_seconds,
                 iterations=res.iterations, refreshes=res.topology_updates, verdict=res.verdict,
@@ -421,11 +411,11 @@ def mitsuba_fit(mi, dr, scene: Scene, truth: np.ndarray, *, iters: int, spp: int
         "type": "direct_projective_hidden", "hide_emitters": True, "guiding": guiding,
         "sppp": 0})
     t_target = time.perf_counter() - t
-    fit = adam_translation(mi, dr, msc, "emitter.vertex_positions", target, start=np.zeros(3),
+    adam = adam_translation(mi, dr, msc, "emitter.vertex_positions", target, start=np.zeros(3),
                            truth=truth, diag=scene.diagonal, iters=iters, spp=spp, lr=lr,
                            lr_final=lr_final, report_every=20)  # fmt: skip
-    errs = [r["error"] for r in fit["rows"]][-50:]
-    return dict(fit, target_seconds=t_target,
+    errs = [r["error"] for r in adam["rows"]][-50:]
+    return dict(adam, target_seconds=t_target,
                 tail=(float(np.min(errs)), float(np.max(errs))) if errs else None)
 
 
