@@ -77,7 +77,8 @@ def occluder_candidates(pd: PolyData, src: Source, side: np.ndarray) -> list[np.
 
 
 def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: float,
-             chunk: int = 1 << 20, first: int = 0) -> list[np.ndarray]:
+             chunk: int = 1 << 20, first: int = 0,
+             receivers: np.ndarray | None = None) -> list[np.ndarray]:
     """Of each receiver's candidates, in their order, those that may have a vertex in front
     of it: more than ``tol_h`` over its plane on the source's side (``side``).
 
@@ -89,13 +90,17 @@ def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: flo
     above the round-off between this batched height and the clipper's own. Receivers the
     source does not light (side 0) keep their lists. ``cands[k]`` is receiver
     ``first + k``'s list (the clipper filters a block's lists at a time: each pair's test is
-    its own, so any slice of receivers gives the same lists).
+    its own, so any slice of receivers gives the same lists). ``receivers`` (``len(cands)``
+    ints), when given, names each list's receiver instead (the clipper passes only the
+    receivers a light lights: the others' lists are never read).
     """
-    counts = np.array([c.size for c in cands])
+    counts = np.array([c.size for c in cands], dtype=np.int64)
     total = int(counts.sum())
     if total == 0:
         return cands
-    recv = first + np.repeat(np.arange(len(cands)), counts)
+    owner = (first + np.arange(len(cands)) if receivers is None
+             else np.asarray(receivers, dtype=np.int64))  # fmt: skip
+    recv = np.repeat(owner, counts)
     occ = np.concatenate(cands)
     keep = np.empty(total, bool)
     margin = 1e-12 * pd.diag

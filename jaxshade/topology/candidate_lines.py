@@ -306,7 +306,12 @@ def own_edge_lines(pd: PolyData, polygons: np.ndarray | None = None) -> list[Lin
         ok = nrm > 1e-12 * np.linalg.norm(w, axis=2)
         nrm = np.where(ok, nrm, 1.0)
         abc = np.stack([a / nrm, b / nrm, rhs / nrm], axis=2)
+        full = ok.all(axis=1).tolist()
+        edges = e.tolist()
         for q, i in enumerate(rows.tolist()):
+            if full[q]:  # the usual case: every edge has a line (the rows as they are)
+                out[i].append_made(abc[q], seg[q], [EdgePlane(i, x) for x in edges[q]])
+                continue
             keep = ok[q]
             if not np.any(keep):
                 continue

@@ -125,8 +125,8 @@ def clip_rects(geoms: np.ndarray, boxes, starts) -> np.ndarray:
     clipper returns such a one unchanged (the same coordinates in the same order), so the
     result is the same without the call; one strictly outside becomes an empty polygon
     (GEOS's result is an empty collection; either has no area). Only the others are clipped,
-    one GEOS call per box that has any (most of a site's shadows are wholly inside or
-    outside their receiver's box: the ground's 9,585).
+    in one GEOS call for all boxes (most of a site's shadows are wholly inside or outside
+    their receiver's box: the ground's 9,585).
     """
     out = np.array(geoms, dtype=object)
     if out.size == 0:
@@ -140,7 +140,14 @@ def clip_rects(geoms: np.ndarray, boxes, starts) -> np.ndarray:
                | (b[:, 3] < box[:, 1]))
     out[outside] = shapely.Polygon()
     todo = np.flatnonzero(~inside & ~outside)
-    if todo.size:
+    if todo.size == 0:
+        return out
+    # one GEOS call for all boxes (the ufunc under shapely.clip_by_rect, which takes only
+    # scalar bounds, broadcasts them): each geometry is clipped alone, so the results are
+    # those of a call per box; where GEOS refuses one, a call per box with its fallback
+    try:
+        out[todo] = shapely.lib.clip_by_rect(out[todo], *box[todo].T)
+    except (shapely.errors.GEOSException, AttributeError, TypeError):  # or no such ufunc
         owner = np.searchsorted(starts, todo, side="right") - 1
         cuts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
         for q0, q1 in zip(cuts.tolist(), [*cuts[1:].tolist(), todo.size], strict=True):

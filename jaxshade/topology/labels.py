@@ -53,23 +53,30 @@ class LabelledVertex(NamedTuple):
     snapped: Float[np.ndarray, "3"] | None = None
 
 
-@dataclass(frozen=True, eq=False)
 class RingVertex:
     """A vertex while its ring is labelled: lines (p before it, q after it) as indices into
-    the receiver's LineSet, the snapped 2D position and |sin| of the angle between them."""
+    the receiver's LineSet, the snapped 2D position (two floats: a tuple, or an array (2,)
+    where :func:`_junction` averaged two) and |sin| of the angle between them.
 
-    lines: tuple[int, int]
-    position: Float[np.ndarray, "2"]
-    sin: float
+    A plain class with slots (compared by identity), not a frozen dataclass: the labeller
+    makes one per vertex (16,702 at 10,001 polygons under a sun), and a frozen dataclass's
+    ``__init__`` costs three ``object.__setattr__`` calls. Never changed once made."""
+
+    __slots__ = ("lines", "position", "sin")
+
+    def __init__(self, lines: tuple[int, int],
+                 position: tuple[float, float] | Float[np.ndarray, "2"], sin: float) -> None:
+        self.lines, self.position, self.sin = lines, position, sin
 
 
-@dataclass(frozen=True, eq=False)
 class Run:
-    """Consecutive output edges first..last (edge indices in the ring) sharing ``lines``."""
+    """Consecutive output edges first..last (edge indices in the ring) sharing ``lines``
+    (slots, compared by identity, never changed: as :class:`RingVertex`)."""
 
-    lines: frozenset[int]
-    first: int
-    last: int
+    __slots__ = ("lines", "first", "last")
+
+    def __init__(self, lines: frozenset[int], first: int, last: int) -> None:
+        self.lines, self.first, self.last = lines, first, last
 
 
 class Meeting(enum.Enum):
@@ -199,27 +206,33 @@ def label_many(jobs: list[LabelJob]) -> list[list]:
     match: list[list[int]] = [[] for _ in range(P.shape[0])]
     for e, ln in zip(ei.tolist(), li.tolist(), strict=True):
         match[e].append(ln)
-    length = np.hypot(*(Q - P).T)
-    ring_start = np.r_[0, np.cumsum(ring_len)]
-    r_off = np.r_[0, np.cumsum(np.bincount(ring_job, minlength=len(live)))]
+    # the labeller reads them one at a time: Python lists, converted once for all jobs
+    length = np.hypot(*(Q - P).T).tolist()
+    ring_start = np.r_[0, np.cumsum(ring_len)].tolist()
+    r_off = np.r_[0, np.cumsum(np.bincount(ring_job, minlength=len(live)))].tolist()
     p_off = np.r_[0, np.cumsum(n_parts)]
+    # each ring's part within its job
+    ring_part = np.repeat(np.arange(p_off[-1]) - np.repeat(p_off[:-1], n_parts),
+                          rings_per_part).tolist()
+    P, abc, l_off = P.tolist(), abc.tolist(), l_off.tolist()
     for q, j in enumerate(live):
-        ring_part = np.repeat(np.arange(n_parts[q]), rings_per_part[p_off[q] : p_off[q + 1]])
-        out[j] = _label_job(jobs[j], abc[l_off[q] : l_off[q + 1]].tolist(), P, length, match,
-                            ring_start[r_off[q] : r_off[q + 1] + 1], ring_part.tolist())
+        r0, r1 = r_off[q], r_off[q + 1]
+        out[j] = _label_job(jobs[j], abc[l_off[q] : l_off[q + 1]], P, length, match,
+                            ring_start[r0 : r1 + 1], ring_part[r0:r1])
     return out
 
 
-def _label_job(job: LabelJob, abc: list, P: np.ndarray, length: np.ndarray,
-               match: list[list[int]], ring_start: np.ndarray, ring_part: list[int]) -> list:
-    """One job's labelled parts from its rings' edges (rows ``ring_start[r]`` to
-    ``ring_start[r + 1]`` of ``P``, ``length`` and ``match``) and its lines ``abc``."""
+def _label_job(job: LabelJob, abc: list, P: list, length: list, match: list[list[int]],
+               ring_start: list[int], ring_part: list[int]) -> list:
+    """One job's labelled parts from its rings' edges (items ``ring_start[r]`` to
+    ``ring_start[r + 1]`` of ``P`` (start points [x, y]), ``length`` and ``match``) and its
+    lines ``abc``."""
     g, specs, where = job.g, job.lines.spec, job.where
     tol, short = 4.0 * g, 8.0 * g
     out: list[list] = [[] for _ in job.parts]
     dropped = [False] * len(job.parts)
     for r, pi in enumerate(ring_part):
-        e0, e1 = int(ring_start[r]), int(ring_start[r + 1])
+        e0, e1 = ring_start[r], ring_start[r + 1]
         sets = [frozenset(match[e]) for e in range(e0, e1)]
         ring = _label_ring(P[e0:e1], sets, length[e0:e1], short, tol, abc, specs, where)
         if ring is None:
@@ -241,9 +254,13 @@ def _label_job(job: LabelJob, abc: list, P: np.ndarray, length: np.ndarray,
 def _canonical(ring: list[RingVertex], specs: list[LineSpec]) -> list[LabelledVertex]:
     """Start at the smallest label pair (shapely's choice of first vertex must not change the
     topology's signature) and name the lines by their specs."""
-    r0 = min(range(len(ring)), key=lambda r: ring[r].lines)
-    return [LabelledVertex((specs[v.lines[0]], specs[v.lines[1]]), tuple(v.position.tolist()),
-                           v.sin) for v in ring[r0:] + ring[:r0]]
+    keys = [v.lines for v in ring]
+    r0 = keys.index(min(keys))  # the first of the smallest, as min over the indices
+    # each line's spec read once (consecutive vertices share a line)
+    spec = {k: specs[k] for k in {k for pq in keys for k in pq}}
+    return [LabelledVertex((spec[v.lines[0]], spec[v.lines[1]]),
+                           (float(v.position[0]), float(v.position[1])), v.sin)
+            for v in ring[r0:] + ring[:r0]]
 
 
 def _junction(abc, p: int, q: int, points: tuple[RingVertex, ...], g: float) -> Junction:
@@ -499,14 +516,16 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short, sets) -> list[Run]:
             pj = xy[b.first]
             if len(a.lines) == 1 and len(b.lines) == 1:  # most runs: one pair, no generator
                 (x,), (y,) = a.lines, b.lines
-                hit = ((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
-                       or (_sin(abc, x, y) < PARALLEL
-                           and _dist(abc[x], pj) + _dist(abc[y], pj) <= short))
+                # _dist and _sin written out (the same arithmetic): this test runs for
+                # every junction of every ring
+                (ax, bx, cx), (ay, by, cy) = abc[x], abc[y]
+                hit = ((abs(ax * pb[0] + bx * pb[1] - cx) <= tol
+                        and abs(ay * pa[0] + by * pa[1] - cy) <= tol)
+                       or (abs(ax * by - bx * ay) < PARALLEL
+                           and abs(ax * pj[0] + bx * pj[1] - cx)
+                           + abs(ay * pj[0] + by * pj[1] - cy) <= short))
             else:
-                hit = any((_dist(abc[x], pb) <= tol and _dist(abc[y], pa) <= tol)
-                          or (_sin(abc, x, y) < PARALLEL
-                              and _dist(abc[x], pj) + _dist(abc[y], pj) <= short)
-                          for x in a.lines for y in b.lines)
+                hit = _any_collinear(a.lines, b.lines, pa, pb, pj, abc, tol, short)
             if hit and _real_step(a, b, xy, abc, tol, sets):
                 hit = False
             if hit:
@@ -520,6 +539,24 @@ def _merge_collinear(runs: list[Run], xy, abc, tol, short, sets) -> list[Run]:
         at = (merged - 1) % len(runs)  # where the merged run now is
         start = 0 if at in (0, len(runs) - 1) else at
     return runs
+
+
+def _any_collinear(xs, ys, pa, pb, pj, abc, tol, short) -> bool:
+    """:func:`_merge_collinear`'s test of two runs on several lines: whether some line x of
+    ``xs`` and y of ``ys`` are one line at the runs' far ends ``pb`` and ``pa``, or nearly
+    parallel lines through the junction ``pj`` (``_dist`` and ``_sin`` written out, the same
+    arithmetic; a line's distances to ``pb`` and ``pj`` made once)."""
+    for x in xs:
+        ax, bx, cx = abc[x]
+        dxb = abs(ax * pb[0] + bx * pb[1] - cx)
+        dxj = abs(ax * pj[0] + bx * pj[1] - cx)
+        for y in ys:
+            ay, by, cy = abc[y]
+            if ((dxb <= tol and abs(ay * pa[0] + by * pa[1] - cy) <= tol)
+                    or (abs(ax * by - bx * ay) < PARALLEL
+                        and dxj + abs(ay * pj[0] + by * pj[1] - cy) <= short)):
+                return True
+    return False
 
 
 def _real_step(a: Run, b: Run, xy, abc, tol, sets) -> bool:
@@ -580,7 +617,10 @@ def _collapse_concurrent(ring: list[RingVertex], abc, g: float) -> list[RingVert
         for k in range(len(ring)):
             j = (k + 1) % len(ring)
             (p, _), (_, q) = ring[k].lines, ring[j].lines
-            if p == q or np.hypot(at[k][0] - at[j][0], at[k][1] - at[j][1]) >= g:
+            dx, dy = at[k][0] - at[j][0], at[k][1] - at[j][1]
+            # hypot(dx, dy) >= max(|dx|, |dy|) (a faithful hypot of a value at least that
+            # double): np.hypot only where the run may be that short
+            if p == q or abs(dx) >= g or abs(dy) >= g or np.hypot(dx, dy) >= g:
                 continue
             merged = _junction(abc, p, q, (ring[k], ring[j]), g)
             if merged.meeting is not Meeting.CORNER:
@@ -675,21 +715,21 @@ def _step_through(sa, sb, lines, p_end, p_start, abc, tol, sin) -> list[RingVert
         return None
     top = max(f[0] for f in found)
     _, c, (a, s1), (b, s2) = next(f for f in found if f[0] >= 0.5 * top)
-    return [RingVertex((a, c), np.array(p_end, dtype=np.float64), s1),
-            RingVertex((c, b), np.array(p_start, dtype=np.float64), s2)]
+    return [RingVertex((a, c), (float(p_end[0]), float(p_end[1])), s1),
+            RingVertex((c, b), (float(p_start[0]), float(p_start[1])), s2)]
 
 
 def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVertex] | None:
-    """One ring's vertices from its snapped points ``xy`` (m, 2), the line set of each edge
-    and the edge lengths; None when the ring collapses under the grid."""
-    m = xy.shape[0]
+    """One ring's vertices from its snapped points ``xy`` (m lists [x, y]), the line set of
+    each edge and the edge lengths (m floats); None when the ring collapses under the grid."""
+    m = len(xy)
     keep = [k for k in range(m) if lens[k] >= short]
     if len(keep) < 3:
         return None
     for k in keep:
         if not sets[k]:
             raise TopologyError(
-                f"{where}: output edge {xy[k].tolist()} -> {xy[(k + 1) % m].tolist()} "
+                f"{where}: output edge {xy[k]} -> {xy[(k + 1) % m]} "
                 f"(length {lens[k]:.3g}) lies on no candidate line"
             )
     L = len(keep)
@@ -701,8 +741,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
             break
     if start is None:
         return None  # all edges on one line: a degenerate sliver
-    runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy.tolist(), abc, tol,
-                            short, sets)
+    runs = _merge_collinear(_runs(keep[start:] + keep[:start], sets), xy, abc, tol, short, sets)
     if len(runs) < 3:
         return None
     ring = []
@@ -712,7 +751,8 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
         # snapped junction: from the end of edge la to the start of edge fb (short edges between)
         p_end = xy[(la + 1) % m]
         p_start = xy[fb]
-        pos = 0.5 * (p_end + p_start)
+        # 0.5 (p_end + p_start), coordinate by coordinate: the numbers numpy's would give
+        pos = (0.5 * (p_end[0] + p_start[0]), 0.5 * (p_end[1] + p_start[1]))
         bs, best = _best_pair(sa, sb, abc)
         if (la + 1) % m != fb and _far_corner(abc, best, bs, pos, tol):
             step = _step_through(sa, sb, _between(sets, la, fb, m), p_end, p_start, abc, tol, bs)
@@ -721,7 +761,7 @@ def _label_ring(xy, sets, lens, short, tol, abc, specs, where) -> list[RingVerte
                 continue
         if bs < 1e-12:
             raise TopologyError(
-                f"{where}: vertex near {pos.tolist()} is between parallel lines "
+                f"{where}: vertex near {list(pos)} is between parallel lines "
                 f"{specs[best[0]]} and {specs[best[1]]}"
             )
         ring.append(RingVertex(best, pos, bs))

@@ -73,13 +73,16 @@ class _Clipper:
     eye_cands: EyeCandidates | list[np.ndarray] | None  # per receiver: cands[i]
     near: float
     grids: np.ndarray  # per receiver: its snap grid (snap.grid_of)
+    # (N, K): the (receiver, light) pairs whose LIT fragments are wanted (None: all)
+    wanted: np.ndarray | None = None
 
     @property
     def pd(self) -> PolyData:
         return self.polys.pd
 
 
-def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | None) -> _Clipper:
+def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | None,
+             wanted: np.ndarray | None = None) -> _Clipper:
     pd = polys.pd
     srcs = light_sources(scene)
     # a polygon that a source grazes casts nothing for it (see sides())
@@ -100,7 +103,7 @@ def _clipper(scene: Scene, polys: Polygons, camera: bool, shadows: Topology | No
         eye_cands = EyeCandidates(pd, eye, near, eye_side)
     grids = grids_of(pd.own_box)
     return _Clipper(polys, tol_h, srcs, side, cands, reused, eye, eye_side, eye_cands,
-                    near, grids)
+                    near, grids, wanted)
 
 
 @stages.timed("topology")
@@ -146,17 +149,18 @@ def compute_topology(
     if int(workers) != workers or workers < 1:
         raise ValueError(f"compute_topology(workers=...) must be an integer >= 1, got {workers!r}")
     with frozen_heap():  # the scene and set-up out of the collector's walks (workers.py)
-        return _compute_topology(scene, camera, shadows, int(workers), polygons, base)
+        return _compute_topology(scene, camera, shadows, int(workers), polygons, base, None)
 
 
 def _compute_topology(scene: Scene, camera: bool, shadows: Topology | None, workers: int,
-                      polygons: Polygons | None, base: Scene | None) -> Topology:
+                      polygons: Polygons | None, base: Scene | None,
+                      wanted: np.ndarray | None) -> Topology:
     if polygons is None:
         polygons = prepare_polygons(scene)
     elif not polygons.matches(scene):
         raise ValueError("compute_topology(polygons=...): not this scene's polygons")
     pd = polygons.pd
-    cl = _clipper(scene, polygons, camera, shadows)
+    cl = _clipper(scene, polygons, camera, shadows, wanted)
     planes = PlaneTable(pd)
     receiver_plane = np.array(planes.intern_many([PolygonPlane(i) for i in range(pd.n_polygons)]),
                               dtype=np.int64)
@@ -167,11 +171,27 @@ def _compute_topology(scene: Scene, camera: bool, shadows: Topology | None, work
     return dataclasses.replace(topo, planes=planes.table(poly_data(base)))
 
 
-def compute_shadows(scene: Scene, *, workers: int = 1,
-                    polygons: Polygons | None = None) -> Topology:
+def compute_shadows(scene: Scene, *, workers: int = 1, polygons: Polygons | None = None,
+                    wanted: np.ndarray | None = None) -> Topology:
     """LIT fragments only (camera independent), for every light of the scene (``workers``,
-    ``polygons``: as :func:`compute_topology`)."""
-    return compute_topology(scene, camera=False, workers=workers, polygons=polygons)
+    ``polygons``: as :func:`compute_topology`).
+
+    ``wanted`` (N, K) bool, optional: compute receiver i's fragments for light k only where
+    ``wanted[i, k]`` (the others are left out, as if unlit); each one computed is the same,
+    bit for bit, as without ``wanted``. Sun studies reusing topologies use it
+    (:mod:`jaxshade.sun._reuse`).
+    """
+    if wanted is None:
+        return compute_topology(scene, camera=False, workers=workers, polygons=polygons)
+    wanted = np.asarray(wanted, dtype=bool)
+    if wanted.shape != (len(scene.flat_polygons()), len(scene.lights)):
+        raise ValueError(f"compute_shadows(wanted=...): shape {wanted.shape}, expected "
+                         "(polygons, lights)")
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f"compute_shadows(workers=...) must be an integer >= 1, got "
+                         f"{workers!r}")
+    with frozen_heap():
+        return _compute_topology(scene, False, None, int(workers), polygons, None, wanted)
 
 
 def compute_view(scene: Scene, shadows: Topology, *, workers: int = 1) -> Topology:
@@ -251,6 +271,8 @@ def _block_visible(cl: _Clipper, rows: list[int], depth: dict[int, np.ndarray],
 
 def _lit_side(cl: _Clipper, k: int, i: int) -> int:
     """The side of receiver i's plane light k is on, 0 when the light does not light it."""
+    if cl.wanted is not None and not cl.wanted[i, k]:
+        return 0
     sgn = int(cl.side[k][i])
     return 0 if sgn < 0 and not cl.pd.two_sided[i] else sgn
 
@@ -265,9 +287,12 @@ def _block_shadows(cl: _Clipper, lo: int, hi: int,
     if cl.reused is None:
         for k, src in enumerate(cl.srcs):
             rows = [i for i in range(lo, hi) if _lit_side(cl, k, i) != 0]
-            front = in_front(pd, cl.cands[k][lo:hi], cl.side[k], cl.tol_h, first=lo)
+            # only the lit receivers' lists: a site's back faces (4,000 of 10,001 under a
+            # sun) would be a third of the pairs whose heights in_front computes
+            front = in_front(pd, [cl.cands[k][i] for i in rows], cl.side[k], cl.tol_h,
+                             receivers=np.array(rows, dtype=np.int64))
             got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i in rows], src,
-                                  [front[i - lo] for i in rows], cl.tol_h)  # fmt: skip
+                                  front, cl.tol_h)
             out.update(((i, k), r) for i, r in zip(rows, got, strict=True))
     if cl.eye is not None:
         got = shadows_on_many(pd, seen, [int(cl.eye_side[i]) for i in seen], cl.eye,

@@ -13,7 +13,7 @@ import numpy as np
 import shapely
 
 from ..scene.model import Scene
-from .candidate_lines import LineSet, own_edge_lines
+from .candidate_lines import LineSet, _Made, own_edge_lines
 from .labels import polygon_parts_many
 from .polygon_data import PolyData, poly_data
 from .snap import on_grid_many
@@ -30,8 +30,13 @@ class _OwnEdges:
         self.abc = self.seg = self.spec = None
 
     def fill(self, lines: LineSet) -> None:
-        self.abc, self.seg = lines.arrays()
-        self.spec, self.done = list(lines.spec), True
+        got = lines.chunks
+        if len(got) == 1 and type(got[0]) is _Made:  # own_edge_lines' one chunk: taken whole
+            self.abc, self.seg, self.spec = got[0].abc, got[0].seg, got[0].spec
+        else:
+            self.abc, self.seg = lines.arrays()
+            self.spec = list(lines.spec)
+        self.done = True
 
     def made(self) -> _OwnEdges:
         if not self.done:
@@ -89,8 +94,11 @@ class Polygons:
         every sun of a sun study, so made once (most receivers of a large site are whole
         under a sun: half of the lit ones at 10,000 polygons); labelled by its own edge lines
         (:meth:`whole_labels`)."""
-        self.prefetch_whole([i], {i: g})
-        return self._whole[i][1]
+        got = self._whole[i]
+        if got is None or got[0] != g:  # made already, as a rule (prefetch_whole)
+            self.prefetch_whole([i], {i: g})
+            got = self._whole[i]
+        return got[1]
 
     def prefetch_whole(self, rows: list[int], grids) -> None:
         """Make :meth:`whole_parts` of receivers ``rows`` (grid ``grids[i]``: an array over

@@ -85,16 +85,20 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
     precise path goes through :func:`shadows_on`.
     """
     out: list[tuple[list, LineSet] | None] = [None] * len(rows)
-    cl = [np.asarray(c)[np.asarray(c) != i] for c, i in zip(cands, rows, strict=True)]
-    todo = [q for q in range(len(rows)) if cl[q].size]
-    for q in range(len(rows)):
-        if not cl[q].size:
-            out[q] = ([], LineSet())
+    # each receiver's candidates less itself, in their order: one mask for all receivers
+    size = np.array([len(c) for c in cands], dtype=np.int64)
+    occ = (np.concatenate([np.asarray(c, dtype=np.int64) for c in cands]) if size.sum()
+           else np.zeros(0, dtype=np.int64))  # fmt: skip
+    mine = occ != np.repeat(np.asarray(rows, dtype=np.int64), size)
+    occ = occ[mine]
+    left = np.bincount(np.repeat(np.arange(len(rows)), size)[mine], minlength=len(rows))
+    todo = np.flatnonzero(left).tolist()
+    for q in np.flatnonzero(left == 0).tolist():
+        out[q] = ([], LineSet())
     if not todo:
         return out
     rfs = receiver_frames(pd, [rows[q] for q in todo], [sgns[q] for q in todo])
-    occ = np.concatenate([cl[q] for q in todo])
-    n_pair = np.array([cl[q].size for q in todo])
+    n_pair = left[todo]
     bp = _block_projection(pd, rfs, occ, n_pair, src, tol_h)
     counts, offs, h, xy = bp.counts, bp.offs, bp.h, bp.xy
     keep, precise, straddle = bp.keep, bp.precise, bp.straddle
@@ -229,14 +233,18 @@ def _straddle_many(pd: PolyData, rfs: list[ReceiverFrame], recv: np.ndarray, js:
     halves[~okc] = shapely.Polygon()
     box = np.array([rf.box for rf in rfs])[recv]
     segs = _lines_in_boxes(a, b, r, box)
-    # each receiver's traces, its pairs in order, receivers in increasing order
+    # each receiver's traces, its pairs in order, receivers in increasing order: gathered
+    # once, then a slice per receiver (w a fresh array, as a gather gives it: BLAS reads it)
     ok = np.flatnonzero(okc)
+    if ok.size == 0:
+        return halves
     ok = ok[np.argsort(recv[ok], kind="stable")]
-    cuts = np.flatnonzero(np.diff(recv[ok])) + 1
-    for m in np.split(ok, cuts) if ok.size else ():
-        q = int(recv[m[0]])
-        lines[q].add(w[m], rhs[m], segs[m], [PolygonPlane(j) for j in js[m].tolist()],
-                     rfs[q].u, rfs[q].v)
+    rk, W, RHS, SEG = recv[ok], w[ok], rhs[ok], segs[ok]
+    specs = [PolygonPlane(j) for j in js[ok].tolist()]
+    ends = np.flatnonzero(np.r_[True, rk[1:] != rk[:-1], True]).tolist()
+    for s0, s1, q in zip(ends[:-1], ends[1:], rk[ends[:-1]].tolist(), strict=True):
+        lines[q].add(W[s0:s1].copy(), RHS[s0:s1], SEG[s0:s1], specs[s0:s1], rfs[q].u,
+                     rfs[q].v)
     return halves
 
 
