@@ -126,6 +126,11 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
         "test_a_worker_that_dies_mid_study_loses_nothing",
         "test_the_scene_survives_the_death_of_the_only_worker_holding_it",
     ),
+    "tests/test_sun_reuse.py": (
+        "test_reuse_on_random_scenes",
+        "test_reuse_equals_the_clipper_on_every_sun_of_a_year[two_zones-15]",
+        "test_reuse_on_the_data_scenes[demo.json]",
+    ),
     "tests/test_search.py": ("test_screening_image_approximates_the_exact_one",),
     "tests/test_topology.py": ("test_oracle_small_generated_site",),
     "tests/test_topology_batched.py": ("test_topology_does_not_depend_on_the_block_size[True]",),

@@ -173,6 +173,40 @@ def test_sun_study_reads_a_model_and_names_columns_as_surfaces(tmp_path):
     assert f"{out.resolve()}," in idf and "Imported" in idf
 
 
+def test_sun_study_takes_the_site_from_site_location(tmp_path, capsys):
+    doc = _model()
+    doc["Site:Location"] = {"Golden": {"latitude": 39.74, "longitude": -105.18,
+                                       "time_zone": -7.0, "elevation": 1829.0}}
+    model = _write(tmp_path, doc)
+    span = ["--start", "2025-06-21T12:00-07:00", "--end", "2025-06-21T14:00-07:00",
+            "--step", "60", "--workers", "0"]
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main(["sun-study", str(model), *span, "-o", str(a), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["lat"], summary["lon"]) == (39.74, -105.18)
+    assert main(["sun-study", str(model), "--lat", "39.74", "--lon", "-105.18", *span,
+                 "-o", str(b)]) == 0
+    capsys.readouterr()
+    assert a.read_bytes() == b.read_bytes()
+    # a flag still wins over the model's site
+    assert main(["sun-study", str(model), "--lat", "10", *span, "-o", str(b), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["lat"] == 10.0
+
+
+def test_sun_study_without_a_site_says_which_flag(tmp_path, capsys):
+    model = _write(tmp_path, _model())  # no Site:Location
+    rc = main(["sun-study", str(model), "--start", "2025-06-21T12:00Z", "--end",
+               "2025-06-21T13:00Z", "--step", "60", "--workers", "0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--lat is required" in err[0], err
+    doc = _model()
+    doc["Site:Location"] = {"S": {"latitude": 123.0}}
+    rc = main(["sun-study", str(_write(tmp_path, doc, "bad.epJSON")), "--start",
+               "2025-06-21T12:00Z", "--end", "2025-06-21T13:00Z", "--step", "60"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and "Site:Location 'S'" in err[0] and "latitude" in err[0], err
+
+
 @pytest.mark.parametrize("name", sorted(models.MODELS))
 def test_stored_models_are_the_generators(name):
     """``tests/idf/*.idf`` are ``tests/idf/make_idfs.py``'s output (rerun it after a change)."""

@@ -23,8 +23,11 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("scene", metavar="SCENE",
                    help="scene JSON file, or an EnergyPlus model (.idf, .epJSON)")
-    p.add_argument("--lat", type=float, required=True, metavar="DEG", help="latitude, north +")
-    p.add_argument("--lon", type=float, required=True, metavar="DEG", help="longitude, east +")
+    p.add_argument("--lat", type=float, metavar="DEG",
+                   help="latitude, north + (required for a scene file; an EnergyPlus model's "
+                   "Site:Location by default)")
+    p.add_argument("--lon", type=float, metavar="DEG",
+                   help="longitude, east + (as --lat)")
     p.add_argument("--start", required=True, metavar="T",
                    help="first time, ISO 8601 (no offset = UTC), e.g. 2025-06-21T00:00+02:00")
     p.add_argument("--end", required=True, metavar="T", help="end time (excluded), ISO 8601")
@@ -38,6 +41,9 @@ def add_parser(subparsers: Any) -> None:
                    help="a running dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--resume", metavar="DIR",
                    help="keep finished chunks in DIR; a rerun continues where it stopped")
+    p.add_argument("--no-reuse", dest="reuse", action="store_false",
+                   help="run the clipper on every sun instead of reusing shadow topologies "
+                   "across suns (the same fractions to 1e-12, slower)")
     p.add_argument("-o", "--output", metavar="OUT.csv",
                    help="output file (written atomically); default: stdout")
     add_json_flag(p)
@@ -59,25 +65,44 @@ def _engine(args: argparse.Namespace):
 
 
 def _scene(path: str):
-    """(scene, exterior surfaces) of a scene file or an EnergyPlus model; the second is the
-    model's exterior heat-transfer surfaces (what the hand-over schedules), ``None`` for a
-    scene file (every column)."""
+    """(scene, exterior surfaces, site) of a scene file or an EnergyPlus model; the second is
+    the model's exterior heat-transfer surfaces (what the hand-over schedules), ``None`` for a
+    scene file (every column); the third the model's ``Site:Location`` (lat, lon, time zone)
+    or ``None``."""
     from ..scene.document import load_scene
     from ..sun.energyplus import (
-        energyplus_surfaces,
         exterior_names,
         is_model_path,
+        model_site,
+        model_surfaces,
+        read_model,
         surfaces_scene,
     )
 
     if not is_model_path(path):
-        return load_scene(path), None
-    surfaces = energyplus_surfaces(path)
+        return load_scene(path), None, None
+    doc = read_model(path)
     try:
+        surfaces = model_surfaces(doc)
         scene = surfaces_scene(surfaces, Path(path).stem)
+        site = model_site(doc)
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
-    return scene, exterior_names(surfaces)
+    return scene, exterior_names(surfaces), site
+
+
+def _site(args: argparse.Namespace, site) -> tuple[float, float]:
+    """--lat/--lon, each defaulting to the model's Site:Location."""
+    lat, lon = args.lat, args.lon
+    if site is not None:
+        lat = site[0] if lat is None else lat
+        lon = site[1] if lon is None else lon
+    for flag, v in (("--lat", lat), ("--lon", lon)):
+        if v is None:
+            where = ("the model has no Site:Location" if args.scene.lower().endswith(
+                (".idf", ".epjson")) else "a scene file has no site")
+            raise InputError(f"{flag} is required ({where})")
+    return lat, lon
 
 
 def _write(path: str, text: str) -> None:
@@ -97,9 +122,10 @@ def run(args: argparse.Namespace) -> int:
                          "the table")
     start, end = parse_time(args.start, "--start"), parse_time(args.end, "--end")
     engine = _engine(args)
-    scene, exterior = _scene(args.scene)
-    plan = plan_study(scene, lat=args.lat, lon=args.lon, start=start, end=end,
-                      step_min=args.step)
+    scene, exterior, site = _scene(args.scene)
+    lat, lon = _site(args, site)
+    plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end,
+                      step_min=args.step, reuse=args.reuse)
     if args.format == "energyplus":
         from ..sun import energyplus_layout
 
@@ -125,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
         _write(handover, handover_idf(study, args.output, surfaces=exterior))
     doc = {"output": args.output, "format": args.format, "steps": len(plan.grid),
            "daylight_steps": len(plan.times), "polygons": len(plan.names),
-           "chunks": len(plan.chunks), "engine": engine.describe(), "seconds": seconds}
+           "chunks": len(plan.chunks), "engine": engine.describe(), "seconds": seconds,
+           "reuse": plan.payload.reuse, "lat": lat, "lon": lon}
     if args.format == "energyplus":
         doc["uncovered_rows"] = uncovered
         doc["handover"] = handover

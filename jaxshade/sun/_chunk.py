@@ -32,13 +32,15 @@ FRACTION_SLACK = 1e-9  # lit/area may exceed [0, 1] by rounding; more than this 
 class StudyScene:
     """What every worker needs, sent once: the scene, its polygons' areas (scene units², flat
     polygon order), the irradiance given to each sun, a content hash naming it, and the
-    receiver tiles (flat indices; one tile of every polygon unless the site is big)."""
+    receiver tiles (flat indices; one tile of every polygon unless the site is big), and
+    whether a chunk's suns share topologies (:mod:`._reuse`; one-tile scenes only)."""
 
     scene: Scene
     areas: Float[np.ndarray, " N"]
     irradiance: float
     token: str
     tiles: tuple[Int[np.ndarray, " n"], ...]
+    reuse: bool = False  # reuse topologies across a chunk's suns (one tile only; _reuse.py)
 
 
 _WORKER_CACHE: dict[str, StudyScene] = {}
@@ -71,13 +73,20 @@ def chunk_fractions(
     one-tile scene) for each of ``k`` light directions.
 
     Deterministic: the same inputs give the same bits on any machine running the same
-    library versions (no randomness, no dependence on the chunk's neighbours).
+    library versions (no randomness, no dependence on the chunk's neighbours). With
+    ``payload.reuse`` the chunk's suns share topologies (:func:`._reuse.reused_fractions`):
+    the fractions equal the per-sun clipper's to ≤ 1e-12, and depend on which suns share
+    the chunk by rounding only.
     """
     from ..topology import compute_shadows, lit_areas
 
     st = _cached(payload)
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     rec = st.tiles[tile]
+    if st.reuse and len(st.tiles) == 1:
+        from ._reuse import reused_fractions
+
+        return reused_fractions(st, _polygons(st), d)[0]
     polygons = None
     if len(st.tiles) == 1:
         scene, rows, polygons = st.scene, slice(None), _polygons(st)
@@ -111,9 +120,11 @@ def check_fractions(
     return np.clip(a.astype(np.float64), 0.0, 1.0)
 
 
-def study_scene(scene: Scene, max_per_tile: int = MAX_RECEIVERS_PER_TILE) -> StudyScene:
+def study_scene(scene: Scene, max_per_tile: int = MAX_RECEIVERS_PER_TILE,
+                reuse: bool = False) -> StudyScene:
     """The payload for ``scene``: its areas, an irradiance, a hash of its geometry, its
-    receiver tiles of at most ``max_per_tile`` polygons.
+    receiver tiles of at most ``max_per_tile`` polygons, and ``reuse`` (kept only for a
+    one-tile scene: a tiled site's chunks run the clipper per sun).
 
     Raises ``InputError`` for a scene without polygons (no receivers) or with a polygon of
     zero area (its fraction is undefined).
@@ -143,5 +154,7 @@ def study_scene(scene: Scene, max_per_tile: int = MAX_RECEIVERS_PER_TILE) -> Stu
     tiles = receiver_tiles(scene, max_per_tile)
     for t in tiles:  # the token names what a worker caches: the scene and its tiles
         h.update(b"tile" + np.ascontiguousarray(t, dtype=np.int64).tobytes())
+    reuse = bool(reuse) and len(tiles) == 1
+    h.update(b"reuse" if reuse else b"per-sun")
     return StudyScene(scene=scene, areas=areas, irradiance=irr, token=h.hexdigest(),
-                      tiles=tiles)
+                      tiles=tiles, reuse=reuse)

@@ -24,6 +24,9 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Float
 
 DEFAULT_CHUNK = 8  # suns per chunk: fixed, so chunking never depends on the cluster
+# suns per chunk when topologies are reused (_reuse.py): the same time of day on
+# consecutive days, so that a chunk's suns share their topologies
+REUSE_CHUNK = 512
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,9 +38,12 @@ class StudyPlan:
         step_min: the step, minutes.
         up: (len(grid),) whether the sun is above the horizon at each step.
         directions: (T, 3) light directions (unit, sun → scene) at the daylight steps.
-        chunks: [(a, b), ...] half-open ranges of daylight steps, in time order.
-        payload: the scene as sent to workers (with its areas, a geometry hash and its
-            receiver tiles); a task is one chunk of suns on one tile.
+        order: (T,) the daylight steps in the order the chunks take them: time order, or
+            with ``reuse`` by time of day, then date (suns close in direction together).
+        chunks: [(a, b), ...] half-open ranges of ``order``.
+        payload: the scene as sent to workers (with its areas, a geometry hash, its
+            receiver tiles and whether topologies are reused); a task is one chunk of suns
+            on one tile.
         names: ``"<object>:<index>"`` per polygon, flat polygon order.
     """
 
@@ -47,6 +53,7 @@ class StudyPlan:
     directions: Float[np.ndarray, "T 3"]
     chunks: tuple[tuple[int, int], ...]
     payload: StudyScene
+    order: np.ndarray
     names: tuple[str, ...]
     lat: float
     lon: float
@@ -58,32 +65,52 @@ class StudyPlan:
 
     def fingerprint(self) -> dict:
         """What identifies the study's results (for ``--resume``)."""
-        h = hashlib.sha256(np.ascontiguousarray(self.directions).tobytes()).hexdigest()
+        h = hashlib.sha256(np.ascontiguousarray(self.directions).tobytes())
+        h.update(np.ascontiguousarray(self.order, dtype=np.int64).tobytes())
+        h = h.hexdigest()
         return {"scene": self.payload.token, "polygons": len(self.names),
                 "lat": self.lat, "lon": self.lon, "start": self.grid[0].isoformat(),
                 "steps": len(self.grid), "step_min": self.step_min,
                 "suns_sha256": h, "chunks": [list(c) for c in self.chunks],
-                "tiles": [len(t) for t in self.payload.tiles]}
+                "tiles": [len(t) for t in self.payload.tiles], "reuse": self.payload.reuse}
+
+    def chunk_steps(self, i: int) -> np.ndarray:
+        """The daylight steps (rows of ``directions``) of chunk ``i``."""
+        a, b = self.chunks[i]
+        return self.order[a:b]
 
 
 def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
-               step_min: float, chunk_size: int = DEFAULT_CHUNK,
-               max_per_tile: int = MAX_RECEIVERS_PER_TILE) -> StudyPlan:
+               step_min: float, chunk_size: int | None = None,
+               max_per_tile: int = MAX_RECEIVERS_PER_TILE, reuse: bool = True) -> StudyPlan:
     """The study's plan; ``InputError`` for a bad site, period, step or scene. Receivers are
-    cut into tiles of at most ``max_per_tile`` polygons (one tile below that)."""
+    cut into tiles of at most ``max_per_tile`` polygons (one tile below that).
+
+    ``reuse`` (one-tile scenes): reuse shadow topologies across a chunk's suns
+    (:mod:`._reuse`); the chunks then take the suns by time of day, then date, ``chunk_size``
+    (default :data:`REUSE_CHUNK`) at a time. Without it (or for a tiled site) every sun gets
+    its own clipper run, chunks of ``chunk_size`` (default :data:`DEFAULT_CHUNK`) in time
+    order."""
     check_site(lat, lon)
     grid = step_grid(start, end, step_min)
-    payload = study_scene(scene, max_per_tile)
+    payload = study_scene(scene, max_per_tile, reuse=reuse)
+    reuse = payload.reuse
+    if chunk_size is None:
+        chunk_size = REUSE_CHUNK if reuse else DEFAULT_CHUNK
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"plan_study(chunk_size={chunk_size!r}): must be an int >= 1")
     dirs, up = sun_directions(grid, lat, lon)
     dirs = np.ascontiguousarray(dirs[up])
     T = int(dirs.shape[0])
+    order = np.arange(T, dtype=np.int64)
+    if reuse:  # by the time of day (in start's offset), then the date
+        t = grid[up]
+        order = np.lexsort((order, np.asarray(t.hour * 60 + t.minute + t.second / 60.0)))
     chunks = tuple((a, min(a + chunk_size, T)) for a in range(0, T, chunk_size))
     names = tuple(f"{scene.objects[oi].name}:{pi}" for oi, pi, _, _ in scene.flat_polygons())
     return StudyPlan(grid=grid, step_min=float(step_min), up=up, directions=dirs,
-                     chunks=chunks, payload=payload, names=names, lat=float(lat),
-                     lon=float(lon))
+                     chunks=chunks, payload=payload, order=order, names=names,
+                     lat=float(lat), lon=float(lon))
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,14 +146,15 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
     store = ResumeStore(resume, plan.fingerprint()) if resume is not None else None
     todo, where = [], {}
     for i, (a, b) in enumerate(plan.chunks):
+        steps = plan.chunk_steps(i)
         for j, rec in enumerate(tiles):
             got = store.load(i, j, len(rec), b - a) if store is not None else None
             if got is None:
                 key = f"c{i}t{j}"
                 where[key] = (i, j)
-                todo.append((key, (plan.directions[a:b], j)))
+                todo.append((key, (plan.directions[steps], j)))
             else:
-                out[a:b, rec] = got.T
+                out[np.ix_(steps, rec)] = got.T
     total = len(plan.chunks) * len(tiles)
     bar = ProgressBar(total, "tasks", enabled=progress)
     bar.advance(total - len(todo))
@@ -138,7 +166,7 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
                                  f"chunk {i} (steps {a}..{b - 1}), tile {j}")
             if store is not None:
                 store.save(i, j, fr)
-            out[a:b, rec] = fr.T
+            out[np.ix_(plan.chunk_steps(i), rec)] = fr.T
             bar.advance()
     finally:
         bar.close()
@@ -147,8 +175,9 @@ def run_study(plan: StudyPlan, *, engine: AbstractEngine | None = None,
 
 def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
               step_min: float, engine: AbstractEngine | None = None,
-              chunk_size: int = DEFAULT_CHUNK, max_per_tile: int = MAX_RECEIVERS_PER_TILE,
-              resume: str | None = None, progress: bool | None = None) -> SunStudy:
+              chunk_size: int | None = None, max_per_tile: int = MAX_RECEIVERS_PER_TILE,
+              resume: str | None = None, progress: bool | None = None,
+              reuse: bool = True) -> SunStudy:
     """Sunlit fraction of every polygon at every step in [start, end) with the sun up.
 
     Args:
@@ -159,13 +188,17 @@ def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: dat
         start, end: aware datetimes (see :func:`jaxshade.sun.parse_time`).
         step_min: minutes between steps.
         engine: :class:`InProcess` (default) or :class:`DaskCluster`.
-        chunk_size: suns per task; the output does not depend on it.
+        chunk_size: suns per task (default: :data:`REUSE_CHUNK` with ``reuse``, else
+            :data:`DEFAULT_CHUNK`). Without reuse the output does not depend on it, bit for
+            bit; with reuse it changes by rounding only (≤ 1e-12 in any fraction).
         max_per_tile: receivers per task (big sites are cut into tiles of nearby polygons).
         resume: a folder for finished chunks (see :class:`ResumeStore`).
+        reuse: reuse shadow topologies across suns (one-tile scenes; :mod:`._reuse`): the
+            same fractions as the clipper run on every sun, to ≤ 1e-12, in less time.
 
     Returns:
         A :class:`SunStudy`; ``fractions`` has shape (daylight steps, polygons).
     """
     plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end, step_min=step_min,
-                      chunk_size=chunk_size, max_per_tile=max_per_tile)
+                      chunk_size=chunk_size, max_per_tile=max_per_tile, reuse=reuse)
     return run_study(plan, engine=engine, resume=resume, progress=progress)

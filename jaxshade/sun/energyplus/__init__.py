@@ -14,5 +14,6 @@ from ._read import read_model as read_model
 from ._scene import energyplus_surfaces as energyplus_surfaces
 from ._scene import exterior_names as exterior_names
 from ._scene import import_idf as import_idf
+from ._scene import model_site as model_site
 from ._scene import surfaces_scene as surfaces_scene
 from ._surfaces import model_surfaces as model_surfaces

@@ -129,6 +129,26 @@ def energyplus_surfaces(path: str | os.PathLike) -> list[EnergyPlusSurface]:
         raise InputError(f"{p}: {e}") from None
 
 
+def model_site(doc: dict) -> tuple[float, float, float] | None:
+    """(latitude °N, longitude °E, time zone hours from UTC) of a model's ``Site:Location``
+    (epJSON as :func:`~jaxshade.sun.energyplus.read_model` gives it; EnergyPlus's defaults
+    for fields left blank: 0, 0, 0), ``None`` when the model has none. ``InputError`` names
+    the field when a value is not a number in range."""
+    sites = doc.get("Site:Location") or {}
+    if not sites:
+        return None
+    name, site = next(iter(sites.items()))
+    out = []
+    for field, lo, hi in (("latitude", -90.0, 90.0), ("longitude", -180.0, 180.0),
+                          ("time_zone", -12.0, 14.0)):
+        v = site.get(field, 0.0)
+        if not (isinstance(v, int | float) and lo <= float(v) <= hi):
+            raise InputError(f"Site:Location {name!r}: field {field!r} = {v!r} is not a "
+                             f"number in [{lo:g}, {hi:g}]")
+        out.append(float(v))
+    return out[0], out[1], out[2]
+
+
 def exterior_names(surfaces: list[EnergyPlusSurface]) -> list[str]:
     """The surfaces a hand-over schedules: base surfaces whose Outside Boundary Condition is
     ``Outdoors``, and every window and door (the fractions EnergyPlus's heat balance uses;

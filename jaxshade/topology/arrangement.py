@@ -1,0 +1,505 @@
+"""Which suns share a receiver's shadow topology: the signature of its arrangement (numpy).
+
+Under a directional light the lit region of a receiver R is R minus the union of the
+shadows cast on R's plane: each caster's part in front of R (clipped to the half-space on the
+sun's side, which does not depend on the sun) projected along the sun's direction. The
+region's combinatorial structure -- which lines bound it, meeting in which order, so its plane
+labels (:mod:`.types`) -- is a function of the *arrangement* of the segments involved: R's
+ring edges (fixed) and the shadows' edges (moving with the sun). This module computes, for
+many suns at once, a signature of that arrangement such that two suns with equal signatures
+have the same arrangement, hence the same labelled lit region; the clipper then needs to run
+for one sun of each signature only (:mod:`jaxshade.sun._reuse`).
+
+The signature of receiver R (seen from side ``sgn``) under a sun:
+
+* which casters are *active*: not grazed by the sun (the clipper drops those), their shadow's
+  bounding box meeting R's (grown by :data:`EPS_CLEAR`) -- a shadow outside it cannot touch R;
+* for every ordered pair of segments (a, b) of R and the active shadows, the side of a's line
+  each endpoint of b lies on (+1, -1, or 0 when the distance is at most :data:`EPS_ZERO`: the
+  same points, as where two casters share an edge or a caster touches R's plane) -- the order
+  type of the endpoints, which fixes which segments cross and the order in which two
+  non-crossing segments cross a third;
+* for every segment, the order of its proper crossings along it (two segments that cross each
+  other and a third can swap there with no endpoint changing side: a triangle inverting);
+* for every ring, whether its first vertex lies inside R and inside each active shadow (for
+  the parts of the arrangement that touch nothing else).
+
+A sun is *ambiguous* for R when any of these numbers lies within :data:`EPS_CLEAR` of a
+change without being a structural zero: a point between EPS_ZERO and EPS_CLEAR from a line,
+two crossings that close along a segment, a first vertex that close to a shadow's edge. Such
+a sun is computed by the clipper itself. Every distance is in scene units, the tolerances a
+multiple of the scene diagonal; EPS_CLEAR is far above the clipper's snap grid (1e-9 of the
+diagonal), so no decision the clipper makes on its grid differs between suns of one
+signature.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .polygon_data import PolyData
+from .solids import Solids
+from .sources import GRAZING
+
+if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
+    from jaxtyping import Bool, Float, Int
+
+EPS_ZERO = 1e-12  # × scene diagonal: a distance this small is a structural zero
+EPS_CLEAR = 1e-7  # × scene diagonal: a distance below this (and above EPS_ZERO) is ambiguous
+SUN_BLOCK = 2048  # suns per array pass (memory: ~ block × segments² × 8 bytes per array)
+
+
+@dataclass(frozen=True, eq=False)
+class ReceiverSide:
+    """Receiver ``i`` lit from side ``sgn`` (+1: its front): what its arrangement is made of.
+
+    Frame: origin ``c`` (R's centroid), unit normal ``n`` (R's front normal, not turned), axes
+    ``u``, ``v``. ``r_xy`` (a, 2) are R's ring vertices in (u, v) about c; ``r_seg`` (ns, 2)
+    index them, ring by ring, each vertex to the next. The casters (polygon indices
+    ``casters``, J of them) are cut to the half-space sgn·n·(x − c) ≥ 0: their vertices
+    ``c_xyz`` (M, 3), heights ``c_h`` (M,) = n·(x − c), owner slot ``c_owner`` (M,);
+    segments ``c_seg`` (E, 2) into them, ``c_seg_owner`` (E,); ``c_ring_first`` the first
+    vertex of every cut ring, ``c_ring_owner`` its caster slot. ``box`` is R's bounding box
+    (x0, y0, x1, y1) in the frame.
+    """
+
+    i: int
+    sgn: int
+    c: Float[np.ndarray, "3"]
+    n: Float[np.ndarray, "3"]
+    u: Float[np.ndarray, "3"]
+    v: Float[np.ndarray, "3"]
+    r_xy: Float[np.ndarray, "a 2"]
+    r_seg: Int[np.ndarray, "ns 2"]
+    r_ring_first: Int[np.ndarray, " nr"]
+    box: Float[np.ndarray, "4"]
+    casters: Int[np.ndarray, " J"]
+    caster_normals: Float[np.ndarray, "J 3"]
+    # the outward normal of a caster that is a face of a solid R may leave out when the face
+    # is turned toward the sun (:mod:`.solids`), zeros for the others
+    caster_outward: Float[np.ndarray, "J 3"]
+    c_xyz: Float[np.ndarray, "M 3"]
+    c_h: Float[np.ndarray, " M"]
+    c_owner: Int[np.ndarray, " M"]
+    c_seg: Int[np.ndarray, "E 2"]
+    c_seg_owner: Int[np.ndarray, " E"]
+    c_ring_first: Int[np.ndarray, " Q"]
+    c_ring_owner: Int[np.ndarray, " Q"]
+    diag: float
+
+
+def _cut_ring(ring: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Sutherland–Hodgman of one ring (k, 3) against h ≥ 0 (heights ``h`` of its vertices):
+    the kept points and their heights, None when fewer than 3 remain. Points where an edge
+    crosses h = 0 get height exactly 0 (they lie on R's plane, so no sun moves them)."""
+    pts, hs = [], []
+    k = ring.shape[0]
+    for a in range(k):
+        b = (a + 1) % k
+        ha, hb = float(h[a]), float(h[b])
+        if ha >= 0.0:
+            pts.append(ring[a])
+            hs.append(ha)
+        if (ha > 0.0 > hb) or (ha < 0.0 < hb):
+            pts.append(ring[a] + (ring[b] - ring[a]) * (ha / (ha - hb)))
+            hs.append(0.0)
+    if len(pts) < 3:
+        return None
+    return np.asarray(pts), np.asarray(hs)
+
+
+def cone_candidates(pd: PolyData, d: Float[np.ndarray, "S 3"]) -> list[Int[np.ndarray, " k"]]:
+    """Per receiver, the polygons that may shade it under some travel direction of ``d``:
+    those whose bounding sphere meets the cylinder swept by the receiver's toward the sun,
+    for a sun in the cone around the directions' mean that holds them all (conservative:
+    a polygon left out casts nothing on the receiver under any of these suns)."""
+    w = -d.sum(axis=0)
+    w /= np.linalg.norm(w)
+    theta = float(np.arccos(np.clip((-d) @ w, -1.0, 1.0)).max()) + 1e-9
+    ctr = 0.5 * (pd.lo + pd.hi)
+    rad = 0.5 * np.linalg.norm(pd.hi - pd.lo, axis=1) + 1e-9 * pd.diag
+    out = []
+    for i in range(pd.n_polygons):
+        r = ctr - ctr[i]
+        dist = np.linalg.norm(r, axis=1)
+        reach = rad + rad[i]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ang = np.arccos(np.clip((r @ w) / np.where(dist > 0, dist, 1.0), -1.0, 1.0))
+            slack = np.arcsin(np.clip(reach / np.where(dist > 0, dist, 1.0), 0.0, 1.0))
+        near = (dist <= reach) | (ang <= theta + slack)
+        near[i] = False
+        out.append(np.flatnonzero(near))
+    return out
+
+
+def receiver_side(pd: PolyData, i: int, sgn: int, tol_h: float,
+                  candidates: Int[np.ndarray, " k"] | None = None,
+                  solids: Solids | None = None) -> ReceiverSide:
+    """The arrangement's pieces of receiver ``i`` lit from side ``sgn``: its rings in its frame
+    and every other polygon's (of ``candidates``, default all) part more than ``tol_h`` in
+    front of it, cut to that side (every sun lighting that side sees the same parts: only
+    their projection moves); with ``solids``, which casters are faces of a solid whose
+    sun-turned faces R may leave out (:meth:`.solids.Solids.may_leave_out`)."""
+    c, n, u, v = pd.c[i], pd.n[i], pd.u[i], pd.v[i]
+    r_xy, r_seg, r_first = [], [], []
+    base = 0
+    for ring in pd.rings[i]:
+        d = ring - c
+        r_xy.append(np.stack([d @ u, d @ v], axis=1))
+        k = ring.shape[0]
+        r_seg.append(np.stack([base + np.arange(k), base + (np.arange(k) + 1) % k], axis=1))
+        r_first.append(base)
+        base += k
+    r_xy = np.concatenate(r_xy)
+    h_all = (pd.vert - c) @ n
+    noise = 16.0 * np.finfo(np.float64).eps * np.linalg.norm(pd.vert - c, axis=1)
+    h_all = np.where(np.abs(h_all) <= noise, 0.0, h_all)  # as the clipper's heights
+    hmax = np.maximum.reduceat(sgn * h_all, pd.poly_vstart[:-1])
+    casters, xyz, hh, owner, seg, seg_owner, first, first_owner = [], [], [], [], [], [], [], []
+    m = 0
+    front = hmax > tol_h
+    if candidates is not None:
+        pick = np.zeros(front.size, bool)
+        pick[candidates] = True
+        front &= pick
+    for j in np.flatnonzero(front).tolist():
+        if j == i:
+            continue
+        slot, got, pos = len(casters), False, pd.poly_vstart[j]
+        for ring in pd.rings[j]:
+            k = ring.shape[0]
+            cut = _cut_ring(ring, sgn * h_all[pos : pos + k])
+            pos += k
+            if cut is None:
+                continue
+            p, hs = cut
+            q = p.shape[0]
+            xyz.append(p)
+            hh.append(sgn * hs)
+            owner.append(np.full(q, slot))
+            seg.append(np.stack([m + np.arange(q), m + (np.arange(q) + 1) % q], axis=1))
+            seg_owner.append(np.full(q, slot))
+            first.append(m)
+            first_owner.append(slot)
+            m += q
+            got = True
+        if got:
+            casters.append(j)
+    cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))  # noqa: E731
+    ints = (lambda a, shape: cat(a, shape).astype(np.int64))  # noqa: E731
+    cs = np.asarray(casters, dtype=np.int64)
+    outward = np.zeros((cs.size, 3))
+    if solids is not None and cs.size:
+        ok = np.isin(solids.solid[cs], solids.may_leave_out(pd, i, sgn))
+        outward[ok] = solids.outward[cs[ok]]
+    return ReceiverSide(
+        i=i, sgn=sgn, c=c, n=n, u=u, v=v, r_xy=r_xy, r_seg=np.concatenate(r_seg),
+        r_ring_first=np.asarray(r_first, dtype=np.int64),
+        box=np.array([r_xy[:, 0].min(), r_xy[:, 1].min(), r_xy[:, 0].max(), r_xy[:, 1].max()]),
+        casters=cs, caster_normals=pd.n[cs] if cs.size else np.zeros((0, 3)),
+        caster_outward=outward,
+        c_xyz=cat(xyz, (0, 3)), c_h=cat(hh, (0,)), c_owner=ints(owner, (0,)),
+        c_seg=ints(seg, (0, 2)), c_seg_owner=ints(seg_owner, (0,)),
+        c_ring_first=np.asarray(first, dtype=np.int64),
+        c_ring_owner=np.asarray(first_owner, dtype=np.int64), diag=float(pd.diag),
+    )
+
+
+def shadow_points(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]) -> Float[np.ndarray, "S M 2"]:
+    """The casters' cut vertices projected along each travel direction ``d`` onto R's plane,
+    in R's frame: x − d (n·(x − c)) / (n·d)."""
+    nd = d @ rs.n
+    t = rs.c_h[None, :] / nd[:, None]
+    rel = rs.c_xyz - rs.c
+    xs = (rel @ rs.u)[None, :] - (d @ rs.u)[:, None] * t
+    ys = (rel @ rs.v)[None, :] - (d @ rs.v)[:, None] * t
+    return np.stack([xs, ys], axis=2)
+
+
+def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
+                   xy: Float[np.ndarray, "S M 2"]) -> Bool[np.ndarray, "S J"]:
+    """Per sun and caster: not grazed by the sun (:func:`.sources.sides`), not a face of a
+    solid turned toward the sun that R may leave out (:mod:`.solids`: the solid's other faces
+    cast its whole shadow), and its shadow's bounding box meets R's grown box
+    (:func:`_grown`)."""
+    J = rs.casters.size
+    if J == 0:
+        return np.zeros((d.shape[0], 0), bool)
+    grazed = np.abs(d @ rs.caster_normals.T) <= GRAZING
+    grazed |= (d @ rs.caster_outward.T) < -GRAZING  # a solid's face turned toward the sun
+    starts = np.flatnonzero(np.r_[True, rs.c_owner[1:] != rs.c_owner[:-1]])
+    x0, y0, x1, y1 = _grown(rs.box, rs.diag)
+    lo = np.minimum.reduceat(xy, starts, axis=1)
+    hi = np.maximum.reduceat(xy, starts, axis=1)
+    meet = ((lo[..., 0] <= x1) & (hi[..., 0] >= x0) & (lo[..., 1] <= y1) & (hi[..., 1] >= y0))
+    return meet & ~grazed
+
+
+def _clip_to_box(A: np.ndarray, B: np.ndarray, box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Liang–Barsky: segments A → B (S, m, 2) cut to ``box`` (x0, y0, x1, y1); the cut
+    endpoints and whether anything is left (S, m). What lies outside the box cannot touch
+    R (inside it); cutting keeps crossings out there from changing the signature."""
+    dv = B - A
+    t0 = np.zeros(A.shape[:2])
+    t1 = np.ones(A.shape[:2])
+    keep = np.ones(A.shape[:2], bool)
+    for ax, lo, hi in ((0, box[0], box[2]), (1, box[1], box[3])):
+        p, dd = A[..., ax], dv[..., ax]
+        flat = dd == 0.0
+        keep &= ~(flat & ((p < lo) | (p > hi)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (lo - p) / dd, (hi - p) / dd
+        t0 = np.where(flat, t0, np.maximum(t0, np.minimum(ta, tb)))
+        t1 = np.where(flat, t1, np.minimum(t1, np.maximum(ta, tb)))
+    keep &= t0 < t1
+    lo_b, hi_b = np.array(box[:2]), np.array(box[2:])
+    A2 = np.clip(A + t0[..., None] * dv, lo_b, hi_b)
+    B2 = np.clip(A + t1[..., None] * dv, lo_b, hi_b)
+    # an endpoint inside the box stays itself, bit for bit (shared ring vertices stay shared)
+    A2 = np.where((t0 == 0.0)[..., None], A, A2)
+    B2 = np.where((t1 == 1.0)[..., None], B, B2)
+    return A2, B2, keep
+
+
+def _pairs(A: np.ndarray, B: np.ndarray, keep: np.ndarray, z: float, clear: float,
+           group: np.ndarray):
+    """How the segments A → B (S, m, 2) present (``keep`` (S, m)) meet, pair by pair.
+
+    Only pairs of different ``group`` (m,) whose bounding boxes come within ``clear`` are
+    looked at: the others are apart, or fixed (R's edges and the box's never move; the edges of
+    one projected ring keep their relations, an affine image's), so equal for every sun. A pair
+    *meets* when it crosses properly or touches (an endpoint of one within ``z`` of the other:
+    shared vertices, T-junctions, collinear overlaps). Returns, per sun, the meeting pairs'
+    records (sun, a, b, touching, and for a touching pair the sides (+1, −1, 0 within ``z``) of
+    each segment's endpoints from the other's line), the events along each segment (sun,
+    segment, other, kind: 0 crossing, 1 the other's start, 2 its end on it), their ranks along
+    the segment (ties within ``z`` share one), and per sun whether anything is ambiguous: an
+    endpoint between ``z`` and ``clear`` from a segment, or two events along a segment that
+    close but not tied. The sides of a far point from a line change nothing and are not
+    recorded.
+    """
+    S, m = keep.shape
+    lo, hi = np.minimum(A, B) - clear, np.maximum(A, B) + clear
+    ia, ib = np.triu_indices(m, 1)
+    differ = group[ia] != group[ib]
+    ia, ib = ia[differ], ib[differ]
+    ov = (keep[:, ia] & keep[:, ib]
+          & (lo[:, ia, 0] <= hi[:, ib, 0]) & (lo[:, ib, 0] <= hi[:, ia, 0])
+          & (lo[:, ia, 1] <= hi[:, ib, 1]) & (lo[:, ib, 1] <= hi[:, ia, 1]))
+    sn, pk = np.nonzero(ov)
+    a, b = ia[pk], ib[pk]
+    Aa, Ab = A[sn, a], A[sn, b]
+    da, db = B[sn, a] - Aa, B[sn, b] - Ab
+    la, lb = np.hypot(da[:, 0], da[:, 1]), np.hypot(db[:, 0], db[:, 1])
+
+    def rel(Q, P0, d, ln):  # signed distance from the line, along it, to the segment
+        rx, ry = Q[:, 0] - P0[:, 0], Q[:, 1] - P0[:, 1]
+        inv = 1.0 / np.where(ln > 0, ln, 1.0)
+        side = (d[:, 0] * ry - d[:, 1] * rx) * inv
+        along = (d[:, 0] * rx + d[:, 1] * ry) * inv
+        beyond = np.maximum(np.maximum(-along, along - ln), 0.0)
+        return side, along, np.hypot(side, beyond)
+
+    Ba, Bb = Aa + da, Ab + db
+    sb0, tb0, gb0 = rel(Ab, Aa, da, la)  # b's ends from a
+    sb1, tb1, gb1 = rel(Bb, Aa, da, la)
+    sa0, ta0, ga0 = rel(Aa, Ab, db, lb)  # a's ends from b
+    sa1, ta1, ga1 = rel(Ba, Ab, db, lb)
+    g = np.stack([gb0, gb1, ga0, ga1])
+    bad = ((g > z) & (g <= clear)).any(axis=0)
+    on = g <= z
+    touch = on.any(axis=0)
+    q = np.stack([_sign(x, z) for x in (sb0, sb1, sa0, sa1)])
+    proper = ~touch & (q[0] * q[1] < 0) & (q[2] * q[3] < 0)
+    meet = touch | proper
+    amb = np.bincount(sn[bad], minlength=S) > 0
+    # the pairs' records: touching pairs with their four sides, crossings without
+    pairs = np.stack([sn, a, b, touch.astype(np.int64),
+                      *(np.where(touch, qq, 0) for qq in q)], axis=1)[meet]
+    # events along a and along b
+    den = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
+    rx, ry = Ab[:, 0] - Aa[:, 0], Ab[:, 1] - Aa[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (rx * db[:, 1] - ry * db[:, 0]) / den * la  # crossing, distance along a
+        tb = (rx * da[:, 1] - ry * da[:, 0]) / den * lb  # ... along b
+    ev = []
+    for seg, oth, kind, val, sel in ((a, b, 0, ta, proper), (b, a, 0, tb, proper),
+                                     (a, b, 1, tb0, on[0]), (a, b, 2, tb1, on[1]),
+                                     (b, a, 1, ta0, on[2]), (b, a, 2, ta1, on[3])):
+        ev.append(np.stack([sn[sel], seg[sel], oth[sel], np.full(int(sel.sum()), kind)],
+                           axis=1))
+        ev.append(val[sel])
+    events = np.concatenate(ev[0::2])
+    vals = np.concatenate(ev[1::2])
+    rank, amb2 = _event_ranks(events, vals, z, clear, S)
+    return pairs, np.concatenate([events, rank[:, None]], axis=1), amb | amb2
+
+
+def _event_ranks(events: np.ndarray, vals: np.ndarray, z: float, clear: float, S: int):
+    """Rank of each event along its segment (events (k, 4): sun, segment, other, kind;
+    ``vals`` the distances along it), ties within ``z`` sharing one; and the suns with two
+    events of one segment between ``z`` and ``clear`` apart."""
+    if events.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(S, bool)
+    order = np.lexsort((vals, events[:, 1], events[:, 0]))
+    sv, se = vals[order], events[order]
+    same = (se[1:, 0] == se[:-1, 0]) & (se[1:, 1] == se[:-1, 1])
+    gap = sv[1:] - sv[:-1]
+    bad = same & (gap > z) & (gap <= clear)
+    amb = np.bincount(se[1:, 0][bad], minlength=S) > 0
+    new_group = np.r_[True, ~same]
+    step = np.r_[0, (same & (gap > z)).astype(np.int64)]
+    c = np.cumsum(step)
+    start = np.maximum.accumulate(np.where(new_group, np.arange(c.size), 0))
+    rank_sorted = c - c[start]
+    rank = np.empty_like(rank_sorted)
+    rank[order] = rank_sorted
+    return rank, amb
+
+
+def _sign(x: np.ndarray, z: float) -> np.ndarray:
+    return np.where(np.abs(x) <= z, 0, np.sign(x)).astype(np.int8)
+
+
+def _containment(P, seg, seg_owner, firsts, first_owner, n_regions, z, clear):
+    """Per sun, ring (its first vertex) and region (0: R, 1 + slot: an active shadow):
+    1 inside (even-odd), 0 outside, 2 on the region's boundary (within ``z``: the ring
+    touches the region, which the orientations describe); and the suns where a vertex lies
+    between ``z`` and ``clear`` from the boundary of a region of another owner."""
+    p = P[:, firsts]  # (S, Q, 2)
+    A, B = P[:, seg[:, 0]], P[:, seg[:, 1]]  # (S, m, 2)
+    px, py = p[:, :, None, 0], p[:, :, None, 1]
+    ax, ay, bx, by = A[:, None, :, 0], A[:, None, :, 1], B[:, None, :, 0], B[:, None, :, 1]
+    cond = (ay > py) != (by > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = ax + (py - ay) * (bx - ax) / (by - ay)
+    cross = cond & (px < xi)
+    ex, ey = bx - ax, by - ay
+    L2 = ex * ex + ey * ey
+    t = np.clip(((px - ax) * ex + (py - ay) * ey) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    dist = np.hypot(ax + t * ex - px, ay + t * ey - py)
+    S, Q = p.shape[:2]
+    par = np.zeros((S, Q, n_regions), np.int8)
+    on = np.zeros((S, Q, n_regions), bool)
+    close = np.zeros((S, Q, n_regions), bool)
+    for g in range(n_regions):  # few regions (R and a receiver's active shadows)
+        cols = seg_owner == g
+        par[:, :, g] = cross[:, :, cols].sum(axis=2) % 2
+        dg = dist[:, :, cols].min(axis=2, initial=np.inf)
+        on[:, :, g] = dg <= z
+        close[:, :, g] = (dg > z) & (dg <= clear)
+    own = first_owner[None, :, None] == np.arange(n_regions)[None, None, :]
+    close &= ~own
+    code = np.where(own, 0, np.where(on, 2, par)).astype(np.int8)
+    return code, close.any(axis=2)
+
+
+def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
+               ) -> tuple[Int[np.ndarray, " S"], Bool[np.ndarray, " S"]]:
+    """Group ids of the suns ``d`` (S, 3) (travel directions, all lighting ``rs``'s side):
+    equal ids for equal arrangement signatures, and the ambiguous suns (their id is −1).
+    Ids are local to this call (0 ... groups − 1)."""
+    S = d.shape[0]
+    ids = np.full(S, -1, np.int64)
+    amb = np.zeros(S, bool)
+    if S == 0:
+        return ids, amb
+    z, clear = EPS_ZERO * rs.diag, EPS_CLEAR * rs.diag
+    keys: dict[bytes, int] = {}
+    for lo in range(0, S, SUN_BLOCK):
+        dd = d[lo : lo + SUN_BLOCK]
+        xy = shadow_points(rs, dd)
+        act = active_casters(rs, dd, xy)
+        packed = np.packbits(act, axis=1)
+        masks, inv = np.unique(packed, axis=0, return_inverse=True)
+        for g in range(masks.shape[0]):
+            rows = np.flatnonzero(inv.ravel() == g)
+            mask = act[rows[0]]
+            rows_sig, rows_amb = _signature_rows(rs, xy[rows], dd[rows], mask, z, clear)
+            head = b"m" + masks[g].tobytes() + b"|"
+            for r, row, a in zip(rows.tolist(), rows_sig, rows_amb.tolist(), strict=True):
+                if a:
+                    amb[lo + r] = True
+                    continue
+                key = head + row
+                ids[lo + r] = keys.setdefault(key, len(keys))
+    return ids, amb
+
+
+def _signature_rows(rs: ReceiverSide, xy: np.ndarray, d: np.ndarray, mask: np.ndarray,
+                    z: float, clear: float) -> tuple[list[bytes], np.ndarray]:
+    """The signature bytes and ambiguity of suns (directions ``d``) whose active casters are
+    ``mask``."""
+    S = xy.shape[0]
+    slots = np.flatnonzero(mask)
+    if slots.size == 0:  # R alone: its arrangement is fixed
+        return [b"alone"] * S, np.zeros(S, bool)
+    na = rs.r_xy.shape[0]
+    vid = np.flatnonzero(np.isin(rs.c_owner, slots))
+    remap = np.full(rs.c_owner.size, -1, np.int64)
+    remap[vid] = na + np.arange(vid.size)
+    P = np.concatenate([np.broadcast_to(rs.r_xy, (S,) + rs.r_xy.shape), xy[:, vid]], axis=1)
+    keep_s = np.isin(rs.c_seg_owner, slots)
+    slot_region = np.full(max(rs.casters.size, 1), -1, np.int64)
+    slot_region[slots] = 1 + np.arange(slots.size)
+    cseg = remap[rs.c_seg[keep_s]]
+    seg = np.concatenate([rs.r_seg, cseg])
+    seg_owner = np.concatenate([np.zeros(rs.r_seg.shape[0], np.int64),
+                                slot_region[rs.c_seg_owner[keep_s]]])
+    keep_f = np.isin(rs.c_ring_owner, slots)
+    firsts = np.concatenate([rs.r_ring_first, remap[rs.c_ring_first[keep_f]]])
+    f_owner = np.concatenate([np.zeros(rs.r_ring_first.size, np.int64),
+                              slot_region[rs.c_ring_owner[keep_f]]])
+    # the arrangement inside R's box grown by a margin: R's edges, the box's, the shadows'
+    # edges cut to it
+    box = _grown(rs.box, rs.diag)
+    corners = np.array([[box[0], box[1]], [box[2], box[1]], [box[2], box[3]], [box[0], box[3]]])
+    bA = np.broadcast_to(corners, (S, 4, 2))
+    bB = np.broadcast_to(np.roll(corners, -1, axis=0), (S, 4, 2))
+    cA, cB, ckeep = _clip_to_box(P[:, cseg[:, 0]], P[:, cseg[:, 1]], box)
+    rA, rB = P[:, rs.r_seg[:, 0]], P[:, rs.r_seg[:, 1]]
+    A = np.concatenate([rA, bA, cA], axis=1)
+    B = np.concatenate([rB, bB, cB], axis=1)
+    keep = np.concatenate([np.ones((S, rs.r_seg.shape[0] + 4), bool), ckeep], axis=1)
+    ring = np.searchsorted(rs.c_ring_first, rs.c_seg[keep_s, 0], side="right")
+    group = np.concatenate([np.zeros(rs.r_seg.shape[0] + 4, np.int64), ring])
+    pairs, events, amb = _pairs(A, B, keep, z, clear, group)
+    cont, amb3 = _containment(P, seg, seg_owner, firsts, f_owner, 1 + slots.size, z,
+                              clear)
+    inside = ((P[:, firsts, 0] >= box[0]) & (P[:, firsts, 0] <= box[2])
+              & (P[:, firsts, 1] >= box[1]) & (P[:, firsts, 1] <= box[3]))
+    cont = np.where(inside[:, :, None], cont, 3).astype(np.int8)  # out of the box: no matter
+    amb3 = (amb3 & inside).any(axis=1)
+    # which side of each active caster the sun is on: its shadow is its mirror image when
+    # that changes (its rings run the other way round), which no pair record above tells
+    facing = (d @ rs.caster_normals[slots].T) > 0
+    dense = np.ascontiguousarray(np.concatenate([np.packbits(ckeep, axis=1),
+                                                 np.packbits(facing, axis=1),
+                                                 cont.reshape(S, -1)], axis=1))
+    return _rows(S, dense, pairs, events), amb | amb3
+
+
+def _rows(S: int, dense: np.ndarray, pairs: np.ndarray, events: np.ndarray) -> list[bytes]:
+    """Each sun's signature bytes: its dense part, then its pair and event records. Both
+    record lists are made sun by sun in a fixed order (the pairs in index order; the events
+    by kind, then pair), so a stable sort by sun leaves each sun's records canonical."""
+    def split(rec):
+        if rec.shape[0] == 0:
+            return rec[:, 1:].astype(np.int16), np.zeros(S + 1, np.int64)
+        rec = rec[np.argsort(rec[:, 0], kind="stable")]
+        return rec[:, 1:].astype(np.int16), np.searchsorted(rec[:, 0], np.arange(S + 1))
+
+    pb, pc = split(pairs)
+    eb, ec = split(events)
+    return [dense[s].tobytes() + b"|" + pb[pc[s]:pc[s + 1]].tobytes() + b"|"
+            + eb[ec[s]:ec[s + 1]].tobytes() for s in range(S)]
+
+
+def _grown(box: np.ndarray, diag: float) -> np.ndarray:
+    """R's box grown on every side by a margin well above EPS_CLEAR (so that nothing on R's
+    boundary lies on the box's)."""
+    g = max(1e-3 * float(max(box[2] - box[0], box[3] - box[1])), 100.0 * EPS_CLEAR * diag)
+    return np.array([box[0] - g, box[1] - g, box[2] + g, box[3] + g])
