@@ -129,6 +129,7 @@ QUICK_LEAVES_OUT: dict[str, tuple[str, ...]] = {
     "tests/test_sun_reuse.py": (
         "test_reuse_on_random_scenes",
         "test_reuse_equals_the_clipper_on_every_sun_of_a_year[two_zones-15]",
+        "test_reuse_equals_the_clipper_on_every_sun_of_a_year[world-5]",
         "test_reuse_on_the_data_scenes[demo.json]",
     ),
     "tests/test_search.py": ("test_screening_image_approximates_the_exact_one",),
