@@ -2,7 +2,7 @@
 #   make demo   -- runs `jaxshade demo` (bootstraps .venv on first use)
 #   make test   -- runs the test suite and the docs' examples (bootstraps .venv on first use),
 #                  in TEST_WORKERS processes: everything but the `long` tests
-#   make test-fast -- the quick tier, `pytest -m "not slow"`: every module lightly (under 3 minutes)
+#   make test-fast -- the quick tier, `pytest -m "not slow"`: every module lightly (about 3.5 minutes)
 #   make test-long -- the `long` tests alone (campaigns, large images, peer tools)
 #   make docs   -- the documentation site, `mkdocs build --strict` (into site/)
 PYTHON ?= python3
