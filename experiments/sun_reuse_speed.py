@@ -13,7 +13,7 @@ fractions take, side by side in one run and on the same suns,
   these sizes, so it cannot time the shading;
 * in jaxshade's clipper run on every sun (``chunk_fractions`` of a study without reuse, eight
   suns per call, one process);
-* in jaxshade reusing topologies (:mod:`jaxshade.sun._reuse`: chunks of 512 suns taken by
+* in jaxshade reusing topologies (:mod:`jaxshade.sun._reuse`: chunks of 1,024 suns taken by
   time of day then date, as ``sun-study`` takes them; one process),
 
 and how far apart are the two jaxshade answers (the reuse path must equal the clipper's to

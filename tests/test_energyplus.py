@@ -191,6 +191,19 @@ def test_sun_study_takes_the_site_from_site_location(tmp_path, capsys):
     # a flag still wins over the model's site
     assert main(["sun-study", str(model), "--lat", "10", *span, "-o", str(b), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["lat"] == 10.0
+    # --sun energyplus: the sun EnergyPlus shades with, not pvlib's (about 0.1° apart)
+    c = tmp_path / "c.csv"
+    assert main(["sun-study", str(model), *span, "--sun", "energyplus", "-o", str(c),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["sun"] == "energyplus"
+    from jaxshade.sun import parse_time, plan_study
+
+    kw = dict(lat=39.74, lon=-105.18, start=parse_time(span[1], "--start"),
+              end=parse_time(span[3], "--end"), step_min=60.0)
+    scene = load_scene(HERE / "idf" / "world.json")
+    dp, de = (plan_study(scene, **kw, sun=s).directions for s in ("pvlib", "energyplus"))
+    apart = np.degrees(np.arccos(np.clip(np.sum(dp * de, axis=1), -1, 1)))
+    assert dp.shape == de.shape and np.all((apart > 1e-3) & (apart < 0.5))
 
 
 def test_sun_study_without_a_site_says_which_flag(tmp_path, capsys):
@@ -263,11 +276,11 @@ def test_fractions_match_energyplus_polygon_clipping(tmp_path, model, scale):
 SCHEDULED = ["ROOM-S", "ROOM-E", "ROOM-N", "ROOM-W", "ROOM-ROOF", "ROOM-S-WIN"]
 
 
-def _handover_run(tmp_path: Path, per_hour: int):
+def _handover_run(tmp_path: Path, per_hour: int, sun: str = "pvlib"):
     """The one-zone model handed a one-day study (June 21 at Golden) through the Scheduled
     route: the EnergyPlus run and the CSV's rows."""
     model = ep.without_shading_settings(models.world(1.0, per_hour=per_hour))
-    return ep.handover_round_trip(tmp_path, model, per_hour, (6, 21), (6, 21))
+    return ep.handover_round_trip(tmp_path / sun, model, per_hour, (6, 21), (6, 21), sun=sun)
 
 
 @pytest.mark.slow
@@ -282,12 +295,14 @@ def test_energyplus_applies_the_handover_exactly(tmp_path, per_hour):
 
 @pytest.mark.slow
 @needs_energyplus
-def test_handover_rows_hold_the_instant_energyplus_shades(tmp_path):
-    """10-minute round trip against EnergyPlus's own PolygonClipping: the file's rows (jaxshade
-    under pvlib's sun at each row's instant) agree with EnergyPlus's shading of the same
-    timesteps up to the two sun algorithms' difference (~0.1°); the rows one step earlier or
-    later (the start of the interval, or the next one) are far off."""
-    _, rows = _handover_run(tmp_path, 6)
+@pytest.mark.parametrize("sun, worst", [("pvlib", 2e-3), ("energyplus", 5e-6)])
+def test_handover_rows_hold_the_instant_energyplus_shades(tmp_path, sun, worst):
+    """10-minute round trip against EnergyPlus's own PolygonClipping: the file's rows agree
+    with EnergyPlus's shading of the same timesteps -- under pvlib's sun at each row's instant
+    up to the two sun algorithms' difference (~0.1°), under ``--sun energyplus`` to
+    EnergyPlus's output precision; the rows one step earlier or later (the start of the
+    interval, or the next one) are far off."""
+    _, rows = _handover_run(tmp_path, 6, sun)
     own = _run_model(tmp_path, models.world(1.0, per_hour=6), "own")
     labels, reported = ep.series(own.sql, "Surface Outside Face Sunlit Fraction")
     _, _, alt = ep.sun_of_run(own.sql)
@@ -301,7 +316,7 @@ def test_handover_rows_hold_the_instant_energyplus_shades(tmp_path):
         errs = [np.abs(values[at + shift, head.index(n) - 1] - reported[n])[up]
                 for n in SCHEDULED]
         errors[shift] = (max(e.max() for e in errs), np.mean([e.mean() for e in errs]))
-    assert errors[0][0] < 2e-3
+    assert errors[0][0] < worst
     assert errors[-1][1] > 20 * errors[0][1] and errors[1][1] > 20 * errors[0][1]
 
 
@@ -324,10 +339,11 @@ def test_energyplus_25_2_does_not_apply_the_imported_route(tmp_path):
     with ShadowCalculation = Imported, 25.2 reads the same file but applies no column. When
     this fails, the wheel has the fix: the Imported route can become the written one."""
     run, rows = _handover_run(tmp_path, 1)
-    model = (tmp_path / "model.idf").read_text()
+    here = tmp_path / "pvlib"  # where _handover_run left the model and the file
+    model = (here / "model.idf").read_text()
     (tmp_path / "imported.idf").write_text(
         model + "ShadowCalculation, Imported, Timestep, 1;\nTimestep, 1;\n"
-        f"Schedule:File:Shading, {tmp_path / 'out.csv'};\n")
+        f"Schedule:File:Shading, {here / 'out.csv'};\n")
     imported = ep.run_energyplus(tmp_path / "imported.idf", tmp_path / "imported")
     assert "sunlit fraction schedule not found for ROOM-S when using ImportedShading" in (
         imported.errors())

@@ -112,3 +112,44 @@ def test_fractions_at_shading_suns_match_energyplus(world_days):
     assert pairs > 3000
     assert worst_shading <= 1e-5, worst_shading
     assert worst_reported > 1e-4  # the reported sun is not the one EnergyPlus shades with
+
+
+@pytest.mark.parametrize("per_hour", [1, 6])
+def test_study_suns_at_the_shading_instants_are_energyplus_s(per_hour):
+    """``sun_directions(..., "energyplus")`` at each timestep's shading instant (the middle of
+    the hour hourly, the end of the timestep sub-hourly, in standard time) is the sun
+    :func:`energyplus_shading_suns` rebuilds from EnergyPlus's timestep labels (the end of
+    the timestep, the day's last one at hour 24 of that day), over a whole year."""
+    import pandas as pd
+
+    from jaxshade.sun import sun_directions
+
+    step = 60 // per_hour
+    at = pd.Timedelta(minutes=30 if per_hour == 1 else step)
+    grid = pd.date_range(pd.Timestamp(YEAR, 1, 1, tz="-07:00") + at,
+                         pd.Timestamp(YEAR + 1, 1, 1, tz="-07:00") + at,
+                         freq=f"{step}min", inclusive="left")
+    labels = []
+    for t in grid:
+        end = t + pd.Timedelta(minutes=30) if per_hour == 1 else t
+        day = (end - pd.Timedelta(minutes=1)).normalize()  # 24:00 belongs to the day before
+        hours = (end - day) / pd.Timedelta(hours=1)
+        labels.append((day.month, day.day, int(hours), int(round(hours % 1 * 60))))
+    d, up = sun_directions(grid, 39.74, -105.18, "energyplus")
+    want = energyplus_shading_suns(labels, per_hour, 39.74, -105.18, -7.0, YEAR)
+    assert np.abs(d - want).max() < 1e-14
+    assert np.array_equal(up, -want[:, 2] >= SUN_IS_UP)
+    assert int(up.sum()) > 0.45 * len(grid)
+
+
+def test_energyplus_sun_needs_one_standard_offset():
+    import pandas as pd
+
+    from jaxshade.errors import InputError
+    from jaxshade.sun import sun_directions
+
+    dst = pd.date_range("2025-03-08", "2025-03-11", freq="60min", tz="America/Denver")
+    with pytest.raises(InputError, match="several UTC offsets"):
+        sun_directions(dst, 39.74, -105.18, "energyplus")
+    with pytest.raises(InputError, match="expected one of pvlib, energyplus"):
+        sun_directions(dst, 39.74, -105.18, "spa")

@@ -125,6 +125,54 @@ def _box_over_floor():
                    "width": 16, "height": 16}})
 
 
+def _slab(name: str, cx: float, cy: float, hx: float, hy: float, z: float) -> dict:
+    return {"name": name, "material": "m", "polygons": [{"two_sided": True, "vertices": [
+        [cx - hx, cy - hy, z], [cx + hx, cy - hy, z], [cx + hx, cy + hy, z],
+        [cx - hx, cy + hy, z]]}]}
+
+
+def test_shadows_crossing_inside_another_shadow_do_not_split_the_signature():
+    """Two small slabs under a big one: their shadows stay inside the big slab's on the
+    floor, and start crossing each other at a sun between these (the shift 1.0 per unit of
+    height); the lit region (the floor less the big shadow) keeps its topology, so every sun
+    has one signature, and the lit area is the closed form's."""
+    from jaxshade.scene.document import scene_from_dict
+
+    scene = scene_from_dict({
+        "format": "jaxshade.scene/1", "name": "covered-crossings", "ambient": 0.1,
+        "background": 0.0, "materials": {"m": {"albedo": [0.8, 0.8, 0.8]}},
+        "objects": [_slab("floor", 0, 0, 4, 4, 0), _slab("big", 0, 0, 1.3, 1.3, 1.0),
+                    _slab("b", 0, 0, 0.2, 0.2, 0.5), _slab("c", 0.35, 0.3, 0.3, 0.2, 0.25)],
+        "lights": [{"type": "directional", "direction": [0, 0, -1], "irradiance": 1.0}],
+        "camera": {"eye": [0, -9, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 40.0,
+                   "width": 16, "height": 16}})
+    pd = poly_data(scene)
+    rs = receiver_side(pd, 0, 1, 1e-9 * pd.diag)
+    d = np.stack([_tilted(0.5 + t) for t in (0.5, 0.7, 0.9, 1.1, 1.3, 1.5)])
+    ids, amb = signatures(rs, d)
+    assert not amb.any() and np.all(ids == ids[0])
+    got, stats = _reused(scene, d, chunk=d.shape[0])
+    assert np.max(np.abs(got[0] - (64.0 - 2.6 ** 2) / 64.0)) <= 1e-14
+    assert np.max(np.abs(got - _per_sun(scene, d))) <= 1e-12
+
+
+def test_an_imported_zone_with_its_window_is_a_closed_solid():
+    """``import_idf`` gives holes clockwise seen from the front, as a scene file's are, so a
+    window and its wall's hole run their edges opposite ways and the zone is one solid
+    (whose faces turned to the sun the signature leaves out); the overhang and fins are not."""
+    from jaxshade.sun.energyplus import import_idf
+    from jaxshade.topology.solids import closed_solids
+
+    scene = import_idf(IDF / "world.idf")
+    solid = closed_solids(poly_data(scene)).solid
+    of = {o.name: int(solid[k]) for k, o in enumerate(scene.objects)}
+    room = {of[n] for n in ("ROOM-ROOF", "ROOM-E", "ROOM-N", "ROOM-S", "ROOM-W",
+                            "ROOM-FLOOR", "ROOM-S-WIN")}
+    block = {of[n] for n in ("BLOCK-E", "BLOCK-N", "BLOCK-ROOF", "BLOCK-S", "BLOCK-W")}
+    assert len(room) == 1 and len(block) == 1 and room != block and -1 not in room | block
+    assert {of["ROOM-S-OVH"], of["ROOM-S-FIN Left"], of["ROOM-S-FIN Right"]} == {-1}
+
+
 def _tilted(x: float) -> np.ndarray:
     """A sun that puts the slab's shadow's +x edge at x on the floor (slab 1 up, 0.5 wide)."""
     v = np.array([x - 0.5, 0.0, -1.0])

@@ -426,3 +426,30 @@ def test_line_specs_are_a_sequence_made_when_read():
         with pytest.raises(IndexError):
             s[k]
     assert len(Specs()) == 0 and list(Specs()) == []
+
+
+def test_directional_lights_in_one_pass_are_each_lights(data_dir, monkeypatch):
+    """Every (receiver, light) pair of a block under several directional lights in one pass
+    (``_block_shadows_batched``, in passes of ``BATCH_PAIRS`` pairs): the same topology, bit
+    for bit, as a pass per light; on the data scenes, a generated site and fuzz scenes, with
+    one pass or many small ones."""
+    from dataclasses import replace
+
+    from jaxshade.scene.model import DirectionalLight
+
+    rng = np.random.default_rng(5)
+    dirs = rng.normal(size=(5, 3))
+    dirs[:, 2] = -np.abs(dirs[:, 2]) - 0.3  # from above, some low
+    lights = tuple(DirectionalLight(direction=v / np.linalg.norm(v), irradiance=1.0)
+                   for v in dirs)
+    scenes = [replace(s, lights=lights) for s in
+              [s for _, s in _scenes(data_dir)][:4] + _fuzz_scenes(3, seed=7)
+              + [site_scene_with_polygons(300, seed=3)]]
+    batched = [compute_topology(s, camera=False) for s in scenes]
+    with monkeypatch.context() as m:
+        m.setattr(pipeline_mod, "BATCH_PAIRS", 7)  # many passes
+        for s, b in zip(scenes, batched, strict=True):
+            assert_same_topology(compute_topology(s, camera=False), b)
+    monkeypatch.setattr(pipeline_mod, "_directional", lambda cl: False)  # a pass per light
+    for s, b in zip(scenes, batched, strict=True):
+        assert_same_topology(compute_topology(s, camera=False), b)

@@ -32,6 +32,10 @@ def add_parser(subparsers: Any) -> None:
                    help="first time, ISO 8601 (no offset = UTC), e.g. 2025-06-21T00:00+02:00")
     p.add_argument("--end", required=True, metavar="T", help="end time (excluded), ISO 8601")
     p.add_argument("--step", type=float, required=True, metavar="MIN", help="minutes per step")
+    p.add_argument("--sun", choices=("pvlib", "energyplus"), default="pvlib",
+                   help="sun positions: pvlib's (default), or the sun EnergyPlus shades with "
+                   "at each step's instant, the step times' UTC offset as the standard time "
+                   "zone (for a hand-over, see docs/energyplus.md)")
     p.add_argument("--format", choices=("csv", "energyplus"), default="csv",
                    help="csv (default) or the Schedule:File:Shading CSV EnergyPlus imports "
                    "(with -o OUT.csv, also OUT.idf: the objects that make EnergyPlus use it)")
@@ -125,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     scene, exterior, site = _scene(args.scene)
     lat, lon = _site(args, site)
     plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end,
-                      step_min=args.step, reuse=args.reuse)
+                      step_min=args.step, reuse=args.reuse, sun=args.sun)
     if args.format == "energyplus":
         from ..sun import energyplus_layout
 
@@ -152,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     doc = {"output": args.output, "format": args.format, "steps": len(plan.grid),
            "daylight_steps": len(plan.times), "polygons": len(plan.names),
            "chunks": len(plan.chunks), "engine": engine.describe(), "seconds": seconds,
-           "reuse": plan.payload.reuse, "lat": lat, "lon": lon}
+           "reuse": plan.payload.reuse, "lat": lat, "lon": lon, "sun": args.sun}
     if args.format == "energyplus":
         doc["uncovered_rows"] = uncovered
         doc["handover"] = handover

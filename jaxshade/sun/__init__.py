@@ -10,6 +10,7 @@ from ._chunk import study_scene as study_scene
 from ._engine import AbstractEngine as AbstractEngine
 from ._engine import DaskCluster as DaskCluster
 from ._engine import InProcess as InProcess
+from ._solar import SUN_MODELS as SUN_MODELS
 from ._solar import check_site as check_site
 from ._solar import sun_directions as sun_directions
 from ._store import ResumeStore as ResumeStore

@@ -5,9 +5,9 @@ receivers the same shadow topology. For a chunk of suns, per receiver:
 
 1. each sun's *arrangement signature* (:mod:`jaxshade.topology.arrangement`): equal signatures
    mean the same labelled lit region; a sun too close to a change of topology is ambiguous;
-2. the clipper runs once for a few representative suns -- for every receiver, one sun of each
-   of its signatures (a sun chosen for one receiver serves every receiver it covers) -- and
-   for every ambiguous sun;
+2. the clipper runs once for a few representative suns -- chosen greedily until every
+   receiver's every signature has one (a sun chosen for one receiver serves every receiver it
+   covers) -- and for every ambiguous sun;
 3. every other sun's lit area is evaluated from its representative's plane labels at its own
    direction (:func:`jaxshade.topology.many_suns.lit_areas_at`).
 
@@ -103,18 +103,22 @@ def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
 
 
 def _representatives(lab: np.ndarray) -> np.ndarray:
-    """Suns for the clipper: receiver by receiver, the first sun of each signature that no
-    sun chosen so far has, and every sun ambiguous for some receiver (sorted)."""
-    chosen = set(np.flatnonzero((lab == AMBIGUOUS).any(axis=0)).tolist())
-    for row in lab:
-        ids = row[row >= 0]
-        if ids.size == 0:
-            continue
-        have = set(row[sorted(chosen)].tolist()) if chosen else set()
-        uniq, first = np.unique(row, return_index=True)
-        for g, s in zip(uniq.tolist(), first.tolist(), strict=True):
-            if g >= 0 and g not in have:
-                chosen.add(int(s))
+    """Suns for the clipper (sorted): every sun ambiguous for some receiver, then, greedily,
+    the sun that has the most signatures no sun chosen so far has, until every signature has
+    one -- few suns, each lighting many receivers' new signatures, as each sun the clipper
+    runs costs more than each pair it computes."""
+    n_sig = int(lab.max(initial=-1)) + 1
+    covered = np.zeros(n_sig + 1, bool)  # the last: UNLIT and AMBIGUOUS, never counted
+    covered[-1] = True
+    ids = np.where(lab >= 0, lab, n_sig)
+    chosen = np.flatnonzero((lab == AMBIGUOUS).any(axis=0))
+    covered[ids[:, chosen].ravel()] = True
+    chosen = chosen.tolist()
+    while not covered.all():
+        gain = (~covered[ids]).sum(axis=0)
+        s = int(np.argmax(gain))
+        chosen.append(s)
+        covered[ids[:, s]] = True
     return np.asarray(sorted(chosen), dtype=np.int64)
 
 

@@ -27,17 +27,35 @@ def check_site(lat: float, lon: float) -> None:
         raise InputError(f"--lon {lon!r}: longitude must be in [-180, 180] degrees")
 
 
+SUN_MODELS = ("pvlib", "energyplus")
+"""The sun positions a study can use (:func:`sun_directions`)."""
+
+
 def sun_directions(
-    times: pd.DatetimeIndex, lat: float, lon: float
+    times: pd.DatetimeIndex, lat: float, lon: float, model: str = "pvlib"
 ) -> tuple[Float[np.ndarray, "T 3"], Bool[np.ndarray, " T"]]:
     """Light directions (unit, from the sun toward the scene) and "above the horizon" flags.
 
-    ``pvlib.solarposition.get_solarposition(times, lat, lon)`` with its default method, apparent
-    zenith (refraction included) and azimuth. Above the horizon: apparent zenith < 90°.
+    ``model="pvlib"`` (the default): ``pvlib.solarposition.get_solarposition(times, lat,
+    lon)`` with its default method, apparent zenith (refraction included) and azimuth; above
+    the horizon: apparent zenith < 90°. ``model="energyplus"``: the sun EnergyPlus 25.2's
+    PolygonClipping shades with at those instants, the times' UTC offset taken as the
+    site's standard time zone (:func:`jaxshade.sun.energyplus.energyplus_suns_at`: no
+    refraction; up where the cosine of the zenith angle is ≥ 1e-5). ``InputError`` for
+    another model, or for times whose offset changes (daylight saving time).
     """
+    check_site(lat, lon)
+    if model not in SUN_MODELS:
+        raise InputError(f"--sun {model!r}: expected one of {', '.join(SUN_MODELS)}")
+    if model == "energyplus":
+        from .energyplus._sun import energyplus_suns_at
+
+        try:
+            return energyplus_suns_at(times, lat, lon)
+        except ValueError as e:
+            raise InputError(f"--sun energyplus: {e}") from None
     import pvlib
 
-    check_site(lat, lon)
     pos = pvlib.solarposition.get_solarposition(times, lat, lon)
     zen = np.radians(pos["apparent_zenith"].to_numpy(dtype=np.float64))
     az = np.radians(pos["azimuth"].to_numpy(dtype=np.float64))

@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
 DEFAULT_CHUNK = 8  # suns per chunk: fixed, so chunking never depends on the cluster
 # suns per chunk when topologies are reused (_reuse.py): the same time of day on
 # consecutive days, so that a chunk's suns share their topologies
-REUSE_CHUNK = 512
+REUSE_CHUNK = 1024
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +45,8 @@ class StudyPlan:
             receiver tiles and whether topologies are reused); a task is one chunk of suns
             on one tile.
         names: ``"<object>:<index>"`` per polygon, flat polygon order.
+        lat, lon: the site (degrees).
+        sun: the sun positions' model (:data:`~jaxshade.sun.SUN_MODELS`).
     """
 
     grid: pd.DatetimeIndex
@@ -57,6 +59,7 @@ class StudyPlan:
     names: tuple[str, ...]
     lat: float
     lon: float
+    sun: str = "pvlib"
 
     @property
     def times(self) -> pd.DatetimeIndex:
@@ -82,7 +85,8 @@ class StudyPlan:
 
 def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: datetime,
                step_min: float, chunk_size: int | None = None,
-               max_per_tile: int = MAX_RECEIVERS_PER_TILE, reuse: bool = True) -> StudyPlan:
+               max_per_tile: int = MAX_RECEIVERS_PER_TILE, reuse: bool = True,
+               sun: str = "pvlib") -> StudyPlan:
     """The study's plan; ``InputError`` for a bad site, period, step or scene. Receivers are
     cut into tiles of at most ``max_per_tile`` polygons (one tile below that).
 
@@ -90,7 +94,8 @@ def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: da
     (:mod:`._reuse`); the chunks then take the suns by time of day, then date, ``chunk_size``
     (default :data:`REUSE_CHUNK`) at a time. Without it (or for a tiled site) every sun gets
     its own clipper run, chunks of ``chunk_size`` (default :data:`DEFAULT_CHUNK`) in time
-    order."""
+    order. ``sun``: the sun positions (:func:`~jaxshade.sun.sun_directions`: ``"pvlib"``, or
+    ``"energyplus"``, the sun EnergyPlus shades with at each step's instant)."""
     check_site(lat, lon)
     grid = step_grid(start, end, step_min)
     payload = study_scene(scene, max_per_tile, reuse=reuse)
@@ -99,7 +104,7 @@ def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: da
         chunk_size = REUSE_CHUNK if reuse else DEFAULT_CHUNK
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"plan_study(chunk_size={chunk_size!r}): must be an int >= 1")
-    dirs, up = sun_directions(grid, lat, lon)
+    dirs, up = sun_directions(grid, lat, lon, sun)
     dirs = np.ascontiguousarray(dirs[up])
     T = int(dirs.shape[0])
     order = np.arange(T, dtype=np.int64)
@@ -110,7 +115,7 @@ def plan_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: da
     names = tuple(f"{scene.objects[oi].name}:{pi}" for oi, pi, _, _ in scene.flat_polygons())
     return StudyPlan(grid=grid, step_min=float(step_min), up=up, directions=dirs,
                      chunks=chunks, payload=payload, order=order, names=names,
-                     lat=float(lat), lon=float(lon))
+                     lat=float(lat), lon=float(lon), sun=sun)
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +182,7 @@ def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: dat
               step_min: float, engine: AbstractEngine | None = None,
               chunk_size: int | None = None, max_per_tile: int = MAX_RECEIVERS_PER_TILE,
               resume: str | None = None, progress: bool | None = None,
-              reuse: bool = True) -> SunStudy:
+              reuse: bool = True, sun: str = "pvlib") -> SunStudy:
     """Sunlit fraction of every polygon at every step in [start, end) with the sun up.
 
     Args:
@@ -195,10 +200,11 @@ def sun_study(scene: Scene, *, lat: float, lon: float, start: datetime, end: dat
         resume: a folder for finished chunks (see :class:`ResumeStore`).
         reuse: reuse shadow topologies across suns (one-tile scenes; :mod:`._reuse`): the
             same fractions as the clipper run on every sun, to ≤ 1e-12, in less time.
+        sun: ``"pvlib"`` (default) or ``"energyplus"`` (:func:`~jaxshade.sun.sun_directions`).
 
     Returns:
         A :class:`SunStudy`; ``fractions`` has shape (daylight steps, polygons).
     """
     plan = plan_study(scene, lat=lat, lon=lon, start=start, end=end, step_min=step_min,
-                      chunk_size=chunk_size, max_per_tile=max_per_tile, reuse=reuse)
+                      chunk_size=chunk_size, max_per_tile=max_per_tile, reuse=reuse, sun=sun)
     return run_study(plan, engine=engine, resume=resume, progress=progress)

@@ -150,11 +150,12 @@ def without_shading_settings(text: str) -> str:
 
 def handover_round_trip(folder: Path, model_text: str, per_hour: int, first, last,
                         lat_lon: tuple[float, float] = GOLDEN[:2],
-                        offset: str = "-07:00") -> tuple[Run, list[list[str]]]:
+                        offset: str = "-07:00", sun: str = "pvlib"
+                        ) -> tuple[Run, list[list[str]]]:
     """Study ``model_text`` (an IDF without ShadowCalculation and Timestep) as ``jaxshade
-    sun-study MODEL --format energyplus`` does, at EnergyPlus's shading instants of the days
-    ``first`` to ``last`` ((month, day), year 2025), hand the result to EnergyPlus (the model
-    plus ``OUT.idf``) and run it; returns the run and the CSV's rows."""
+    sun-study MODEL --format energyplus --sun SUN`` does, at EnergyPlus's shading instants of
+    the days ``first`` to ``last`` ((month, day), year 2025), hand the result to EnergyPlus
+    (the model plus ``OUT.idf``) and run it; returns the run and the CSV's rows."""
     import pandas as pd
 
     from ..sun import energyplus_csv, sun_study
@@ -173,7 +174,8 @@ def handover_round_trip(folder: Path, model_text: str, per_hour: int, first, las
     end = pd.Timestamp(2025, last[0], last[1], tz=offset) + pd.Timedelta(days=1) + at
     surfaces = energyplus_surfaces(folder / "model.idf")
     study = sun_study(surfaces_scene(surfaces, "model"), lat=lat_lon[0], lon=lat_lon[1],
-                      start=start.to_pydatetime(), end=end.to_pydatetime(), step_min=step)
+                      start=start.to_pydatetime(), end=end.to_pydatetime(), step_min=step,
+                      sun=sun)
     out = folder / "out.csv"
     out.write_text(energyplus_csv(study)[0])
     out.with_suffix(".idf").write_text(handover_idf(study, out, exterior_names(surfaces)))

@@ -6,23 +6,34 @@ sun's side, which does not depend on the sun) projected along the sun's directio
 region's combinatorial structure -- which lines bound it, meeting in which order, so its plane
 labels (:mod:`.types`) -- is a function of the *arrangement* of the segments involved: R's
 ring edges (fixed) and the shadows' edges (moving with the sun). This module computes, for
-many suns at once, a signature of that arrangement such that two suns with equal signatures
-have the same arrangement, hence the same labelled lit region; the clipper then needs to run
-for one sun of each signature only (:mod:`jaxshade.sun._reuse`).
+many suns at once, a signature such that two suns with equal signatures have the same
+labelled lit region; the clipper then needs to run for one sun of each signature only
+(:mod:`jaxshade.sun._reuse`).
 
-The signature of receiver R (seen from side ``sgn``) under a sun:
+The *arrangement* of receiver R (seen from side ``sgn``) under a sun:
 
-* which casters are *active*: not grazed by the sun (the clipper drops those), their shadow's
-  bounding box meeting R's (grown by :data:`EPS_CLEAR`) -- a shadow outside it cannot touch R;
+* which casters are *active*: not grazed by the sun (the clipper drops those), not a face of a
+  closed solid turned toward the sun (:mod:`.solids`), their shadow meeting R's bounding box
+  (grown by a margin, :func:`_grown`) -- a shadow outside it cannot touch R;
 * for every ordered pair of segments (a, b) of R and the active shadows, the side of a's line
   each endpoint of b lies on (+1, -1, or 0 when the distance is at most :data:`EPS_ZERO`: the
   same points, as where two casters share an edge or a caster touches R's plane) -- the order
   type of the endpoints, which fixes which segments cross and the order in which two
-  non-crossing segments cross a third;
+  non-crossing segments cross a third; an edge two active casters share whose shadows lie on
+  its two sides (a solid's seam, a window in its wall's hole) is inside their union and left
+  out (:func:`_inner`);
 * for every segment, the order of its proper crossings along it (two segments that cross each
   other and a third can swap there with no endpoint changing side: a triangle inverting);
 * for every ring, whether its first vertex lies inside R and inside each active shadow (for
   the parts of the arrangement that touch nothing else).
+
+Two suns with equal arrangements have the same labelled lit region. The *signature* keeps of
+it what can bound the lit region (:func:`_lit_rows`): the records of events (crossings,
+touching endpoints) lying more than :data:`EPS_CLEAR` inside a shadow other than those of
+their own two segments, or outside R, are dropped, and so are the containments of a ring
+whose first vertex lies so deep. Inside-ness is a property of the arrangement, so this is
+decided on one sun of each arrangement; suns whose shadows differ only where they are
+covered anyway then share a signature.
 
 A sun is *ambiguous* for R when any of these numbers lies within :data:`EPS_CLEAR` of a
 change without being a structural zero: a point between EPS_ZERO and EPS_CLEAR from a line,
@@ -41,6 +52,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .polygon_data import PolyData
+from .ragged import ragged_index
 from .solids import Solids
 from .sources import GRAZING
 
@@ -89,6 +101,10 @@ class ReceiverSide:
     c_ring_first: Int[np.ndarray, " Q"]
     c_ring_owner: Int[np.ndarray, " Q"]
     diag: float
+    # per caster segment, the segment of another caster between the same two points (−1:
+    # none), and +1 when the two run opposite ways, −1 the same way (:func:`_twins`)
+    c_seg_twin: Int[np.ndarray, " E"] = None  # type: ignore[assignment]
+    c_seg_twin_way: Int[np.ndarray, " E"] = None  # type: ignore[assignment]
 
 
 def _cut_ring(ring: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -104,7 +120,10 @@ def _cut_ring(ring: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
             pts.append(ring[a])
             hs.append(ha)
         if (ha > 0.0 > hb) or (ha < 0.0 < hb):
-            pts.append(ring[a] + (ring[b] - ring[a]) * (ha / (ha - hb)))
+            # from the kept end, so that an edge two polygons share (run each way) is cut
+            # at the same point, bit for bit (:func:`_twins`)
+            p, q, hp, hq = (a, b, ha, hb) if ha > 0.0 else (b, a, hb, ha)
+            pts.append(ring[p] + (ring[q] - ring[p]) * (hp / (hp - hq)))
             hs.append(0.0)
     if len(pts) < 3:
         return None
@@ -205,7 +224,38 @@ def receiver_side(pd: PolyData, i: int, sgn: int, tol_h: float,
         c_seg=ints(seg, (0, 2)), c_seg_owner=ints(seg_owner, (0,)),
         c_ring_first=np.asarray(first, dtype=np.int64),
         c_ring_owner=np.asarray(first_owner, dtype=np.int64), diag=float(pd.diag),
+        **dict(zip(("c_seg_twin", "c_seg_twin_way"),
+                   _twins(cat(xyz, (0, 3)), ints(seg, (0, 2)), ints(seg_owner, (0,)),
+                          float(pd.diag)), strict=True)),
     )
+
+
+def _twins(xyz: np.ndarray, seg: np.ndarray, owner: np.ndarray, diag: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment, the one segment of another caster with the same two end points (on a grid
+    of :data:`EPS_ZERO` × ``diag``), −1 where there is none or more than one; and +1 where
+    the twins run opposite ways. Two casters sharing an edge (a solid's faces, a window and
+    its wall's hole) cast shadows that share its image; when they lie on its two sides, it
+    is inside their union and no boundary of the lit region (:func:`_signature_rows`)."""
+    E = seg.shape[0]
+    twin = np.full(E, -1, np.int64)
+    way = np.zeros(E, np.int64)
+    if E == 0:
+        return twin, way
+    q = np.round(xyz / (EPS_ZERO * diag)).astype(np.int64)
+    pts = [q[k].tobytes() for k in range(q.shape[0])]
+    uses: dict[tuple[bytes, bytes], list[int]] = {}
+    for e in range(E):
+        a, b = pts[int(seg[e, 0])], pts[int(seg[e, 1])]
+        uses.setdefault((a, b) if a < b else (b, a), []).append(e)
+    for es in uses.values():
+        if len(es) != 2 or owner[es[0]] == owner[es[1]]:
+            continue
+        e, f = es
+        twin[e], twin[f] = f, e
+        same = pts[int(seg[e, 0])] == pts[int(seg[f, 0])]
+        way[e] = way[f] = -1 if same else 1
+    return twin, way
 
 
 def shadow_points(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]) -> Float[np.ndarray, "S M 2"]:
@@ -220,11 +270,12 @@ def shadow_points(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]) -> Float[np.nda
 
 
 def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
-                   xy: Float[np.ndarray, "S M 2"]) -> Bool[np.ndarray, "S J"]:
+                   xy: Float[np.ndarray, "S M 2"], clipped=None) -> Bool[np.ndarray, "S J"]:
     """Per sun and caster: not grazed by the sun (:func:`.sources.sides`), not a face of a
     solid turned toward the sun that R may leave out (:mod:`.solids`: the solid's other faces
-    cast its whole shadow), and its shadow's bounding box meets R's grown box
-    (:func:`_grown`)."""
+    cast its whole shadow), and its shadow meets R's grown box (:func:`_grown`,
+    :func:`_meets_box`). ``clipped``: :func:`_clip_to_box` of the casters' segments, when
+    the caller has it."""
     J = rs.casters.size
     if J == 0:
         return np.zeros((d.shape[0], 0), bool)
@@ -235,7 +286,31 @@ def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
     lo = np.minimum.reduceat(xy, starts, axis=1)
     hi = np.maximum.reduceat(xy, starts, axis=1)
     meet = ((lo[..., 0] <= x1) & (hi[..., 0] >= x0) & (lo[..., 1] <= y1) & (hi[..., 1] >= y0))
-    return meet & ~grazed
+    act = meet & ~grazed
+    if rs.c_seg.shape[0] and act.any() and clipped is not False:  # False: the boxes only
+        act &= _meets_box(rs, xy, (x0, y0, x1, y1), clipped)
+    return act
+
+
+def _meets_box(rs: ReceiverSide, xy: np.ndarray, box, clipped=None) -> np.ndarray:
+    """Per sun and caster (S, J): its shadow meets ``box`` -- an edge of it has a part in the
+    box, or it holds R's first vertex (then it holds the whole box: no edge enters). A shadow
+    whose bounding box meets R's but which passes by (beside a corner, over a hole) leaves
+    R's arrangement as it is without it, so it is not part of the signature."""
+    A, B = xy[:, rs.c_seg[:, 0]], xy[:, rs.c_seg[:, 1]]
+    _, _, keep = _clip_to_box(A, B, box) if clipped is None else clipped
+    J = rs.casters.size
+    S = xy.shape[0]
+    edge_in = np.zeros((S, J), bool)
+    np.logical_or.at(edge_in, (slice(None), rs.c_seg_owner), keep)
+    px, py = rs.r_xy[0]
+    ay, by = A[..., 1], B[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = A[..., 0] + (py - ay) * (B[..., 0] - A[..., 0]) / (by - ay)
+    cross = ((ay > py) != (by > py)) & (px < xi)
+    par = np.zeros((S, J), np.int64)
+    np.add.at(par, (slice(None), rs.c_seg_owner), cross.astype(np.int64))
+    return edge_in | (par % 2 == 1)
 
 
 def _clip_to_box(A: np.ndarray, B: np.ndarray, box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -317,25 +392,26 @@ def _pairs(A: np.ndarray, B: np.ndarray, keep: np.ndarray, z: float, clear: floa
     meet = touch | proper
     amb = np.bincount(sn[bad], minlength=S) > 0
     # the pairs' records: touching pairs with their four sides, crossings without
-    pairs = np.stack([sn, a, b, touch.astype(np.int64),
-                      *(np.where(touch, qq, 0) for qq in q)], axis=1)[meet]
+    pairs = np.stack([sn, a, b, touch.astype(np.int64), *q], axis=1)[meet]
     # events along a and along b
     den = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
     rx, ry = Ab[:, 0] - Aa[:, 0], Ab[:, 1] - Aa[:, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         ta = (rx * db[:, 1] - ry * db[:, 0]) / den * la  # crossing, distance along a
         tb = (rx * da[:, 1] - ry * da[:, 0]) / den * lb  # ... along b
-    ev = []
-    for seg, oth, kind, val, sel in ((a, b, 0, ta, proper), (b, a, 0, tb, proper),
-                                     (a, b, 1, tb0, on[0]), (a, b, 2, tb1, on[1]),
-                                     (b, a, 1, ta0, on[2]), (b, a, 2, ta1, on[3])):
+    with np.errstate(invalid="ignore"):
+        x = Aa + da * (ta / np.where(la > 0, la, 1.0))[:, None]  # the crossing point
+    ev, where = [], []
+    for seg, oth, kind, val, sel, pt in ((a, b, 0, ta, proper, x), (b, a, 0, tb, proper, x),
+                                         (a, b, 1, tb0, on[0], Ab), (a, b, 2, tb1, on[1], Bb),
+                                         (b, a, 1, ta0, on[2], Aa), (b, a, 2, ta1, on[3], Ba)):
         ev.append(np.stack([sn[sel], seg[sel], oth[sel], np.full(int(sel.sum()), kind)],
                            axis=1))
         ev.append(val[sel])
+        where.append(pt[sel])
     events = np.concatenate(ev[0::2])
     vals = np.concatenate(ev[1::2])
-    rank, amb2 = _event_ranks(events, vals, z, clear, S)
-    return pairs, np.concatenate([events, rank[:, None]], axis=1), amb | amb2
+    return pairs, events, vals, np.concatenate(where), amb
 
 
 def _event_ranks(events: np.ndarray, vals: np.ndarray, z: float, clear: float, S: int):
@@ -364,37 +440,75 @@ def _sign(x: np.ndarray, z: float) -> np.ndarray:
     return np.where(np.abs(x) <= z, 0, np.sign(x)).astype(np.int8)
 
 
-def _containment(P, seg, seg_owner, firsts, first_owner, n_regions, z, clear):
-    """Per sun, ring (its first vertex) and region (0: R, 1 + slot: an active shadow):
-    1 inside (even-odd), 0 outside, 2 on the region's boundary (within ``z``: the ring
-    touches the region, which the orientations describe); and the suns where a vertex lies
-    between ``z`` and ``clear`` from the boundary of a region of another owner."""
-    p = P[:, firsts]  # (S, Q, 2)
-    A, B = P[:, seg[:, 0]], P[:, seg[:, 1]]  # (S, m, 2)
-    px, py = p[:, :, None, 0], p[:, :, None, 1]
-    ax, ay, bx, by = A[:, None, :, 0], A[:, None, :, 1], B[:, None, :, 0], B[:, None, :, 1]
-    cond = (ay > py) != (by > py)
+def _in_regions(A: np.ndarray, B: np.ndarray, seg_owner: np.ndarray, n_regions: int,
+                sun: np.ndarray, pts: np.ndarray, grow: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Points ``pts`` (K, 2), each at sun ``sun`` (K,), against the regions bounded by the
+    segments A → B (S, m, 2) of owner ``seg_owner`` (m,, nondecreasing; 0: R, 1 + slot: an
+    active shadow): the even-odd parity (K, G) and the distance to each region's boundary
+    (K, G), ``inf`` for a point farther than ``grow`` from the region's bounding box (only
+    the (point, region) pairs in the box are tested, all in one pass)."""
+    K = pts.shape[0]
+    par = np.zeros((K, n_regions), np.int8)
+    dist = np.full((K, n_regions), np.inf)
+    if K == 0:
+        return par, dist
+    cnt = np.bincount(seg_owner, minlength=n_regions)
+    first = np.r_[0, np.cumsum(cnt)[:-1]]
+    has = np.flatnonzero(cnt)
+    lo = np.minimum.reduceat(np.minimum(A, B), first[has], axis=1) - grow  # (S, G', 2)
+    hi = np.maximum.reduceat(np.maximum(A, B), first[has], axis=1) + grow
+    inb = np.all((pts[:, None, :] >= lo[sun]) & (pts[:, None, :] <= hi[sun]), axis=2)
+    kq, gq = np.nonzero(inb)  # (point, region) pairs to test
+    if kq.size == 0:
+        return par, dist
+    g = has[gq]
+    sidx, offs = ragged_index(first[g], cnt[g])  # every segment of each pair's region
+    kp = np.repeat(kq, cnt[g])
+    s_ = sun[kp]
+    ax, ay = A[s_, sidx, 0], A[s_, sidx, 1]
+    bx, by = B[s_, sidx, 0], B[s_, sidx, 1]
+    px, py = pts[kp, 0], pts[kp, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         xi = ax + (py - ay) * (bx - ax) / (by - ay)
-    cross = cond & (px < xi)
+    cross = (((ay > py) != (by > py)) & (px < xi)).astype(np.int64)
     ex, ey = bx - ax, by - ay
     L2 = ex * ex + ey * ey
     t = np.clip(((px - ax) * ex + (py - ay) * ey) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    dist = np.hypot(ax + t * ex - px, ay + t * ey - py)
-    S, Q = p.shape[:2]
-    par = np.zeros((S, Q, n_regions), np.int8)
-    on = np.zeros((S, Q, n_regions), bool)
-    close = np.zeros((S, Q, n_regions), bool)
-    for g in range(n_regions):  # few regions (R and a receiver's active shadows)
-        cols = seg_owner == g
-        par[:, :, g] = cross[:, :, cols].sum(axis=2) % 2
-        dg = dist[:, :, cols].min(axis=2, initial=np.inf)
-        on[:, :, g] = dg <= z
-        close[:, :, g] = (dg > z) & (dg <= clear)
-    own = first_owner[None, :, None] == np.arange(n_regions)[None, None, :]
-    close &= ~own
-    code = np.where(own, 0, np.where(on, 2, par)).astype(np.int8)
-    return code, close.any(axis=2)
+    dd = np.hypot(ax + t * ex - px, ay + t * ey - py)
+    par[kq, g] = np.add.reduceat(cross, offs[:-1]) % 2
+    dist[kq, g] = np.minimum.reduceat(dd, offs[:-1])
+    return par, dist
+
+
+def _deep(par: np.ndarray, dist: np.ndarray, mine: np.ndarray, clear: float) -> np.ndarray:
+    """Per point (K,): it lies more than ``clear`` inside a shadow (a region ≥ 1) or outside R
+    (region 0), among the regions not ``mine`` (K, G) -- where no lit region's boundary can
+    be (the shadows are closed, R's outside is not lit)."""
+    far = dist > clear
+    inside = (par == 1) & far
+    inside[:, 0] = (par[:, 0] == 0) & far[:, 0]  # for R: outside it
+    return (inside & ~mine).any(axis=1)
+
+
+def _containment(P, seg, seg_owner, firsts, first_owner, n_regions, z, clear):
+    """Per sun, ring (its first vertex) and region (0: R, 1 + slot: an active shadow):
+    1 inside (even-odd), 0 outside, 2 on the region's boundary (within ``z``: the ring
+    touches the region, which the orientations describe); per sun and ring, whether the vertex
+    lies deep in a shadow or outside R (:func:`_deep`: then a ring that meets nothing lies
+    there whole and bounds no lit region, and the events of one that meets something tell
+    where it comes out); and per sun and ring whether the vertex lies between ``z`` and
+    ``clear`` from the boundary of a region of another owner."""
+    S, Q = P.shape[0], firsts.size
+    A, B = P[:, seg[:, 0]], P[:, seg[:, 1]]  # (S, m, 2)
+    sun = np.repeat(np.arange(S), Q)
+    par, dist = _in_regions(A, B, seg_owner, n_regions, sun, P[:, firsts].reshape(-1, 2),
+                            2.0 * clear)
+    own = np.tile(first_owner, S)[:, None] == np.arange(n_regions)[None, :]
+    close = (dist > z) & (dist <= clear) & ~own
+    code = np.where(own, 0, np.where(dist <= z, 2, par)).astype(np.int8)
+    deep = _deep(par, dist, own, clear)
+    return code.reshape(S, Q, n_regions), deep.reshape(S, Q), close.any(axis=1).reshape(S, Q)
 
 
 def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
@@ -412,13 +526,15 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
     for lo in range(0, S, SUN_BLOCK):
         dd = d[lo : lo + SUN_BLOCK]
         xy = shadow_points(rs, dd)
-        act = active_casters(rs, dd, xy)
+        clipped = _clip_casters(rs, dd, xy)
+        act = active_casters(rs, dd, xy, clipped)
         packed = np.packbits(act, axis=1)
         masks, inv = np.unique(packed, axis=0, return_inverse=True)
         for g in range(masks.shape[0]):
             rows = np.flatnonzero(inv.ravel() == g)
             mask = act[rows[0]]
-            rows_sig, rows_amb = _signature_rows(rs, xy[rows], dd[rows], mask, z, clear)
+            rows_sig, rows_amb = _signature_rows(rs, xy[rows], dd[rows], mask, z, clear,
+                                                 tuple(c[rows] for c in clipped))
             head = b"m" + masks[g].tobytes() + b"|"
             for r, row, a in zip(rows.tolist(), rows_sig, rows_amb.tolist(), strict=True):
                 if a:
@@ -429,10 +545,30 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
     return ids, amb
 
 
+def _clip_casters(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_clip_to_box` of the casters' segments (S, E) under suns ``d``: computed for
+    the casters whose shadow's bounding box meets R's grown box under some sun (not grazed),
+    nothing left of the others'."""
+    E = rs.c_seg.shape[0]
+    S = d.shape[0]
+    A = np.zeros((S, E, 2))
+    B = np.zeros((S, E, 2))
+    keep = np.zeros((S, E), bool)
+    if E == 0:
+        return A, B, keep
+    near = active_casters(rs, d, xy, clipped=False).any(axis=0)
+    cols = np.flatnonzero(near[rs.c_seg_owner])
+    if cols.size:
+        A[:, cols], B[:, cols], keep[:, cols] = _clip_to_box(
+            xy[:, rs.c_seg[cols, 0]], xy[:, rs.c_seg[cols, 1]], _grown(rs.box, rs.diag))
+    return A, B, keep
+
+
 def _signature_rows(rs: ReceiverSide, xy: np.ndarray, d: np.ndarray, mask: np.ndarray,
-                    z: float, clear: float) -> tuple[list[bytes], np.ndarray]:
+                    z: float, clear: float, clipped) -> tuple[list[bytes], np.ndarray]:
     """The signature bytes and ambiguity of suns (directions ``d``) whose active casters are
-    ``mask``."""
+    ``mask``; ``clipped``: :func:`_clip_to_box` of their casters' segments."""
     S = xy.shape[0]
     slots = np.flatnonzero(mask)
     if slots.size == 0:  # R alone: its arrangement is fixed
@@ -459,27 +595,101 @@ def _signature_rows(rs: ReceiverSide, xy: np.ndarray, d: np.ndarray, mask: np.nd
     corners = np.array([[box[0], box[1]], [box[2], box[1]], [box[2], box[3]], [box[0], box[3]]])
     bA = np.broadcast_to(corners, (S, 4, 2))
     bB = np.broadcast_to(np.roll(corners, -1, axis=0), (S, 4, 2))
-    cA, cB, ckeep = _clip_to_box(P[:, cseg[:, 0]], P[:, cseg[:, 1]], box)
+    cA, cB, ckeep = (c[:, keep_s] for c in clipped)  # the same points as P[:, cseg]
+    facing = (d @ rs.caster_normals[slots].T) > 0
+    ckeep &= ~_inner(rs, keep_s, slots, slot_region, facing)
     rA, rB = P[:, rs.r_seg[:, 0]], P[:, rs.r_seg[:, 1]]
     A = np.concatenate([rA, bA, cA], axis=1)
     B = np.concatenate([rB, bB, cB], axis=1)
     keep = np.concatenate([np.ones((S, rs.r_seg.shape[0] + 4), bool), ckeep], axis=1)
     ring = np.searchsorted(rs.c_ring_first, rs.c_seg[keep_s, 0], side="right")
     group = np.concatenate([np.zeros(rs.r_seg.shape[0] + 4, np.int64), ring])
-    pairs, events, amb = _pairs(A, B, keep, z, clear, group)
-    cont, amb3 = _containment(P, seg, seg_owner, firsts, f_owner, 1 + slots.size, z,
-                              clear)
-    inside = ((P[:, firsts, 0] >= box[0]) & (P[:, firsts, 0] <= box[2])
-              & (P[:, firsts, 1] >= box[1]) & (P[:, firsts, 1] <= box[3]))
-    cont = np.where(inside[:, :, None], cont, 3).astype(np.int8)  # out of the box: no matter
-    amb3 = (amb3 & inside).any(axis=1)
-    # which side of each active caster the sun is on: its shadow is its mirror image when
-    # that changes (its rings run the other way round), which no pair record above tells
-    facing = (d @ rs.caster_normals[slots].T) > 0
-    dense = np.ascontiguousarray(np.concatenate([np.packbits(ckeep, axis=1),
-                                                 np.packbits(facing, axis=1),
-                                                 cont.reshape(S, -1)], axis=1))
-    return _rows(S, dense, pairs, events), amb | amb3
+    G = 1 + slots.size
+    pairs, events, vals, where, amb = _pairs(A, B, keep, z, clear, group)
+    rank, amb2 = _event_ranks(events, vals, z, clear, S)
+    code, deep_first, close = _containment(P, seg, seg_owner, firsts, f_owner, G, z, clear)
+    amb3 = (close & ~deep_first).any(axis=1)
+    # which side of each active caster the sun is on (``facing``): its shadow is its mirror
+    # image when that changes (its rings run the other way round), which no pair record
+    # above tells
+    full = _rows(S, np.ascontiguousarray(np.concatenate(
+        [np.packbits(ckeep, axis=1), np.packbits(facing, axis=1), code.reshape(S, -1)],
+        axis=1)), pairs, np.concatenate([events, rank[:, None]], axis=1))
+    # suns of one arrangement (equal ``full``) have one lit region; the signature keeps only
+    # what bounds it, read off one sun of each arrangement (:func:`_lit_rows`)
+    ok = np.flatnonzero(~(amb | amb2 | amb3))
+    first: dict[bytes, int] = {}
+    for q in ok.tolist():
+        first.setdefault(full[q], q)
+    reps = np.asarray(sorted(first.values()), dtype=np.int64)
+    lit = _lit_rows(reps, P, seg, seg_owner, G, pairs, events, vals, where, code, deep_first,
+                    facing, rs, keep_s, slot_region, A.shape[1], z, clear)
+    lit_of = dict(zip(reps.tolist(), lit, strict=True))
+    out = [b""] * S
+    for q in ok.tolist():
+        out[q] = lit_of[first[full[q]]]
+    return out, amb | amb2 | amb3
+
+
+def _lit_rows(reps: np.ndarray, P: np.ndarray, seg: np.ndarray, seg_owner: np.ndarray, G: int,
+              pairs: np.ndarray, events: np.ndarray, vals: np.ndarray, where: np.ndarray,
+              code: np.ndarray, deep_first: np.ndarray, facing: np.ndarray, rs: ReceiverSide,
+              keep_s: np.ndarray, slot_region: np.ndarray, m: int, z: float, clear: float
+              ) -> list[bytes]:
+    """The signature bytes of suns ``reps``: their arrangement's records less those of events
+    deep in a shadow (other than those of the event's two segments) or outside R
+    (:func:`_deep`), which are on no lit region's boundary, the events' ranks counted among
+    those kept; the containment codes of ring vertices that lie deep so (3). So shadows that
+    cross inside one another, or outside R, do not split the signature. Whether a point lies
+    inside a region is a property of the arrangement, so one sun of it decides for all."""
+    R = reps.size
+    if R == 0:  # every sun ambiguous
+        return []
+    at = np.full(P.shape[0], -1, np.int64)
+    at[reps] = np.arange(R)
+    sel = at[events[:, 0]] >= 0
+    ev, ev_vals, ev_where = events[sel], vals[sel], where[sel]
+    par, dist = _in_regions(P[:, seg[:, 0]], P[:, seg[:, 1]], seg_owner, G, ev[:, 0],
+                            ev_where, 2.0 * clear)
+    seg_region = np.concatenate([np.zeros(rs.r_seg.shape[0], np.int64), np.full(4, -1),
+                                 slot_region[rs.c_seg_owner[keep_s]]])
+    regions = np.arange(G)[None, :]
+    mine = ((seg_region[ev[:, 1]][:, None] == regions)
+            | (seg_region[ev[:, 2]][:, None] == regions))
+    kept = ~_deep(par, dist, mine, clear)
+    ev, ev_vals = ev[kept], ev_vals[kept]
+    ev[:, 0] = at[ev[:, 0]]
+    rank, _ = _event_ranks(ev, ev_vals, z, clear, R)
+    pr = pairs[at[pairs[:, 0]] >= 0].copy()
+    pr[:, 0] = at[pr[:, 0]]
+    lo, hi = np.minimum(ev[:, 1], ev[:, 2]), np.maximum(ev[:, 1], ev[:, 2])
+    pr = pr[np.isin((pr[:, 0] * m + pr[:, 1]) * m + pr[:, 2], (ev[:, 0] * m + lo) * m + hi)]
+    cont = np.where(deep_first[reps][:, :, None], 3, code[reps]).astype(np.int8)
+    dense = np.ascontiguousarray(np.concatenate([np.packbits(facing[reps], axis=1),
+                                                 cont.reshape(R, -1)], axis=1))
+    return _rows(R, dense, pr, np.concatenate([ev, rank[:, None]], axis=1))
+
+
+def _inner(rs: ReceiverSide, keep_s: np.ndarray, slots: np.ndarray, slot_region: np.ndarray,
+           facing: np.ndarray) -> np.ndarray:
+    """Per sun, the kept caster segments (S, E') inside the union of the active shadows: an
+    edge two active casters share whose shadows lie on its two sides there -- run opposite
+    ways by casters facing the sun alike, or the same way by casters facing it unalike.
+    Leaving them out of the pair records leaves the union, so the lit region, as it is; it
+    keeps a solid's inner seams, sweeping over the receiver, from changing the signature."""
+    tw = rs.c_seg_twin[keep_s]
+    S = facing.shape[0]
+    sel = np.flatnonzero(tw >= 0)
+    out = np.zeros((S, tw.size), bool)
+    if sel.size == 0:
+        return out
+    own = slot_region[rs.c_seg_owner[keep_s][sel]] - 1
+    oth = slot_region[rs.c_seg_owner[tw[sel]]] - 1
+    ok = oth >= 0  # the twin's caster active too
+    sel, own, oth = sel[ok], own[ok], oth[ok]
+    alike = facing[:, own] == facing[:, oth]
+    out[:, sel] = np.where(rs.c_seg_twin_way[keep_s][sel][None, :] > 0, alike, ~alike)
+    return out
 
 
 def _rows(S: int, dense: np.ndarray, pairs: np.ndarray, events: np.ndarray) -> list[bytes]:

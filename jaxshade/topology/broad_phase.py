@@ -78,7 +78,8 @@ def occluder_candidates(pd: PolyData, src: Source, side: np.ndarray) -> list[np.
 
 def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: float,
              chunk: int = 1 << 20, first: int = 0,
-             receivers: np.ndarray | None = None) -> list[np.ndarray]:
+             receivers: np.ndarray | None = None,
+             list_sides: np.ndarray | None = None) -> list[np.ndarray]:
     """Of each receiver's candidates, in their order, those that may have a vertex in front
     of it: more than ``tol_h`` over its plane on the source's side (``side``).
 
@@ -92,7 +93,9 @@ def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: flo
     ``first + k``'s list (the clipper filters a block's lists at a time: each pair's test is
     its own, so any slice of receivers gives the same lists). ``receivers`` (``len(cands)``
     ints), when given, names each list's receiver instead (the clipper passes only the
-    receivers a light lights: the others' lists are never read).
+    receivers a light lights: the others' lists are never read). ``list_sides``
+    (``len(cands)`` signs), when given, is each list's side instead of ``side[receiver]``
+    (lists of several sources at once).
     """
     counts = np.array([c.size for c in cands], dtype=np.int64)
     total = int(counts.sum())
@@ -101,18 +104,19 @@ def in_front(pd: PolyData, cands: list[np.ndarray], side: np.ndarray, tol_h: flo
     owner = (first + np.arange(len(cands)) if receivers is None
              else np.asarray(receivers, dtype=np.int64))  # fmt: skip
     recv = np.repeat(owner, counts)
+    sgn = side[recv] if list_sides is None else np.repeat(np.asarray(list_sides), counts)
     occ = np.concatenate(cands)
     keep = np.empty(total, bool)
     margin = 1e-12 * pd.diag
     for lo in range(0, total, chunk):  # bounded memory: ~5 vertices per pair
-        r, o = recv[lo : lo + chunk], occ[lo : lo + chunk]
+        r, o, sg = recv[lo : lo + chunk], occ[lo : lo + chunk], sgn[lo : lo + chunk]
         nv = pd.poly_vstart[o + 1] - pd.poly_vstart[o]
         vidx, offs = ragged_index(pd.poly_vstart[o], nv)
         pair = np.repeat(np.arange(o.size), nv)
-        nrm = pd.n[r] * side[r][:, None]
+        nrm = pd.n[r] * sg[:, None]
         h = np.einsum("ij,ij->i", pd.vert[vidx] - pd.c[r][pair], nrm[pair])
         keep[lo : lo + chunk] = np.maximum.reduceat(h, offs[:-1]) > tol_h - margin
-    keep |= side[recv] == 0
+    keep |= sgn == 0
     starts = np.concatenate([[0], np.cumsum(counts)])
     return [occ[a:b][keep[a:b]] for a, b in zip(starts[:-1], starts[1:], strict=True)]
 

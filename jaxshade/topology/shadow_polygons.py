@@ -76,14 +76,20 @@ def shadows_on(pd: PolyData, i: int, sgn: int, src: Source, cand: np.ndarray, to
     return polys, lines
 
 
-def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
+def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source | list[Source],
                     cands: list[np.ndarray], tol_h: float) -> list[tuple[list, LineSet]]:
     """:func:`shadows_on` of receivers ``rows`` (sides ``sgns``, candidates ``cands``), the
     same result for each, bit for bit: the per-vertex and per-pair array work is done once
     for all of them (elementwise, the frames' dot products included), the edge lines' one
     receiver at a time, as :func:`shadows_on` makes them. A receiver with a candidate on the
     precise path goes through :func:`shadows_on`.
+
+    ``src`` is one source for all rows, or one per row: then all directional lights (a row
+    may repeat a receiver under another light; each row's numbers are its light's alone).
     """
+    srcs = src if isinstance(src, list) else None
+    if srcs is not None and any(x.point or x.near_f is not None for x in srcs):
+        raise ValueError("shadows_on_many: one source per row works for directional lights")
     out: list[tuple[list, LineSet] | None] = [None] * len(rows)
     # each receiver's candidates less itself, in their order: one mask for all receivers
     size = np.array([len(c) for c in cands], dtype=np.int64)
@@ -99,7 +105,10 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
         return out
     rfs = receiver_frames(pd, [rows[q] for q in todo], [sgns[q] for q in todo])
     n_pair = left[todo]
-    bp = _block_projection(pd, rfs, occ, n_pair, src, tol_h)
+    # each frame's source: the one source, or the row's (its direction, per frame)
+    fsrc = [src] * len(todo) if srcs is None else [srcs[q] for q in todo]
+    dirs = None if srcs is None else np.array([x.p for x in fsrc])
+    bp = _block_projection(pd, rfs, occ, n_pair, fsrc[0], tol_h, dirs)
     counts, offs, h, xy = bp.counts, bp.offs, bp.h, bp.xy
     keep, precise, straddle = bp.keep, bp.precise, bp.straddle
     pair_recv = np.repeat(np.arange(len(rfs)), n_pair)
@@ -119,12 +128,12 @@ def shadows_on_many(pd: PolyData, rows: list[int], sgns: list[int], src: Source,
                        np.searchsorted(pair_recv[fast], np.arange(len(rfs) + 1)))
     alive = ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
     used = fast[alive]
-    _edge_lines_many(pd, src, rfs, occ, used, pair_recv[used], xy, offs, lines)
+    _edge_lines_many(pd, fsrc, rfs, occ, used, pair_recv[used], xy, offs, lines, dirs)
     kept = geoms[alive]
     k_off = np.searchsorted(pair_recv[used], np.arange(len(rfs) + 1))
     for r, q in enumerate(todo):
         if exact[r]:
-            out[q] = shadows_on(pd, rows[q], sgns[q], src, cands[q], tol_h)
+            out[q] = shadows_on(pd, rows[q], sgns[q], fsrc[r], cands[q], tol_h)
         else:
             out[q] = (kept[k_off[r] : k_off[r + 1]].tolist(), lines[r])
     return out
@@ -145,10 +154,13 @@ class _BlockProjection:
 
 
 def _block_projection(pd: PolyData, rfs: list[ReceiverFrame], occ: np.ndarray,
-                      n_pair: np.ndarray, src: Source, tol_h: float) -> _BlockProjection:
+                      n_pair: np.ndarray, src: Source, tol_h: float,
+                      dirs: np.ndarray | None = None) -> _BlockProjection:
     """project_candidates for the pairs of a block (receiver r's candidates are the next
     ``n_pair[r]`` of ``occ``), the same numbers: elementwise arithmetic for all pairs, the
-    dot products with each receiver's frame included (:func:`.project.dots_with`)."""
+    dot products with each receiver's frame included (:func:`.project.dots_with`). ``dirs``
+    (one per frame): directional lights' travel directions, for frames of several lights
+    (``src`` then stands for their kind)."""
     pair_off = np.r_[0, np.cumsum(n_pair)]
     counts = pd.poly_vstart[occ + 1] - pd.poly_vstart[occ]
     vidx, offs = ragged_index(pd.poly_vstart[occ], counts)
@@ -164,9 +176,13 @@ def _block_projection(pd: PolyData, rfs: list[ReceiverFrame], occ: np.ndarray,
         Lp = src.p - c
         hL = row_dots(Lp, n)  # each dot3(Lp, n)
         X, bad = central_projection(P, h, np.repeat(Lp, nv, axis=0), np.repeat(hL, nv))
-    else:
+    elif dirs is None:
         nd_v = np.repeat(row_dots(n, np.broadcast_to(src.p, n.shape)), nv)
         X = P - (h / nd_v)[:, None] * src.p
+    else:  # the same products, each frame's direction its own
+        nd_v = np.repeat(row_dots(n, dirs), nv)
+        X = P - (h / nd_v)[:, None] * np.repeat(dirs, nv, axis=0)
+    if not src.point:
         bad = np.zeros(h.shape, bool)
     xs = row_dots(X, np.repeat(np.array([rf.u for rf in rfs]), nv, axis=0))
     ys = row_dots(X, np.repeat(np.array([rf.v for rf in rfs]), nv, axis=0))
@@ -309,11 +325,14 @@ def _lines_in_boxes(a, b, c, box) -> np.ndarray:
     return np.stack([p + t0[:, None] * d, p + t1[:, None] * d], axis=1)
 
 
-def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: np.ndarray,
-                     used: np.ndarray, recv: np.ndarray, xy: np.ndarray, offs: np.ndarray,
-                     lines: list[LineSet]) -> None:
+def _edge_lines_many(pd: PolyData, srcs: list[Source], rfs: list[ReceiverFrame],
+                     occ: np.ndarray, used: np.ndarray, recv: np.ndarray, xy: np.ndarray,
+                     offs: np.ndarray, lines: list[LineSet],
+                     dirs: np.ndarray | None = None) -> None:
     """edge_shadow_lines (fast path: the projected edges as segments) of the pairs ``used``
-    (receivers ``recv``), added to each receiver's lines."""
+    (receivers ``recv``), added to each receiver's lines; ``srcs`` per frame, ``dirs`` as
+    :func:`_block_projection` takes them."""
+    src = srcs[0]
     if used.size == 0:
         return
     js = occ[used]
@@ -326,8 +345,10 @@ def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: n
     if src.point:
         Lp = np.repeat(src.p - np.array([rf.c for rf in rfs])[recv], ne, axis=0)
         w = cross(A - Lp, B - Lp)
-    else:
+    elif dirs is None:
         w = cross(B - A, src.p)
+    else:
+        w = cross(B - A, np.repeat(dirs[recv], ne, axis=0))
     rhs = np.einsum("ij,ij->i", w, A)
     shift = np.repeat(offs[used] - pd.poly_vstart[js], ne)
     seg = np.stack([xy[ea + shift], xy[eb + shift]], axis=1)
@@ -337,7 +358,7 @@ def _edge_lines_many(pd: PolyData, src: Source, rfs: list[ReceiverFrame], occ: n
         # fresh arrays, as edge_shadow_lines gives them (BLAS rounding may see the layout);
         # each spec made only if its line is read (EdgeSpecs)
         lines[r].add(w[a:b].copy(), rhs[a:b].copy(), seg[a:b],
-                     EdgeSpecs(src.kind, src.light, eidx[a:b]), rfs[r].u, rfs[r].v)
+                     EdgeSpecs(srcs[r].kind, srcs[r].light, eidx[a:b]), rfs[r].u, rfs[r].v)
 
 
 def _fast_polygons(pd: PolyData, pr: Projection, fast: np.ndarray) -> np.ndarray:

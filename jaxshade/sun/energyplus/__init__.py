@@ -19,4 +19,5 @@ from ._scene import model_site as model_site
 from ._scene import surfaces_scene as surfaces_scene
 from ._sun import energyplus_reported_suns as energyplus_reported_suns
 from ._sun import energyplus_shading_suns as energyplus_shading_suns
+from ._sun import energyplus_suns_at as energyplus_suns_at
 from ._surfaces import model_surfaces as model_surfaces

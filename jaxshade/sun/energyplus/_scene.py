@@ -22,6 +22,7 @@ import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from ...errors import InputError
+from ...scene.document import normalise_holes
 from ...scene.generators import make_scene, material
 from ...scene.model import Polygon, Scene, SceneObject
 from ._geometry import EnergyPlusSurface, newell
@@ -96,7 +97,10 @@ def surfaces_scene(surfaces: list[EnergyPlusSurface], name: str) -> Scene:
                                    polygons=(Polygon(vertices=outline, holes=holes),)))
     if not objects:
         raise InputError(f"{name}: the model has no surfaces to shade")
-    return make_scene(name, objects, {MATERIAL: material((0.6, 0.6, 0.6))}, lights=())
+    # holes clockwise seen from the front, as a scene file's are: a window and the hole it
+    # fills then run their shared edges opposite ways, as the faces of a solid do
+    return normalise_holes(make_scene(name, objects, {MATERIAL: material((0.6, 0.6, 0.6))},
+                                      lights=()))
 
 
 def import_idf(path: str | os.PathLike) -> Scene:

@@ -38,6 +38,7 @@ import datetime as _dt
 from collections.abc import Sequence
 
 import numpy as np
+import pandas as pd
 
 SUN_IS_UP = 1e-5
 """EnergyPlus's ``SunIsUpValue``: the sun is up where the cosine of its zenith angle is ≥ this."""
@@ -137,6 +138,33 @@ def energyplus_shading_suns(labels: Sequence[Label], per_hour: int, lat: float, 
     nothing and reports fractions 0 there); they are returned all the same.
     """
     return _suns(labels, per_hour, lat, lon, tz_hours, year, SHADING_DAY_ANGLE)
+
+
+def energyplus_suns_at(times, lat: float, lon: float) -> tuple[np.ndarray, np.ndarray]:
+    """The suns EnergyPlus's PolygonClipping would shade with at ``times`` (a pandas
+    ``DatetimeIndex`` with a fixed UTC offset, taken as the site's standard time zone):
+    light travel directions (T, 3), unit, sun → scene, +x east, +y north, +z up, and whether
+    EnergyPlus counts the sun as up (``cos z ≥`` :data:`SUN_IS_UP`).
+
+    ``SUN3`` of each time's day of the year and ``SUN4`` at its clock time, as
+    :func:`energyplus_shading_suns` computes them for a timestep whose sun instant is that
+    time: midnight is the end of the day before (hour 24 of it), as EnergyPlus labels the
+    last timestep of a day. ``ValueError`` for times without an offset or with several."""
+    if times.tz is None:
+        raise ValueError("times need a UTC offset (the standard time zone)")
+    local = times.tz_localize(None)
+    off = np.unique(np.asarray((local - times.tz_convert(None)) / np.timedelta64(1, "s")))
+    if off.size > 1:
+        raise ValueError("times with several UTC offsets (daylight saving "
+                         "time?); EnergyPlus's clock is standard time")
+    tz_hours = float(off[0]) / 3600.0 if off.size else 0.0
+    midnight = local.normalize()
+    clock = np.asarray((local - midnight) / np.timedelta64(1, "h"), dtype=np.float64)
+    day = midnight - pd.to_timedelta((clock == 0.0).astype(np.int64), unit="D")
+    clock = np.where(clock == 0.0, 24.0, clock)
+    sin_d, eot = daily_solar_coefficients(np.asarray(day.day_of_year, dtype=np.float64))
+    to_sun = sun_cosines(clock, sin_d, eot, lat, lon, tz_hours)
+    return -to_sun, to_sun[:, 2] >= SUN_IS_UP
 
 
 def energyplus_reported_suns(labels: Sequence[Label], per_hour: int, lat: float, lon: float,
