@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..scene.model import DirectionalLight
-from ..topology.sources import GRAZING
+from ..topology.sources import directional_sides
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from jaxtyping import Float, Int
@@ -80,8 +80,7 @@ def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
     """Per receiver and sun: a signature id (≥ 0, unique over receivers), UNLIT or AMBIGUOUS."""
     from ..topology.arrangement import cone_candidates, signatures
 
-    h = -(pd.n @ d.T)  # (N, S): > 0 where the sun is in front
-    side = np.where(np.abs(h) <= GRAZING, 0, np.sign(h)).astype(np.int64)
+    side = directional_sides(pd, d).astype(np.int64)  # (N, S), as the clipper decides it
     lab = np.full(side.shape, UNLIT, np.int64)
     nxt = 0
     cands = cone_candidates(pd, d)

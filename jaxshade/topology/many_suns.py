@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .polygon_data import cross
+from .recompute import directional_shadow_planes, unit_planes
 from .types import LIT, SHADOW, Topology
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -64,14 +65,9 @@ def _planes_at(topo: Topology, rows: np.ndarray, d: np.ndarray) -> tuple[np.ndar
     m = p.fixed[rows, :3].copy()
     q = p.fixed[rows, 3] - m @ o
     sh = p.kind[rows] == SHADOW
-    if np.any(sh):
-        a, b = p.a[rows[sh]] - o, p.b[rows[sh]] - o
-        ms = cross(b - a, d[sh])
-        m[sh] = ms
-        q[sh] = np.einsum("ij,ij->i", ms, a)
-    nrm = np.linalg.norm(m, axis=1)
-    nrm = np.where(nrm > 0, nrm, 1.0)
-    return m / nrm[:, None], q / nrm
+    if np.any(sh):  # as plane_equations builds them, each row's direction its own
+        m[sh], q[sh] = directional_shadow_planes(p.a[rows[sh]] - o, p.b[rows[sh]] - o, d[sh])
+    return unit_planes(m, q)
 
 
 def lit_areas_at(

@@ -77,9 +77,9 @@ def plane_equations(
         if is_point:
             pp = p - origin
             m[sel] = np.cross(a[sel] - pp, b[sel] - pp)
+            q[sel] = np.einsum("ij,ij->i", m[sel], a[sel])
         else:
-            m[sel] = np.cross(b[sel] - a[sel], p)
-        q[sel] = np.einsum("ij,ij->i", m[sel], a[sel])
+            m[sel], q[sel] = directional_shadow_planes(a[sel], b[sel], p)
     sel = planes.kind == SIGHT
     if np.any(sel):
         ee = eye - origin
@@ -91,6 +91,20 @@ def plane_equations(
         f = f / np.linalg.norm(f)
         m[sel] = f
         q[sel] = f @ (eye - origin) + planes.fixed[sel, 3]
+    return unit_planes(m, q)
+
+
+def directional_shadow_planes(a: np.ndarray, b: np.ndarray, d: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """The SHADOW planes {x : m·x = q} through occluder edges a → b (E, 3) along travel
+    directions ``d`` ((3,) or one per edge (E, 3)): m = (b − a) × d, q = m·a (not unit; the
+    coordinates about any origin, a and b given about it)."""
+    m = np.cross(b - a, d)
+    return m, np.einsum("ij,ij->i", m, a)
+
+
+def unit_planes(m: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planes m·x = q scaled to unit normals (a zero normal left as it is)."""
     nrm = np.linalg.norm(m, axis=1)
     nrm = np.where(nrm > 0, nrm, 1.0)
     return m / nrm[:, None], q / nrm

@@ -83,6 +83,13 @@ def sides(pd: PolyData, src: Source) -> np.ndarray:
         d2 = np.sum((pd.vert - src.p) ** 2, axis=1)
         lim = GRAZING * np.sqrt(np.maximum.reduceat(d2, pd.poly_vstart[:-1]))
     else:
-        h = -(pd.n @ src.p)  # src.p is the unit travel direction
-        lim = GRAZING
+        return directional_sides(pd, src.p[None, :])[:, 0]  # src.p: the unit travel direction
     return np.where(np.abs(h) <= lim, 0, np.where(h > 0, 1, -1))
+
+
+def directional_sides(pd: PolyData, d: np.ndarray) -> np.ndarray:
+    """:func:`sides` of directional lights of unit travel directions ``d`` (S, 3), all at
+    once: per polygon and light (N, S), +1 / −1 the side of its plane the light comes from, 0
+    where |cos| ≤ :data:`GRAZING`."""
+    h = -(pd.n @ np.asarray(d, dtype=np.float64).T)
+    return np.where(np.abs(h) <= GRAZING, 0, np.where(h > 0, 1, -1))
