@@ -430,7 +430,7 @@ def test_line_specs_are_a_sequence_made_when_read():
 
 def test_directional_lights_in_one_pass_are_each_lights(data_dir, monkeypatch):
     """Every (receiver, light) pair of a block under several directional lights in one pass
-    (``_block_shadows_batched``, in passes of ``BATCH_PAIRS`` pairs): the same topology, bit
+    (``_block_light_shadows``, in passes of ``BATCH_PAIRS`` pairs): the same topology, bit
     for bit, as a pass per light; on the data scenes, a generated site and fuzz scenes, with
     one pass or many small ones."""
     from dataclasses import replace

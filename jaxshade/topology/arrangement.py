@@ -103,8 +103,8 @@ class ReceiverSide:
     diag: float
     # per caster segment, the segment of another caster between the same two points (−1:
     # none), and +1 when the two run opposite ways, −1 the same way (:func:`_twins`)
-    c_seg_twin: Int[np.ndarray, " E"] = None  # type: ignore[assignment]
-    c_seg_twin_way: Int[np.ndarray, " E"] = None  # type: ignore[assignment]
+    c_seg_twin: Int[np.ndarray, " E"]
+    c_seg_twin_way: Int[np.ndarray, " E"]
 
 
 def _cut_ring(ring: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -210,6 +210,8 @@ def receiver_side(pd: PolyData, i: int, sgn: int, tol_h: float,
     cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))  # noqa: E731
     ints = (lambda a, shape: cat(a, shape).astype(np.int64))  # noqa: E731
     cs = np.asarray(casters, dtype=np.int64)
+    c_xyz, c_seg, c_seg_owner = cat(xyz, (0, 3)), ints(seg, (0, 2)), ints(seg_owner, (0,))
+    twin, way = _twins(c_xyz, c_seg, c_seg_owner, float(pd.diag))
     outward = np.zeros((cs.size, 3))
     if solids is not None and cs.size:
         ok = np.isin(solids.solid[cs], solids.may_leave_out(pd, i, sgn))
@@ -220,13 +222,11 @@ def receiver_side(pd: PolyData, i: int, sgn: int, tol_h: float,
         box=np.array([r_xy[:, 0].min(), r_xy[:, 1].min(), r_xy[:, 0].max(), r_xy[:, 1].max()]),
         casters=cs, caster_normals=pd.n[cs] if cs.size else np.zeros((0, 3)),
         caster_outward=outward,
-        c_xyz=cat(xyz, (0, 3)), c_h=cat(hh, (0,)), c_owner=ints(owner, (0,)),
-        c_seg=ints(seg, (0, 2)), c_seg_owner=ints(seg_owner, (0,)),
+        c_xyz=c_xyz, c_h=cat(hh, (0,)), c_owner=ints(owner, (0,)),
+        c_seg=c_seg, c_seg_owner=c_seg_owner,
         c_ring_first=np.asarray(first, dtype=np.int64),
         c_ring_owner=np.asarray(first_owner, dtype=np.int64), diag=float(pd.diag),
-        **dict(zip(("c_seg_twin", "c_seg_twin_way"),
-                   _twins(cat(xyz, (0, 3)), ints(seg, (0, 2)), ints(seg_owner, (0,)),
-                          float(pd.diag)), strict=True)),
+        c_seg_twin=twin, c_seg_twin_way=way,
     )
 
 
@@ -270,12 +270,18 @@ def shadow_points(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]) -> Float[np.nda
 
 
 def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
-                   xy: Float[np.ndarray, "S M 2"], clipped=None) -> Bool[np.ndarray, "S J"]:
+                   xy: Float[np.ndarray, "S M 2"]) -> Bool[np.ndarray, "S J"]:
     """Per sun and caster: not grazed by the sun (:func:`.sources.sides`), not a face of a
     solid turned toward the sun that R may leave out (:mod:`.solids`: the solid's other faces
     cast its whole shadow), and its shadow meets R's grown box (:func:`_grown`,
-    :func:`_meets_box`). ``clipped``: :func:`_clip_to_box` of the casters' segments, when
-    the caller has it."""
+    :func:`_meets_box`)."""
+    near = _near_casters(rs, d, xy)
+    return near & _meets_box(rs, xy, _clip_casters(rs, xy, near.any(axis=0)))
+
+
+def _near_casters(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """:func:`active_casters` but for the last test: the shadow's bounding box meeting R's
+    grown box instead of the shadow itself (S, J)."""
     J = rs.casters.size
     if J == 0:
         return np.zeros((d.shape[0], 0), bool)
@@ -286,31 +292,24 @@ def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
     lo = np.minimum.reduceat(xy, starts, axis=1)
     hi = np.maximum.reduceat(xy, starts, axis=1)
     meet = ((lo[..., 0] <= x1) & (hi[..., 0] >= x0) & (lo[..., 1] <= y1) & (hi[..., 1] >= y0))
-    act = meet & ~grazed
-    if rs.c_seg.shape[0] and act.any() and clipped is not False:  # False: the boxes only
-        act &= _meets_box(rs, xy, (x0, y0, x1, y1), clipped)
-    return act
+    return meet & ~grazed
 
 
-def _meets_box(rs: ReceiverSide, xy: np.ndarray, box, clipped=None) -> np.ndarray:
-    """Per sun and caster (S, J): its shadow meets ``box`` -- an edge of it has a part in the
-    box, or it holds R's first vertex (then it holds the whole box: no edge enters). A shadow
-    whose bounding box meets R's but which passes by (beside a corner, over a hole) leaves
-    R's arrangement as it is without it, so it is not part of the signature."""
-    A, B = xy[:, rs.c_seg[:, 0]], xy[:, rs.c_seg[:, 1]]
-    _, _, keep = _clip_to_box(A, B, box) if clipped is None else clipped
-    J = rs.casters.size
-    S = xy.shape[0]
+def _meets_box(rs: ReceiverSide, xy: np.ndarray, clipped) -> np.ndarray:
+    """Per sun and caster (S, J): its shadow meets R's grown box -- an edge of it has a part
+    in the box (``clipped``: :func:`_clip_casters`), or it holds R's first vertex (then it
+    holds the whole box: no edge enters). A shadow whose bounding box meets R's but which
+    passes by (beside a corner, over a hole) leaves R's arrangement as it is without it, so
+    it is not part of the signature."""
+    S, J = xy.shape[0], rs.casters.size
     edge_in = np.zeros((S, J), bool)
-    np.logical_or.at(edge_in, (slice(None), rs.c_seg_owner), keep)
-    px, py = rs.r_xy[0]
-    ay, by = A[..., 1], B[..., 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = A[..., 0] + (py - ay) * (B[..., 0] - A[..., 0]) / (by - ay)
-    cross = ((ay > py) != (by > py)) & (px < xi)
-    par = np.zeros((S, J), np.int64)
-    np.add.at(par, (slice(None), rs.c_seg_owner), cross.astype(np.int64))
-    return edge_in | (par % 2 == 1)
+    np.logical_or.at(edge_in, (slice(None), rs.c_seg_owner), clipped[2])
+    if J == 0:
+        return edge_in
+    A, B = xy[:, rs.c_seg[:, 0]], xy[:, rs.c_seg[:, 1]]
+    par, _ = _in_regions(A, B, rs.c_seg_owner, J, np.arange(S),
+                         np.broadcast_to(rs.r_xy[0], (S, 2)), 0.0)
+    return edge_in | (par == 1)
 
 
 def _clip_to_box(A: np.ndarray, B: np.ndarray, box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -444,10 +443,11 @@ def _in_regions(A: np.ndarray, B: np.ndarray, seg_owner: np.ndarray, n_regions: 
                 sun: np.ndarray, pts: np.ndarray, grow: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Points ``pts`` (K, 2), each at sun ``sun`` (K,), against the regions bounded by the
-    segments A → B (S, m, 2) of owner ``seg_owner`` (m,, nondecreasing; 0: R, 1 + slot: an
-    active shadow): the even-odd parity (K, G) and the distance to each region's boundary
-    (K, G), ``inf`` for a point farther than ``grow`` from the region's bounding box (only
-    the (point, region) pairs in the box are tested, all in one pass)."""
+    segments A → B (S, m, 2) of owner ``seg_owner`` (m,, nondecreasing: each segment's
+    region, as 0: R, 1 + slot: an active shadow): the even-odd parity (K, G) and the
+    distance to each region's boundary (K, G), ``inf`` for a point farther than ``grow``
+    from the region's bounding box (only the (point, region) pairs in the box are tested,
+    all in one pass)."""
     K = pts.shape[0]
     par = np.zeros((K, n_regions), np.int8)
     dist = np.full((K, n_regions), np.inf)
@@ -526,8 +526,9 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
     for lo in range(0, S, SUN_BLOCK):
         dd = d[lo : lo + SUN_BLOCK]
         xy = shadow_points(rs, dd)
-        clipped = _clip_casters(rs, dd, xy)
-        act = active_casters(rs, dd, xy, clipped)
+        near = _near_casters(rs, dd, xy)
+        clipped = _clip_casters(rs, xy, near.any(axis=0))
+        act = near & _meets_box(rs, xy, clipped)
         packed = np.packbits(act, axis=1)
         masks, inv = np.unique(packed, axis=0, return_inverse=True)
         for g in range(masks.shape[0]):
@@ -545,19 +546,18 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
     return ids, amb
 
 
-def _clip_casters(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray
+def _clip_casters(rs: ReceiverSide, xy: np.ndarray, near: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_clip_to_box` of the casters' segments (S, E) under suns ``d``: computed for
-    the casters whose shadow's bounding box meets R's grown box under some sun (not grazed),
-    nothing left of the others'."""
+    """:func:`_clip_to_box` of the casters' segments (S, E) projected at ``xy`` (S, M, 2) to
+    R's grown box: computed for the casters ``near`` (J,) (:func:`_near_casters` under some
+    sun), nothing left of the others'."""
     E = rs.c_seg.shape[0]
-    S = d.shape[0]
+    S = xy.shape[0]
     A = np.zeros((S, E, 2))
     B = np.zeros((S, E, 2))
     keep = np.zeros((S, E), bool)
     if E == 0:
         return A, B, keep
-    near = active_casters(rs, d, xy, clipped=False).any(axis=0)
     cols = np.flatnonzero(near[rs.c_seg_owner])
     if cols.size:
         A[:, cols], B[:, cols], keep[:, cols] = _clip_to_box(

@@ -284,18 +284,8 @@ def _block_shadows(cl: _Clipper, lo: int, hi: int,
     receivers of a source at once."""
     pd = cl.pd
     out: dict[tuple[int, int], tuple] = {}
-    if cl.reused is None and _directional(cl):
-        _block_shadows_batched(cl, lo, hi, out)
-    elif cl.reused is None:
-        for k, src in enumerate(cl.srcs):
-            rows = [i for i in range(lo, hi) if _lit_side(cl, k, i) != 0]
-            # only the lit receivers' lists: a site's back faces (4,000 of 10,001 under a
-            # sun) would be a third of the pairs whose heights in_front computes
-            front = in_front(pd, [cl.cands[k][i] for i in rows], cl.side[k], cl.tol_h,
-                             receivers=np.array(rows, dtype=np.int64))
-            got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i in rows], src,
-                                  front, cl.tol_h)
-            out.update(((i, k), r) for i, r in zip(rows, got, strict=True))
+    if cl.reused is None:
+        _block_light_shadows(cl, lo, hi, out)
     if cl.eye is not None:
         got = shadows_on_many(pd, seen, [int(cl.eye_side[i]) for i in seen], cl.eye,
                               [cl.eye_cands[i] for i in seen], cl.tol_h)  # fmt: skip
@@ -311,30 +301,37 @@ def _directional(cl: _Clipper) -> bool:
     return all(not (x.point or x.area) and x.near_f is None for x in cl.srcs)
 
 
-def _block_shadows_batched(cl: _Clipper, lo: int, hi: int,
-                           out: dict[tuple[int, int], tuple]) -> None:
-    """The lights' part of :func:`_block_shadows` for directional lights, every (receiver,
-    light) pair of the block in one pass: the same shadows, bit for bit (each pair's numbers
-    are elementwise its own), without a pass per light -- a sun study's representative suns
-    each light a few receivers (:mod:`jaxshade.sun._reuse`)."""
+def _block_light_shadows(cl: _Clipper, lo: int, hi: int,
+                         out: dict[tuple[int, int], tuple]) -> None:
+    """The lights' part of :func:`_block_shadows`: the (receiver, light) pairs of the block
+    that the light lights, in passes of at most :data:`BATCH_PAIRS` (receiver, candidate)
+    pairs (bounded memory) -- a light at a time, or, when all are directional, all of them in
+    one pass (each pair's numbers are elementwise its own, so the same shadows bit for bit:
+    a sun study's representative suns each light a few receivers, :mod:`jaxshade.sun._reuse`).
+    Only the lit receivers' lists are filtered: a site's back faces (4,000 of 10,001 under a
+    sun) would be a third of the pairs whose heights ``in_front`` computes."""
     pd = cl.pd
-    keys = [(i, k) for k in range(len(cl.srcs)) for i in range(lo, hi)
-            if _lit_side(cl, k, i) != 0]
-    # passes of at most BATCH_PAIRS (receiver, candidate) pairs: bounded memory
-    sizes = np.cumsum([cl.cands[k][i].size for i, k in keys])
-    cuts = np.searchsorted(sizes, BATCH_PAIRS * np.arange(1, sizes[-1] // BATCH_PAIRS + 1),
-                           side="right") if keys else []
-    for part in np.split(np.arange(len(keys)), cuts):
-        if part.size == 0:
+    n = len(cl.srcs)
+    groups = [range(n)] if _directional(cl) else [[k] for k in range(n)]
+    for group in groups:
+        keys = [(i, k) for k in group for i in range(lo, hi) if _lit_side(cl, k, i) != 0]
+        if not keys:
             continue
-        ks = [keys[q] for q in part.tolist()]
-        rows = [i for i, _ in ks]
-        front = in_front(pd, [cl.cands[k][i] for i, k in ks], cl.side[0], cl.tol_h,
-                         receivers=np.array(rows, dtype=np.int64),
-                         list_sides=np.array([int(cl.side[k][i]) for i, k in ks]))
-        got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i, k in ks],
-                              [cl.srcs[k] for _, k in ks], front, cl.tol_h)
-        out.update(zip(ks, got, strict=True))
+        sizes = np.cumsum([cl.cands[k][i].size for i, k in keys])
+        cuts = np.searchsorted(sizes, BATCH_PAIRS * np.arange(1, sizes[-1] // BATCH_PAIRS + 1),
+                               side="right")
+        for part in np.split(np.arange(len(keys)), cuts):
+            if part.size == 0:
+                continue
+            ks = [keys[q] for q in part.tolist()]
+            rows = [i for i, _ in ks]
+            front = in_front(pd, [cl.cands[k][i] for i, k in ks], cl.side[ks[0][1]], cl.tol_h,
+                             receivers=np.array(rows, dtype=np.int64),
+                             list_sides=np.array([int(cl.side[k][i]) for i, k in ks]))
+            src = [cl.srcs[k] for _, k in ks] if len(group) > 1 else cl.srcs[group[0]]
+            got = shadows_on_many(pd, rows, [_lit_side(cl, k, i) for i, k in ks], src, front,
+                                  cl.tol_h)
+            out.update(zip(ks, got, strict=True))
 
 
 def _block_lit_regions(cl: _Clipper, shadows: dict[tuple[int, int], tuple]) -> None:
