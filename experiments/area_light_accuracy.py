@@ -38,23 +38,10 @@ import numpy as np  # noqa: E402
 
 import jaxshade as js  # noqa: E402
 from jaxshade.scene import penumbra  # noqa: E402
-from jaxshade.scene.rigid import rotation_matrix  # noqa: E402
+from jaxshade.testing.area_lights import moved_area_light  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out"
 SCENES = ("slab", "frame", "tilted", "bumped", "grazing", "mixed")
-
-
-def moved(scene, k, t=(0, 0, 0), w=(0, 0, 0), log_s=0.0, radiance=None):
-    """The scene with area light k moved as ``AreaLightParams`` moves it, in numpy."""
-    lt = scene.lights[k]
-    c = np.asarray(lt.vertices).mean(axis=0)
-    rot = rotation_matrix(np.asarray(w, dtype=np.float64))
-
-    def move(v):
-        return c + np.asarray(t) + np.exp(log_s) * (np.asarray(v) - c) @ rot.T
-
-    return scene.with_light(k, vertices=move(lt.vertices), holes=tuple(move(h) for h in lt.holes),
-                            radiance=lt.radiance if radiance is None else radiance)
 
 
 def jvp_error(renderer, select, direction, reference_at, h):
@@ -92,13 +79,14 @@ def measure(name: str, size: int) -> list[dict]:
     d_t, d_w = np.array([0.6, -0.3, 0.74]), np.array([0.2, 0.5, -0.3])
     cases = [
         ("d/d translation", lambda p: p.lights[k].translation, d_t,
-         lambda e: js.render_reference(moved(scene, k, t=e * d_t)), 1e-5),
+         lambda e: js.render_reference(moved_area_light(scene, k, t=e * d_t)), 1e-5),
         ("d/d rotation", lambda p: p.lights[k].rotation, d_w,
-         lambda e: js.render_reference(moved(scene, k, w=e * d_w)), 1e-5),
+         lambda e: js.render_reference(moved_area_light(scene, k, w=e * d_w)), 1e-5),
         ("d/d log-scale", lambda p: p.lights[k].log_scale, 1.0,
-         lambda e: js.render_reference(moved(scene, k, log_s=e)), 1e-5),
+         lambda e: js.render_reference(moved_area_light(scene, k, log_s=e)), 1e-5),
         ("d/d radiance", lambda p: p.lights[k].radiance, 1.0,
-         lambda e: js.render_reference(moved(scene, k, radiance=scene.lights[k].radiance + e)),
+         lambda e: js.render_reference(
+             moved_area_light(scene, k, radiance=scene.lights[k].radiance + e)),
          1e-3),
     ]  # fmt: skip
     for label, select, direction, at, h in cases:

@@ -27,6 +27,7 @@ import jaxshade as js
 from jaxshade.reference.area_light import area_irradiance
 from jaxshade.scene import penumbra
 from jaxshade.scene.model import AreaLight
+from jaxshade.testing.area_lights import moved_area_light
 from jaxshade.testing.visibility_oracle import blocked, flats
 from jaxshade.topology.emitter import CLIPPED, EMPTY, WHOLE, visible_parts
 
@@ -321,25 +322,6 @@ def test_float32_renders_finite_and_close():
 # ---------------------------------------------------------------------------- 4: derivatives
 
 
-def _moved_emitter(scene, k, t=(0, 0, 0), w=(0, 0, 0), log_s=0.0, radiance=None):
-    """The scene with area light k moved as AreaLightParams moves it (numpy)."""
-    from jaxshade.scene.rigid import rotation_matrix
-
-    lt = scene.lights[k]
-    c = np.asarray(lt.vertices).mean(axis=0)
-    rot = rotation_matrix(np.asarray(w, dtype=np.float64))
-
-    def move(v):
-        return c + np.asarray(t) + np.exp(log_s) * (np.asarray(v) - c) @ rot.T
-
-    new = AreaLight(vertices=move(lt.vertices), holes=tuple(move(h) for h in lt.holes),
-                    radiance=lt.radiance if radiance is None else radiance,
-                    two_sided=lt.two_sided)  # fmt: skip
-    lights = list(scene.lights)
-    lights[k] = new
-    return dataclasses.replace(scene, lights=tuple(lights))
-
-
 def _check_jvp(name, direction, reference_at, select, h=1e-5):
     scene = _scene(name, 24)
     r = js.Renderer(scene)
@@ -358,7 +340,7 @@ def _check_jvp(name, direction, reference_at, select, h=1e-5):
 def test_translation_derivative_is_the_reference_difference(name):
     d = np.array([0.6, -0.3, 0.74])
     k = _area_index(_scene(name, 8))
-    _check_jvp(name, d, lambda s, e: js.render_reference(_moved_emitter(s, k, t=e * d)),
+    _check_jvp(name, d, lambda s, e: js.render_reference(moved_area_light(s, k, t=e * d)),
                lambda p: p.lights[k].translation)  # fmt: skip
 
 
@@ -366,9 +348,9 @@ def test_translation_derivative_is_the_reference_difference(name):
 def test_rotation_and_scale_derivatives_are_the_reference_differences(name):
     k = _area_index(_scene(name, 8))
     w = np.array([0.2, 0.5, -0.3])
-    _check_jvp(name, w, lambda s, e: js.render_reference(_moved_emitter(s, k, w=e * w)),
+    _check_jvp(name, w, lambda s, e: js.render_reference(moved_area_light(s, k, w=e * w)),
                lambda p: p.lights[k].rotation)  # fmt: skip
-    _check_jvp(name, 1.0, lambda s, e: js.render_reference(_moved_emitter(s, k, log_s=e)),
+    _check_jvp(name, 1.0, lambda s, e: js.render_reference(moved_area_light(s, k, log_s=e)),
                lambda p: p.lights[k].log_scale)  # fmt: skip
 
 
@@ -376,7 +358,7 @@ def test_radiance_derivative_is_the_image_of_the_light_alone():
     scene = _scene("mixed", 24)
     k = _area_index(scene)
     _check_jvp("mixed", 1.0, lambda s, e: js.render_reference(
-        _moved_emitter(s, k, radiance=s.lights[k].radiance + e)),
+        moved_area_light(s, k, radiance=s.lights[k].radiance + e)),
         lambda p: p.lights[k].radiance, h=1e-3)  # fmt: skip
 
 
@@ -423,6 +405,6 @@ def test_a_moved_emitter_needs_a_new_topology_and_refresh_gives_it():
     with pytest.raises(js.TopologyError):
         r(p)
     fresh = r.refresh(p)
-    moved = _moved_emitter(scene, 0, t=(0.4, 0.0, 0.0))
+    moved = moved_area_light(scene, 0, t=(0.4, 0.0, 0.0))
     err = np.max(np.abs(np.asarray(fresh(p)) - js.render_reference(moved)))
     assert err <= 1e-12 * np.max(np.abs(js.render_reference(moved)))

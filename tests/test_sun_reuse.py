@@ -156,6 +156,49 @@ def test_shadows_crossing_inside_another_shadow_do_not_split_the_signature():
     assert np.max(np.abs(got - _per_sun(scene, d))) <= 1e-12
 
 
+def test_a_receiver_lit_whole_or_dark_needs_no_clipper():
+    """A small tile on the floor under a big slab: under steep suns the slab's shadow holds
+    the tile's box (DARK, fraction 0), under a low sun from the side it misses it (WHOLE,
+    fraction 1); in between the shadow's edge crosses it (a signature). The reuse path runs
+    the clipper on no sun for which the tile is whole or dark, and gives the clipper's
+    fractions; a receiver whose signature would cost too much gets DARK and WHOLE too."""
+    from jaxshade.scene.document import scene_from_dict
+    from jaxshade.sun import _reuse
+    from jaxshade.topology.arrangement import DARK, WHOLE, plain_suns
+
+    scene = scene_from_dict({
+        "format": "jaxshade.scene/1", "name": "tile-under-slab", "ambient": 0.1,
+        "background": 0.0, "materials": {"m": {"albedo": [0.8, 0.8, 0.8]}},
+        "objects": [_slab("tile", 0, 0, 0.25, 0.25, 0), _slab("big", 0, 0, 1.0, 1.0, 1.0)],
+        "lights": [{"type": "directional", "direction": [0, 0, -1], "irradiance": 1.0}],
+        "camera": {"eye": [0, -9, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 40.0,
+                   "width": 16, "height": 16}})
+    pd_ = poly_data(scene)
+    rs = receiver_side(pd_, 0, 1, 1e-9 * pd_.diag)
+    # the slab's shadow shifted by x - 0.5 along +x: its -x edge at x - 1.5 on the floor
+    d = np.stack([_tilted(x) for x in (0.5, 0.9, 1.5, 1.6, 2.5, 3.0)])
+    ids, amb = signatures(rs, d)
+    assert not amb.any()
+    assert list(ids[:2]) == [DARK, DARK] and ids[2] >= 0 and ids[3] >= 0
+    assert list(ids[4:]) == [WHOLE, WHOLE]
+    np.testing.assert_array_equal(plain_suns(rs, d), np.where(ids >= 0, -1, ids))
+    want = _per_sun(scene, d)
+    np.testing.assert_array_equal(want[0, [0, 1, 4, 5]], [0.0, 0.0, 1.0, 1.0])
+    got, stats = _reused(scene, d, chunk=d.shape[0])
+    assert np.max(np.abs(got - want)) <= 1e-12
+    assert stats[0].clipper_suns == 1  # one sun for the crossing signatures, none for the rest
+    # the same receiver left to the clipper (as one with too many caster edges): its dark and
+    # whole suns still need none
+    old = _reuse.MAX_SEGMENTS
+    try:
+        _reuse.MAX_SEGMENTS = 0
+        got, stats = _reused(scene, d, chunk=d.shape[0])
+    finally:
+        _reuse.MAX_SEGMENTS = old
+    assert np.max(np.abs(got - want)) <= 1e-12
+    assert stats[0].clipper_suns == 2 and stats[0].direct_pairs == 2
+
+
 def test_an_imported_zone_with_its_window_is_a_closed_solid():
     """``import_idf`` gives holes clockwise seen from the front, as a scene file's are, so a
     window and its wall's hole run their edges opposite ways and the zone is one solid

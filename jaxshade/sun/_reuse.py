@@ -5,10 +5,12 @@ receivers the same shadow topology. For a chunk of suns, per receiver:
 
 1. each sun's *arrangement signature* (:mod:`jaxshade.topology.arrangement`): equal signatures
    mean the same labelled lit region; a sun too close to a change of topology is ambiguous;
-2. the clipper runs once for a few representative suns -- chosen greedily until every
+2. a sun with no shadow meeting the receiver gives fraction 1, one under which a shadow holds
+   it whole gives 0 -- neither needs the clipper;
+3. the clipper runs once for a few representative suns -- chosen greedily until every
    receiver's every signature has one (a sun chosen for one receiver serves every receiver it
    covers) -- and for every ambiguous sun;
-3. every other sun's lit area is evaluated from its representative's plane labels at its own
+4. every other sun's lit area is evaluated from its representative's plane labels at its own
    direction (:func:`jaxshade.topology.many_suns.lit_areas_at`).
 
 The result equals the clipper run on every sun up to rounding (the same labels evaluated at
@@ -33,7 +35,7 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from ..topology.arrangement import ReceiverSide
     from ._chunk import StudyScene
 
-UNLIT, AMBIGUOUS = -1, -2
+UNLIT, AMBIGUOUS, WHOLE = -1, -2, -3  # lit fraction 0, the clipper's to compute, 1
 # a receiver with more casters' edges than this (a site's ground under long shadows) is left
 # to the clipper: its signature's pair tests grow as the square of the edges
 MAX_SEGMENTS = 200
@@ -44,7 +46,9 @@ class ReuseStats:
     """What a chunk cost: suns, clipper suns (representatives and ambiguous ones), the
     (receiver, sun) pairs evaluated from labels (each signature's representative's), those
     of them whose labels came from another sun, and those the clipper computed directly
-    (ambiguous)."""
+    (ambiguous). Pairs lit whole or dark (:data:`~jaxshade.topology.arrangement.WHOLE`,
+    :data:`~jaxshade.topology.arrangement.DARK`) are in none of these counts: their
+    fraction is 1 or 0 with no labels."""
 
     suns: int
     clipper_suns: int
@@ -77,7 +81,9 @@ def _receiver_side(st: StudyScene, pd, i: int, sgn: int, cand: np.ndarray) -> Re
 
 
 def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
-    """Per receiver and sun: a signature id (≥ 0, unique over receivers), UNLIT or AMBIGUOUS."""
+    """Per receiver and sun: a signature id (≥ 0, unique over receivers), UNLIT (not lit, or
+    dark under a shadow that holds it), WHOLE (no shadow meets it) or AMBIGUOUS."""
+    from ..topology import arrangement
     from ..topology.arrangement import cone_candidates, signatures
 
     side = directional_sides(pd, d).astype(np.int64)  # (N, S), as the clipper decides it
@@ -90,12 +96,15 @@ def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
             if suns.size == 0:
                 continue
             rs = _receiver_side(st, pd, i, sgn, cands[i])
-            if rs.c_seg.shape[0] > MAX_SEGMENTS:
-                lab[i, suns] = AMBIGUOUS
-                continue
-            ids, amb = signatures(rs, d[suns])
+            if rs.c_seg.shape[0] > MAX_SEGMENTS:  # the clipper, unless lit whole or dark
+                ids = arrangement.plain_suns(rs, d[suns])
+                amb = ids == -1
+            else:
+                ids, amb = signatures(rs, d[suns])
             lab[i, suns[amb]] = AMBIGUOUS
-            ok = ~amb
+            lab[i, suns[ids == arrangement.DARK]] = UNLIT
+            lab[i, suns[ids == arrangement.WHOLE]] = WHOLE
+            ok = ids >= 0
             lab[i, suns[ok]] = nxt + ids[ok]
             nxt += int(ids.max(initial=-1)) + 1
     return lab
@@ -151,15 +160,15 @@ def reused_fractions(st: StudyScene, polygons, directions: Float[np.ndarray, "S 
     lab = _labels(st, pd, d)
     reps = _representatives(lab)
     N, S = lab.shape
-    out = np.zeros((N, S))
+    out = np.where(lab == WHOLE, st.areas[:, None], 0.0)
     if reps.size == 0:
-        return out, ReuseStats(S, 0, 0, 0, 0)
+        return out / st.areas[:, None], ReuseStats(S, 0, 0, 0, 0)
     wanted, rep_of = _assign(lab, reps)
     scene = replace(st.scene, lights=tuple(
         DirectionalLight(direction=v, irradiance=st.irradiance) for v in d[reps]))
     topo = compute_shadows(scene, polygons=polygons, wanted=wanted)
     amb = lab[:, reps] == AMBIGUOUS
-    out[:, reps] = np.where(amb, lit_areas(scene, topo), 0.0)
+    out[:, reps] = np.where(amb, lit_areas(scene, topo), out[:, reps])
     jobs = []
     for i in np.flatnonzero((lab >= 0).any(axis=1)).tolist():
         suns = np.flatnonzero(lab[i] >= 0)

@@ -35,6 +35,10 @@ whose first vertex lies so deep. Inside-ness is a property of the arrangement, s
 decided on one sun of each arrangement; suns whose shadows differ only where they are
 covered anyway then share a signature.
 
+Two arrangements need no records: no active caster (:data:`WHOLE`: the lit region is R) and
+an active shadow that holds R's grown box, no edge of it entering the box (:data:`DARK`: the
+lit region is empty, whatever the other shadows do).
+
 A sun is *ambiguous* for R when any of these numbers lies within :data:`EPS_CLEAR` of a
 change without being a structural zero: a point between EPS_ZERO and EPS_CLEAR from a line,
 two crossings that close along a segment, a first vertex that close to a shadow's edge. Such
@@ -61,6 +65,9 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
 
 EPS_ZERO = 1e-12  # × scene diagonal: a distance this small is a structural zero
 EPS_CLEAR = 1e-7  # × scene diagonal: a distance below this (and above EPS_ZERO) is ambiguous
+# signature ids of the two arrangements whose lit region needs no clipper: no active shadow
+# (R lit whole), one active shadow holding R's grown box (R dark)
+WHOLE, DARK = -3, -4
 SUN_BLOCK = 2048  # suns per array pass (memory: ~ block × segments² × 8 bytes per array)
 
 
@@ -275,8 +282,7 @@ def active_casters(rs: ReceiverSide, d: Float[np.ndarray, "S 3"],
     solid turned toward the sun that R may leave out (:mod:`.solids`: the solid's other faces
     cast its whole shadow), and its shadow meets R's grown box (:func:`_grown`,
     :func:`_meets_box`)."""
-    near = _near_casters(rs, d, xy)
-    return near & _meets_box(rs, xy, _clip_casters(rs, xy, near.any(axis=0)))
+    return _plain(rs, d, xy)[0]
 
 
 def _near_casters(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -295,21 +301,22 @@ def _near_casters(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray) -> np.ndarray
     return meet & ~grazed
 
 
-def _meets_box(rs: ReceiverSide, xy: np.ndarray, clipped) -> np.ndarray:
+def _meets_box(rs: ReceiverSide, xy: np.ndarray, clipped) -> tuple[np.ndarray, np.ndarray]:
     """Per sun and caster (S, J): its shadow meets R's grown box -- an edge of it has a part
     in the box (``clipped``: :func:`_clip_casters`), or it holds R's first vertex (then it
-    holds the whole box: no edge enters). A shadow whose bounding box meets R's but which
-    passes by (beside a corner, over a hole) leaves R's arrangement as it is without it, so
-    it is not part of the signature."""
+    holds the whole box: no edge enters); and whether it *holds* the box so. A shadow whose
+    bounding box meets R's but which passes by (beside a corner, over a hole) leaves R's
+    arrangement as it is without it, so it is not part of the signature."""
     S, J = xy.shape[0], rs.casters.size
     edge_in = np.zeros((S, J), bool)
     np.logical_or.at(edge_in, (slice(None), rs.c_seg_owner), clipped[2])
     if J == 0:
-        return edge_in
+        return edge_in, edge_in
     A, B = xy[:, rs.c_seg[:, 0]], xy[:, rs.c_seg[:, 1]]
     par, _ = _in_regions(A, B, rs.c_seg_owner, J, np.arange(S),
                          np.broadcast_to(rs.r_xy[0], (S, 2)), 0.0)
-    return edge_in | (par == 1)
+    holds = (par == 1) & ~edge_in
+    return edge_in | holds, holds
 
 
 def _clip_to_box(A: np.ndarray, B: np.ndarray, box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -515,7 +522,9 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
                ) -> tuple[Int[np.ndarray, " S"], Bool[np.ndarray, " S"]]:
     """Group ids of the suns ``d`` (S, 3) (travel directions, all lighting ``rs``'s side):
     equal ids for equal arrangement signatures, and the ambiguous suns (their id is −1).
-    Ids are local to this call (0 ... groups − 1)."""
+    Ids are local to this call (0 ... groups − 1), but for :data:`WHOLE` (no active
+    shadow: the lit region is R) and :data:`DARK` (an active shadow holds R's grown box:
+    the lit region is empty)."""
     S = d.shape[0]
     ids = np.full(S, -1, np.int64)
     amb = np.zeros(S, bool)
@@ -526,13 +535,15 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
     for lo in range(0, S, SUN_BLOCK):
         dd = d[lo : lo + SUN_BLOCK]
         xy = shadow_points(rs, dd)
-        near = _near_casters(rs, dd, xy)
-        clipped = _clip_casters(rs, xy, near.any(axis=0))
-        act = near & _meets_box(rs, xy, clipped)
+        act, clipped, plain = _plain(rs, dd, xy)
+        ids[lo : lo + dd.shape[0]] = plain
         packed = np.packbits(act, axis=1)
         masks, inv = np.unique(packed, axis=0, return_inverse=True)
+        inv = np.where(plain < -1, -1, inv.ravel())
         for g in range(masks.shape[0]):
-            rows = np.flatnonzero(inv.ravel() == g)
+            rows = np.flatnonzero(inv == g)
+            if rows.size == 0:
+                continue
             mask = act[rows[0]]
             rows_sig, rows_amb = _signature_rows(rs, xy[rows], dd[rows], mask, z, clear,
                                                  tuple(c[rows] for c in clipped))
@@ -544,6 +555,34 @@ def signatures(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]
                 key = head + row
                 ids[lo + r] = keys.setdefault(key, len(keys))
     return ids, amb
+
+
+def _plain(rs: ReceiverSide, d: np.ndarray, xy: np.ndarray):
+    """The active casters (S, J) of suns ``d`` with shadow points ``xy`` (S, M, 2), their
+    segments cut to R's grown box (:func:`_clip_casters`), and per sun :data:`WHOLE` (no
+    active caster), :data:`DARK` (an active shadow holds the grown box whole, no edge of it
+    entering: R is dark whatever the other shadows do) or −1 (neither: the lit region needs
+    the arrangement)."""
+    near = _near_casters(rs, d, xy)
+    clipped = _clip_casters(rs, xy, near.any(axis=0))
+    meets, holds = _meets_box(rs, xy, clipped)
+    act = near & meets
+    plain = np.where((act & holds).any(axis=1), DARK, np.where(act.any(axis=1), -1, WHOLE))
+    return act, clipped, plain
+
+
+def plain_suns(rs: ReceiverSide, d: Float[np.ndarray, "S 3"]) -> Int[np.ndarray, " S"]:
+    """Per sun of ``d`` (S, 3): :data:`WHOLE`, :data:`DARK` or −1, as :func:`signatures`
+    finds them, without the signatures -- for a receiver whose arrangement would cost more
+    than the clipper (memory: a block of suns × the casters' segments × 6 arrays of
+    doubles, blocks of ~2²⁰ values)."""
+    S = d.shape[0]
+    out = np.full(S, -1, np.int64)
+    step = max(1, min(SUN_BLOCK, (1 << 20) // max(rs.c_seg.shape[0], 1)))
+    for lo in range(0, S, step):
+        dd = d[lo : lo + step]
+        out[lo : lo + dd.shape[0]] = _plain(rs, dd, shadow_points(rs, dd))[2]
+    return out
 
 
 def _clip_casters(rs: ReceiverSide, xy: np.ndarray, near: np.ndarray
@@ -571,8 +610,6 @@ def _signature_rows(rs: ReceiverSide, xy: np.ndarray, d: np.ndarray, mask: np.nd
     ``mask``; ``clipped``: :func:`_clip_to_box` of their casters' segments."""
     S = xy.shape[0]
     slots = np.flatnonzero(mask)
-    if slots.size == 0:  # R alone: its arrangement is fixed
-        return [b"alone"] * S, np.zeros(S, bool)
     na = rs.r_xy.shape[0]
     vid = np.flatnonzero(np.isin(rs.c_owner, slots))
     remap = np.full(rs.c_owner.size, -1, np.int64)
