@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..scene.model import DirectionalLight
+from ..topology.arrangement import DARK, WHOLE
 from ..topology.sources import directional_sides
 
 if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
@@ -35,7 +36,9 @@ if TYPE_CHECKING:  # annotations only: strings, never evaluated (__future__)
     from ..topology.arrangement import ReceiverSide
     from ._chunk import StudyScene
 
-UNLIT, AMBIGUOUS, WHOLE = -1, -2, -3  # lit fraction 0, the clipper's to compute, 1
+# labels beside the signature ids (≥ 0): lit fraction 0, the clipper's to compute; and the
+# arrangement's WHOLE, fraction 1
+UNLIT, AMBIGUOUS = -1, -2
 # a receiver with more casters' edges than this (a site's ground under long shadows) is left
 # to the clipper: its signature's pair tests grow as the square of the edges
 MAX_SEGMENTS = 200
@@ -83,8 +86,7 @@ def _receiver_side(st: StudyScene, pd, i: int, sgn: int, cand: np.ndarray) -> Re
 def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
     """Per receiver and sun: a signature id (≥ 0, unique over receivers), UNLIT (not lit, or
     dark under a shadow that holds it), WHOLE (no shadow meets it) or AMBIGUOUS."""
-    from ..topology import arrangement
-    from ..topology.arrangement import cone_candidates, signatures
+    from ..topology.arrangement import cone_candidates, plain_suns, signatures
 
     side = directional_sides(pd, d).astype(np.int64)  # (N, S), as the clipper decides it
     lab = np.full(side.shape, UNLIT, np.int64)
@@ -97,13 +99,13 @@ def _labels(st: StudyScene, pd, d: np.ndarray) -> Int[np.ndarray, "N S"]:
                 continue
             rs = _receiver_side(st, pd, i, sgn, cands[i])
             if rs.c_seg.shape[0] > MAX_SEGMENTS:  # the clipper, unless lit whole or dark
-                ids = arrangement.plain_suns(rs, d[suns])
+                ids = plain_suns(rs, d[suns])
                 amb = ids == -1
             else:
                 ids, amb = signatures(rs, d[suns])
             lab[i, suns[amb]] = AMBIGUOUS
-            lab[i, suns[ids == arrangement.DARK]] = UNLIT
-            lab[i, suns[ids == arrangement.WHOLE]] = WHOLE
+            lab[i, suns[ids == DARK]] = UNLIT
+            lab[i, suns[ids == WHOLE]] = WHOLE
             ok = ids >= 0
             lab[i, suns[ok]] = nxt + ids[ok]
             nxt += int(ids.max(initial=-1)) + 1

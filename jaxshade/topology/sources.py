@@ -78,12 +78,11 @@ def sides(pd: PolyData, src: Source) -> np.ndarray:
     """
     if src.area:
         return np.zeros(pd.n.shape[0], dtype=np.int64)
-    if src.point:
-        h = np.einsum("ij,ij->i", pd.n, src.p - pd.c)
-        d2 = np.sum((pd.vert - src.p) ** 2, axis=1)
-        lim = GRAZING * np.sqrt(np.maximum.reduceat(d2, pd.poly_vstart[:-1]))
-    else:
+    if not src.point:
         return directional_sides(pd, src.p[None, :])[:, 0]  # src.p: the unit travel direction
+    h = np.einsum("ij,ij->i", pd.n, src.p - pd.c)
+    d2 = np.sum((pd.vert - src.p) ** 2, axis=1)
+    lim = GRAZING * np.sqrt(np.maximum.reduceat(d2, pd.poly_vstart[:-1]))
     return np.where(np.abs(h) <= lim, 0, np.where(h > 0, 1, -1))
 
 
